@@ -1,0 +1,62 @@
+cmake_minimum_required(VERSION 3.22)
+project(m23 VERSION 0.1.0 LANGUAGES CXX)
+
+# m23: Motion-2-to-3 in C++ (see README.md). Layers, bottom up: tensor -> nn, geometry -> diffusion -> apps.
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(M23_WERROR "Treat warnings as errors" OFF)
+option(M23_NATIVE "Tune generic code for this CPU (-march=native); the GEMM kernels dispatch at run time either way" ON)
+option(M23_SANITIZE "Build with -fsanitize=address,undefined" OFF)
+option(M23_BUILD_TESTS "Build the doctest suite" ON)
+option(M23_BUILD_BENCHMARKS "Build the Google Benchmark binaries" ON)
+
+find_package(OpenMP REQUIRED)
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(fmt REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(xtensor REQUIRED)
+if(M23_BUILD_TESTS)
+  find_package(doctest REQUIRED)
+endif()
+if(M23_BUILD_BENCHMARKS)
+  find_package(benchmark REQUIRED)
+endif()
+
+# Compile options shared by every m23 target (not by third-party code).
+add_library(m23_options INTERFACE)
+target_compile_options(m23_options INTERFACE -Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor
+                                             -Wcast-align -Wformat=2 -Wimplicit-fallthrough)
+if(M23_WERROR)
+  target_compile_options(m23_options INTERFACE -Werror)
+endif()
+if(M23_NATIVE)
+  target_compile_options(m23_options INTERFACE -march=native)
+endif()
+if(M23_SANITIZE)
+  target_compile_options(m23_options INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer
+                                               -fno-sanitize-recover=undefined)
+  target_link_options(m23_options INTERFACE -fsanitize=address,undefined)
+endif()
+target_include_directories(m23_options INTERFACE ${PROJECT_SOURCE_DIR})
+
+add_subdirectory(tensor)
+add_subdirectory(nn)
+add_subdirectory(geometry)
+add_subdirectory(diffusion)
+add_subdirectory(apps)
+
+if(M23_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(M23_BUILD_BENCHMARKS)
+  add_subdirectory(benchmarks)
+endif()

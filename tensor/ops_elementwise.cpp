@@ -1,0 +1,425 @@
+// Elementwise ops: forward and backward side by side. Broadcasting binary ops reduce their
+// gradients back to each input's shape with sum_to.
+#include <cmath>
+
+#include "tensor/autograd.h"
+#include "tensor/iter.h"
+#include "tensor/ops.h"
+
+namespace m23 {
+
+using iter::map_binary;
+using iter::map_ternary;
+using iter::map_unary;
+
+namespace {
+
+void check_defined(const Tensor& t, const char* op) { M23_CHECK(t.defined(), "{}: undefined tensor", op); }
+
+// ---------------------------------------------------------------------------------------------
+// Unary ops. Each node saves the input x or the output y, whichever its derivative needs.
+
+struct NegNode final : Node {
+  const char* name() const override { return "neg"; }
+  void backward(const Tensor& g) override { accumulate(0, map_unary(g, [](float v) { return -v; })); }
+};
+
+// d/dx = f'(saved) computed by Deriv from the saved tensor.
+template <class Deriv>
+struct PointwiseNode final : Node {
+  const char* op = "";
+  Saved s;  // x or y, as the op documents
+  float p = 0.0f;
+  const char* name() const override { return op; }
+  void backward(const Tensor& g) override {
+    const float pp = p;
+    accumulate(0, map_binary(g, s.get(op), g.shape(), op,
+                             [pp](float gv, float sv) { return gv * Deriv::d(sv, pp); }));
+  }
+  void release() override { s.reset(); }
+};
+
+template <class Deriv, class Fwd>
+Tensor pointwise(const Tensor& x, const char* op, bool save_output, float p, Fwd f) {
+  check_defined(x, op);
+  auto node = make_node<PointwiseNode<Deriv>>({&x});
+  Tensor y = map_unary(x, f);
+  if (node) {
+    node->op = op;
+    node->p = p;
+    node->s = save_output ? y : x;
+    attach(y, node);
+  }
+  return y;
+}
+
+constexpr float kInvSqrt2 = 0.70710678118654752f;
+constexpr float kInvSqrt2Pi = 0.39894228040143268f;
+
+struct DExp { static float d(float y, float) { return y; } };                  // saves y
+struct DLog { static float d(float x, float) { return 1.0f / x; } };           // saves x
+struct DSqrt { static float d(float y, float) { return 0.5f / y; } };          // saves y
+struct DRsqrt { static float d(float y, float) { return -0.5f * y * y * y; } };  // saves y
+struct DAbs { static float d(float x, float) { return x > 0 ? 1.0f : (x < 0 ? -1.0f : 0.0f); } };
+struct DSquare { static float d(float x, float) { return 2.0f * x; } };
+struct DSin { static float d(float x, float) { return std::cos(x); } };
+struct DCos { static float d(float x, float) { return -std::sin(x); } };
+struct DTanh { static float d(float y, float) { return 1.0f - y * y; } };        // saves y
+struct DSigmoid { static float d(float y, float) { return y * (1.0f - y); } };  // saves y
+struct DRelu { static float d(float x, float) { return x > 0 ? 1.0f : 0.0f; } };
+struct DGelu {  // d/dx x*Phi(x) = Phi(x) + x*phi(x)
+  static float d(float x, float) {
+    return 0.5f * (1.0f + std::erf(x * kInvSqrt2)) + x * kInvSqrt2Pi * std::exp(-0.5f * x * x);
+  }
+};
+struct DSilu {
+  static float d(float x, float) {
+    const float s = 1.0f / (1.0f + std::exp(-x));
+    return s * (1.0f + x * (1.0f - s));
+  }
+};
+struct DPowScalar {  // d/dx x^p = p x^(p-1)
+  static float d(float x, float p) { return p == 0.0f ? 0.0f : p * std::pow(x, p - 1.0f); }
+};
+struct DScale { static float d(float, float p) { return p; } };
+struct DRdiv { static float d(float x, float s) { return -s / (x * x); } };  // saves x
+
+struct ClampNode final : Node {
+  Saved x;
+  float lo = 0, hi = 0;
+  const char* name() const override { return "clamp"; }
+  void backward(const Tensor& g) override {
+    const float l = lo, h = hi;
+    accumulate(0, map_binary(g, x.get("clamp"), g.shape(), "clamp",
+                             [l, h](float gv, float xv) { return (xv >= l && xv <= h) ? gv : 0.0f; }));
+  }
+  void release() override { x.reset(); }
+};
+
+struct AddScalarNode final : Node {
+  const char* name() const override { return "add_scalar"; }
+  void backward(const Tensor& g) override { accumulate(0, g); }
+};
+
+// ---------------------------------------------------------------------------------------------
+// Binary ops with broadcasting.
+
+struct AddNode final : Node {
+  float sign_b = 1.0f;  // add: +1, sub: -1
+  const char* name() const override { return sign_b > 0 ? "add" : "sub"; }
+  void backward(const Tensor& g) override {
+    if (needs_grad(0)) accumulate(0, sum_to(g, inputs_[0].shape));
+    if (needs_grad(1)) accumulate(1, sum_to(sign_b > 0 ? g : neg(g), inputs_[1].shape));
+  }
+};
+
+struct MulNode final : Node {
+  Saved a, b;  // each saved only if the other input needs grad
+  const char* name() const override { return "mul"; }
+  void backward(const Tensor& g) override {
+    if (needs_grad(0)) accumulate(0, sum_to(mul(g, b.get("mul")), inputs_[0].shape));
+    if (needs_grad(1)) accumulate(1, sum_to(mul(g, a.get("mul")), inputs_[1].shape));
+  }
+  void release() override {
+    a.reset();
+    b.reset();
+  }
+};
+
+struct DivNode final : Node {
+  Saved b, y;  // y = a / b: d/da = 1/b, d/db = -y/b
+  const char* name() const override { return "div"; }
+  void backward(const Tensor& g) override {
+    const Tensor& bb = b.get("div");
+    if (needs_grad(0)) accumulate(0, sum_to(div(g, bb), inputs_[0].shape));
+    if (needs_grad(1)) {
+      const Tensor gy = map_binary(g, y.get("div"), g.shape(), "div", [](float gv, float yv) { return -gv * yv; });
+      accumulate(1, sum_to(div(gy, bb), inputs_[1].shape));
+    }
+  }
+  void release() override {
+    b.reset();
+    y.reset();
+  }
+};
+
+struct PowNode final : Node {
+  Saved a, b, y;
+  const char* name() const override { return "pow"; }
+  void backward(const Tensor& g) override {
+    const Tensor &aa = a.get("pow"), &bb = b.get("pow");
+    const Shape& s = g.shape();
+    if (needs_grad(0)) {  // b a^(b-1)
+      const Tensor d = map_binary(aa, bb, s, "pow",
+                                  [](float av, float bv) { return bv == 0.0f ? 0.0f : bv * std::pow(av, bv - 1.0f); });
+      accumulate(0, sum_to(mul(g, d), inputs_[0].shape));
+    }
+    if (needs_grad(1)) {  // a^b ln a, taken as 0 where a == 0 and b >= 0 (as PyTorch)
+      const Tensor d = map_ternary(aa, bb, y.get("pow"), s, "pow", [](float av, float bv, float yv) {
+        return (av == 0.0f && bv >= 0.0f) ? 0.0f : yv * std::log(av);
+      });
+      accumulate(1, sum_to(mul(g, d), inputs_[1].shape));
+    }
+  }
+  void release() override {
+    a.reset();
+    b.reset();
+    y.reset();
+  }
+};
+
+// maximum/minimum: the gradient goes to the selected input; ties split it in half (PyTorch).
+struct MinMaxNode final : Node {
+  Saved a, b;
+  bool is_max = true;
+  const char* name() const override { return is_max ? "maximum" : "minimum"; }
+  void backward(const Tensor& g) override {
+    const Tensor &aa = a.get(name()), &bb = b.get(name());
+    const bool mx = is_max;
+    auto share = [mx](float gv, float av, float bv) {
+      if (av == bv) return 0.5f * gv;
+      return ((av > bv) == mx) ? gv : 0.0f;
+    };
+    if (needs_grad(0)) accumulate(0, sum_to(map_ternary(g, aa, bb, g.shape(), name(), share), inputs_[0].shape));
+    if (needs_grad(1)) accumulate(1, sum_to(map_ternary(g, bb, aa, g.shape(), name(), share), inputs_[1].shape));
+  }
+  void release() override {
+    a.reset();
+    b.reset();
+  }
+};
+
+struct WhereNode final : Node {
+  Saved cond;
+  const char* name() const override { return "where"; }
+  void backward(const Tensor& g) override {
+    const Tensor& c = cond.get("where");
+    if (needs_grad(1))
+      accumulate(1, sum_to(map_binary(c, g, g.shape(), "where", [](float cv, float gv) { return cv != 0.0f ? gv : 0.0f; }),
+                           inputs_[1].shape));
+    if (needs_grad(2))
+      accumulate(2, sum_to(map_binary(c, g, g.shape(), "where", [](float cv, float gv) { return cv != 0.0f ? 0.0f : gv; }),
+                           inputs_[2].shape));
+  }
+  void release() override { cond.reset(); }
+};
+
+}  // namespace
+
+// ---- unary ----
+
+Tensor neg(const Tensor& x) {
+  check_defined(x, "neg");
+  auto node = make_node<NegNode>({&x});
+  Tensor y = map_unary(x, [](float v) { return -v; });
+  attach(y, node);
+  return y;
+}
+
+Tensor exp(const Tensor& x) {
+  return pointwise<DExp>(x, "exp", true, 0, [](float v) { return std::exp(v); });
+}
+Tensor log(const Tensor& x) {
+  return pointwise<DLog>(x, "log", false, 0, [](float v) { return std::log(v); });
+}
+Tensor sqrt(const Tensor& x) {
+  return pointwise<DSqrt>(x, "sqrt", true, 0, [](float v) { return std::sqrt(v); });
+}
+Tensor rsqrt(const Tensor& x) {
+  return pointwise<DRsqrt>(x, "rsqrt", true, 0, [](float v) { return 1.0f / std::sqrt(v); });
+}
+Tensor abs(const Tensor& x) {
+  return pointwise<DAbs>(x, "abs", false, 0, [](float v) { return std::fabs(v); });
+}
+Tensor square(const Tensor& x) {
+  return pointwise<DSquare>(x, "square", false, 0, [](float v) { return v * v; });
+}
+Tensor sin(const Tensor& x) {
+  return pointwise<DSin>(x, "sin", false, 0, [](float v) { return std::sin(v); });
+}
+Tensor cos(const Tensor& x) {
+  return pointwise<DCos>(x, "cos", false, 0, [](float v) { return std::cos(v); });
+}
+Tensor tanh(const Tensor& x) {
+  return pointwise<DTanh>(x, "tanh", true, 0, [](float v) { return std::tanh(v); });
+}
+Tensor sigmoid(const Tensor& x) {
+  return pointwise<DSigmoid>(x, "sigmoid", true, 0, [](float v) { return 1.0f / (1.0f + std::exp(-v)); });
+}
+Tensor relu(const Tensor& x) {
+  return pointwise<DRelu>(x, "relu", false, 0, [](float v) { return v > 0 ? v : 0.0f; });
+}
+Tensor gelu(const Tensor& x) {
+  return pointwise<DGelu>(x, "gelu", false, 0, [](float v) { return 0.5f * v * (1.0f + std::erf(v * kInvSqrt2)); });
+}
+Tensor silu(const Tensor& x) {
+  return pointwise<DSilu>(x, "silu", false, 0, [](float v) { return v / (1.0f + std::exp(-v)); });
+}
+
+Tensor pow(const Tensor& a, float p) {
+  return pointwise<DPowScalar>(a, "pow_scalar", false, p, [p](float v) { return std::pow(v, p); });
+}
+
+Tensor mul(const Tensor& a, float s) {
+  return pointwise<DScale>(a, "mul_scalar", false, s, [s](float v) { return v * s; });
+}
+
+Tensor add(const Tensor& a, float s) {
+  check_defined(a, "add_scalar");
+  auto node = make_node<AddScalarNode>({&a});
+  Tensor y = map_unary(a, [s](float v) { return v + s; });
+  attach(y, node);
+  return y;
+}
+
+Tensor rsub(float s, const Tensor& a) { return add(neg(a), s); }
+
+Tensor rdiv(float s, const Tensor& a) {
+  return pointwise<DRdiv>(a, "rdiv", false, s, [s](float v) { return s / v; });
+}
+
+Tensor clamp(const Tensor& a, float lo, float hi) {
+  check_defined(a, "clamp");
+  M23_CHECK(lo <= hi, "clamp: lo {} > hi {}", lo, hi);
+  auto node = make_node<ClampNode>({&a});
+  Tensor y = map_unary(a, [lo, hi](float v) { return v < lo ? lo : (v > hi ? hi : v); });
+  if (node) {
+    node->x = a;
+    node->lo = lo;
+    node->hi = hi;
+    attach(y, node);
+  }
+  return y;
+}
+
+// ---- binary ----
+
+namespace {
+Shape bshape(const Tensor& a, const Tensor& b, const char* op) {
+  check_defined(a, op);
+  check_defined(b, op);
+  return broadcast_shapes(a.shape(), b.shape(), op);
+}
+}  // namespace
+
+Tensor add(const Tensor& a, const Tensor& b) {
+  const Shape s = bshape(a, b, "add");
+  auto node = make_node<AddNode>({&a, &b});
+  Tensor y = map_binary(a, b, s, "add", [](float x, float z) { return x + z; });
+  attach(y, node);
+  return y;
+}
+
+Tensor sub(const Tensor& a, const Tensor& b) {
+  const Shape s = bshape(a, b, "sub");
+  auto node = make_node<AddNode>({&a, &b});
+  Tensor y = map_binary(a, b, s, "sub", [](float x, float z) { return x - z; });
+  if (node) {
+    node->sign_b = -1.0f;
+    attach(y, node);
+  }
+  return y;
+}
+
+Tensor mul(const Tensor& a, const Tensor& b) {
+  const Shape s = bshape(a, b, "mul");
+  auto node = make_node<MulNode>({&a, &b});
+  Tensor y = map_binary(a, b, s, "mul", [](float x, float z) { return x * z; });
+  if (node) {
+    if (node->needs_grad(1)) node->a = a;
+    if (node->needs_grad(0)) node->b = b;
+    attach(y, node);
+  }
+  return y;
+}
+
+Tensor div(const Tensor& a, const Tensor& b) {
+  const Shape s = bshape(a, b, "div");
+  auto node = make_node<DivNode>({&a, &b});
+  Tensor y = map_binary(a, b, s, "div", [](float x, float z) { return x / z; });
+  if (node) {
+    node->b = b;
+    if (node->needs_grad(1)) node->y = y;
+    attach(y, node);
+  }
+  return y;
+}
+
+Tensor pow(const Tensor& a, const Tensor& b) {
+  const Shape s = bshape(a, b, "pow");
+  auto node = make_node<PowNode>({&a, &b});
+  Tensor y = map_binary(a, b, s, "pow", [](float x, float z) { return std::pow(x, z); });
+  if (node) {
+    node->a = a;
+    node->b = b;
+    if (node->needs_grad(1)) node->y = y;
+    attach(y, node);
+  }
+  return y;
+}
+
+namespace {
+Tensor min_max(const Tensor& a, const Tensor& b, bool is_max) {
+  const char* op = is_max ? "maximum" : "minimum";
+  const Shape s = bshape(a, b, op);
+  auto node = make_node<MinMaxNode>({&a, &b});
+  Tensor y = is_max ? map_binary(a, b, s, op, [](float x, float z) { return x > z ? x : z; })
+                    : map_binary(a, b, s, op, [](float x, float z) { return x < z ? x : z; });
+  if (node) {
+    node->a = a;
+    node->b = b;
+    node->is_max = is_max;
+    attach(y, node);
+  }
+  return y;
+}
+}  // namespace
+
+Tensor maximum(const Tensor& a, const Tensor& b) { return min_max(a, b, true); }
+Tensor minimum(const Tensor& a, const Tensor& b) { return min_max(a, b, false); }
+
+// ---- comparisons (no gradient) ----
+
+Tensor eq(const Tensor& a, const Tensor& b) {
+  return map_binary(a, b, bshape(a, b, "eq"), "eq", [](float x, float z) { return x == z ? 1.0f : 0.0f; });
+}
+Tensor lt(const Tensor& a, const Tensor& b) {
+  return map_binary(a, b, bshape(a, b, "lt"), "lt", [](float x, float z) { return x < z ? 1.0f : 0.0f; });
+}
+Tensor gt(const Tensor& a, const Tensor& b) {
+  return map_binary(a, b, bshape(a, b, "gt"), "gt", [](float x, float z) { return x > z ? 1.0f : 0.0f; });
+}
+Tensor lt(const Tensor& a, float s) {
+  check_defined(a, "lt");
+  return map_unary(a, [s](float x) { return x < s ? 1.0f : 0.0f; });
+}
+Tensor gt(const Tensor& a, float s) {
+  check_defined(a, "gt");
+  return map_unary(a, [s](float x) { return x > s ? 1.0f : 0.0f; });
+}
+
+// ---- selection ----
+
+Tensor where(const Tensor& cond, const Tensor& a, const Tensor& b) {
+  check_defined(cond, "where");
+  const Shape s = broadcast_shapes(cond.shape(), bshape(a, b, "where"), "where");
+  auto node = make_node<WhereNode>({&cond, &a, &b});
+  Tensor y = map_ternary(cond, a, b, s, "where", [](float c, float x, float z) { return c != 0.0f ? x : z; });
+  if (node) {
+    node->inputs_[0] = Edge{};  // the condition gets no gradient
+    node->cond = cond;
+    attach(y, node);
+  }
+  return y;
+}
+
+Tensor masked_fill(const Tensor& x, const Tensor& mask, float value) {
+  check_defined(x, "masked_fill");
+  check_defined(mask, "masked_fill");
+  const Shape s = broadcast_shapes(x.shape(), mask.shape(), "masked_fill");
+  M23_CHECK(s == x.shape(), "masked_fill: mask of shape {} does not broadcast to the input's shape {}", mask.shape(),
+            x.shape());
+  return where(mask, Tensor::scalar(value), x);
+}
+
+}  // namespace m23

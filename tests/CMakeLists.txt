@@ -1,0 +1,20 @@
+# One doctest executable per area, each registered with CTest. Tests that need ../shared/data
+# find it through M23_SHARED_DATA (set here) and report "skipped" when it is absent.
+set(M23_SHARED_DIR "${PROJECT_SOURCE_DIR}/../shared" CACHE PATH "The team's shared folder (data, peer); optional")
+
+add_library(m23_test_main STATIC test_main.cpp gradcheck.cpp)
+target_link_libraries(m23_test_main PUBLIC m23_tensor doctest::doctest)
+target_compile_definitions(m23_test_main PUBLIC
+  M23_FIXTURES_DIR="${CMAKE_CURRENT_SOURCE_DIR}/fixtures"
+  M23_SHARED_DIR="${M23_SHARED_DIR}")
+
+function(m23_add_test name)
+  add_executable(${name} ${ARGN})
+  target_link_libraries(${name} PRIVATE m23_test_main m23_options)
+  add_test(NAME ${name} COMMAND ${name})
+  set_tests_properties(${name} PROPERTIES TIMEOUT 600)
+endfunction()
+
+# m23_add_test(test_NAME test_NAME.cpp ...) lines, one per area:
+m23_add_test(test_grad test_grad.cpp)
+m23_add_test(test_tensor test_tensor.cpp)
