@@ -18,3 +18,4 @@ endfunction()
 # m23_add_test(test_NAME test_NAME.cpp ...) lines, one per area:
 m23_add_test(test_grad test_grad.cpp)
 m23_add_test(test_tensor test_tensor.cpp)
+m23_add_test(test_torch_parity test_torch_parity.cpp)
