@@ -11,6 +11,7 @@ add_library(m23_tensor STATIC
   ops_matmul.cpp
   ops_nn.cpp
   ops_shape.cpp
+  io_common.cpp
   io_npy.cpp
   io_safetensors.cpp)
 add_subdirectory(kernels)
