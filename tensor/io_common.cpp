@@ -80,24 +80,36 @@ class Fd {
 
 size_t dtype_size(DType dtype) {
   switch (dtype) {
-    case DType::F32: return 4;
-    case DType::F64: return 8;
-    case DType::I32: return 4;
-    case DType::I64: return 8;
-    case DType::U8: return 1;
-    case DType::Bool: return 1;
+    case DType::F32:
+      return 4;
+    case DType::F64:
+      return 8;
+    case DType::I32:
+      return 4;
+    case DType::I64:
+      return 8;
+    case DType::U8:
+      return 1;
+    case DType::Bool:
+      return 1;
   }
   throw Error(fmt::format("dtype_size: invalid dtype {}", static_cast<int>(dtype)));
 }
 
 const char* dtype_name(DType dtype) {
   switch (dtype) {
-    case DType::F32: return "float32";
-    case DType::F64: return "float64";
-    case DType::I32: return "int32";
-    case DType::I64: return "int64";
-    case DType::U8: return "uint8";
-    case DType::Bool: return "bool";
+    case DType::F32:
+      return "float32";
+    case DType::F64:
+      return "float64";
+    case DType::I32:
+      return "int32";
+    case DType::I64:
+      return "int64";
+    case DType::U8:
+      return "uint8";
+    case DType::Bool:
+      return "bool";
   }
   return "invalid";
 }
@@ -225,8 +237,8 @@ FileBytes::FileBytes(const std::filesystem::path& path, std::string_view op) {
   // MAP_POPULATE reads the whole file in one go instead of faulting page by page.
   void* m = ::mmap(nullptr, size_, PROT_READ, MAP_PRIVATE | MAP_POPULATE, fd.get(), 0);
   if (m == MAP_FAILED)
-    throw Error(fmt::format("{}: {}: cannot map {} bytes: {}", op, path.string(), size_,
-                            errno_message(errno)));
+    throw Error(
+        fmt::format("{}: {}: cannot map {} bytes: {}", op, path.string(), size_, errno_message(errno)));
   map_ = m;
   data_ = static_cast<const uint8_t*>(m);
 }
@@ -245,8 +257,8 @@ void write_file_atomic(const std::filesystem::path& path, std::string_view op,
 
   Fd fd(::open(tmp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666));
   if (fd.get() < 0)
-    throw Error(fmt::format("{}: cannot create temporary file {}: {}", where, tmp.string(),
-                            errno_message(errno)));
+    throw Error(
+        fmt::format("{}: cannot create temporary file {}: {}", where, tmp.string(), errno_message(errno)));
 
   class Sink : public FileSink {
    public:

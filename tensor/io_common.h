@@ -31,13 +31,21 @@ const char* dtype_name(DType dtype);
 
 template <class T>
 constexpr DType dtype_of() {
-  if constexpr (std::is_same_v<T, float>) return DType::F32;
-  else if constexpr (std::is_same_v<T, double>) return DType::F64;
-  else if constexpr (std::is_same_v<T, int32_t>) return DType::I32;
-  else if constexpr (std::is_same_v<T, int64_t>) return DType::I64;
-  else if constexpr (std::is_same_v<T, uint8_t>) return DType::U8;
-  else if constexpr (std::is_same_v<T, bool>) return DType::Bool;
-  else static_assert(!sizeof(T*), "HostArray: element type must be float, double, int32_t, int64_t, uint8_t or bool");
+  if constexpr (std::is_same_v<T, float>)
+    return DType::F32;
+  else if constexpr (std::is_same_v<T, double>)
+    return DType::F64;
+  else if constexpr (std::is_same_v<T, int32_t>)
+    return DType::I32;
+  else if constexpr (std::is_same_v<T, int64_t>)
+    return DType::I64;
+  else if constexpr (std::is_same_v<T, uint8_t>)
+    return DType::U8;
+  else if constexpr (std::is_same_v<T, bool>)
+    return DType::Bool;
+  else
+    static_assert(!sizeof(T*),
+                  "HostArray: element type must be float, double, int32_t, int64_t, uint8_t or bool");
 }
 
 // A typed host array. `bytes` holds shape.numel() * dtype_size(dtype) bytes in C order,
@@ -77,8 +85,7 @@ HostArray HostArray::from_values(const Shape& shape, const std::vector<T>& value
   constexpr DType dt = dtype_of<T>();
   HostArray a = zeros(dt, shape);
   M23_CHECK(static_cast<int64_t>(values.size()) == a.numel(),
-            "HostArray::from_values: {} values for shape {} ({} elements)", values.size(), shape,
-            a.numel());
+            "HostArray::from_values: {} values for shape {} ({} elements)", values.size(), shape, a.numel());
   if constexpr (std::is_same_v<T, bool>) {
     // std::vector<bool> is bit-packed, so it has no data() to copy from.
     for (size_t i = 0; i < values.size(); ++i) a.bytes[i] = values[i] ? 1 : 0;

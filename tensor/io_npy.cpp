@@ -11,9 +11,9 @@ namespace {
 
 constexpr char kMagic[] = "\x93NUMPY";
 constexpr size_t kMagicLen = 6;
-constexpr size_t kAlign = 64;           // numpy's ARRAY_ALIGN
-constexpr size_t kGrowthDigits = 21;    // numpy's GROWTH_AXIS_MAX_DIGITS (numpy >= 1.23)
-constexpr int kMaxNesting = 16;         // tuples in a valid header nest at most 1 deep
+constexpr size_t kAlign = 64;         // numpy's ARRAY_ALIGN
+constexpr size_t kGrowthDigits = 21;  // numpy's GROWTH_AXIS_MAX_DIGITS (numpy >= 1.23)
+constexpr int kMaxNesting = 16;       // tuples in a valid header nest at most 1 deep
 
 // ---------------------------------------------------------------------------------------------
 // The header is a Python literal dict, e.g. "{'descr': '<f4', 'fortran_order': False,
@@ -34,10 +34,14 @@ std::string quote(std::string_view s);
 
 std::string repr(const PyValue& v) {
   switch (v.kind) {
-    case PyValue::Str: return quote(v.text);
-    case PyValue::Tuple: return "(a tuple)";
-    case PyValue::List: return "(a list)";
-    default: return v.text;
+    case PyValue::Str:
+      return quote(v.text);
+    case PyValue::Tuple:
+      return "(a tuple)";
+    case PyValue::List:
+      return "(a list)";
+    default:
+      return v.text;
   }
 }
 
@@ -45,9 +49,12 @@ std::string quote(std::string_view s) {
   std::string out = "\"";
   for (size_t k = 0; k < s.size() && k < 200; ++k) {
     const auto c = static_cast<unsigned char>(s[k]);
-    if (c == '\n') out += "\\n";
-    else if (c < 0x20 || c >= 0x7f) out += fmt::format("\\x{:02x}", c);
-    else out += static_cast<char>(c);
+    if (c == '\n')
+      out += "\\n";
+    else if (c < 0x20 || c >= 0x7f)
+      out += fmt::format("\\x{:02x}", c);
+    else
+      out += static_cast<char>(c);
   }
   if (s.size() > 200) out += "...";
   return out + "\"";
@@ -88,8 +95,8 @@ class HeaderParser {
 
  private:
   [[noreturn]] void fail(std::string_view what) const {
-    throw Error(fmt::format("{}: header is not a valid numpy header dict: {} at offset {} of {}", ctx_,
-                            what, pos_, quote(s_)));
+    throw Error(fmt::format("{}: header is not a valid numpy header dict: {} at offset {} of {}", ctx_, what,
+                            pos_, quote(s_)));
   }
   char peek() const { return pos_ < s_.size() ? s_[pos_] : '\0'; }
   void expect(char c) {
@@ -183,7 +190,8 @@ class HeaderParser {
     for (char ch : tok) {
       if (ch < '0' || ch > '9') return false;
       // Accumulate negatively: -2^63 is representable, +2^63 is not.
-      overflow = overflow || __builtin_mul_overflow(acc, 10, &acc) || __builtin_sub_overflow(acc, ch - '0', &acc);
+      overflow =
+          overflow || __builtin_mul_overflow(acc, 10, &acc) || __builtin_sub_overflow(acc, ch - '0', &acc);
     }
     if (!overflow && !neg) overflow = __builtin_mul_overflow(acc, -1, &acc);
     if (!overflow) out = acc;
@@ -256,10 +264,14 @@ NpyLayout parse_npy(std::span<const uint8_t> buf, const std::string& ctx) {
   const PyValue* fortran = nullptr;
   const PyValue* shape = nullptr;
   for (const auto& [key, value] : dict) {
-    if (key == "descr") descr = &value;
-    else if (key == "fortran_order") fortran = &value;
-    else if (key == "shape") shape = &value;
-    else throw Error(fmt::format("{}: header has unexpected key '{}' in {}", ctx, key, quote(header)));
+    if (key == "descr")
+      descr = &value;
+    else if (key == "fortran_order")
+      fortran = &value;
+    else if (key == "shape")
+      shape = &value;
+    else
+      throw Error(fmt::format("{}: header has unexpected key '{}' in {}", ctx, key, quote(header)));
   }
   for (auto [p, name] : {std::pair{descr, "descr"}, {fortran, "fortran_order"}, {shape, "shape"}})
     M23_CHECK(p, "{}: header has no '{}' key: {}", ctx, name, quote(header));
@@ -285,8 +297,9 @@ NpyLayout parse_npy(std::span<const uint8_t> buf, const std::string& ctx) {
 
   const uint64_t need = io_detail::checked_nbytes(sh, dtype_size(dtype), ctx);
   const size_t have = buf.size() - prefix - hlen;
-  M23_CHECK(have >= need, "{}: truncated data: shape {} of {} needs {} bytes, the file has {} after the header",
-            ctx, sh, descr->text, need, have);
+  M23_CHECK(have >= need,
+            "{}: truncated data: shape {} of {} needs {} bytes, the file has {} after the header", ctx, sh,
+            descr->text, need, have);
   M23_CHECK(have == need,
             "{}: {} trailing bytes after the data (shape {} of {} needs {} bytes, the file has {})", ctx,
             have - need, sh, descr->text, need, have);

@@ -101,18 +101,18 @@ Entry parse_entry(const std::string& name, const Json& v, uint64_t data_size, co
   M23_CHECK(dt.is_string(), "{}: {}: dtype must be a string, got {}", ctx, t, dt.dump());
   const auto* info = std::find_if(std::begin(kDTypes), std::end(kDTypes),
                                   [&](const DTypeInfo& i) { return dt.get<std::string>() == i.name; });
-  M23_CHECK(info != std::end(kDTypes), "{}: {}: unsupported dtype {} (supported: F32 F64 I32 I64 U8 BOOL F16 BF16)",
-            ctx, t, dt.dump());
+  M23_CHECK(info != std::end(kDTypes),
+            "{}: {}: unsupported dtype {} (supported: F32 F64 I32 I64 U8 BOOL F16 BF16)", ctx, t, dt.dump());
   e.dtype = info->file;
 
   const Json& sh = v["shape"];
   M23_CHECK(sh.is_array(), "{}: {}: shape must be an array, got {}", ctx, t, sh.dump());
-  M23_CHECK(sh.size() <= static_cast<size_t>(kMaxDims), "{}: {}: shape {} has {} dims, at most {} are supported",
-            ctx, t, sh.dump(), sh.size(), kMaxDims);
+  M23_CHECK(sh.size() <= static_cast<size_t>(kMaxDims),
+            "{}: {}: shape {} has {} dims, at most {} are supported", ctx, t, sh.dump(), sh.size(), kMaxDims);
   for (const Json& d : sh) {
     const uint64_t x = json_uint(d, ctx, t + " shape entry");
-    M23_CHECK(x <= static_cast<uint64_t>(std::numeric_limits<int64_t>::max()), "{}: {}: shape entry {} is too large",
-              ctx, t, x);
+    M23_CHECK(x <= static_cast<uint64_t>(std::numeric_limits<int64_t>::max()),
+              "{}: {}: shape entry {} is too large", ctx, t, x);
     e.shape.push_back(static_cast<int64_t>(x));
   }
 
@@ -122,21 +122,24 @@ Entry parse_entry(const std::string& name, const Json& v, uint64_t data_size, co
   e.begin = json_uint(off[0], ctx, t + " data_offsets begin");
   e.end = json_uint(off[1], ctx, t + " data_offsets end");
   M23_CHECK(e.begin <= e.end, "{}: {}: data_offsets [{}, {}] have begin > end", ctx, t, e.begin, e.end);
-  M23_CHECK(e.end <= data_size, "{}: {}: data_offsets [{}, {}] lie outside the data section ({} bytes)", ctx, t,
-            e.begin, e.end, data_size);
+  M23_CHECK(e.end <= data_size, "{}: {}: data_offsets [{}, {}] lie outside the data section ({} bytes)", ctx,
+            t, e.begin, e.end, data_size);
   const uint64_t need = io_detail::checked_nbytes(e.shape, info->size, ctx + ": " + t);
-  M23_CHECK(e.end - e.begin == need, "{}: {}: dtype {} and shape {} need {} bytes, but data_offsets [{}, {}] span {}",
-            ctx, t, info->name, e.shape, need, e.begin, e.end, e.end - e.begin);
+  M23_CHECK(e.end - e.begin == need,
+            "{}: {}: dtype {} and shape {} need {} bytes, but data_offsets [{}, {}] span {}", ctx, t,
+            info->name, e.shape, need, e.begin, e.end, e.end - e.begin);
   return e;
 }
 
 Parsed parse(std::span<const uint8_t> buf, const std::string& ctx) {
-  M23_CHECK(buf.size() >= 8, "{}: file is {} bytes, too short for a safetensors file (8-byte header length first)",
-            ctx, buf.size());
+  M23_CHECK(buf.size() >= 8,
+            "{}: file is {} bytes, too short for a safetensors file (8-byte header length first)", ctx,
+            buf.size());
   uint64_t n = 0;
   std::memcpy(&n, buf.data(), 8);  // little-endian host (see io_common.cpp)
-  M23_CHECK(n <= kMaxHeaderBytes, "{}: header length {} is implausibly large (limit {}); not a safetensors file?", ctx,
-            n, kMaxHeaderBytes);
+  M23_CHECK(n <= kMaxHeaderBytes,
+            "{}: header length {} is implausibly large (limit {}); not a safetensors file?", ctx, n,
+            kMaxHeaderBytes);
   M23_CHECK(n <= buf.size() - 8, "{}: header length {} runs past the end of the file ({} bytes)", ctx, n,
             buf.size());
   const auto* hp = reinterpret_cast<const char*>(buf.data() + 8);
@@ -172,7 +175,8 @@ Parsed parse(std::span<const uint8_t> buf, const std::string& ctx) {
     if (name == "__metadata__") {
       M23_CHECK(v.is_object(), "{}: __metadata__ must be an object of strings, got {}", ctx, v.dump());
       for (const auto& [k, s] : v.items()) {
-        M23_CHECK(s.is_string(), "{}: __metadata__ value of \"{}\" must be a string, got {}", ctx, k, s.dump());
+        M23_CHECK(s.is_string(), "{}: __metadata__ value of \"{}\" must be a string, got {}", ctx, k,
+                  s.dump());
         p.metadata.emplace(k, s.get<std::string>());
       }
     } else {
@@ -184,20 +188,22 @@ Parsed parse(std::span<const uint8_t> buf, const std::string& ctx) {
   // sorted by offset, each begins where the previous ended, and the last ends at the file's end.
   std::vector<const Entry*> order;
   for (const Entry& e : p.entries) order.push_back(&e);
-  std::sort(order.begin(), order.end(),
-            [](const Entry* a, const Entry* b) { return std::pair(a->begin, a->end) < std::pair(b->begin, b->end); });
+  std::sort(order.begin(), order.end(), [](const Entry* a, const Entry* b) {
+    return std::pair(a->begin, a->end) < std::pair(b->begin, b->end);
+  });
   uint64_t pos = 0;
   const Entry* prev = nullptr;
   for (const Entry* e : order) {
-    M23_CHECK(e->begin >= pos, "{}: tensors '{}' [{}, {}) and '{}' [{}, {}) overlap", ctx, prev ? prev->name : "",
-              prev ? prev->begin : 0, pos, e->name, e->begin, e->end);
-    M23_CHECK(e->begin == pos, "{}: bytes [{}, {}) of the data section belong to no tensor (hole before '{}')", ctx,
-              pos, e->begin, e->name);
+    M23_CHECK(e->begin >= pos, "{}: tensors '{}' [{}, {}) and '{}' [{}, {}) overlap", ctx,
+              prev ? prev->name : "", prev ? prev->begin : 0, pos, e->name, e->begin, e->end);
+    M23_CHECK(e->begin == pos,
+              "{}: bytes [{}, {}) of the data section belong to no tensor (hole before '{}')", ctx, pos,
+              e->begin, e->name);
     pos = e->end;
     prev = e;
   }
-  M23_CHECK(pos == p.data_size, "{}: bytes [{}, {}) at the end of the data section belong to no tensor", ctx, pos,
-            p.data_size);
+  M23_CHECK(pos == p.data_size, "{}: bytes [{}, {}) at the end of the data section belong to no tensor", ctx,
+            pos, p.data_size);
   return p;
 }
 

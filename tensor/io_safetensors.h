@@ -27,7 +27,7 @@
 namespace m23 {
 
 struct SafeTensorsFile {
-  std::map<std::string, std::string> metadata;              // "__metadata__"
+  std::map<std::string, std::string> metadata;             // "__metadata__"
   std::vector<std::pair<std::string, HostArray>> tensors;  // header order when read
 
   const HostArray* find(std::string_view name) const;  // null if absent
