@@ -15,6 +15,10 @@
 #include "tensor/tensor.h"
 #include "tensor/threads.h"
 
+// Inlines the elementwise functor into the row loop so that it vectorises (GCC otherwise keeps a
+// large functor, such as GELU's derivative, as a call per element).
+#define M23_FLATTEN __attribute__((flatten))
+
 namespace m23::iter {
 
 inline constexpr int64_t kParallelGrain = 1 << 15;  // elements below which a loop stays serial
@@ -86,7 +90,7 @@ Tensor map_unary(const Tensor& a, F f) {
   const Strides s = a.strides();
   const Layout L = coalesce(a.shape(), contiguous_strides(a.shape()), &s, 1);
   for_each_row<1>(L, out.data(), {a.data()}, [&](float* o, const std::array<const float*, 1>& p,
-                                                   const std::array<int64_t, 1>& st, int64_t n) {
+                                                   const std::array<int64_t, 1>& st, int64_t n) M23_FLATTEN {
     const float* x = p[0];
     if (st[0] == 1) {
 #pragma omp simd
@@ -105,7 +109,8 @@ Tensor map_binary(const Tensor& a, const Tensor& b, const Shape& shape, const ch
   const Strides s[2] = {broadcast_strides(a, shape, op), broadcast_strides(b, shape, op)};
   const Layout L = coalesce(shape, contiguous_strides(shape), s, 2);
   for_each_row<2>(L, out.data(), {a.data(), b.data()},
-                  [&](float* o, const std::array<const float*, 2>& p, const std::array<int64_t, 2>& st, int64_t n) {
+                  [&](float* o, const std::array<const float*, 2>& p, const std::array<int64_t, 2>& st,
+                      int64_t n) M23_FLATTEN {
                     const float *x = p[0], *y = p[1];
                     if (st[0] == 1 && st[1] == 1) {
 #pragma omp simd
@@ -133,7 +138,8 @@ Tensor map_ternary(const Tensor& a, const Tensor& b, const Tensor& c, const Shap
                         broadcast_strides(c, shape, op)};
   const Layout L = coalesce(shape, contiguous_strides(shape), s, 3);
   for_each_row<3>(L, out.data(), {a.data(), b.data(), c.data()},
-                  [&](float* o, const std::array<const float*, 3>& p, const std::array<int64_t, 3>& st, int64_t n) {
+                  [&](float* o, const std::array<const float*, 3>& p, const std::array<int64_t, 3>& st,
+                      int64_t n) M23_FLATTEN {
                     if (st[0] == 1 && st[1] == 1 && st[2] == 1) {
 #pragma omp simd
                       for (int64_t i = 0; i < n; ++i) o[i] = f(p[0][i], p[1][i], p[2][i]);

@@ -4,6 +4,7 @@
 
 #include "tensor/autograd.h"
 #include "tensor/iter.h"
+#include "tensor/kernels/vmath.h"
 #include "tensor/ops.h"
 
 namespace m23 {
@@ -53,36 +54,29 @@ Tensor pointwise(const Tensor& x, const char* op, bool save_output, float p, Fwd
   return y;
 }
 
-constexpr float kInvSqrt2 = 0.70710678118654752f;
-constexpr float kInvSqrt2Pi = 0.39894228040143268f;
-
-struct DExp { static float d(float y, float) { return y; } };                  // saves y
-struct DLog { static float d(float x, float) { return 1.0f / x; } };           // saves x
-struct DSqrt { static float d(float y, float) { return 0.5f / y; } };          // saves y
-struct DRsqrt { static float d(float y, float) { return -0.5f * y * y * y; } };  // saves y
-struct DAbs { static float d(float x, float) { return x > 0 ? 1.0f : (x < 0 ? -1.0f : 0.0f); } };
-struct DSquare { static float d(float x, float) { return 2.0f * x; } };
-struct DSin { static float d(float x, float) { return std::cos(x); } };
-struct DCos { static float d(float x, float) { return -std::sin(x); } };
-struct DTanh { static float d(float y, float) { return 1.0f - y * y; } };        // saves y
-struct DSigmoid { static float d(float y, float) { return y * (1.0f - y); } };  // saves y
-struct DRelu { static float d(float x, float) { return x > 0 ? 1.0f : 0.0f; } };
-struct DGelu {  // d/dx x*Phi(x) = Phi(x) + x*phi(x)
-  static float d(float x, float) {
-    return 0.5f * (1.0f + std::erf(x * kInvSqrt2)) + x * kInvSqrt2Pi * std::exp(-0.5f * x * x);
-  }
-};
+struct DExp { [[gnu::always_inline]] static float d(float y, float) { return y; } };                  // saves y
+struct DLog { [[gnu::always_inline]] static float d(float x, float) { return 1.0f / x; } };           // saves x
+struct DSqrt { [[gnu::always_inline]] static float d(float y, float) { return 0.5f / y; } };          // saves y
+struct DRsqrt { [[gnu::always_inline]] static float d(float y, float) { return -0.5f * y * y * y; } };  // saves y
+struct DAbs { [[gnu::always_inline]] static float d(float x, float) { return x > 0 ? 1.0f : (x < 0 ? -1.0f : 0.0f); } };
+struct DSquare { [[gnu::always_inline]] static float d(float x, float) { return 2.0f * x; } };
+struct DSin { [[gnu::always_inline]] static float d(float x, float) { return std::cos(x); } };
+struct DCos { [[gnu::always_inline]] static float d(float x, float) { return -std::sin(x); } };
+struct DTanh { [[gnu::always_inline]] static float d(float y, float) { return 1.0f - y * y; } };        // saves y
+struct DSigmoid { [[gnu::always_inline]] static float d(float y, float) { return y * (1.0f - y); } };  // saves y
+struct DRelu { [[gnu::always_inline]] static float d(float x, float) { return x > 0 ? 1.0f : 0.0f; } };
+struct DGelu { [[gnu::always_inline]] static float d(float x, float) { return vmath::vgelu_grad(x); } };  // Phi(x) + x phi(x)
 struct DSilu {
-  static float d(float x, float) {
-    const float s = 1.0f / (1.0f + std::exp(-x));
+  [[gnu::always_inline]] static float d(float x, float) {
+    const float s = vmath::vsigmoid(x);
     return s * (1.0f + x * (1.0f - s));
   }
 };
 struct DPowScalar {  // d/dx x^p = p x^(p-1)
-  static float d(float x, float p) { return p == 0.0f ? 0.0f : p * std::pow(x, p - 1.0f); }
+  [[gnu::always_inline]] static float d(float x, float p) { return p == 0.0f ? 0.0f : p * std::pow(x, p - 1.0f); }
 };
-struct DScale { static float d(float, float p) { return p; } };
-struct DRdiv { static float d(float x, float s) { return -s / (x * x); } };  // saves x
+struct DScale { [[gnu::always_inline]] static float d(float, float p) { return p; } };
+struct DRdiv { [[gnu::always_inline]] static float d(float x, float s) { return -s / (x * x); } };  // saves x
 
 struct ClampNode final : Node {
   Saved x;
@@ -217,7 +211,7 @@ Tensor neg(const Tensor& x) {
 }
 
 Tensor exp(const Tensor& x) {
-  return pointwise<DExp>(x, "exp", true, 0, [](float v) { return std::exp(v); });
+  return pointwise<DExp>(x, "exp", true, 0, [](float v) { return vmath::vexp(v); });
 }
 Tensor log(const Tensor& x) {
   return pointwise<DLog>(x, "log", false, 0, [](float v) { return std::log(v); });
@@ -241,19 +235,19 @@ Tensor cos(const Tensor& x) {
   return pointwise<DCos>(x, "cos", false, 0, [](float v) { return std::cos(v); });
 }
 Tensor tanh(const Tensor& x) {
-  return pointwise<DTanh>(x, "tanh", true, 0, [](float v) { return std::tanh(v); });
+  return pointwise<DTanh>(x, "tanh", true, 0, [](float v) { return vmath::vtanh(v); });
 }
 Tensor sigmoid(const Tensor& x) {
-  return pointwise<DSigmoid>(x, "sigmoid", true, 0, [](float v) { return 1.0f / (1.0f + std::exp(-v)); });
+  return pointwise<DSigmoid>(x, "sigmoid", true, 0, [](float v) { return vmath::vsigmoid(v); });
 }
 Tensor relu(const Tensor& x) {
   return pointwise<DRelu>(x, "relu", false, 0, [](float v) { return v > 0 ? v : 0.0f; });
 }
 Tensor gelu(const Tensor& x) {
-  return pointwise<DGelu>(x, "gelu", false, 0, [](float v) { return 0.5f * v * (1.0f + std::erf(v * kInvSqrt2)); });
+  return pointwise<DGelu>(x, "gelu", false, 0, [](float v) { return vmath::vgelu(v); });
 }
 Tensor silu(const Tensor& x) {
-  return pointwise<DSilu>(x, "silu", false, 0, [](float v) { return v / (1.0f + std::exp(-v)); });
+  return pointwise<DSilu>(x, "silu", false, 0, [](float v) { return v * vmath::vsigmoid(v); });
 }
 
 Tensor pow(const Tensor& a, float p) {

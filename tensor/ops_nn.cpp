@@ -7,6 +7,7 @@
 
 #include "tensor/autograd.h"
 #include "tensor/iter.h"
+#include "tensor/kernels/vmath.h"
 #include "tensor/ops.h"
 #include "tensor/rng.h"
 #include "tensor/threads.h"
@@ -34,8 +35,9 @@ void softmax_rows(const float* x, float* y, int64_t R, int64_t D, bool log_out) 
       continue;
     }
     float s = 0.0f;
+#pragma omp simd reduction(+ : s)
     for (int64_t i = 0; i < D; ++i) {
-      const float e = std::exp(xr[i] - m);
+      const float e = vmath::vexp(xr[i] - m);
       yr[i] = e;
       s += e;
     }
@@ -68,7 +70,7 @@ struct SoftmaxNode final : Node {
       float s = 0.0f;
       if (lo) {  // dx = g - softmax * sum(g)
         for (int64_t i = 0; i < D; ++i) s += gr[i];
-        for (int64_t i = 0; i < D; ++i) orow[i] = gr[i] - std::exp(yr[i]) * s;
+        for (int64_t i = 0; i < D; ++i) orow[i] = gr[i] - vmath::vexp(yr[i]) * s;
       } else {  // dx = y * (g - sum(g * y))
         for (int64_t i = 0; i < D; ++i) s += gr[i] * yr[i];
         for (int64_t i = 0; i < D; ++i) orow[i] = yr[i] * (gr[i] - s);
