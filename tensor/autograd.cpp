@@ -80,6 +80,20 @@ void accumulate_into(Tensor& buf, Tensor g, bool must_own) {
 }
 }  // namespace
 
+Node::~Node() {
+  std::vector<std::shared_ptr<Node>> orphans;
+  auto adopt = [&orphans](Node& n) {
+    for (Edge& e : n.inputs_)
+      if (e.fn && e.fn.use_count() == 1) orphans.push_back(std::move(e.fn));
+  };
+  adopt(*this);
+  while (!orphans.empty()) {
+    std::shared_ptr<Node> n = std::move(orphans.back());
+    orphans.pop_back();
+    adopt(*n);  // n's only-owned inputs move here; n itself then dies with nothing left to free
+  }
+}
+
 void Node::accumulate(size_t i, Tensor g) {
   if (!needs_grad(i)) return;
   Edge& e = inputs_[i];

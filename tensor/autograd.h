@@ -62,7 +62,11 @@ struct Edge {
 
 class Node {
  public:
-  virtual ~Node() = default;
+  Node() = default;
+  Node(const Node&) = delete;
+  Node& operator=(const Node&) = delete;
+  // Frees the graph below iteratively: a chain of a million nodes must not overflow the stack.
+  virtual ~Node();
   virtual const char* name() const = 0;
   // g = dL/d(output), of the output's shape (any strides). Accumulates into the inputs via
   // accumulate(i, ...), skipping inputs where !needs_grad(i).

@@ -88,8 +88,8 @@ Tensor layer_norm(const Tensor& x, const Tensor& weight, const Tensor& bias, flo
 // from the counter-based generator, so it is the same for a seed whatever the thread count, and is
 // regenerated (not stored) in backward.
 Tensor dropout(const Tensor& x, float p, bool training, Generator& gen);
-// sum(mask * (pred - target)^2) / sum(mask broadcast to pred): the mean over valid entries.
-// mask (0/1, broadcastable to pred) may be undefined (plain MSE). 0 if no entry is valid.
+// The mean of (pred - target)^2 over the valid entries: those where mask (broadcast to pred) is
+// nonzero. mask may be undefined (plain MSE). 0, with zero gradients, if no entry is valid.
 Tensor masked_mse(const Tensor& pred, const Tensor& target, const Tensor& mask = Tensor());
 
 // ---- joining, splitting, indexing (ops_shape.cpp) ----

@@ -134,8 +134,11 @@ void sum_kernel(const float* x, float* out, int64_t A, int64_t R, int64_t B) {
     }
 }
 
-Tensor reduce_sum(const Tensor& x, std::span<const int> dims, bool keepdim, float scale, const char* op,
-                  Shape* keep_shape) {
+// sum (or mean, if is_mean) of x over dims; *keep_shape gets the keepdim output shape and *scale
+// the factor applied (1, or 1/R for a mean over R elements).
+Tensor reduce_sum(const Tensor& x, std::span<const int> dims, bool keepdim, bool is_mean, Shape* keep_shape,
+                  float* scale) {
+  const char* op = is_mean ? "mean" : "sum";
   M23_CHECK(x.defined(), "{}: undefined tensor", op);
   const Plan p = make_plan(x, dims, keepdim, op);
   const Tensor src = arrange(x, p);
@@ -146,9 +149,11 @@ Tensor reduce_sum(const Tensor& x, std::span<const int> dims, bool keepdim, floa
     else
       sum_kernel(src.data(), out.data(), p.A, p.R, p.B);
   }
-  if (scale != 1.0f) {
+  // The mean of nothing is NaN, as in PyTorch.
+  *scale = is_mean ? (p.R > 0 ? 1.0f / static_cast<float>(p.R) : std::numeric_limits<float>::quiet_NaN()) : 1.0f;
+  if (*scale != 1.0f) {
     float* o = out.data();
-    for (int64_t i = 0; i < out.numel(); ++i) o[i] *= scale;
+    for (int64_t i = 0; i < out.numel(); ++i) o[i] *= *scale;
   }
   *keep_shape = p.out_keep;
   return out;
@@ -157,7 +162,8 @@ Tensor reduce_sum(const Tensor& x, std::span<const int> dims, bool keepdim, floa
 struct SumNode final : Node {
   Shape in_shape, keep_shape;
   float scale = 1.0f;  // 1/R for mean
-  const char* name() const override { return scale == 1.0f ? "sum" : "mean"; }
+  bool is_mean = false;
+  const char* name() const override { return is_mean ? "mean" : "sum"; }
   void backward(const Tensor& g) override {
     Tensor gk = g.reshape(keep_shape).expand(in_shape);
     accumulate(0, scale == 1.0f ? gk : mul(gk, scale));
@@ -165,20 +171,15 @@ struct SumNode final : Node {
 };
 
 Tensor sum_impl(const Tensor& x, std::span<const int> dims, bool keepdim, bool is_mean) {
-  const char* op = is_mean ? "mean" : "sum";
   auto node = make_node<SumNode>({&x});
-  int64_t R = 1;
-  {
-    const Plan p = make_plan(x, dims, keepdim, op);
-    R = p.R;
-  }
-  const float scale = is_mean ? (R > 0 ? 1.0f / static_cast<float>(R) : std::numeric_limits<float>::quiet_NaN()) : 1.0f;
   Shape keep;
-  Tensor y = reduce_sum(x, dims, keepdim, scale, op, &keep);
+  float scale = 1.0f;
+  Tensor y = reduce_sum(x, dims, keepdim, is_mean, &keep, &scale);
   if (node) {
     node->in_shape = x.shape();
     node->keep_shape = keep;
     node->scale = scale;
+    node->is_mean = is_mean;
     attach(y, node);
   }
   return y;

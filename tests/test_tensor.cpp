@@ -192,6 +192,15 @@ TEST_CASE("autograd: accumulation, leaves, no-grad, errors") {
     sum(h).backward();
     CHECK(x.grad().at({0}) == doctest::Approx(std::pow(1.0001, 5000)).epsilon(1e-3));
   }
+  SUBCASE("a very deep graph is freed without recursion") {
+    Tensor x = Tensor::ones({1});
+    x.requires_grad_();
+    {
+      Tensor h = x;
+      for (int i = 0; i < 300000; ++i) h = h + 1.0f;
+    }  // the whole chain is destroyed here
+    CHECK(x.requires_grad());
+  }
 }
 
 TEST_CASE("the caching allocator reuses freed blocks") {
