@@ -21,11 +21,11 @@ void GradMode::set_enabled(bool on) { g_grad_enabled = on; }
 Saved::Saved(const Tensor& t) : t_(t.detach()), version_(t.defined() ? t.storage()->version() : 0) {}
 
 const Tensor& Saved::get(const char* node) const {
-  M23_CHECK(t_.defined(), "{} backward: a saved tensor was already freed (second backward without retain_graph?)",
-            node);
+  M23_CHECK(t_.defined(),
+            "{} backward: a saved tensor was already freed (second backward without retain_graph?)", node);
   M23_CHECK(t_.storage()->version() == version_,
-            "{} backward: a tensor saved for backward was modified in place afterwards (version {} -> {})", node,
-            version_, t_.storage()->version());
+            "{} backward: a tensor saved for backward was modified in place afterwards (version {} -> {})",
+            node, version_, t_.storage()->version());
   return t_;
 }
 
@@ -98,8 +98,9 @@ void Node::accumulate(size_t i, Tensor g) {
   if (!needs_grad(i)) return;
   Edge& e = inputs_[i];
   M23_CHECK(g.defined(), "{} backward: undefined gradient for input {}", name(), i);
-  M23_CHECK(g.shape() == e.shape, "{} backward: gradient for input {} has shape {} but the input has shape {}",
-            name(), i, g.shape(), e.shape);
+  M23_CHECK(g.shape() == e.shape,
+            "{} backward: gradient for input {} has shape {} but the input has shape {}", name(), i,
+            g.shape(), e.shape);
   if (e.fn) {
     // Node buffers are only read by their node's backward, so they may alias other tensors.
     accumulate_into(e.fn->grad_, std::move(g), /*must_own=*/false);
@@ -111,14 +112,15 @@ void Node::accumulate(size_t i, Tensor g) {
 
 void run_backward(const Tensor& root, const Tensor& seed_in, bool retain_graph) {
   M23_CHECK(root.defined(), "backward: undefined tensor");
-  M23_CHECK(root.requires_grad(),
-            "backward: tensor of shape {} does not require grad (no input of its graph has requires_grad set, "
-            "or it was computed under NoGradGuard)",
-            root.shape());
+  M23_CHECK(
+      root.requires_grad(),
+      "backward: tensor of shape {} does not require grad (no input of its graph has requires_grad set, "
+      "or it was computed under NoGradGuard)",
+      root.shape());
   Tensor seed;
   if (seed_in.defined()) {
-    M23_CHECK(seed_in.shape() == root.shape(), "backward: seed gradient of shape {} for an output of shape {}",
-              seed_in.shape(), root.shape());
+    M23_CHECK(seed_in.shape() == root.shape(),
+              "backward: seed gradient of shape {} for an output of shape {}", seed_in.shape(), root.shape());
     seed = seed_in.detach();
   } else {
     M23_CHECK(root.numel() == 1,

@@ -16,7 +16,7 @@ class Error : public std::runtime_error {
 }  // namespace m23
 
 // M23_CHECK(cond, "fmt {}", args...): throw m23::Error with the formatted message if !cond.
-#define M23_CHECK(cond, ...)                                  \
-  do {                                                        \
+#define M23_CHECK(cond, ...)                                     \
+  do {                                                           \
     if (!(cond)) throw ::m23::Error(::fmt::format(__VA_ARGS__)); \
   } while (0)

@@ -55,37 +55,39 @@ void assign(Tensor& dst, const Tensor& src, bool accumulate, float alpha) {
   const Strides s = broadcast_strides(src, dst.shape(), accumulate ? "add_" : "copy_");
   const Layout L = coalesce(dst.shape(), dst.strides(), &s, 1);
   const int64_t ost = out_inner_stride(L);
-  for_each_row<1>(L, dst.data(), {src.data()},
-                  [&](float* o, const std::array<const float*, 1>& p, const std::array<int64_t, 1>& st, int64_t n) {
-                    const float* x = p[0];
-                    if (!accumulate) {
-                      if (ost == 1 && st[0] == 1) {
+  for_each_row<1>(
+      L, dst.data(), {src.data()},
+      [&](float* o, const std::array<const float*, 1>& p, const std::array<int64_t, 1>& st, int64_t n) {
+        const float* x = p[0];
+        if (!accumulate) {
+          if (ost == 1 && st[0] == 1) {
 #pragma omp simd
-                        for (int64_t i = 0; i < n; ++i) o[i] = x[i];
-                      } else {
-                        for (int64_t i = 0; i < n; ++i) o[i * ost] = x[i * st[0]];
-                      }
-                    } else if (ost == 1 && st[0] == 1) {
+            for (int64_t i = 0; i < n; ++i) o[i] = x[i];
+          } else {
+            for (int64_t i = 0; i < n; ++i) o[i * ost] = x[i * st[0]];
+          }
+        } else if (ost == 1 && st[0] == 1) {
 #pragma omp simd
-                      for (int64_t i = 0; i < n; ++i) o[i] += alpha * x[i];
-                    } else {
-                      for (int64_t i = 0; i < n; ++i) o[i * ost] += alpha * x[i * st[0]];
-                    }
-                  });
+          for (int64_t i = 0; i < n; ++i) o[i] += alpha * x[i];
+        } else {
+          for (int64_t i = 0; i < n; ++i) o[i * ost] += alpha * x[i * st[0]];
+        }
+      });
 }
 
 void copy_into(float* dst, const Tensor& src) {
   const Strides s = src.strides();
   const Layout L = coalesce(src.shape(), contiguous_strides(src.shape()), &s, 1);
-  for_each_row<1>(L, dst, {src.data()},
-                  [&](float* o, const std::array<const float*, 1>& p, const std::array<int64_t, 1>& st, int64_t n) {
-                    const float* x = p[0];
-                    if (st[0] == 1) {
-                      std::memcpy(o, x, static_cast<size_t>(n) * sizeof(float));
-                    } else {
-                      for (int64_t i = 0; i < n; ++i) o[i] = x[i * st[0]];
-                    }
-                  });
+  for_each_row<1>(
+      L, dst, {src.data()},
+      [&](float* o, const std::array<const float*, 1>& p, const std::array<int64_t, 1>& st, int64_t n) {
+        const float* x = p[0];
+        if (st[0] == 1) {
+          std::memcpy(o, x, static_cast<size_t>(n) * sizeof(float));
+        } else {
+          for (int64_t i = 0; i < n; ++i) o[i] = x[i * st[0]];
+        }
+      });
 }
 
 }  // namespace m23::iter

@@ -89,16 +89,17 @@ Tensor map_unary(const Tensor& a, F f) {
   Tensor out = Tensor::empty(a.shape());
   const Strides s = a.strides();
   const Layout L = coalesce(a.shape(), contiguous_strides(a.shape()), &s, 1);
-  for_each_row<1>(L, out.data(), {a.data()}, [&](float* o, const std::array<const float*, 1>& p,
-                                                   const std::array<int64_t, 1>& st, int64_t n) M23_FLATTEN {
-    const float* x = p[0];
-    if (st[0] == 1) {
+  for_each_row<1>(L, out.data(), {a.data()},
+                  [&](float* o, const std::array<const float*, 1>& p, const std::array<int64_t, 1>& st,
+                      int64_t n) M23_FLATTEN {
+                    const float* x = p[0];
+                    if (st[0] == 1) {
 #pragma omp simd
-      for (int64_t i = 0; i < n; ++i) o[i] = f(x[i]);
-    } else {
-      for (int64_t i = 0; i < n; ++i) o[i] = f(x[i * st[0]]);
-    }
-  });
+                      for (int64_t i = 0; i < n; ++i) o[i] = f(x[i]);
+                    } else {
+                      for (int64_t i = 0; i < n; ++i) o[i] = f(x[i * st[0]]);
+                    }
+                  });
   return out;
 }
 
@@ -132,7 +133,8 @@ Tensor map_binary(const Tensor& a, const Tensor& b, const Shape& shape, const ch
 
 // out = f(a, b, c) elementwise with broadcasting to `shape`.
 template <class F>
-Tensor map_ternary(const Tensor& a, const Tensor& b, const Tensor& c, const Shape& shape, const char* op, F f) {
+Tensor map_ternary(const Tensor& a, const Tensor& b, const Tensor& c, const Shape& shape, const char* op,
+                   F f) {
   Tensor out = Tensor::empty(shape);
   const Strides s[3] = {broadcast_strides(a, shape, op), broadcast_strides(b, shape, op),
                         broadcast_strides(c, shape, op)};
@@ -144,7 +146,8 @@ Tensor map_ternary(const Tensor& a, const Tensor& b, const Tensor& c, const Shap
 #pragma omp simd
                       for (int64_t i = 0; i < n; ++i) o[i] = f(p[0][i], p[1][i], p[2][i]);
                     } else {
-                      for (int64_t i = 0; i < n; ++i) o[i] = f(p[0][i * st[0]], p[1][i * st[1]], p[2][i * st[2]]);
+                      for (int64_t i = 0; i < n; ++i)
+                        o[i] = f(p[0][i * st[0]], p[1][i * st[1]], p[2][i * st[2]]);
                     }
                   });
   return out;

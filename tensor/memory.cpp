@@ -13,7 +13,7 @@
 namespace m23::memory {
 namespace {
 
-constexpr size_t kHuge = size_t{2} << 20;       // 2 MiB: one transparent huge page
+constexpr size_t kHuge = size_t{2} << 20;        // 2 MiB: one transparent huge page
 constexpr size_t kLargeBlock = size_t{1} << 20;  // from here on: mmap, huge-page aligned
 
 // Bin size for a request: 64-byte multiples up to 512 B, then 8 bins per power of two (<= 12.5%
@@ -97,8 +97,8 @@ void* allocate(size_t nbytes) {
       P.release_all_locked();
       p = os_alloc(bin);
     }
-    M23_CHECK(p != nullptr, "out of memory: could not allocate {:.1f} MiB ({:.1f} MiB in use)", bin / 1048576.0,
-              P.st.in_use / 1048576.0);
+    M23_CHECK(p != nullptr, "out of memory: could not allocate {:.1f} MiB ({:.1f} MiB in use)",
+              bin / 1048576.0, P.st.in_use / 1048576.0);
     ++P.st.os_allocs;
   }
   P.st.in_use += bin;

@@ -22,7 +22,9 @@ void check_defined(const Tensor& t, const char* op) { M23_CHECK(t.defined(), "{}
 
 struct NegNode final : Node {
   const char* name() const override { return "neg"; }
-  void backward(const Tensor& g) override { accumulate(0, map_unary(g, [](float v) { return -v; })); }
+  void backward(const Tensor& g) override {
+    accumulate(0, map_unary(g, [](float v) { return -v; }));
+  }
 };
 
 // d/dx = f'(saved) computed by Deriv from the saved tensor.
@@ -54,18 +56,42 @@ Tensor pointwise(const Tensor& x, const char* op, bool save_output, float p, Fwd
   return y;
 }
 
-struct DExp { [[gnu::always_inline]] static float d(float y, float) { return y; } };                  // saves y
-struct DLog { [[gnu::always_inline]] static float d(float x, float) { return 1.0f / x; } };           // saves x
-struct DSqrt { [[gnu::always_inline]] static float d(float y, float) { return 0.5f / y; } };          // saves y
-struct DRsqrt { [[gnu::always_inline]] static float d(float y, float) { return -0.5f * y * y * y; } };  // saves y
-struct DAbs { [[gnu::always_inline]] static float d(float x, float) { return x > 0 ? 1.0f : (x < 0 ? -1.0f : 0.0f); } };
-struct DSquare { [[gnu::always_inline]] static float d(float x, float) { return 2.0f * x; } };
-struct DSin { [[gnu::always_inline]] static float d(float x, float) { return std::cos(x); } };
-struct DCos { [[gnu::always_inline]] static float d(float x, float) { return -std::sin(x); } };
-struct DTanh { [[gnu::always_inline]] static float d(float y, float) { return 1.0f - y * y; } };        // saves y
-struct DSigmoid { [[gnu::always_inline]] static float d(float y, float) { return y * (1.0f - y); } };  // saves y
-struct DRelu { [[gnu::always_inline]] static float d(float x, float) { return x > 0 ? 1.0f : 0.0f; } };
-struct DGelu { [[gnu::always_inline]] static float d(float x, float) { return vmath::vgelu_grad(x); } };  // Phi(x) + x phi(x)
+struct DExp {
+  [[gnu::always_inline]] static float d(float y, float) { return y; }
+};  // saves y
+struct DLog {
+  [[gnu::always_inline]] static float d(float x, float) { return 1.0f / x; }
+};  // saves x
+struct DSqrt {
+  [[gnu::always_inline]] static float d(float y, float) { return 0.5f / y; }
+};  // saves y
+struct DRsqrt {
+  [[gnu::always_inline]] static float d(float y, float) { return -0.5f * y * y * y; }
+};  // saves y
+struct DAbs {
+  [[gnu::always_inline]] static float d(float x, float) { return x > 0 ? 1.0f : (x < 0 ? -1.0f : 0.0f); }
+};
+struct DSquare {
+  [[gnu::always_inline]] static float d(float x, float) { return 2.0f * x; }
+};
+struct DSin {
+  [[gnu::always_inline]] static float d(float x, float) { return std::cos(x); }
+};
+struct DCos {
+  [[gnu::always_inline]] static float d(float x, float) { return -std::sin(x); }
+};
+struct DTanh {
+  [[gnu::always_inline]] static float d(float y, float) { return 1.0f - y * y; }
+};  // saves y
+struct DSigmoid {
+  [[gnu::always_inline]] static float d(float y, float) { return y * (1.0f - y); }
+};  // saves y
+struct DRelu {
+  [[gnu::always_inline]] static float d(float x, float) { return x > 0 ? 1.0f : 0.0f; }
+};
+struct DGelu {
+  [[gnu::always_inline]] static float d(float x, float) { return vmath::vgelu_grad(x); }
+};  // Phi(x) + x phi(x)
 struct DSilu {
   [[gnu::always_inline]] static float d(float x, float) {
     const float s = vmath::vsigmoid(x);
@@ -73,10 +99,16 @@ struct DSilu {
   }
 };
 struct DPowScalar {  // d/dx x^p = p x^(p-1)
-  [[gnu::always_inline]] static float d(float x, float p) { return p == 0.0f ? 0.0f : p * std::pow(x, p - 1.0f); }
+  [[gnu::always_inline]] static float d(float x, float p) {
+    return p == 0.0f ? 0.0f : p * std::pow(x, p - 1.0f);
+  }
 };
-struct DScale { [[gnu::always_inline]] static float d(float, float p) { return p; } };
-struct DRdiv { [[gnu::always_inline]] static float d(float x, float s) { return -s / (x * x); } };  // saves x
+struct DScale {
+  [[gnu::always_inline]] static float d(float, float p) { return p; }
+};
+struct DRdiv {
+  [[gnu::always_inline]] static float d(float x, float s) { return -s / (x * x); }
+};  // saves x
 
 struct ClampNode final : Node {
   Saved x;
@@ -127,7 +159,8 @@ struct DivNode final : Node {
     const Tensor& bb = b.get("div");
     if (needs_grad(0)) accumulate(0, sum_to(div(g, bb), inputs_[0].shape));
     if (needs_grad(1)) {
-      const Tensor gy = map_binary(g, y.get("div"), g.shape(), "div", [](float gv, float yv) { return -gv * yv; });
+      const Tensor gy =
+          map_binary(g, y.get("div"), g.shape(), "div", [](float gv, float yv) { return -gv * yv; });
       accumulate(1, sum_to(div(gy, bb), inputs_[1].shape));
     }
   }
@@ -144,8 +177,9 @@ struct PowNode final : Node {
     const Tensor &aa = a.get("pow"), &bb = b.get("pow");
     const Shape& s = g.shape();
     if (needs_grad(0)) {  // b a^(b-1)
-      const Tensor d = map_binary(aa, bb, s, "pow",
-                                  [](float av, float bv) { return bv == 0.0f ? 0.0f : bv * std::pow(av, bv - 1.0f); });
+      const Tensor d = map_binary(aa, bb, s, "pow", [](float av, float bv) {
+        return bv == 0.0f ? 0.0f : bv * std::pow(av, bv - 1.0f);
+      });
       accumulate(0, sum_to(mul(g, d), inputs_[0].shape));
     }
     if (needs_grad(1)) {  // a^b ln a, taken as 0 where a == 0 and b >= 0 (as PyTorch)
@@ -174,8 +208,10 @@ struct MinMaxNode final : Node {
       if (av == bv) return 0.5f * gv;
       return ((av > bv) == mx) ? gv : 0.0f;
     };
-    if (needs_grad(0)) accumulate(0, sum_to(map_ternary(g, aa, bb, g.shape(), name(), share), inputs_[0].shape));
-    if (needs_grad(1)) accumulate(1, sum_to(map_ternary(g, bb, aa, g.shape(), name(), share), inputs_[1].shape));
+    if (needs_grad(0))
+      accumulate(0, sum_to(map_ternary(g, aa, bb, g.shape(), name(), share), inputs_[0].shape));
+    if (needs_grad(1))
+      accumulate(1, sum_to(map_ternary(g, bb, aa, g.shape(), name(), share), inputs_[1].shape));
   }
   void release() override {
     a.reset();
@@ -189,10 +225,12 @@ struct WhereNode final : Node {
   void backward(const Tensor& g) override {
     const Tensor& c = cond.get("where");
     if (needs_grad(1))
-      accumulate(1, sum_to(map_binary(c, g, g.shape(), "where", [](float cv, float gv) { return cv != 0.0f ? gv : 0.0f; }),
+      accumulate(1, sum_to(map_binary(c, g, g.shape(), "where",
+                                      [](float cv, float gv) { return cv != 0.0f ? gv : 0.0f; }),
                            inputs_[1].shape));
     if (needs_grad(2))
-      accumulate(2, sum_to(map_binary(c, g, g.shape(), "where", [](float cv, float gv) { return cv != 0.0f ? 0.0f : gv; }),
+      accumulate(2, sum_to(map_binary(c, g, g.shape(), "where",
+                                      [](float cv, float gv) { return cv != 0.0f ? 0.0f : gv; }),
                            inputs_[2].shape));
   }
   void release() override { cond.reset(); }
@@ -411,8 +449,8 @@ Tensor masked_fill(const Tensor& x, const Tensor& mask, float value) {
   check_defined(x, "masked_fill");
   check_defined(mask, "masked_fill");
   const Shape s = broadcast_shapes(x.shape(), mask.shape(), "masked_fill");
-  M23_CHECK(s == x.shape(), "masked_fill: mask of shape {} does not broadcast to the input's shape {}", mask.shape(),
-            x.shape());
+  M23_CHECK(s == x.shape(), "masked_fill: mask of shape {} does not broadcast to the input's shape {}",
+            mask.shape(), x.shape());
   return where(mask, Tensor::scalar(value), x);
 }
 

@@ -180,8 +180,8 @@ Tensor linear(const Tensor& x, const Tensor& w, const Tensor& b) {
   M23_CHECK(x.defined() && w.defined(), "linear: undefined operand");
   M23_CHECK(w.ndim() == 2, "linear: weight must be (out, in), got {}", w.shape());
   const int64_t N = w.shape()[0], K = w.shape()[1];
-  M23_CHECK(x.ndim() >= 1 && x.size(-1) == K, "linear: input {} does not end in the weight's in-features {} ({})",
-            x.shape(), K, w.shape());
+  M23_CHECK(x.ndim() >= 1 && x.size(-1) == K,
+            "linear: input {} does not end in the weight's in-features {} ({})", x.shape(), K, w.shape());
   M23_CHECK(!b.defined() || (b.ndim() == 1 && b.shape()[0] == N), "linear: bias {} for {} out-features",
             b.defined() ? b.shape() : Shape{}, N);
   auto node = make_node<LinearNode>({&x, &w, &b});

@@ -104,8 +104,8 @@ Tensor softmax_impl(const Tensor& x, int dim, bool log_out) {
 // ---- layer_norm over the last dim ----
 
 struct LayerNormNode final : Node {
-  Saved x, w;            // x (R, D) input rows; w (D) or undefined
-  Tensor mean, rstd;     // (R)
+  Saved x, w;         // x (R, D) input rows; w (D) or undefined
+  Tensor mean, rstd;  // (R)
   const char* name() const override { return "layer_norm"; }
   void backward(const Tensor& g_in) override {
     const Tensor& xx = x.get("layer_norm");
@@ -202,10 +202,12 @@ struct MaskedMseNode final : Node {
     const float scale = 2.0f * g.item() / denom;
     const Tensor& p = pred.get("masked_mse");
     const Tensor& t = target.get("masked_mse");
-    Tensor d = mask.defined()
-                   ? iter::map_ternary(p, t, mask.get("masked_mse"), p.shape(), "masked_mse",
-                                       [scale](float a, float b, float m) { return m != 0.0f ? scale * (a - b) : 0.0f; })
-                   : iter::map_binary(p, t, p.shape(), "masked_mse", [scale](float a, float b) { return scale * (a - b); });
+    Tensor d = mask.defined() ? iter::map_ternary(p, t, mask.get("masked_mse"), p.shape(), "masked_mse",
+                                                  [scale](float a, float b, float m) {
+                                                    return m != 0.0f ? scale * (a - b) : 0.0f;
+                                                  })
+                              : iter::map_binary(p, t, p.shape(), "masked_mse",
+                                                 [scale](float a, float b) { return scale * (a - b); });
     if (needs_grad(1)) accumulate(1, neg(d));
     if (needs_grad(0)) accumulate(0, std::move(d));
   }
@@ -226,8 +228,8 @@ Tensor layer_norm(const Tensor& x, const Tensor& weight, const Tensor& bias, flo
   const int64_t D = x.size(-1);
   M23_CHECK(!weight.defined() || (weight.ndim() == 1 && weight.shape()[0] == D),
             "layer_norm: weight {} for rows of {}", weight.defined() ? weight.shape() : Shape{}, D);
-  M23_CHECK(!bias.defined() || (bias.ndim() == 1 && bias.shape()[0] == D), "layer_norm: bias {} for rows of {}",
-            bias.defined() ? bias.shape() : Shape{}, D);
+  M23_CHECK(!bias.defined() || (bias.ndim() == 1 && bias.shape()[0] == D),
+            "layer_norm: bias {} for rows of {}", bias.defined() ? bias.shape() : Shape{}, D);
   M23_CHECK(D > 0, "layer_norm: empty rows in shape {}", x.shape());
   auto node = make_node<LayerNormNode>({&x, &weight, &bias});
   const Tensor xc = x.detach().contiguous();
@@ -235,7 +237,8 @@ Tensor layer_norm(const Tensor& x, const Tensor& weight, const Tensor& bias, flo
   Tensor y = Tensor::empty(x.shape()), mean = Tensor::empty({R}), rstd = Tensor::empty({R});
   const Tensor wc = weight.defined() ? weight.contiguous() : Tensor();
   const Tensor bc = bias.defined() ? bias.contiguous() : Tensor();
-  const float *xp = xc.data(), *wp = wc.defined() ? wc.data() : nullptr, *bp = bc.defined() ? bc.data() : nullptr;
+  const float *xp = xc.data(), *wp = wc.defined() ? wc.data() : nullptr,
+              *bp = bc.defined() ? bc.data() : nullptr;
   float *yp = y.data(), *mp = mean.data(), *rp = rstd.data();
 #pragma omp parallel for schedule(static) if (parallel_rows(R, D)) num_threads(num_threads())
   for (int64_t r = 0; r < R; ++r) {
@@ -291,21 +294,24 @@ Tensor dropout(const Tensor& x, float p, bool training, Generator& gen) {
 
 Tensor masked_mse(const Tensor& pred, const Tensor& target, const Tensor& mask) {
   M23_CHECK(pred.defined() && target.defined(), "masked_mse: undefined operand");
-  M23_CHECK(pred.shape() == target.shape(), "masked_mse: prediction {} and target {} differ in shape", pred.shape(),
-            target.shape());
+  M23_CHECK(pred.shape() == target.shape(), "masked_mse: prediction {} and target {} differ in shape",
+            pred.shape(), target.shape());
   if (mask.defined())
     M23_CHECK(broadcast_shapes(pred.shape(), mask.shape(), "masked_mse") == pred.shape(),
-              "masked_mse: mask {} does not broadcast to the prediction's shape {}", mask.shape(), pred.shape());
+              "masked_mse: mask {} does not broadcast to the prediction's shape {}", mask.shape(),
+              pred.shape());
   auto node = make_node<MaskedMseNode>({&pred, &target});
   Tensor sq, m;
   {
     NoGradGuard ng;
-    sq = mask.defined() ? iter::map_ternary(pred, target, mask, pred.shape(), "masked_mse",
-                                            [](float a, float b, float w) { return w != 0.0f ? (a - b) * (a - b) : 0.0f; })
+    sq = mask.defined() ? iter::map_ternary(
+                              pred, target, mask, pred.shape(), "masked_mse",
+                              [](float a, float b, float w) { return w != 0.0f ? (a - b) * (a - b) : 0.0f; })
                         : iter::map_binary(pred, target, pred.shape(), "masked_mse",
                                            [](float a, float b) { return (a - b) * (a - b); });
-    m = mask.defined() ? iter::map_unary(mask.expand(pred.shape()), [](float w) { return w != 0.0f ? 1.0f : 0.0f; })
-                       : Tensor();
+    m = mask.defined()
+            ? iter::map_unary(mask.expand(pred.shape()), [](float w) { return w != 0.0f ? 1.0f : 0.0f; })
+            : Tensor();
   }
   const float denom = mask.defined() ? sum(m).item() : static_cast<float>(pred.numel());
   Tensor y = Tensor::scalar(denom > 0 ? sum(sq).item() / denom : 0.0f);

@@ -106,7 +106,8 @@ void sum_kernel(const float* x, float* out, int64_t A, int64_t R, int64_t B) {
     }
     std::vector<float> part(static_cast<size_t>(nb));
 #pragma omp parallel for schedule(static) num_threads(num_threads())
-    for (int64_t b = 0; b < nb; ++b) part[static_cast<size_t>(b)] = row_sum(x + b * kBlock, std::min(kBlock, R - b * kBlock));
+    for (int64_t b = 0; b < nb; ++b)
+      part[static_cast<size_t>(b)] = row_sum(x + b * kBlock, std::min(kBlock, R - b * kBlock));
     float s = 0.0f;
     for (float v : part) s += v;
     out[0] = s;
@@ -150,7 +151,8 @@ Tensor reduce_sum(const Tensor& x, std::span<const int> dims, bool keepdim, bool
       sum_kernel(src.data(), out.data(), p.A, p.R, p.B);
   }
   // The mean of nothing is NaN, as in PyTorch.
-  *scale = is_mean ? (p.R > 0 ? 1.0f / static_cast<float>(p.R) : std::numeric_limits<float>::quiet_NaN()) : 1.0f;
+  *scale =
+      is_mean ? (p.R > 0 ? 1.0f / static_cast<float>(p.R) : std::numeric_limits<float>::quiet_NaN()) : 1.0f;
   if (*scale != 1.0f) {
     float* o = out.data();
     for (int64_t i = 0; i < out.numel(); ++i) o[i] *= *scale;
@@ -199,12 +201,14 @@ struct MaxNode final : Node {
     float* zp = z.data();
     const int64_t R = plan.R, B = plan.B;
     for (int64_t a = 0; a < plan.A; ++a)
-      for (int64_t b = 0; b < B; ++b) zp[(a * R + argmax[static_cast<size_t>(a * B + b)]) * B + b] = gp[a * B + b];
+      for (int64_t b = 0; b < B; ++b)
+        zp[(a * R + argmax[static_cast<size_t>(a * B + b)]) * B + b] = gp[a * B + b];
     if (plan.perm.empty()) {
       accumulate(0, z.view(in_shape));
     } else {
       std::vector<int> inv(plan.perm.size());
-      for (size_t i = 0; i < plan.perm.size(); ++i) inv[static_cast<size_t>(plan.perm[i])] = static_cast<int>(i);
+      for (size_t i = 0; i < plan.perm.size(); ++i)
+        inv[static_cast<size_t>(plan.perm[i])] = static_cast<int>(i);
       accumulate(0, z.permute(std::span<const int>(inv)));
     }
   }
@@ -213,12 +217,16 @@ struct MaxNode final : Node {
 
 }  // namespace
 
-Tensor sum(const Tensor& x, std::span<const int> dims, bool keepdim) { return sum_impl(x, dims, keepdim, false); }
+Tensor sum(const Tensor& x, std::span<const int> dims, bool keepdim) {
+  return sum_impl(x, dims, keepdim, false);
+}
 Tensor sum(const Tensor& x, std::initializer_list<int> dims, bool keepdim) {
   return sum_impl(x, std::span<const int>(dims.begin(), dims.size()), keepdim, false);
 }
 Tensor sum(const Tensor& x) { return sum_impl(x, {}, false, false); }
-Tensor mean(const Tensor& x, std::span<const int> dims, bool keepdim) { return sum_impl(x, dims, keepdim, true); }
+Tensor mean(const Tensor& x, std::span<const int> dims, bool keepdim) {
+  return sum_impl(x, dims, keepdim, true);
+}
 Tensor mean(const Tensor& x, std::initializer_list<int> dims, bool keepdim) {
   return sum_impl(x, std::span<const int>(dims.begin(), dims.size()), keepdim, true);
 }

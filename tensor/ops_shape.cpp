@@ -47,7 +47,8 @@ struct IndexSelectNode final : Node {
     const float* gp = g.data();
     float* o = gx.data();
     // Repeated indices add up; j runs in order inside one thread, so the sum order is fixed.
-#pragma omp parallel for schedule(static) if (ax.A > 1 && g.numel() >= iter::kParallelGrain) num_threads(num_threads())
+#pragma omp parallel for schedule(static) if (ax.A > 1 && g.numel() >= iter::kParallelGrain) \
+    num_threads(num_threads())
     for (int64_t a = 0; a < ax.A; ++a)
       for (int64_t j = 0; j < m; ++j) {
         float* dst = o + (a * ax.n + index[static_cast<size_t>(j)]) * ax.B;
@@ -85,8 +86,8 @@ Tensor concat(const std::vector<Tensor>& xs, int dim) {
     const Shape& s = xs[i].shape();
     M23_CHECK(s.ndim() == s0.ndim(), "concat: tensor {} has shape {}, tensor 0 has {}", i, s, s0);
     for (int d = 0; d < s.ndim(); ++d)
-      M23_CHECK(d == dim || s[d] == s0[d], "concat: tensor {} has shape {}, tensor 0 has {} (dim {} differs)", i, s,
-                s0, d);
+      M23_CHECK(d == dim || s[d] == s0[d], "concat: tensor {} has shape {}, tensor 0 has {} (dim {} differs)",
+                i, s, s0, d);
     offsets.push_back(offsets.back() + s[dim]);
   }
   Shape os = s0;
@@ -109,8 +110,8 @@ Tensor stack(const std::vector<Tensor>& xs, int dim) {
   M23_CHECK(!xs.empty(), "stack: no tensors");
   for (size_t i = 0; i < xs.size(); ++i) {
     M23_CHECK(xs[i].defined(), "stack: tensor {} is undefined", i);
-    M23_CHECK(xs[i].shape() == xs[0].shape(), "stack: tensor {} has shape {}, tensor 0 has {}", i, xs[i].shape(),
-              xs[0].shape());
+    M23_CHECK(xs[i].shape() == xs[0].shape(), "stack: tensor {} has shape {}, tensor 0 has {}", i,
+              xs[i].shape(), xs[0].shape());
   }
   const int nd = xs[0].ndim() + 1;
   const int d = dim < 0 ? dim + nd : dim;
@@ -161,8 +162,8 @@ Tensor index_select(const Tensor& x, int dim, std::span<const int64_t> index) {
   const int64_t n = x.shape()[dim];
   std::vector<int64_t> idx(index.begin(), index.end());
   for (size_t j = 0; j < idx.size(); ++j) {
-    M23_CHECK(idx[j] >= -n && idx[j] < n, "index_select: index {} (position {}) out of range for dim {} of size {}",
-              idx[j], j, dim, n);
+    M23_CHECK(idx[j] >= -n && idx[j] < n,
+              "index_select: index {} (position {}) out of range for dim {} of size {}", idx[j], j, dim, n);
     if (idx[j] < 0) idx[j] += n;
   }
   const Tensor xc = x.detach().contiguous();
@@ -173,7 +174,8 @@ Tensor index_select(const Tensor& x, int dim, std::span<const int64_t> index) {
   const int64_t m = static_cast<int64_t>(idx.size());
   const float* xp = xc.data();
   float* o = out.data();
-#pragma omp parallel for collapse(2) schedule(static) if (out.numel() >= iter::kParallelGrain) num_threads(num_threads())
+#pragma omp parallel for collapse(2) schedule(static) if (out.numel() >= iter::kParallelGrain) \
+    num_threads(num_threads())
   for (int64_t a = 0; a < ax.A; ++a)
     for (int64_t j = 0; j < m; ++j) {
       const float* src = xp + (a * ax.n + idx[static_cast<size_t>(j)]) * ax.B;
@@ -191,10 +193,10 @@ Tensor index_select(const Tensor& x, int dim, std::span<const int64_t> index) {
 Tensor gather(const Tensor& x, int dim, const Shape& index_shape, std::span<const int64_t> index) {
   M23_CHECK(x.defined(), "gather: undefined tensor");
   dim = normalize_dim(dim, x.ndim(), "gather");
-  M23_CHECK(index_shape.ndim() == x.ndim(), "gather: index of shape {} for an input of shape {} (same ndim needed)",
-            index_shape, x.shape());
-  M23_CHECK(static_cast<int64_t>(index.size()) == index_shape.numel(), "gather: {} indices for index shape {}",
-            index.size(), index_shape);
+  M23_CHECK(index_shape.ndim() == x.ndim(),
+            "gather: index of shape {} for an input of shape {} (same ndim needed)", index_shape, x.shape());
+  M23_CHECK(static_cast<int64_t>(index.size()) == index_shape.numel(),
+            "gather: {} indices for index shape {}", index.size(), index_shape);
   for (int d = 0; d < x.ndim(); ++d)
     M23_CHECK(d == dim || index_shape[d] <= x.shape()[d], "gather: index shape {} exceeds input {} in dim {}",
               index_shape, x.shape(), d);
@@ -211,7 +213,8 @@ Tensor gather(const Tensor& x, int dim, const Shape& index_shape, std::span<cons
       rem /= index_shape[d];
       if (d == dim) {
         const int64_t v = index[i];
-        M23_CHECK(v >= -n && v < n, "gather: index {} at position {} out of range for dim {} of size {}", v, i, dim, n);
+        M23_CHECK(v >= -n && v < n, "gather: index {} at position {} out of range for dim {} of size {}", v,
+                  i, dim, n);
         off += (v < 0 ? v + n : v) * xs[d];
       } else {
         off += c * xs[d];

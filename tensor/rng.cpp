@@ -8,11 +8,12 @@ namespace m23 {
 namespace {
 constexpr uint32_t kM0 = 0xD2511F53u, kM1 = 0xCD9E8D57u;  // Philox multipliers
 constexpr uint32_t kW0 = 0x9E3779B9u, kW1 = 0xBB67AE85u;  // Weyl key increments
-constexpr float kInv24 = 1.0f / 16777216.0f;               // 2^-24
-constexpr int64_t kBlocksPerTask = 1024;                   // parallel grain, in Philox blocks
+constexpr float kInv24 = 1.0f / 16777216.0f;              // 2^-24
+constexpr int64_t kBlocksPerTask = 1024;                  // parallel grain, in Philox blocks
 
 std::array<uint32_t, 4> block(uint64_t seed, uint64_t block_index) {
-  return philox4x32({static_cast<uint32_t>(block_index), static_cast<uint32_t>(block_index >> 32), 0u, 0u}, seed);
+  return philox4x32({static_cast<uint32_t>(block_index), static_cast<uint32_t>(block_index >> 32), 0u, 0u},
+                    seed);
 }
 
 // Runs fn(block_index, out_block, count) over the blocks covering [first, first + n), in parallel;

@@ -123,7 +123,9 @@ int64_t element_offset(const Tensor& t, std::initializer_list<int64_t> index, co
 }
 }  // namespace
 
-float Tensor::at(std::initializer_list<int64_t> index) const { return data()[element_offset(*this, index, "at")]; }
+float Tensor::at(std::initializer_list<int64_t> index) const {
+  return data()[element_offset(*this, index, "at")];
+}
 
 void Tensor::set(std::initializer_list<int64_t> index, float value) {
   check_inplace("set");
@@ -197,12 +199,14 @@ Tensor Tensor::view(const Shape& shape) const {
     }
   }
   if (infer >= 0) {
-    M23_CHECK(known > 0 && numel() % known == 0, "view: cannot infer -1 in {} for {} elements", shape, numel());
+    M23_CHECK(known > 0 && numel() % known == 0, "view: cannot infer -1 in {} for {} elements", shape,
+              numel());
     s[infer] = numel() / known;
   }
-  M23_CHECK(s.numel() == numel(), "view: shape {} ({} elements) does not match {} ({} elements)", s, s.numel(),
-            shape_, numel());
-  M23_CHECK(is_contiguous(), "view: tensor of shape {} is not contiguous; use reshape() (which copies)", shape_);
+  M23_CHECK(s.numel() == numel(), "view: shape {} ({} elements) does not match {} ({} elements)", s,
+            s.numel(), shape_, numel());
+  M23_CHECK(is_contiguous(), "view: tensor of shape {} is not contiguous; use reshape() (which copies)",
+            shape_);
   Tensor out(storage_, s, contiguous_strides(s), offset_);
   if (auto node = make_node<ReshapeNode>({this})) {
     node->in_shape = shape_;
@@ -293,8 +297,8 @@ Tensor Tensor::expand(const Shape& shape) const {
       st.push_back(0);
     } else {
       const int64_t want = shape[i] == -1 ? shape_[j] : shape[i];
-      M23_CHECK(shape_[j] == want || shape_[j] == 1, "expand: cannot expand shape {} to {} (dim {})", shape_, shape,
-                i);
+      M23_CHECK(shape_[j] == want || shape_[j] == 1, "expand: cannot expand shape {} to {} (dim {})", shape_,
+                shape, i);
       s.push_back(want);
       st.push_back(shape_[j] == want ? strides_[j] : 0);
     }
@@ -417,8 +421,9 @@ bool Tensor::requires_grad() const { return meta_ && (meta_->requires_grad || me
 
 Tensor& Tensor::requires_grad_(bool on) {
   M23_CHECK(defined(), "requires_grad_: undefined tensor");
-  M23_CHECK(!(meta_ && meta_->grad_fn), "requires_grad_: only leaf tensors can be flagged (this one is the "
-                                        "output of '{}'); use detach() first",
+  M23_CHECK(!(meta_ && meta_->grad_fn),
+            "requires_grad_: only leaf tensors can be flagged (this one is the "
+            "output of '{}'); use detach() first",
             meta_->grad_fn->name());
   mutable_meta().requires_grad = on;
   return *this;
@@ -444,6 +449,8 @@ const std::shared_ptr<Node>& Tensor::grad_fn() const {
 }
 
 void Tensor::backward() const { run_backward(*this, Tensor(), false); }
-void Tensor::backward(const Tensor& seed, bool retain_graph) const { run_backward(*this, seed, retain_graph); }
+void Tensor::backward(const Tensor& seed, bool retain_graph) const {
+  run_backward(*this, seed, retain_graph);
+}
 
 }  // namespace m23

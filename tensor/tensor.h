@@ -77,7 +77,7 @@ class Tensor {
   float item() const;  // numel() == 1
   float at(std::initializer_list<int64_t> index) const;
   void set(std::initializer_list<int64_t> index, float value);  // in place, no autograd
-  std::vector<float> to_vector() const;                          // row-major copy
+  std::vector<float> to_vector() const;                         // row-major copy
 
   // ---- views and copies (differentiable) ----
   Tensor view(const Shape& shape) const;     // contiguous only; one dim may be -1
@@ -88,7 +88,7 @@ class Tensor {
   Tensor transpose(int d0, int d1) const;
   Tensor t() const { return transpose(-2, -1); }
   Tensor slice(int dim, int64_t start, int64_t end, int64_t step = 1) const;  // python x[start:end:step]
-  Tensor select(int dim, int64_t index) const;                               // x[..., index, ...], drops dim
+  Tensor select(int dim, int64_t index) const;                                // x[..., index, ...], drops dim
   Tensor expand(const Shape& shape) const;                                    // size-1 dims -> stride 0
   Tensor squeeze(int dim) const;
   Tensor unsqueeze(int dim) const;
@@ -132,8 +132,8 @@ class Tensor {
 };
 
 struct AutogradMeta {
-  bool requires_grad = false;    // a leaf that wants .grad
-  Tensor grad;                   // accumulated dL/dx (leaves)
+  bool requires_grad = false;     // a leaf that wants .grad
+  Tensor grad;                    // accumulated dL/dx (leaves)
   std::shared_ptr<Node> grad_fn;  // producer (non-leaves)
 };
 

@@ -13,8 +13,8 @@ int initial_threads() {
   if (const char* e = std::getenv("M23_THREADS")) {
     char* end = nullptr;
     const long n = std::strtol(e, &end, 10);
-    M23_CHECK(end != e && *end == '\0' && n >= 1 && n <= 1024, "M23_THREADS='{}': expected an integer in [1, 1024]",
-              e);
+    M23_CHECK(end != e && *end == '\0' && n >= 1 && n <= 1024,
+              "M23_THREADS='{}': expected an integer in [1, 1024]", e);
     omp_set_num_threads(static_cast<int>(n));
     return static_cast<int>(n);
   }

@@ -34,8 +34,10 @@ GradCheckResult check_gradients(const std::string& op, const Fn& f, const std::v
   GradCheckResult res;
   for (const Tensor& x : inputs) {
     M23_CHECK(!x.defined() || x.is_leaf(), "check_gradients({}): inputs must be leaves", op);
-    M23_CHECK(!x.defined() || x.is_contiguous(), "check_gradients({}): inputs must be contiguous leaves "
-                                                 "(make views inside f)", op);
+    M23_CHECK(!x.defined() || x.is_contiguous(),
+              "check_gradients({}): inputs must be contiguous leaves "
+              "(make views inside f)",
+              op);
   }
   std::vector<Tensor> xs = inputs;
   for (Tensor& x : xs)
@@ -65,7 +67,9 @@ GradCheckResult check_gradients(const std::string& op, const Fn& f, const std::v
     } else {
       Generator pick_gen(opt.seed + 7 * i + 1);
       for (int s = 0; s < opt.samples - 1; ++s)
-        picks.push_back(std::min<int64_t>(n - 1, static_cast<int64_t>(uniform_at(pick_gen.seed(), static_cast<uint64_t>(s)) * static_cast<float>(n))));
+        picks.push_back(std::min<int64_t>(
+            n - 1, static_cast<int64_t>(uniform_at(pick_gen.seed(), static_cast<uint64_t>(s)) *
+                                        static_cast<float>(n))));
       picks.push_back(n - 1);
     }
     float* p = x.data();
@@ -91,7 +95,8 @@ GradCheckResult check_gradients(const std::string& op, const Fn& f, const std::v
         res.message = fmt::format(
             "gradcheck {}: input {} of shape {}, element {} (flat {}): analytic {:.6g} vs numeric {:.6g} "
             "(|diff| {:.3g} > tol {:.3g})",
-            op, i, x.shape(), multi_index(x.shape(), j), j, analytic, numeric, std::fabs(analytic - numeric), tol);
+            op, i, x.shape(), multi_index(x.shape(), j), j, analytic, numeric, std::fabs(analytic - numeric),
+            tol);
         return res;
       }
     }

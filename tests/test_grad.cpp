@@ -82,7 +82,8 @@ TEST_CASE("gradcheck: unary ops") {
   expect_ok("add_scalar", [](const V& v) { return v[0] + 3.0f; }, {x});
   expect_ok("rsub", [](const V& v) { return 1.0f - v[0]; }, {x});
   expect_ok("rdiv", [](const V& v) { return 2.0f / v[0]; }, {xp});
-  expect_ok("clamp", [](const V& v) { return clamp(v[0], -0.5f, 0.5f); }, {randn_leaf_away_from_zero({4, 5}, 5, 0.6f)});
+  expect_ok("clamp", [](const V& v) { return clamp(v[0], -0.5f, 0.5f); },
+            {randn_leaf_away_from_zero({4, 5}, 5, 0.6f)});
 }
 
 TEST_CASE("gradcheck: binary ops with broadcasting") {
@@ -176,10 +177,12 @@ TEST_CASE("gradcheck: softmax, log_softmax, layer_norm") {
 
 TEST_CASE("gradcheck: dropout and masked_mse") {
   const Tensor x = randn_leaf({4, 8}, 70);
-  expect_ok("dropout", [](const V& v) {
-    Generator g(99);
-    return dropout(v[0], 0.3f, true, g);
-  }, {x});
+  expect_ok("dropout",
+            [](const V& v) {
+              Generator g(99);
+              return dropout(v[0], 0.3f, true, g);
+            },
+            {x});
   const Tensor t = randn_leaf({4, 8}, 71);
   Generator g(72);
   const Tensor mask = gt(rand({4, 1}, g), 0.3f);
@@ -191,14 +194,18 @@ TEST_CASE("gradcheck: concat, stack, split, chunk, index_select, gather") {
   const Tensor a = randn_leaf({2, 3}, 80), b = randn_leaf({2, 5}, 81), c = randn_leaf({2, 3}, 82);
   expect_ok("concat", [](const V& v) { return concat({v[0], v[1], v[2]}, 1); }, {a, b, c});
   expect_ok("stack", [](const V& v) { return stack({v[0], v[1]}, 1); }, {a, c});
-  expect_ok("split", [](const V& v) {
-    auto parts = split(v[0], {1, 3, 1}, 1);
-    return parts[0] * 2.0f + parts[2] - sum(parts[1], {1}, true);
-  }, {b});
-  expect_ok("chunk", [](const V& v) {
-    auto parts = chunk(v[0], 2, 0);
-    return parts[0] * parts[1];
-  }, {b});
+  expect_ok("split",
+            [](const V& v) {
+              auto parts = split(v[0], {1, 3, 1}, 1);
+              return parts[0] * 2.0f + parts[2] - sum(parts[1], {1}, true);
+            },
+            {b});
+  expect_ok("chunk",
+            [](const V& v) {
+              auto parts = chunk(v[0], 2, 0);
+              return parts[0] * parts[1];
+            },
+            {b});
   const std::vector<int64_t> idx{2, 0, 2, -1};
   const Tensor x = randn_leaf({3, 4, 2}, 83);
   expect_ok("index_select", [idx](const V& v) { return index_select(v[0], 1, idx); }, {x});
@@ -210,7 +217,11 @@ TEST_CASE("gradcheck: views (reshape, permute, slice, select, expand, squeeze, c
   const Tensor x = randn_leaf({2, 3, 4}, 90);
   expect_ok("reshape", [](const V& v) { return exp(v[0].reshape({6, 4})); }, {x});
   expect_ok("permute", [](const V& v) { return exp(v[0].permute({2, 0, 1})); }, {x});
-  expect_ok("transpose_then_reshape", [](const V& v) { return v[0].transpose(0, 2).reshape({4, 6}) * 2.0f; }, {x});
+  expect_ok("transpose_then_reshape",
+            [](const V& v) {
+              return v[0].transpose(0, 2).reshape({4, 6}) * 2.0f;
+            },
+            {x});
   expect_ok("slice_step", [](const V& v) { return tanh(v[0].slice(2, 1, 4, 2)); }, {x});
   expect_ok("select", [](const V& v) { return tanh(v[0].select(1, -1)); }, {x});
   const Tensor y = randn_leaf({3, 1}, 91);
@@ -218,6 +229,9 @@ TEST_CASE("gradcheck: views (reshape, permute, slice, select, expand, squeeze, c
   expect_ok("squeeze_unsqueeze", [](const V& v) { return v[0].squeeze(1).unsqueeze(0) * 3.0f; }, {y});
   expect_ok("clone_contiguous", [](const V& v) { return v[0].permute({1, 0, 2}).contiguous().clone(); }, {x});
   // An op applied to a broadcast view and to a slice of a transposed view.
-  expect_ok("view_chain", [](const V& v) { return softmax(v[0].t().slice(0, 1, 4), 0) * v[1].expand({3, 2}); },
+  expect_ok("view_chain",
+            [](const V& v) {
+              return softmax(v[0].t().slice(0, 1, 4), 0) * v[1].expand({3, 2});
+            },
             {randn_leaf({2, 4}, 92), randn_leaf({1, 2}, 93)});
 }

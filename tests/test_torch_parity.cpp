@@ -32,7 +32,8 @@ struct Case {
 void expect_close(const Tensor& got, const Tensor& want, const std::string& what, double atol = 1e-5,
                   double rtol = 1e-4) {
   REQUIRE_MESSAGE(got.defined(), what, ": missing");
-  REQUIRE_MESSAGE(got.shape() == want.shape(), what, ": shape ", got.shape().str(), " vs ", want.shape().str());
+  REQUIRE_MESSAGE(got.shape() == want.shape(), what, ": shape ", got.shape().str(), " vs ",
+                  want.shape().str());
   const auto g = got.to_vector(), w = want.to_vector();
   double worst = 0;
   size_t at = 0;
@@ -68,7 +69,8 @@ TEST_CASE("parity: masked scaled dot-product attention") {
   std::map<std::string, Tensor> p;
   for (const char* k : {"q", "k", "v"}) p[k] = c.leaf(k);
   const Tensor mask = c.load("mask");
-  Tensor s = matmul(p["q"], p["k"].transpose(-2, -1)) * (1.0f / std::sqrt(static_cast<float>(p["q"].size(-1))));
+  Tensor s =
+      matmul(p["q"], p["k"].transpose(-2, -1)) * (1.0f / std::sqrt(static_cast<float>(p["q"].size(-1))));
   s = masked_fill(s, mask, -INFINITY);
   check_case(c, matmul(softmax(s, -1), p["v"]), p);
 }

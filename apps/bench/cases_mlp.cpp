@@ -23,9 +23,10 @@ Result run_mlp(const Options& opt) {
   const Tensor mask = gt(rand({kRows, 1}, gen), 0.1f);  // ~10% of the rows are padding
   const float s1 = 1.0f / std::sqrt(static_cast<float>(kD)), s2 = 1.0f / std::sqrt(static_cast<float>(kFF));
   std::vector<Tensor> params = {randn({kFF, kD}, gen) * s1, Tensor::zeros({kFF}), randn({kD, kFF}, gen) * s2,
-                                Tensor::zeros({kD}),        Tensor::ones({kD}),  Tensor::zeros({kD})};
+                                Tensor::zeros({kD}),        Tensor::ones({kD}),   Tensor::zeros({kD})};
   for (Tensor& p : params) p.requires_grad_();
-  const Tensor &w1 = params[0], &b1 = params[1], &w2 = params[2], &b2 = params[3], &lw = params[4], &lb = params[5];
+  const Tensor &w1 = params[0], &b1 = params[1], &w2 = params[2], &b2 = params[3], &lw = params[4],
+               &lb = params[5];
   auto step = [&] {
     const Tensor h = gelu(linear(x, w1, b1));
     const Tensor y = layer_norm(add(x, linear(h, w2, b2)), lw, lb);
