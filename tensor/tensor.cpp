@@ -448,6 +448,38 @@ const std::shared_ptr<Node>& Tensor::grad_fn() const {
   return meta_ ? meta_->grad_fn : none;
 }
 
+namespace {
+void append_values(std::string& out, const Tensor& t, int dim, int64_t offset, int max_per_dim) {
+  if (dim == t.ndim()) {
+    out += fmt::format("{:.6g}", t.storage()->data()[offset]);
+    return;
+  }
+  out += '[';
+  const int64_t n = t.shape()[dim];
+  for (int64_t i = 0; i < n; ++i) {
+    if (i) out += ", ";
+    if (i == max_per_dim && n > max_per_dim + 1) {
+      out += "...";
+      i = n - 2;  // then the last one
+      continue;
+    }
+    append_values(out, t, dim + 1, offset + i * t.strides()[dim], max_per_dim);
+  }
+  out += ']';
+}
+}  // namespace
+
+std::string to_string(const Tensor& t, int max_per_dim) {
+  if (!t.defined()) return "Tensor(undefined)";
+  std::string s = "Tensor" + t.shape().str() + " ";
+  append_values(s, t, 0, t.offset(), max_per_dim);
+  if (t.grad_fn())
+    s += fmt::format(", grad_fn={}", t.grad_fn()->name());
+  else if (t.requires_grad())
+    s += ", requires_grad";
+  return s;
+}
+
 void Tensor::backward() const { run_backward(*this, Tensor(), false); }
 void Tensor::backward(const Tensor& seed, bool retain_graph) const {
   run_backward(*this, seed, retain_graph);

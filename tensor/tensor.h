@@ -6,6 +6,7 @@
 // say so and call contiguous().
 #include <cstdint>
 #include <memory>
+#include <string>
 #include <vector>
 
 #include "tensor/error.h"
@@ -130,6 +131,10 @@ class Tensor {
   int64_t offset_ = 0;
   std::shared_ptr<AutogradMeta> meta_;
 };
+
+// "Tensor(2, 3) [[1, 2, 3], [4, 5, 6]]" with at most `max_per_dim` entries per dim ("..." for the
+// rest), then ", grad_fn=mul" or ", requires_grad" where it applies. For logs and test messages.
+std::string to_string(const Tensor& t, int max_per_dim = 6);
 
 struct AutogradMeta {
   bool requires_grad = false;     // a leaf that wants .grad

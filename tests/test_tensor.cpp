@@ -49,6 +49,17 @@ TEST_CASE("creation and element access") {
   CHECK_THROWS_AS(Tensor::zeros({1, 1, 1, 1, 1, 1, 1}), Error);  // more than 6 dims
 }
 
+TEST_CASE("to_string") {
+  CHECK(to_string(Tensor::arange(6).view({2, 3})) == "Tensor(2, 3) [[0, 1, 2], [3, 4, 5]]");
+  CHECK(to_string(Tensor::arange(10), 3) == "Tensor(10) [0, 1, 2, ..., 9]");
+  CHECK(to_string(Tensor::scalar(2.5f)) == "Tensor() 2.5");
+  Tensor x = Tensor::ones({2});
+  x.requires_grad_();
+  CHECK(to_string(x) == "Tensor(2) [1, 1], requires_grad");
+  CHECK(to_string(x * 2.0f) == "Tensor(2) [2, 2], grad_fn=mul_scalar");
+  CHECK(to_string(Tensor()) == "Tensor(undefined)");
+}
+
 TEST_CASE("views share storage and have the right strides") {
   const Tensor x = Tensor::arange(24).view({2, 3, 4});
   const Tensor t = x.transpose(0, 2);
