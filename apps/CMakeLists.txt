@@ -1,1 +1,13 @@
 # Command-line tools. Each catches m23::Error, prints one clear line and exits non-zero.
+
+# m23-bench: one JSON line per case, in the format of ../shared/peer/torch_m23.py. The case files
+# register themselves with static registrars, so they are compiled into the executable itself
+# (a static library would drop them); a new area adds its bench/cases_*.cpp here.
+add_executable(m23-bench
+  m23_bench.cpp
+  bench/bench.cpp
+  bench/cases_gemm.cpp
+  bench/cases_fma.cpp
+  bench/cases_mlp.cpp
+  ${PROJECT_SOURCE_DIR}/benchmarks/fma_peak.cpp)
+target_link_libraries(m23-bench PRIVATE m23_tensor m23_options CLI11::CLI11 nlohmann_json::nlohmann_json fmt::fmt)

@@ -126,7 +126,7 @@ void micro_kernel(int64_t kc, const float* __restrict a, const float* __restrict
 
 }  // namespace
 
-TileShape gemm_avx2_tile() { return {kMR, kNR}; }
+TileShape gemm_avx2_tile() { return {kMR, kNR, kMC}; }
 
 void gemm_avx2_block(const GemmArgs& g, int64_t m0, int64_t m1, int64_t n0, int64_t n1) {
   if (m0 >= m1 || n0 >= n1 || g.K <= 0) return;
@@ -160,8 +160,8 @@ void gemm_avx2_block(const GemmArgs& g, int64_t m0, int64_t m1, int64_t n0, int6
           const int64_t col = jc + q * kNR, cols = min64(kNR, jc + nc - col);
           for (int64_t p = 0; p < mpanels; ++p) {
             const int64_t row = ic + p * kMR, rows = min64(kMR, ic + mc - row);
-            micro_kernel(kc, apack + p * kMR * kc, bpack + q * kNR * kc, g.C + row * g.ldc + col, g.ldc, rows, cols,
-                         mode, g.alpha, g.beta);
+            micro_kernel(kc, apack + p * kMR * kc, bpack + q * kNR * kc, g.C + row * g.ldc + col, g.ldc, rows,
+                         cols, mode, g.alpha, g.beta);
           }
         }
       }

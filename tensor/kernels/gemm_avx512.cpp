@@ -1,29 +1,37 @@
-// AVX-512 fp32 GEMM for one block of C (gemm.cpp splits C across threads), after the BLIS design:
+// AVX-512 fp32 GEMM, after the GotoBLAS/BLIS design, in the loop orders that suit m23's shapes.
 //
-//   for jc in N by kNC:                 B block (kc, nc) packed once per K block, lives in L2/L3
-//     for pc in K by kc:                one K block; the first one applies beta, later ones add
-//       pack op(B)[pc:pc+kc, jc:jc+nc] into panels (kc, kNR)
-//       for ic in M by kMC:             A block (mc, kc) packed, lives in L2
-//         pack op(A)[ic:ic+mc, pc:pc+kc] into panels (kc, kMR)
-//         for jr in nc by kNR:          B panel (kc, kNR) stays in L1 across the ir loop
-//           for ir in mc by kMR:        A panel (kc, kMR) streams from L2
-//             micro-kernel: C[kMR, kNR] (+)= A panel * B panel, accumulators in 28 zmm registers
-//
+// Tall C (forward and input-gradient products: M = 6304 token rows, N and K of 512..1536):
+//   pack op(B)[:, n0:n1] once (<= 4 MiB), shared by the threads: panels (kc, kNR) per K block (L3)
+//   for each row chunk of C a thread takes (gemm.cpp hands them out):
+//     for ic in the chunk by kMC:         C block (mc, n) stays in L2/L3 across the K blocks
+//       for pc in K by kc:                first K block applies beta, later ones accumulate
+//         for jr in n by kNR:             B panel (kc, kNR) stays in L1/L2 across the ir loop
+//           for ir in mc by kMR:          A panel (kc, kMR), packed at jr = 0, then from L2
+//             micro-kernel: C[kMR, kNR] (+)= A panel * B panel, accumulators in 28 zmm
+// Short C or deep K (weight gradients: M, N of 512..1536, K = 6304), gemm_avx512_block:
+//   for pc in K by kc: pack op(B)[pc block, n0:n1] (in L2; the next one is prefetched meanwhile
+//   when it fits in half of L2),
+//   then the ic / jr / ir loops above over all the block's rows.
 // Blocking constants (Zen 5: 48 KiB L1D, 1 MiB L2 per core, 2 FMA pipes x 4-cycle latency):
 //   kMR x kNR = 14 x 32: 28 accumulators + 2 B vectors + 1 broadcast A = 31 of the 32 zmm registers;
 //     per k: 2 vector loads + 14 broadcasts for 28 FMAs (14 cycles at 2 FMA/cycle), and 28
 //     independent chains cover the 8 FMAs in flight the pipes need, three times over.
-//   kKCMax = 256: a B panel is 256 * 32 * 4 B = 32 KiB, two thirds of L1, leaving room for the A
-//     panel streaming through (14 KiB). K > kKCMax is cut into equal blocks <= kKCMax (a function
-//     of K only, so the sum order of every element is the same for any split of C).
-//   kMC = 14 * 24 = 336: an A block is 336 * 256 * 4 B = 336 KiB, a third of L2 (the B panel being
-//     streamed through L2 and the C tiles need the rest).
-//   kNC = 4096: a B block of up to 4 MiB stays in L3; N <= kNC (all m23 shapes) packs A only once.
+//   kKCMax = 512: a B panel is 512 * 32 * 4 B = 64 KiB, more than L1, so it streams from L2 with
+//     the A panel (per k: 128 + 56 bytes in 14 cycles, far below L2's bandwidth), and C is read and
+//     written once per 512 of K. Measured against 256 (B panel in L1, twice the passes over C) and
+//     1024 on the gemm and gemm_t cases, 2 threads: 512 is 4-6% faster than 256 on every shape,
+//     1024 no better (benchmarks/RESULTS.md). K > kKCMax is cut into equal blocks <= kKCMax (a
+//     function of K only, so the sum order of every element is the same for any split of C).
+//   kMC = 14 * 24 = 336: an A block is 336 * 512 * 4 B = 672 KiB, two thirds of L2, and a C block
+//     (336, N) is reused K / kc times while it is still in cache (C goes to DRAM once, not once
+//     per K block). It is also the largest row chunk a thread takes.
 //
 // Packing makes every operand layout one case for the micro-kernel: a panel holds kc rows of R
 // lanes (R = kMR for A, kNR for B), lane fastest, zero-padded past the matrix edge. A source whose
 // lanes are contiguous (A^T as stored, B as stored) is copied row by row; one whose K is contiguous
-// (A as stored, B^T as stored) is transposed 16 x 16 in registers.
+// (A as stored, B^T as stored) is transposed 16 x 16 in registers. A panels are packed just before
+// their first use, from lines the previous micro-kernel prefetched into L2, so that reading A from
+// DRAM overlaps the FMAs.
 //
 // Everything that executes AVX-512 instructions is compiled for it through the target pragma below,
 // so this file needs no -march flag; gemm.cpp calls in here only if the CPU has AVX-512.
@@ -43,9 +51,8 @@ namespace {
 
 constexpr int64_t kMR = 14;
 constexpr int64_t kNR = 32;
-constexpr int64_t kKCMax = 256;
+constexpr int64_t kKCMax = 512;
 constexpr int64_t kMC = kMR * 24;
-constexpr int64_t kNC = 4096;
 
 inline int64_t min64(int64_t a, int64_t b) { return a < b ? a : b; }
 inline int64_t clamp16(int64_t v) { return v < 0 ? 0 : (v > 16 ? 16 : v); }
@@ -174,55 +181,60 @@ inline void store_vec(float* c, __mmask16 m, __m512 acc, Store mode, __m512 alph
   if (mode == Store::kOverwrite) {
     _mm512_mask_storeu_ps(c, m, _mm512_mul_ps(acc, alpha));
   } else if (mode == Store::kBlend) {
-    _mm512_mask_storeu_ps(c, m, _mm512_fmadd_ps(_mm512_maskz_loadu_ps(m, c), beta, _mm512_mul_ps(acc, alpha)));
+    _mm512_mask_storeu_ps(c, m,
+                          _mm512_fmadd_ps(_mm512_maskz_loadu_ps(m, c), beta, _mm512_mul_ps(acc, alpha)));
   } else {
     _mm512_mask_storeu_ps(c, m, _mm512_fmadd_ps(acc, alpha, _mm512_maskz_loadu_ps(m, c)));
   }
 }
 
-// Cache lines to fetch into L2 while a micro-kernel runs: the source of the A panel packed next,
-// `rows` rows of `row_bytes` bytes, `stride` bytes apart. Packing reads A from DRAM; without this
-// it waits on it (~10% of the time for N = 512), with it the next panel is in L2 when packed.
+// Cache lines to fetch into L2 while micro-kernels run: the source of the A panel (or of the B
+// block) packed next, `rows` rows of `row_bytes` bytes, `stride` bytes apart. Packing reads its
+// source from DRAM; without this it waits on it (~10% of the time for N = 512; more for the B
+// blocks of deep, narrow products), with it the source is in L2 when packed.
 struct PrefetchRows {
   const char* row = nullptr;
   int64_t stride = 0, row_bytes = 0, rows = 0;
+  int64_t lines() const { return row_bytes > 0 ? rows * (row_bytes / 64 + 2) : 0; }  // upper bound
 };
 
-// Walks the lines of a PrefetchRows, one per step.
+// Walks the lines of a PrefetchRows, one per step. Addresses are kept as integers: the cursor may
+// run past the end of the array, which pointer arithmetic may not.
 class LinePrefetcher {
  public:
+  LinePrefetcher() = default;
   explicit LinePrefetcher(const PrefetchRows& r)
-      : row_(r.row), end_(r.row + r.row_bytes), line_(align_down(r.row)), stride_(r.stride),
-        row_bytes_(r.row_bytes), rows_(r.row_bytes > 0 ? r.rows : 0) {}
+      : row_(reinterpret_cast<uintptr_t>(r.row)),
+        end_(row_ + static_cast<uintptr_t>(r.row_bytes)),
+        line_(row_ & ~uintptr_t{63}),
+        stride_(static_cast<uintptr_t>(r.stride)),
+        row_bytes_(static_cast<uintptr_t>(r.row_bytes)),
+        rows_(r.row_bytes > 0 ? r.rows : 0) {}
   void step() {
     if (rows_ <= 0) return;
-    _mm_prefetch(line_, _MM_HINT_T1);
+    _mm_prefetch(reinterpret_cast<const char*>(line_), _MM_HINT_T1);
     line_ += 64;
     if (line_ >= end_) {
       row_ += stride_;
       end_ = row_ + row_bytes_;
-      line_ = align_down(row_);
+      line_ = row_ & ~uintptr_t{63};
       --rows_;
     }
   }
 
  private:
-  static const char* align_down(const char* p) {
-    return p - (reinterpret_cast<uintptr_t>(p) & 63);
-  }
-  const char* row_;
-  const char* end_;
-  const char* line_;
-  int64_t stride_, row_bytes_, rows_;
+  uintptr_t row_ = 0, end_ = 0, line_ = 0, stride_ = 0, row_bytes_ = 0;
+  int64_t rows_ = 0;
 };
 
 // The micro-kernel. a is an A panel (kc, kMR), b a B panel (kc, kNR), both 64-byte aligned;
 // c points at a (rows, cols) tile of C with row stride ldc, rows <= kMR, and m0/m1 mask the valid
 // columns of the two 16-lane halves. Padded rows/columns are computed (on zeros) but not stored.
-// Two lines of `pf` are fetched per k step (a panel's source is at most 2 * kc lines).
+// Two lines of `pf` are fetched per k step (a panel's source is at most 2 * kc lines), and
+// `bsteps` (<= kc) lines of the longer stream `bnext`, which spans many calls.
 void micro_kernel(int64_t kc, const float* __restrict a, const float* __restrict b, float* c, int64_t ldc,
                   int64_t rows, __mmask16 m0, __mmask16 m1, Store mode, float alpha, float beta,
-                  const PrefetchRows& pf) {
+                  const PrefetchRows& pf, LinePrefetcher& bnext, int64_t bsteps) {
   // C is written after the whole K loop: fetch its lines now so that the stores do not wait on DRAM.
   for (int64_t i = 0; i < rows; ++i) {
     _mm_prefetch(reinterpret_cast<const char*>(c + i * ldc), _MM_HINT_T0);
@@ -245,6 +257,7 @@ void micro_kernel(int64_t kc, const float* __restrict a, const float* __restrict
     b += kNR;
     next.step();
     next.step();
+    if (k < bsteps) bnext.step();
   }
   const __m512 va = _mm512_set1_ps(alpha), vb = _mm512_set1_ps(beta);
 #pragma GCC unroll 14
@@ -256,70 +269,148 @@ void micro_kernel(int64_t kc, const float* __restrict a, const float* __restrict
   }
 }
 
+// Packed op(B)[k0:k1, n0:n1] is at most this many floats (4 MiB): it is re-read from L3 by every
+// row chunk, so it must stay there. Deeper products run in K ranges of whole K blocks.
+constexpr int64_t kPackedBMax = int64_t{1} << 20;
+// The next B block is prefetched into L2 only if it takes at most half of it.
+constexpr int64_t kPrefetchBMax = int64_t{512} << 10;
+
+// The packed op(B)[r.k0:r.k1, r.n0:r.n1]: per K block (start pc, depth kc), its panels (kc, kNR)
+// in column order. Panel q of the block at pc starts at (pc - k0) * npanels * kNR + q * kc * kNR
+// (the blocks before it hold pc - k0 rows in all).
+struct PackedBLayout {
+  int64_t kc_max, npanels, kblocks;
+  PackedBLayout(const GemmArgs& g, const BRange& r)
+      : kc_max(kc_for(g.K)),
+        npanels((r.n1 - r.n0 + kNR - 1) / kNR),
+        kblocks((r.k1 - r.k0 + kc_max - 1) / kc_max) {}
+  int64_t offset(const BRange& r, int64_t pc, int64_t kc, int64_t q) const {
+    return (pc - r.k0) * npanels * kNR + q * kc * kNR;
+  }
+};
+
 }  // namespace
 
-TileShape gemm_avx512_tile() { return {kMR, kNR}; }
+TileShape gemm_avx512_tile() { return {kMR, kNR, kMC}; }
 
-void gemm_avx512_block(const GemmArgs& g, int64_t m0, int64_t m1, int64_t n0, int64_t n1) {
-  if (m0 >= m1 || n0 >= n1 || g.K <= 0) return;
-  const int64_t kc_max = kc_for(g.K);
-  const int64_t mc_max = min64(kMC, (m1 - m0 + kMR - 1) / kMR * kMR);
-  float* apack = t_apack.get(static_cast<size_t>(mc_max * kc_max));
-  for (int64_t jc = n0; jc < n1; jc += kNC) {
-    const int64_t nc = min64(kNC, n1 - jc);
-    const int64_t npanels = (nc + kNR - 1) / kNR;
-    float* bpack = t_bpack.get(static_cast<size_t>(npanels * kNR * kc_max));
-    for (int64_t pc = 0; pc < g.K; pc += kc_max) {
-      const int64_t kc = min64(kc_max, g.K - pc);
+int64_t gemm_avx512_k_range(const GemmArgs& g, int64_t ncols) {
+  const int64_t kc = kc_for(g.K), panel_cols = (ncols + kNR - 1) / kNR * kNR;
+  const int64_t blocks = kPackedBMax / (kc * panel_cols);
+  return blocks < 1 ? kc : blocks * kc;
+}
+
+float* gemm_avx512_b_buffer(size_t floats) { return t_bpack.get(floats); }
+
+size_t gemm_avx512_packed_b_floats(const GemmArgs& g, const BRange& r) {
+  const PackedBLayout L(g, r);
+  return static_cast<size_t>((r.k1 - r.k0) * L.npanels * kNR);
+}
+
+void gemm_avx512_pack_b(const GemmArgs& g, const BRange& r, float* bpack, int64_t part, int64_t parts) {
+  const PackedBLayout L(g, r);
+  const int64_t total = L.kblocks * L.npanels;
+  for (int64_t t = total * part / parts; t < total * (part + 1) / parts; ++t) {
+    const int64_t pc = r.k0 + (t / L.npanels) * L.kc_max, kc = min64(L.kc_max, r.k1 - pc), q = t % L.npanels;
+    const int64_t col = r.n0 + q * kNR, valid = min64(kNR, r.n1 - col);
+    float* dst = bpack + L.offset(r, pc, kc, q);
+    if (g.trans_b)  // B is (N, K): op(B)(k, j) = B[j * ldb + k]
+      pack_k_contiguous<kNR>(g.B + col * g.ldb + pc, g.ldb, valid, kc, dst);
+    else  // B is (K, N): op(B)(k, j) = B[k * ldb + j]
+      pack_lanes_contiguous<kNR>(g.B + pc * g.ldb + col, g.ldb, valid, kc, dst);
+  }
+}
+
+namespace {
+
+// gemm_avx512_rows() with, spread over its micro-kernels, a prefetch of next_b (the source of the
+// B block the caller packs next).
+void rows_prefetching(const GemmArgs& g, const BRange& r, const float* bpack, int64_t m0, int64_t m1,
+                      const PrefetchRows& next_b) {
+  if (m0 >= m1 || r.n0 >= r.n1 || r.k0 >= r.k1) return;
+  const PackedBLayout L(g, r);
+  const int64_t kc_max = L.kc_max;
+  const int64_t calls = (m1 - m0 + kMR - 1) / kMR * L.npanels * L.kblocks;
+  LinePrefetcher bnext(next_b);
+  const int64_t bsteps = min64(kc_max, (next_b.lines() + calls - 1) / calls);
+  float* apack = t_apack.get(static_cast<size_t>(min64(kMC, (m1 - m0 + kMR - 1) / kMR * kMR) * kc_max));
+  // The A panel at `row`, K columns [k0, k0 + kcols): where packing reads it.
+  auto a_source = [&](int64_t row, int64_t k0, int64_t kcols) {
+    const int64_t valid = min64(kMR, m1 - row), fsize = static_cast<int64_t>(sizeof(float));
+    if (g.trans_a)  // kcols rows of `valid` floats
+      return PrefetchRows{reinterpret_cast<const char*>(g.A + k0 * g.lda + row), g.lda * fsize, valid * fsize,
+                          kcols};
+    return PrefetchRows{reinterpret_cast<const char*>(g.A + row * g.lda + k0), g.lda * fsize, kcols * fsize,
+                        valid};
+  };
+  for (int64_t ic = m0; ic < m1; ic += kMC) {
+    const int64_t mc = min64(kMC, m1 - ic);
+    const int64_t mpanels = (mc + kMR - 1) / kMR;
+    for (int64_t pc = r.k0; pc < r.k1; pc += kc_max) {
+      const int64_t kc = min64(kc_max, r.k1 - pc);
       const Store mode = pc > 0 ? Store::kAccumulate : (g.beta == 0.0f ? Store::kOverwrite : Store::kBlend);
-      for (int64_t q = 0; q < npanels; ++q) {
-        const int64_t col = jc + q * kNR, valid = min64(kNR, jc + nc - col);
-        float* dst = bpack + q * kNR * kc;
-        if (g.trans_b)  // B is (N, K): op(B)(k, j) = B[j * ldb + k]
-          pack_k_contiguous<kNR>(g.B + col * g.ldb + pc, g.ldb, valid, kc, dst);
-        else  // B is (K, N): op(B)(k, j) = B[k * ldb + j]
-          pack_lanes_contiguous<kNR>(g.B + pc * g.ldb + col, g.ldb, valid, kc, dst);
-      }
-      const int64_t kc_next = min64(kc_max, g.K - pc - kc);  // 0 in the last K block
-      for (int64_t ic = m0; ic < m1; ic += kMC) {
-        const int64_t mc = min64(kMC, m1 - ic);
-        const int64_t mpanels = (mc + kMR - 1) / kMR;
-        // The A panel at `row`, K columns [k0, k0 + kcols): where packing reads it.
-        auto a_source = [&](int64_t row, int64_t k0, int64_t kcols) {
-          const int64_t valid = min64(kMR, m1 - row);
-          const int64_t ld_bytes = g.lda * static_cast<int64_t>(sizeof(float));
-          if (g.trans_a)  // kcols rows of `valid` floats
-            return PrefetchRows{reinterpret_cast<const char*>(g.A + k0 * g.lda + row), ld_bytes,
-                                valid * static_cast<int64_t>(sizeof(float)), kcols};
-          return PrefetchRows{reinterpret_cast<const char*>(g.A + row * g.lda + k0), ld_bytes,
-                              kcols * static_cast<int64_t>(sizeof(float)), valid};
-        };
-        // Panels are packed as the first B panel reaches them (q == 0), so packing reads what the
-        // previous micro-kernel prefetched; the last micro-kernel of the block prefetches the first
-        // panel of the next block (or of the next K block).
-        for (int64_t q = 0; q < npanels; ++q) {
-          const int64_t col = jc + q * kNR, cols = min64(kNR, jc + nc - col);
-          const __mmask16 mk0 = lanes(clamp16(cols)), mk1 = lanes(clamp16(cols - 16));
-          for (int64_t p = 0; p < mpanels; ++p) {
-            const int64_t row = ic + p * kMR, rows = min64(kMR, ic + mc - row);
-            float* a_panel = apack + p * kMR * kc;
-            if (q == 0) {
-              if (g.trans_a)  // A is (K, M): op(A)(i, k) = A[k * lda + i]
-                pack_lanes_contiguous<kMR>(g.A + pc * g.lda + row, g.lda, rows, kc, a_panel);
-              else  // A is (M, K): op(A)(i, k) = A[i * lda + k]
-                pack_k_contiguous<kMR>(g.A + row * g.lda + pc, g.lda, rows, kc, a_panel);
-            }
-            PrefetchRows pf;
-            if (q == 0 && p + 1 < mpanels)
-              pf = a_source(row + kMR, pc, kc);
-            else if (q == npanels - 1 && p == mpanels - 1)
-              pf = ic + kMC < m1 ? a_source(ic + kMC, pc, kc) : (kc_next > 0 ? a_source(m0, pc + kc, kc_next) : pf);
-            micro_kernel(kc, a_panel, bpack + q * kNR * kc, g.C + row * g.ldc + col, g.ldc, rows, mk0, mk1, mode,
-                         g.alpha, g.beta, pf);
+      // What the last micro-kernel of this (ic, pc) prefetches: the first panel packed after it.
+      PrefetchRows after;
+      if (pc + kc < r.k1)
+        after = a_source(ic, pc + kc, min64(kc_max, r.k1 - pc - kc));
+      else if (ic + kMC < m1)
+        after = a_source(ic + kMC, r.k0, min64(kc_max, r.k1 - r.k0));
+      for (int64_t q = 0; q < L.npanels; ++q) {
+        const int64_t col = r.n0 + q * kNR, cols = min64(kNR, r.n1 - col);
+        const __mmask16 mk0 = lanes(clamp16(cols)), mk1 = lanes(clamp16(cols - 16));
+        const float* b_panel = bpack + L.offset(r, pc, kc, q);
+        for (int64_t p = 0; p < mpanels; ++p) {
+          const int64_t row = ic + p * kMR, rows = min64(kMR, ic + mc - row);
+          float* a_panel = apack + p * kMR * kc;
+          if (q == 0) {
+            if (g.trans_a)  // A is (K, M): op(A)(i, k) = A[k * lda + i]
+              pack_lanes_contiguous<kMR>(g.A + pc * g.lda + row, g.lda, rows, kc, a_panel);
+            else  // A is (M, K): op(A)(i, k) = A[i * lda + k]
+              pack_k_contiguous<kMR>(g.A + row * g.lda + pc, g.lda, rows, kc, a_panel);
           }
+          PrefetchRows pf;
+          if (q == 0 && p + 1 < mpanels)
+            pf = a_source(row + kMR, pc, kc);
+          else if (q == L.npanels - 1 && p == mpanels - 1)
+            pf = after;
+          micro_kernel(kc, a_panel, b_panel, g.C + row * g.ldc + col, g.ldc, rows, mk0, mk1, mode, g.alpha,
+                       g.beta, pf, bnext, bsteps);
         }
       }
     }
+  }
+}
+
+}  // namespace
+
+void gemm_avx512_rows(const GemmArgs& g, const BRange& r, const float* bpack, int64_t m0, int64_t m1) {
+  rows_prefetching(g, r, bpack, m0, m1, PrefetchRows{});
+}
+
+void gemm_avx512_block(const GemmArgs& g, int64_t m0, int64_t m1, int64_t n0, int64_t n1) {
+  if (m0 >= m1 || n0 >= n1 || g.K <= 0) return;
+  // A short C block is cheap to pass over once per K block, so pack op(B) one K block at a time
+  // (it then stays in L2 for all the rows, and the next one is prefetched); a tall one is kept in
+  // cache across the K blocks of a K range instead.
+  const bool per_block = m1 - m0 <= 3 * kMC;
+  const int64_t krange = per_block ? kc_for(g.K) : gemm_avx512_k_range(g, n1 - n0);
+  const int64_t fsize = static_cast<int64_t>(sizeof(float));
+  // Where packing reads op(B)[k0:k1, n0:n1].
+  auto b_source = [&](int64_t k0, int64_t k1) {
+    if (g.trans_b)  // n1 - n0 rows of k1 - k0 floats
+      return PrefetchRows{reinterpret_cast<const char*>(g.B + n0 * g.ldb + k0), g.ldb * fsize,
+                          (k1 - k0) * fsize, n1 - n0};
+    return PrefetchRows{reinterpret_cast<const char*>(g.B + k0 * g.ldb + n0), g.ldb * fsize,
+                        (n1 - n0) * fsize, k1 - k0};
+  };
+  for (int64_t k0 = 0; k0 < g.K; k0 += krange) {
+    const BRange r{k0, min64(g.K, k0 + krange), n0, n1};
+    float* bpack = t_bpack.get(gemm_avx512_packed_b_floats(g, r));
+    gemm_avx512_pack_b(g, r, bpack, 0, 1);
+    // One K block of B at a time is small (<= 512 KiB here): fetch the next one into L2 meanwhile.
+    PrefetchRows next_b;
+    if (per_block && r.k1 < g.K && (n1 - n0) * krange * fsize <= kPrefetchBMax)
+      next_b = b_source(r.k1, min64(g.K, r.k1 + krange));
+    rows_prefetching(g, r, bpack, m0, m1, next_b);
   }
 }
 

@@ -1,0 +1,112 @@
+#!/usr/bin/env bash
+# Runs the PyTorch peer at its best (../shared/peer/peer_best.sh) and m23-bench on the same cases,
+# one after the other, and prints a table per case: peer ms, m23 ms, peer/m23 (> 1: m23 is
+# faster), GFLOP/s of both where the case has them, and m23's page faults per repetition.
+#
+#   benchmarks/compare_peer.sh [--cases gemm,fma_peak] [--reps 7] [--warmup 2] [--threads 2]
+#                              [--build build/release] [--raw DIR] [--wait-idle]
+#
+# --cases goes to both; tokens the peer does not know (m23-only groups such as gemm_t, fma_peak)
+# go to m23-bench only. --raw DIR keeps both JSON outputs (peer.jsonl, m23.jsonl). --wait-idle
+# waits, before each side, until the other processes use < 5% of the CPUs (a shared build machine
+# otherwise halves whichever side a compile job lands on).
+set -euo pipefail
+repo=$(cd "$(dirname "$0")/.." && pwd)
+cases=gemm reps=7 warmup=2 threads=2 build=build/release raw="" wait_idle=0
+while [[ $# -gt 0 ]]; do
+  case "$1" in
+    --cases) cases=$2; shift 2 ;;
+    --reps) reps=$2; shift 2 ;;
+    --warmup) warmup=$2; shift 2 ;;
+    --threads) threads=$2; shift 2 ;;
+    --build) build=$2; shift 2 ;;
+    --raw) raw=$2; shift 2 ;;
+    --wait-idle) wait_idle=1; shift ;;
+    -h|--help) awk 'NR > 1 && /^#/ { sub(/^# ?/, ""); print; next } NR > 1 { exit }' "$0"; exit 0 ;;
+    *) echo "compare_peer: unknown argument '$1' (--help lists them)" >&2; exit 2 ;;
+  esac
+done
+
+peer="$repo/../shared/peer/peer_best.sh"
+if [[ ! -f "$peer" ]]; then
+  echo "compare_peer: the peer is missing: $peer (it lives in the team's shared folder)" >&2
+  exit 1
+fi
+[[ "$build" = /* ]] || build="$repo/$build"
+bench="$build/apps/m23-bench"
+if [[ ! -x "$bench" ]]; then
+  echo "compare_peer: $bench is not built (cmake --preset release && cmake --build --preset release)" >&2
+  exit 1
+fi
+
+# The peer's groups (torch_m23.py CASES); everything else is m23-only.
+peer_cases=()
+IFS=',' read -r -a tokens <<< "$cases"
+for t in "${tokens[@]}"; do
+  case "$t" in gemm|attn|layer|model|train) peer_cases+=("$t") ;; esac
+done
+
+# Busy jiffies of all CPUs over one second < 5% of the total, or give up after 10 minutes.
+wait_idle() {
+  [[ $wait_idle -eq 1 ]] || return 0
+  local tries=0 a b busy total
+  while (( tries++ < 600 )); do
+    read -r -a a < /proc/stat; sleep 1; read -r -a b < /proc/stat
+    busy=$(( (b[1]+b[2]+b[3]+b[6]+b[7]) - (a[1]+a[2]+a[3]+a[6]+a[7]) ))
+    total=$(( busy + (b[4]+b[5]) - (a[4]+a[5]) ))
+    (( busy * 100 < total * 5 )) && return 0
+  done
+  echo "compare_peer: the machine stayed busy for 10 minutes; measuring anyway" >&2
+}
+
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+: > "$tmp/peer.jsonl"
+if [[ ${#peer_cases[@]} -gt 0 ]]; then
+  peer_list=$(IFS=','; echo "${peer_cases[*]}")
+  echo "compare_peer: peer_best.sh --cases $peer_list --reps $reps --warmup $warmup --threads $threads" >&2
+  wait_idle
+  bash "$peer" --cases "$peer_list" --reps "$reps" --warmup "$warmup" --threads "$threads" > "$tmp/peer.jsonl"
+fi
+echo "compare_peer: m23-bench --cases $cases --reps $reps --warmup $warmup --threads $threads" >&2
+wait_idle
+"$bench" --cases "$cases" --reps "$reps" --warmup "$warmup" --threads "$threads" > "$tmp/m23.jsonl"
+if [[ -n "$raw" ]]; then
+  mkdir -p "$raw"
+  cp "$tmp/peer.jsonl" "$tmp/m23.jsonl" "$raw/"
+fi
+
+# Standard library only: /usr/bin/python3 has torch, but the table needs nothing of it.
+py=/usr/bin/python3
+[[ -x "$py" ]] || py=python3
+"$py" - "$tmp/peer.jsonl" "$tmp/m23.jsonl" <<'PY'
+import json, sys
+
+def load(path):
+    out = {}
+    for line in open(path):
+        line = line.strip()
+        if line.startswith("{"):
+            r = json.loads(line)
+            out[r["case"]] = r
+    return out
+
+peer, m23 = load(sys.argv[1]), load(sys.argv[2])
+def fmt(v, spec):
+    width = int(spec.split(".")[0])
+    return format(v, spec) if isinstance(v, (int, float)) else "-".rjust(width)
+
+impls = sorted({r["impl"] for r in list(peer.values()) + list(m23.values())})
+threads = sorted({r["threads"] for r in list(peer.values()) + list(m23.values())})
+print(f"threads {','.join(map(str, threads))}; impls {', '.join(impls)}")
+hdr = (f"{'case':<26} {'peer ms':>9} {'m23 ms':>9} {'peer/m23':>9} {'peer GF/s':>10} {'m23 GF/s':>9}"
+       f" {'m23 flt/rep':>11}  peer config")
+print(hdr)
+print("-" * len(hdr))
+for case in list(peer) + [c for c in m23 if c not in peer]:
+    p, m = peer.get(case, {}), m23.get(case, {})
+    ratio = p["ms_med"] / m["ms_med"] if p and m and m["ms_med"] > 0 else None
+    print(f"{case:<26} {fmt(p.get('ms_med'), '9.3f')} {fmt(m.get('ms_med'), '9.3f')} {fmt(ratio, '9.3f')}"
+          f" {fmt(p.get('gflops'), '10.1f')} {fmt(m.get('gflops'), '9.1f')}"
+          f" {fmt(m.get('faults_per_rep'), '11.1f')}  {p.get('config', '-')}")
+PY
