@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Runs the PyTorch peer at its best (../shared/peer/peer_best.sh) and m23-bench on the same cases,
 # one after the other, and prints a table per case: peer ms, m23 ms, peer/m23 (> 1: m23 is
-# faster), GFLOP/s of both where the case has them, and m23's page faults per repetition.
+# faster), GFLOP/s of both where the case has them, page faults per repetition and peak RSS of both.
+# The case mlp_train_step (group mlp) is compared with benchmarks/torch_mlp.py under the same three
+# settings as peer_best.sh.
 #
 #   benchmarks/compare_peer.sh [--cases gemm,fma_peak] [--reps 7] [--warmup 2] [--threads 2]
 #                              [--build build/release] [--raw DIR] [--wait-idle]
@@ -41,9 +43,13 @@ fi
 
 # The peer's groups (torch_m23.py CASES); everything else is m23-only.
 peer_cases=()
+peer_mlp=0  # mlp_train_step's twin is benchmarks/torch_mlp.py, not a case of torch_m23.py
 IFS=',' read -r -a tokens <<< "$cases"
 for t in "${tokens[@]}"; do
-  case "$t" in gemm|attn|layer|model|train) peer_cases+=("$t") ;; esac
+  case "$t" in
+    gemm|attn|layer|model|train) peer_cases+=("$t") ;;
+    mlp|mlp_train_step) peer_mlp=1 ;;
+  esac
 done
 
 # Busy jiffies of all CPUs over one second < 5% of the total, or give up after 10 minutes.
@@ -67,6 +73,29 @@ if [[ ${#peer_cases[@]} -gt 0 ]]; then
   echo "compare_peer: peer_best.sh --cases $peer_list --reps $reps --warmup $warmup --threads $threads" >&2
   wait_idle
   bash "$peer" --cases "$peer_list" --reps "$reps" --warmup "$warmup" --threads "$threads" > "$tmp/peer.jsonl"
+fi
+if [[ $peer_mlp -eq 1 ]]; then
+  # torch_mlp.py under peer_best.sh's three settings; the fastest is kept, its name in "config".
+  echo "compare_peer: torch_mlp.py (plain, huge, huge1) --reps $reps --warmup $warmup --threads $threads" >&2
+  wait_idle
+  mlp() {
+    env -u OPENBLAS_CORETYPE -u OPENBLAS_L2_SIZE "$@" /usr/bin/python3 "$repo/benchmarks/torch_mlp.py" \
+      --reps "$reps" --warmup "$warmup" --threads "$threads"
+  }
+  mlp > "$tmp/mlp.plain"
+  mlp GLIBC_TUNABLES=glibc.malloc.hugetlb=1 > "$tmp/mlp.huge"
+  mlp GLIBC_TUNABLES=glibc.malloc.hugetlb=1 OPENBLAS_NUM_THREADS=1 > "$tmp/mlp.huge1"
+  /usr/bin/python3 - "$tmp" >> "$tmp/peer.jsonl" <<'PY'
+import json, os, sys
+rows = []
+for cfg in ("plain", "huge", "huge1"):
+    for line in open(os.path.join(sys.argv[1], "mlp." + cfg)):
+        if line.startswith("{"):
+            r = json.loads(line)
+            r["config"] = cfg
+            rows.append(r)
+print(json.dumps(min(rows, key=lambda r: r["ms_med"])))
+PY
 fi
 echo "compare_peer: m23-bench --cases $cases --reps $reps --warmup $warmup --threads $threads" >&2
 wait_idle
@@ -100,7 +129,7 @@ impls = sorted({r["impl"] for r in list(peer.values()) + list(m23.values())})
 threads = sorted({r["threads"] for r in list(peer.values()) + list(m23.values())})
 print(f"threads {','.join(map(str, threads))}; impls {', '.join(impls)}")
 hdr = (f"{'case':<26} {'peer ms':>9} {'m23 ms':>9} {'peer/m23':>9} {'peer GF/s':>10} {'m23 GF/s':>9}"
-       f" {'m23 flt/rep':>11}  peer config")
+       f" {'peer flt/rep':>12} {'m23 flt/rep':>11} {'peer MiB':>8} {'m23 MiB':>8}  peer config")
 print(hdr)
 print("-" * len(hdr))
 for case in list(peer) + [c for c in m23 if c not in peer]:
@@ -108,5 +137,6 @@ for case in list(peer) + [c for c in m23 if c not in peer]:
     ratio = p["ms_med"] / m["ms_med"] if p and m and m["ms_med"] > 0 else None
     print(f"{case:<26} {fmt(p.get('ms_med'), '9.3f')} {fmt(m.get('ms_med'), '9.3f')} {fmt(ratio, '9.3f')}"
           f" {fmt(p.get('gflops'), '10.1f')} {fmt(m.get('gflops'), '9.1f')}"
-          f" {fmt(m.get('faults_per_rep'), '11.1f')}  {p.get('config', '-')}")
+          f" {fmt(p.get('faults_per_rep'), '12.1f')} {fmt(m.get('faults_per_rep'), '11.1f')}"
+          f" {fmt(p.get('peak_rss_mib'), '8.1f')} {fmt(m.get('peak_rss_mib'), '8.1f')}  {p.get('config', '-')}")
 PY
