@@ -18,6 +18,8 @@ double ulps(float got, double want) {
   return std::fabs(static_cast<double>(got) - want) / (ulp > 0 ? ulp : 1e-45);
 }
 
+// f is a lambda, not a function pointer: the vmath functions are always_inline, which GCC cannot
+// honour through a pointer (an error at -O1, the asan build).
 template <class F, class G>
 double max_ulps(F f, G ref, double lo, double hi, int n) {
   double worst = 0;
@@ -32,10 +34,10 @@ double max_ulps(F f, G ref, double lo, double hi, int n) {
 }  // namespace
 
 TEST_CASE("vexp: <= 2 ulp, limits, NaN") {
-  CHECK(max_ulps(
-            vexp, [](double x) { return std::exp(x); }, -87.0, 88.0, 400000) <= 2.0);
-  CHECK(max_ulps(
-            vexp, [](double x) { return std::exp(x); }, -1.0, 1.0, 200000) <= 2.0);
+  CHECK(max_ulps([](float x) { return vexp(x); }, [](double x) { return std::exp(x); }, -87.0, 88.0,
+                 400000) <= 2.0);
+  CHECK(max_ulps([](float x) { return vexp(x); }, [](double x) { return std::exp(x); }, -1.0, 1.0, 200000) <=
+        2.0);
   CHECK(vexp(0.0f) == 1.0f);
   CHECK(vexp(-100.0f) == 0.0f);
   CHECK(std::isinf(vexp(100.0f)));
@@ -64,12 +66,12 @@ TEST_CASE("verf: <= 5e-7 absolute; gelu and its derivative") {
 }
 
 TEST_CASE("vtanh and vsigmoid") {
-  CHECK(max_ulps(
-            vtanh, [](double x) { return std::tanh(x); }, -10.0, 10.0, 400000) <= 3.0);
-  CHECK(max_ulps(
-            vtanh, [](double x) { return std::tanh(x); }, -1e-3, 1e-3, 10000) <= 3.0);
+  CHECK(max_ulps([](float x) { return vtanh(x); }, [](double x) { return std::tanh(x); }, -10.0, 10.0,
+                 400000) <= 3.0);
+  CHECK(max_ulps([](float x) { return vtanh(x); }, [](double x) { return std::tanh(x); }, -1e-3, 1e-3,
+                 10000) <= 3.0);
   CHECK(vtanh(30.0f) == 1.0f);
   CHECK(vtanh(-30.0f) == -1.0f);
-  CHECK(max_ulps(
-            vsigmoid, [](double x) { return 1.0 / (1.0 + std::exp(-x)); }, -80.0, 30.0, 400000) <= 3.0);
+  CHECK(max_ulps([](float x) { return vsigmoid(x); }, [](double x) { return 1.0 / (1.0 + std::exp(-x)); },
+                 -80.0, 30.0, 400000) <= 3.0);
 }
