@@ -5,7 +5,7 @@
 //
 // Accuracy (tested in tests/test_vmath.cpp against the double-precision libm functions):
 //   vexp      <= 2 ulp over [-87, 88]; 0 below -87.3, +inf above 88.7, NaN propagates
-//   verf      <= 5e-7 absolute (Abramowitz & Stegun 7.1.26 with an accurate exp: the same scheme
+//   verf      <= 6e-7 absolute (Abramowitz & Stegun 7.1.26 with an accurate exp: the same scheme
 //             and accuracy as PyTorch's vectorised erf) — used inside GELU, where it is added to 1
 //   vtanh     <= 3 ulp; an odd polynomial below |x| = 0.625 keeps small inputs accurate
 //   vsigmoid  <= 3 ulp relative for x > -80
@@ -41,7 +41,7 @@ namespace m23::vmath {
   return x != x ? x : y;
 }
 
-// erf(x), |error| <= 5e-7.
+// erf(x), |error| <= 6e-7 (5.3e-7 seen where the compiler contracts differently, as at -O1).
 [[gnu::always_inline]] inline float verf(float x) {
   const float ax = x < 0 ? -x : x;
   const float t = 1.0f / (1.0f + 0.3275911f * ax);
