@@ -3,7 +3,17 @@
 add_library(m23_nn STATIC
   # parameters, modules, layers, optimizers, checkpoints
   init.cpp
+  module.cpp
+  layers.cpp
+  optim.cpp
+  checkpoint.cpp
   # attention kernels and the layers built on them
+  attention.cpp
+  attention_backward.cpp
+  attention_reference.cpp
+  view_attention.cpp
+  # Transformer layers (modules over the kernels above)
+  transformer.cpp
 )
 target_link_libraries(m23_nn PUBLIC m23_tensor)
 add_library(m23::nn ALIAS m23_nn)
