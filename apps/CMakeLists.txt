@@ -9,5 +9,6 @@ add_executable(m23-bench
   bench/cases_gemm.cpp
   bench/cases_fma.cpp
   bench/cases_mlp.cpp
+  bench/cases_attn.cpp
   ${PROJECT_SOURCE_DIR}/benchmarks/fma_peak.cpp)
-target_link_libraries(m23-bench PRIVATE m23_tensor m23_options CLI11::CLI11 nlohmann_json::nlohmann_json fmt::fmt)
+target_link_libraries(m23-bench PRIVATE m23_tensor m23_nn m23_options CLI11::CLI11 nlohmann_json::nlohmann_json fmt::fmt)
