@@ -6,8 +6,10 @@ namespace m23::nn {
 
 namespace {
 
+// "a" + "b" -> "a.b"; either side may be empty (the root's name is "").
 std::string join(const std::string& prefix, const std::string& name) {
-  return prefix.empty() ? name : prefix + "." + name;
+  if (prefix.empty()) return name;
+  return name.empty() ? prefix : prefix + "." + name;
 }
 
 // Splits "a.b.c" into {"a", "b", "c"}; throws on an empty path or an empty part.

@@ -1,0 +1,71 @@
+#pragma once
+// Helpers shared by the nn core tests (test_nn_*.cpp): fixtures from tests/fixtures/nn (made by
+// gen_nn_fixtures.py), closeness checks, and error-message checks.
+#include <doctest/doctest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <string>
+
+#include "tensor/error.h"
+#include "tensor/io_npy.h"
+#include "tensor/tensor.h"
+
+namespace m23_nn_test {
+
+inline const std::filesystem::path& fixture_dir() {
+  static const std::filesystem::path dir = std::filesystem::path(M23_FIXTURES_DIR) / "nn";
+  return dir;
+}
+
+inline m23::Tensor fixture(const std::string& c, const std::string& key) {
+  return m23::load_npy(fixture_dir() / (c + "__" + key + ".npy"));
+}
+
+inline std::vector<int64_t> fixture_int(const std::string& c, const std::string& key) {
+  return m23::read_npy(fixture_dir() / (c + "__" + key + ".npy")).to_int64();
+}
+
+// |got - want| <= atol + rtol * |want| elementwise; the message names the worst element.
+inline void expect_close(const m23::Tensor& got, const m23::Tensor& want, const std::string& what,
+                         double atol = 1e-6, double rtol = 1e-5) {
+  REQUIRE_MESSAGE(got.defined(), what, ": undefined");
+  REQUIRE_MESSAGE(got.shape() == want.shape(), what, ": shape ", got.shape().str(), " vs ",
+                  want.shape().str());
+  const auto g = got.to_vector(), w = want.to_vector();
+  double worst = 0;
+  size_t at = 0;
+  for (size_t i = 0; i < g.size(); ++i) {
+    const double excess = std::fabs(static_cast<double>(g[i]) - w[i]) - (atol + rtol * std::fabs(w[i]));
+    if (excess > worst || std::isnan(g[i])) {
+      worst = std::isnan(g[i]) ? INFINITY : excess;
+      at = i;
+    }
+  }
+  CHECK_MESSAGE(worst <= 0, what, ": element ", at, " is ", g.empty() ? 0.f : g[at], ", expected ",
+                w.empty() ? 0.f : w[at]);
+}
+
+inline bool equal(const m23::Tensor& a, const m23::Tensor& b) {
+  return a.shape() == b.shape() && a.to_vector() == b.to_vector();
+}
+
+template <class F>
+std::string error_of(F&& f) {
+  try {
+    f();
+  } catch (const m23::Error& e) {
+    return e.what();
+  }
+  return "<no m23::Error thrown>";
+}
+
+}  // namespace m23_nn_test
+
+// The m23::Error message of `expr` must contain each of the given strings.
+#define CHECK_NN_ERROR(expr, ...)                                                                \
+  do {                                                                                           \
+    const std::string msg_ = ::m23_nn_test::error_of([&] { (void)(expr); });                     \
+    INFO("error message: ", msg_);                                                               \
+    for (const std::string& part_ : {__VA_ARGS__}) CHECK(msg_.find(part_) != std::string::npos); \
+  } while (0)
