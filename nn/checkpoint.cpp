@@ -41,10 +41,11 @@ struct FileContent {
   std::map<std::string, std::string> meta;
 };
 
-FileContent read_file(const std::filesystem::path& path) {
+FileContent read_file(const std::filesystem::path& path, bool allow_foreign = false) {
   FileContent f;
   f.tensors = load_safetensors(path, &f.meta);
   auto it = f.meta.find("format");
+  if (allow_foreign && it == f.meta.end()) return f;
   M23_CHECK(it != f.meta.end() && it->second == kFormat,
             "checkpoint {}: not an m23 checkpoint (metadata 'format' is {}, expected '{}')", path.string(),
             it == f.meta.end() ? std::string("absent") : "'" + it->second + "'", kFormat);
@@ -54,12 +55,15 @@ FileContent read_file(const std::filesystem::path& path) {
 CheckpointInfo info_of(const FileContent& f, const std::filesystem::path& path) {
   CheckpointInfo info;
   for (const auto& [k, v] : f.meta) {
-    if (k == "step")
+    if (!f.meta.contains("format")) {
+      info.extra[k] = v;  // a foreign file: its metadata as it is
+    } else if (k == "step") {
       info.step = parse_int(v, k, path);
-    else if (k == "config")
+    } else if (k == "config") {
       info.config = v;
-    else if (k != "format" && k != "optim" && k != "ema.decay" && !starts_with(k, kOptimStep))
+    } else if (k != "format" && k != "optim" && k != "ema.decay" && !starts_with(k, kOptimStep)) {
       info.extra[k] = v;
+    }
   }
   return info;
 }
@@ -194,7 +198,7 @@ CheckpointInfo load_checkpoint(const std::filesystem::path& path, Module& model,
 
 PartialLoadReport load_checkpoint_partial(const std::filesystem::path& path, Module& model,
                                           const PartialLoadOptions& options) {
-  const FileContent f = read_file(path);
+  const FileContent f = read_file(path, options.allow_foreign);
   const auto params = model.named_parameters();
   PartialLoadReport rep;
   std::set<std::string> model_names;

@@ -56,6 +56,9 @@ CheckpointInfo load_checkpoint(const std::filesystem::path& path, Module& model,
 struct PartialLoadOptions {
   // File keys the model does not have are an error unless this is set (then they are reported).
   bool ignore_unexpected = false;
+  // Accept a safetensors file without the m23 metadata (e.g. a PyTorch state dict converted with
+  // safetensors.torch.save_file); its step is 0 and its config empty.
+  bool allow_foreign = false;
 };
 
 struct PartialLoadReport {

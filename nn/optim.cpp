@@ -1,11 +1,14 @@
 #include "nn/optim.h"
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 #include <set>
+#include <vector>
 
 #include "tensor/autograd.h"
 #include "tensor/error.h"
+#include "tensor/threads.h"
 
 namespace m23::nn {
 
@@ -15,6 +18,27 @@ namespace {
 void check_param(const std::string& name, const Tensor& p, const char* who) {
   M23_CHECK(p.defined(), "{}: parameter '{}' is undefined", who, name);
   M23_CHECK(p.is_contiguous(), "{}: parameter '{}' of shape {} is not contiguous", who, name, p.shape());
+}
+
+// Elementwise loops over more elements than this run on num_threads() threads (the results do
+// not depend on the thread count: every element is computed alone).
+constexpr int64_t kGrain = 1 << 15;
+
+// sum(x^2) of n floats in double, over fixed blocks added in order: the same for any thread count.
+double sum_squares(const float* x, int64_t n) {
+  constexpr int64_t kBlock = 1 << 14;
+  const int64_t blocks = (n + kBlock - 1) / kBlock;
+  std::vector<double> part(static_cast<size_t>(blocks), 0.0);
+#pragma omp parallel for schedule(static) if (n >= kGrain) num_threads(num_threads())
+  for (int64_t b = 0; b < blocks; ++b) {
+    double s = 0.0;
+    const int64_t end = std::min(n, (b + 1) * kBlock);
+    for (int64_t i = b * kBlock; i < end; ++i) s += static_cast<double>(x[i]) * x[i];
+    part[static_cast<size_t>(b)] = s;
+  }
+  double s = 0.0;
+  for (double v : part) s += v;
+  return s;
 }
 
 // A contiguous float32 copy of a gradient (any strides) as a pointer-friendly tensor.
@@ -76,7 +100,7 @@ void AdamW::step() {
     const float* gp = g.data();
     const int64_t n = p.numel();
     // Each line rounds to float32 where torch's in-place ops do.
-#pragma omp simd
+#pragma omp parallel for simd schedule(static) if (n >= kGrain) num_threads(num_threads())
     for (int64_t i = 0; i < n; ++i) {
       w[i] = w[i] * decay;
       m[i] = m[i] * b1 + gp[i] * one_b1;
@@ -125,16 +149,25 @@ double clip_grad_norm_(const std::vector<Tensor>& params, double max_norm) {
     Tensor g = p.grad();
     if (!g.defined()) continue;
     // torch takes the norm of each gradient (in float), then the norm of those norms.
-    double s = 0.0;
-    for (float x : g.to_vector()) s += static_cast<double>(x) * x;
-    const float norm = static_cast<float>(std::sqrt(s));
+    const Tensor gc = g.contiguous();
+    const float norm = static_cast<float>(std::sqrt(sum_squares(gc.data(), gc.numel())));
     sq += static_cast<double>(norm) * norm;
     grads.push_back(g);
   }
   if (grads.empty()) return 0.0;
   const float total = static_cast<float>(std::sqrt(sq));
   const float coef = std::min(1.0f, static_cast<float>(max_norm) / (total + 1e-6f));
-  for (Tensor& g : grads) g.mul_(coef);
+  for (Tensor& g : grads) {
+    if (!g.is_contiguous()) {
+      g.mul_(coef);
+      continue;
+    }
+    float* gp = g.data();
+    const int64_t n = g.numel();
+#pragma omp parallel for simd schedule(static) if (n >= kGrain) num_threads(num_threads())
+    for (int64_t i = 0; i < n; ++i) gp[i] *= coef;
+    g.storage()->bump_version();
+  }
   return total;
 }
 
@@ -161,7 +194,7 @@ void EMA::update(const Module& model) {
     float* ep = e.data();
     const float* wp = w.data();
     const int64_t k = e.numel();
-#pragma omp simd
+#pragma omp parallel for simd schedule(static) if (k >= kGrain) num_threads(num_threads())
     for (int64_t i = 0; i < k; ++i) ep[i] = d * ep[i] + one_d * wp[i];
   }
 }

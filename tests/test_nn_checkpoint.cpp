@@ -212,6 +212,24 @@ TEST_CASE("checkpoint: partial load initialises a multi-view model from a 2D one
   CHECK(rep2.missing.empty());
   CHECK(values_of(back) == src);
 
+  // A foreign safetensors file (a converted PyTorch state dict: no m23 metadata) loads only when
+  // allowed; its extra keys (a persistent buffer here) are reported.
+  std::map<std::string, Tensor> sd;
+  for (const auto& [n, p] : m2d.named_parameters()) sd[n] = p.detach();
+  sd["sequence_pos_encoder.pe"] = Tensor::zeros({5, 4});
+  save_safetensors(dir / "torch.safetensors", sd, {{"source", "torch"}});
+  ToyModel fresh(4, true);
+  CHECK_NN_ERROR(load_checkpoint_partial(dir / "torch.safetensors", fresh), "torch.safetensors",
+                 "not an m23 checkpoint");
+  const auto rep3 = load_checkpoint_partial(
+      dir / "torch.safetensors", fresh, PartialLoadOptions{.ignore_unexpected = true, .allow_foreign = true});
+  CHECK(rep3.unexpected == std::vector<std::string>{"sequence_pos_encoder.pe"});
+  CHECK(rep3.loaded.size() == m2d.named_parameters().size());
+  CHECK(rep3.info.step == 0);
+  CHECK(rep3.info.extra.at("source") == "torch");
+  CHECK(values_of(fresh).at("input_process.poseEmbedding.weight") ==
+        src.at("input_process.poseEmbedding.weight"));
+
   // Shape mismatches are errors in partial mode too.
   ToyModel wide(3, true, 6);
   CHECK_NN_ERROR(load_checkpoint_partial(path2d, wide), "m2d.safetensors",

@@ -9,6 +9,7 @@
 #include "nn/optim.h"
 #include "tensor/autograd.h"
 #include "tensor/ops.h"
+#include "tensor/threads.h"
 #include "tests/nn_test_util.h"
 
 using namespace m23;
@@ -222,4 +223,29 @@ TEST_CASE("learning-rate schedules: linear warm-up and cosine decay") {
   opt.set_lr(cosine_lr(35, 1e-3, 10, 110));
   CHECK(opt.lr() == doctest::Approx(cosine_lr(35, 1e-3, 10, 110)));
   CHECK_NN_ERROR(opt.set_lr(-1.0), "learning rate");
+}
+
+TEST_CASE("AdamW, clip_grad_norm_ and EMA give the same bits on 1 and 2 threads") {
+  auto run = [](int threads) {
+    const int saved = num_threads();
+    set_num_threads(threads);
+    Generator g(41);
+    Tensor p = randn({300000}, g);
+    p.requires_grad_();
+    p.set_grad(randn({300000}, g));
+    Module holder("Holder");
+    holder.register_parameter("p", p);
+    EMA ema(holder, 0.9);
+    AdamW opt(holder);
+    const double norm = clip_grad_norm_(holder, 0.1);
+    opt.step();
+    ema.update(holder);
+    set_num_threads(saved);
+    return std::make_tuple(norm, p.to_vector(), ema.shadow().at("p").to_vector());
+  };
+  const auto a = run(1), b = run(2);
+  CHECK(std::get<0>(a) == std::get<0>(b));
+  CHECK(std::get<1>(a) == std::get<1>(b));
+  CHECK(std::get<2>(a) == std::get<2>(b));
+  CHECK(std::get<0>(a) > 100.0);  // sqrt(300000) ~ 548: really clipped
 }
