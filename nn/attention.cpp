@@ -1,21 +1,24 @@
 // Fused multi-head attention: forward, shape checks and the key plan. The backward is in
 // nn/attention_backward.cpp; layouts in nn/attention_internal.h.
 //
-// Work per call (self-attention, N*L token rows):
-//   1. qkv (N*L, 3D) = x @ w_in^T: one GEMM over all rows (multithreaded inside the GEMM).
+// Work per call (N*Lq query rows, Kc unmasked keys):
+//   1. projections, each one GEMM over all rows (multithreaded inside the GEMM):
+//      self-attention without masked keys: qkv (N*L, 3D) = x @ w_in^T;
+//      otherwise q (N*Lq, D) = x @ w_q^T and kv (Kc, 2D) = (unmasked key rows) @ w_kv^T, so masked
+//      keys cost nothing (the peer's lengths 120..197 mask ~20% of the self-attention keys, its
+//      text lengths 4..19 ~85% of the memory rows).
 //   2. per (sequence, head), in an OpenMP loop (the GEMMs inside run on the calling thread):
-//      add the biases to its q/k/v block, s = scale * q k^T over the unmasked keys only,
-//      softmax, a = p v into its (L, dh) block of attn.
-//   3. out (N*L, D) = attn @ w_out^T + b_out: one GEMM.
-// Cross-attention projects q from x and [k | v] from the unmasked memory rows only (gathered).
+//      add the biases to its q/k/v block, s = scale * q k^T, softmax, a = p v into its (Lq, dh)
+//      block of attn.
+//   3. out (N*Lq, D) = attn @ w_out^T + b_out: one GEMM.
 //
 // Probabilities are saved for backward, not recomputed flash-attention style. Measured here
-// (N=32, L=197, D=512, H=4, random key lengths 120..197, 2 threads): the score GEMMs plus softmax
-// that a recomputation would repeat in backward take ~4.5 ms, while writing the probabilities
-// (H*L*sum(count) floats, ~16 MB) in forward and reading them back in backward costs ~1 ms of
-// extra memory traffic; every (L, count) block of scores (<= 155 KB) fits in L2 either way, so
-// tiling over keys would save no cache misses. Without grad the probabilities go to a per-thread
-// scratch block instead.
+// (N=32, L=197, D=512, H=4, key lengths 120..197, 1 thread, CPU time): the per-head score GEMMs
+// plus softmax, which a recomputation would repeat in backward, take ~9 ms, while the saved
+// probabilities (H*L*Kc floats, ~16 MB, written once and read once) cost ~2 ms of memory traffic;
+// every (Lq, count) block of scores (<= 155 KB) fits in L2 either way, so tiling over keys would
+// save no cache misses at these lengths. Without grad the probabilities go to a per-thread scratch
+// block instead.
 #include "nn/attention.h"
 
 #include <omp.h>
@@ -35,14 +38,12 @@ KeyPlan make_key_plan(const Tensor& mask, int64_t N, int64_t Lk) {
   KeyPlan plan;
   plan.count.assign(static_cast<size_t>(N), 0);
   plan.start.assign(static_cast<size_t>(N + 1), 0);
-  plan.prefix.assign(static_cast<size_t>(N), 1);
   plan.index.reserve(static_cast<size_t>(N * Lk));
   const float* m = mask.defined() ? mask.data() : nullptr;
   for (int64_t n = 0; n < N; ++n) {
     int64_t c = 0;
     for (int64_t j = 0; j < Lk; ++j) {
       if (m && m[n * Lk + j] != 0.0f) continue;
-      if (j != c) plan.prefix[static_cast<size_t>(n)] = 0;
       plan.index.push_back(j);
       ++c;
     }
@@ -54,9 +55,15 @@ KeyPlan make_key_plan(const Tensor& mask, int64_t N, int64_t Lk) {
   return plan;
 }
 
-void gather_rows(const float* src, int64_t ld, const int64_t* index, int64_t c, int64_t dh, float* dst) {
-  for (int64_t j = 0; j < c; ++j)
-    std::memcpy(dst + j * dh, src + index[j] * ld, static_cast<size_t>(dh) * sizeof(float));
+void gather_key_rows(const KeyPlan& plan, const float* src, int64_t Lk, int64_t D, float* dst) {
+  const auto N = static_cast<int64_t>(plan.count.size());
+#pragma omp parallel for schedule(static) if (plan.total() * D >= kParallelFloats) num_threads(num_threads())
+  for (int64_t n = 0; n < N; ++n) {
+    const auto i = static_cast<size_t>(n);
+    for (int64_t j = plan.start[i]; j < plan.start[i + 1]; ++j)
+      std::memcpy(dst + j * D, src + (n * Lk + plan.index[static_cast<size_t>(j)]) * D,
+                  static_cast<size_t>(D) * sizeof(float));
+  }
 }
 
 }  // namespace detail
@@ -99,63 +106,32 @@ void check_args(const Tensor& q, const Tensor& kv, const Tensor& w_in, const Ten
             mask.defined() ? mask.shape() : Shape{});
 }
 
-// Scratch for one thread of the per-(sequence, head) loop: scores (Lq, c) and, for a gathered
-// (non-prefix) mask, the gathered k and v (c, dh).
-struct Scratch {
-  Tensor buf;
-  int64_t per_thread = 0, s_floats = 0, kv_floats = 0;
-  Scratch(int threads, int64_t s_floats_, int64_t kv_floats_)
-      : per_thread(s_floats_ + 2 * kv_floats_ + 16), s_floats(s_floats_), kv_floats(kv_floats_) {
-    buf = Tensor::empty({threads * per_thread});
-  }
-  float* s(int t) { return buf.data() + t * per_thread; }
-  float* k(int t) { return s(t) + s_floats; }
-  float* v(int t) { return k(t) + kv_floats; }
-};
-
-// The per-(sequence, head) part of the forward: biases, scores, softmax, weighted values.
+// The per-(sequence, head) part of the forward: biases, scores, softmax, weighted values. p is the
+// saved probabilities buffer, or null (no grad): then each thread uses a scratch block.
 void core_forward(const MhaDims& d, const KeyPlan& plan, float* qkv, float* kv, const float* b_in, float* p,
                   float* attn) {
   const int threads = num_threads();
-  const int64_t mc = plan.max_count, dh = d.dh, D = d.D;
-  const bool any_gather = d.self && [&] {
-    for (uint8_t f : plan.prefix)
-      if (!f) return true;
-    return false;
-  }();
-  Scratch scratch(threads, p ? 0 : d.Lq * mc, any_gather ? mc * dh : 0);
+  const int64_t dh = d.dh, D = d.D, per = d.Lq * plan.max_count + 16;
+  Tensor scratch = p ? Tensor() : Tensor::empty({threads * per});
   const int64_t tasks = d.N * d.H;
 #pragma omp parallel for schedule(dynamic, 1) num_threads(threads)
   for (int64_t t = 0; t < tasks; ++t) {
-    const int tid = omp_get_thread_num();
     const int64_t n = t / d.H, h = t % d.H, c = plan.count[static_cast<size_t>(n)];
-    HeadOperands o = detail::head_operands(d, plan, qkv, kv, n, h);
-    // Biases of this head: q on its Lq rows, k and v on the rows this sequence's keys use.
-    if (b_in) {
+    const HeadOperands o = detail::head_operands(d, plan, qkv, kv, n, h);
+    if (b_in) {  // this head's biases, on the rows it reads
       detail::add_bias_block(o.q, d.Lq, dh, o.ldq, b_in + h * dh);
-      const int64_t rows = d.self ? d.Lk : c;
-      detail::add_bias_block(o.k, rows, dh, o.ldkv, b_in + D + h * dh);
-      detail::add_bias_block(o.v, rows, dh, o.ldkv, b_in + 2 * D + h * dh);
+      detail::add_bias_block(o.k, c, dh, o.ldkv, b_in + D + h * dh);
+      detail::add_bias_block(o.v, c, dh, o.ldkv, b_in + 2 * D + h * dh);
     }
     float* a = attn + n * d.Lq * D + h * dh;
     if (c == 0) {  // every key masked: the head attends to nothing
       detail::zero_block(a, d.Lq, dh, D);
       continue;
     }
-    const float *k = o.k, *v = o.v;
-    int64_t ldkv = o.ldkv;
-    if (o.gather) {
-      const int64_t* idx = plan.index.data() + plan.start[static_cast<size_t>(n)];
-      detail::gather_rows(o.k, o.ldkv, idx, c, dh, scratch.k(tid));
-      detail::gather_rows(o.v, o.ldkv, idx, c, dh, scratch.v(tid));
-      k = scratch.k(tid);
-      v = scratch.v(tid);
-      ldkv = dh;
-    }
-    float* s = p ? p + detail::p_offset(d, plan, n, h) : scratch.s(tid);
-    kernels::gemm(false, true, d.Lq, c, dh, d.scale, o.q, o.ldq, k, ldkv, 0.0f, s, c);  // (Lq, c)
+    float* s = p ? p + detail::p_offset(d, plan, n, h) : scratch.data() + omp_get_thread_num() * per;
+    kernels::gemm(false, true, d.Lq, c, dh, d.scale, o.q, o.ldq, o.k, o.ldkv, 0.0f, s, c);  // (Lq, c)
     detail::softmax_rows(s, d.Lq, c);
-    kernels::gemm(false, false, d.Lq, dh, c, 1.0f, s, c, v, ldkv, 0.0f, a, D);  // (Lq, dh)
+    kernels::gemm(false, false, d.Lq, dh, c, 1.0f, s, c, o.v, o.ldkv, 0.0f, a, D);  // (Lq, dh)
   }
 }
 
@@ -192,25 +168,20 @@ Tensor multihead_attention(const Tensor& query_in, const Tensor& kv_in, const Te
   const int64_t Kc = plan.total();
 
   // 1. Projections.
+  d.packed = d.self && plan.full;
   Tensor qkv, kv, mem;
-  if (d.self) {
+  if (d.packed) {
     qkv = Tensor::empty({Rq, 3 * D});
     kernels::gemm(false, true, Rq, 3 * D, D, 1.0f, x.data(), D, w_in.data(), D, 0.0f, qkv.data(), 3 * D);
   } else {
     qkv = Tensor::empty({Rq, D});
     kernels::gemm(false, true, Rq, D, D, 1.0f, x.data(), D, w_in.data(), D, 0.0f, qkv.data(), D);
-    const Tensor m_all = kv_in.detach().contiguous();
+    const Tensor m_all = d.self ? x : kv_in.detach().contiguous();
     if (plan.full) {
       mem = m_all;
-    } else {  // only the unmasked memory rows are projected
-      mem = Tensor::empty({Kc, D});
-      const float* src = m_all.data();
-      float* dst = mem.data();
-      for (int64_t n = 0; n < N; ++n) {
-        const auto i = static_cast<size_t>(n);
-        detail::gather_rows(src + n * d.Lk * D, D, plan.index.data() + plan.start[i], plan.count[i], D,
-                            dst + plan.start[i] * D);
-      }
+    } else {  // only the unmasked key rows are projected
+      mem = Tensor::empty({std::max<int64_t>(Kc, 1), D});
+      detail::gather_key_rows(plan, m_all.data(), d.Lk, D, mem.data());
     }
     kv = Tensor::empty({std::max<int64_t>(Kc, 1), 2 * D});
     kernels::gemm(false, true, Kc, 2 * D, D, 1.0f, mem.data(), D, w_in.data() + D * D, D, 0.0f, kv.data(),
@@ -232,7 +203,7 @@ Tensor multihead_attention(const Tensor& query_in, const Tensor& kv_in, const Te
     node->d = d;
     node->plan = std::move(plan);
     node->xq = x;
-    if (!d.self) node->xkv = mem;
+    if (!d.packed) node->xkv = mem;
     node->w_in = w_in;
     node->w_out = w_out;
     node->qkv = std::move(qkv);

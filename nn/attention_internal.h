@@ -5,11 +5,13 @@
 // Letters: N sequences, Lq query tokens, Lk key tokens, D width, H heads, dh = D / H,
 // Kc = number of unmasked keys over all sequences.
 //
-// Storage of the projected operands:
-//   self-attention:  qkv (N*Lq, 3D) = [q | k | v] with biases; the keys of sequence n are its rows
-//                    n*Lk + j (j a key position; masked positions hold values that are never read).
-//   cross-attention: qkv (N*Lq, D) = q with bias; kv (Kc, 2D) = [k | v] of the unmasked memory rows
-//                    only, sequence n's keys at rows start[n] .. start[n+1].
+// Storage of the projected operands, in one of two layouts:
+//   packed (self-attention with no key masked): qkv (N*Lq, 3D) = [q | k | v] with biases, from one
+//                    GEMM; the keys of sequence n are its rows n*Lk .. (n+1)*Lk.
+//   split (cross-attention, or self-attention with masked keys): qkv (N*Lq, D) = q with bias;
+//                    kv (Kc, 2D) = [k | v] of the unmasked key rows only (gathered before the
+//                    projection, so masked keys cost no FLOPs), sequence n's keys at rows
+//                    start[n] .. start[n+1].
 // Probabilities p: for (n, h) a (Lq, count[n]) block at offset H*Lq*start[n] + h*Lq*count[n], over
 // the unmasked keys of sequence n in increasing position.
 #include <cstdint>
@@ -21,11 +23,10 @@ namespace m23::nn::detail {
 
 // Which keys of each sequence take part (a key-padding mask turned into index lists).
 struct KeyPlan {
-  std::vector<int64_t> count;   // (N) unmasked keys of sequence n
-  std::vector<int64_t> start;   // (N + 1) prefix sums of count
-  std::vector<int64_t> index;   // (Kc) key positions, sequence by sequence, increasing
-  std::vector<uint8_t> prefix;  // (N) 1 if sequence n's unmasked keys are positions 0 .. count-1
-  bool full = true;             // no key is masked
+  std::vector<int64_t> count;  // (N) unmasked keys of sequence n
+  std::vector<int64_t> start;  // (N + 1) prefix sums of count
+  std::vector<int64_t> index;  // (Kc) key positions, sequence by sequence, increasing
+  bool full = true;            // no key is masked
   int64_t max_count = 0;
   int64_t total() const { return start.back(); }
 };
@@ -35,39 +36,36 @@ KeyPlan make_key_plan(const Tensor& mask, int64_t N, int64_t Lk);
 
 struct MhaDims {
   int64_t N = 0, Lq = 0, Lk = 0, D = 0, H = 0, dh = 0;
-  float scale = 1.0f;  // 1 / sqrt(dh)
-  bool self = false;
+  float scale = 1.0f;   // 1 / sqrt(dh)
+  bool self = false;    // query and key/value inputs are one tensor (one gradient)
+  bool packed = false;  // the packed layout (see above)
 };
 
 // Pointers to the operands of one (sequence, head): q (Lq, dh) rows of stride ldq; k and v rows of
-// key j (compacted index 0 .. count-1) at k + j*ldkv, unless gather: then key j is at position
-// index[start + j] (self-attention with a mask that is not a prefix), and the caller gathers.
+// its j-th unmasked key (j = 0 .. count-1) at k + j*ldkv and v + j*ldkv.
 struct HeadOperands {
   float* q = nullptr;
   int64_t ldq = 0;
   float* k = nullptr;
   float* v = nullptr;
   int64_t ldkv = 0;
-  bool gather = false;
 };
 
 inline HeadOperands head_operands(const MhaDims& d, const KeyPlan& plan, float* qkv, float* kv, int64_t n,
                                   int64_t h) {
   HeadOperands o;
   const int64_t D = d.D, off = h * d.dh;
-  if (d.self) {
+  if (d.packed) {
     o.ldq = o.ldkv = 3 * D;
     o.q = qkv + n * d.Lq * 3 * D + off;
     o.k = qkv + n * d.Lk * 3 * D + D + off;
-    o.v = o.k + D;
-    o.gather = !plan.prefix[static_cast<size_t>(n)];
   } else {
     o.ldq = D;
     o.q = qkv + n * d.Lq * D + off;
     o.ldkv = 2 * D;
     o.k = kv + plan.start[static_cast<size_t>(n)] * 2 * D + off;
-    o.v = o.k + D;
   }
+  o.v = o.k + D;
   return o;
 }
 
@@ -76,8 +74,8 @@ inline int64_t p_offset(const MhaDims& d, const KeyPlan& plan, int64_t n, int64_
   return d.H * d.Lq * plan.start[i] + h * d.Lq * plan.count[i];
 }
 
-// dst (c, dh) contiguous := rows index[0..c) of src (row stride ld).
-void gather_rows(const float* src, int64_t ld, const int64_t* index, int64_t c, int64_t dh, float* dst);
+// dst (Kc, D) := the unmasked key rows of src (N*Lk, D), sequence by sequence.
+void gather_key_rows(const KeyPlan& plan, const float* src, int64_t Lk, int64_t D, float* dst);
 
 // One node for the whole layer. Inputs: self {x, w_in, b_in, w_out, b_out};
 // cross {x, memory, w_in, b_in, w_out, b_out}.
