@@ -48,6 +48,9 @@ Tensor Module::register_parameter(const std::string& name, Tensor t) {
   check_new_name(name, "parameter");
   M23_CHECK(t.defined(), "{}: parameter '{}' is an undefined tensor", type_, name);
   M23_CHECK(t.is_leaf(), "{}: parameter '{}' must be a leaf tensor (detach() it first)", type_, name);
+  // The optimizers update parameters in place with flat loops.
+  M23_CHECK(t.is_contiguous(), "{}: parameter '{}' of shape {} must be contiguous (clone() it)", type_, name,
+            t.shape());
   // Creates the autograd meta now, so that every alias handed out later shares it.
   t.requires_grad_(true);
   params_.emplace_back(name, t);

@@ -43,7 +43,8 @@ class Module {
   // ---- registration ----
   // Registers a leaf tensor as parameter `name` and returns it (the same tensor, aliased). The
   // tensor is made to require grad. Throws on an empty name, a name containing '.', a name already
-  // used by a parameter or sub-module of this module, an undefined or non-leaf tensor.
+  // used by a parameter or sub-module of this module, an undefined, non-leaf or non-contiguous
+  // tensor.
   Tensor register_parameter(const std::string& name, Tensor t);
   // Registers a sub-module and returns it. Same name rules; a null module or one that is already
   // a child of this module (under another name) is refused.

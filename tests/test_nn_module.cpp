@@ -112,6 +112,8 @@ TEST_CASE("Module: registration errors") {
   Tensor leaf = Tensor::ones({2});
   leaf.requires_grad_();
   CHECK_NN_ERROR(m.register_parameter("nonleaf", mul(leaf, 2.0f)), "'nonleaf'", "leaf");
+  CHECK_NN_ERROR(m.register_parameter("strided", Tensor::zeros({2, 3}).t()), "'strided'", "(3, 2)",
+                 "contiguous");
   // Nothing of the failed registrations stuck.
   CHECK(names_of(m.named_parameters()) == std::vector<std::string>{"w", "child.weight", "child.bias"});
 }
