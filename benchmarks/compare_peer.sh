@@ -6,15 +6,18 @@
 # settings as peer_best.sh.
 #
 #   benchmarks/compare_peer.sh [--cases gemm,fma_peak] [--reps 7] [--warmup 2] [--threads 2]
-#                              [--build build/release] [--raw DIR] [--wait-idle]
+#                              [--build build/release] [--raw DIR] [--wait-idle] [--peer-rss]
 #
 # --cases goes to both; tokens the peer does not know (m23-only groups such as gemm_t, fma_peak)
 # go to m23-bench only. --raw DIR keeps both JSON outputs (peer.jsonl, m23.jsonl). --wait-idle
 # waits, before each side, until the other processes use < 5% of the CPUs (a shared build machine
-# otherwise halves whichever side a compile job lands on).
+# otherwise halves whichever side a compile job lands on). --peer-rss runs the peer's groups once
+# more under each setting through benchmarks/peer_rss.py, which adds the process's peak RSS to
+# every line (the peer prints it only for training), and shows for each case the peak of the
+# setting that won it: run one group per invocation (e.g. --cases layer) for that group's peak.
 set -euo pipefail
 repo=$(cd "$(dirname "$0")/.." && pwd)
-cases=gemm reps=7 warmup=2 threads=2 build=build/release raw="" wait_idle=0
+cases=gemm reps=7 warmup=2 threads=2 build=build/release raw="" wait_idle=0 peer_rss=0
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --cases) cases=$2; shift 2 ;;
@@ -24,6 +27,7 @@ while [[ $# -gt 0 ]]; do
     --build) build=$2; shift 2 ;;
     --raw) raw=$2; shift 2 ;;
     --wait-idle) wait_idle=1; shift ;;
+    --peer-rss) peer_rss=1; shift ;;
     -h|--help) awk 'NR > 1 && /^#/ { sub(/^# ?/, ""); print; next } NR > 1 { exit }' "$0"; exit 0 ;;
     *) echo "compare_peer: unknown argument '$1' (--help lists them)" >&2; exit 2 ;;
   esac
@@ -73,6 +77,34 @@ if [[ ${#peer_cases[@]} -gt 0 ]]; then
   echo "compare_peer: peer_best.sh --cases $peer_list --reps $reps --warmup $warmup --threads $threads" >&2
   wait_idle
   bash "$peer" --cases "$peer_list" --reps "$reps" --warmup "$warmup" --threads "$threads" > "$tmp/peer.jsonl"
+fi
+if [[ $peer_rss -eq 1 && ${#peer_cases[@]} -gt 0 ]]; then
+  echo "compare_peer: peer_rss.py (plain, huge, huge1) --cases $peer_list" >&2
+  wait_idle
+  rss() {
+    env -u OPENBLAS_CORETYPE -u OPENBLAS_L2_SIZE "$@" /usr/bin/python3 "$repo/benchmarks/peer_rss.py" \
+      --cases "$peer_list" --reps "$reps" --warmup "$warmup" --threads "$threads"
+  }
+  rss > "$tmp/rss.plain"
+  rss GLIBC_TUNABLES=glibc.malloc.hugetlb=1 > "$tmp/rss.huge"
+  rss GLIBC_TUNABLES=glibc.malloc.hugetlb=1 OPENBLAS_NUM_THREADS=1 > "$tmp/rss.huge1"
+  /usr/bin/python3 - "$tmp" <<'PY'
+import json, os, sys
+d = sys.argv[1]
+rss = {}
+for cfg in ("plain", "huge", "huge1"):
+    for line in open(os.path.join(d, "rss." + cfg)):
+        if line.startswith("{"):
+            r = json.loads(line)
+            rss[(r["case"], cfg)] = r["peak_rss_mib"]
+out = []
+for line in open(os.path.join(d, "peer.jsonl")):
+    if line.startswith("{"):
+        r = json.loads(line)
+        r.setdefault("peak_rss_mib", rss.get((r["case"], r.get("config"))))
+        out.append(json.dumps(r))
+open(os.path.join(d, "peer.jsonl"), "w").write("\n".join(out) + "\n")
+PY
 fi
 if [[ $peer_mlp -eq 1 ]]; then
   # torch_mlp.py under peer_best.sh's three settings; the fastest is kept, its name in "config".
