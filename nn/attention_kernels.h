@@ -54,6 +54,7 @@ inline void softmax_rows(float* s, int64_t rows, int64_t c) {
   for (int64_t r = 0; r < rows; ++r) {
     float* sr = s + r * c;
     float m = sr[0];
+#pragma omp simd reduction(max : m)
     for (int64_t j = 1; j < c; ++j) m = std::max(m, sr[j]);
     float sum = 0.0f;
 #pragma omp simd reduction(+ : sum)
