@@ -10,5 +10,6 @@ add_executable(m23-bench
   bench/cases_fma.cpp
   bench/cases_mlp.cpp
   bench/cases_attn.cpp
+  bench/cases_layer.cpp
   ${PROJECT_SOURCE_DIR}/benchmarks/fma_peak.cpp)
 target_link_libraries(m23-bench PRIVATE m23_tensor m23_nn m23_options CLI11::CLI11 nlohmann_json::nlohmann_json fmt::fmt)
