@@ -14,11 +14,11 @@
 //
 // Probabilities are saved for backward, not recomputed flash-attention style. Measured here
 // (N=32, L=197, D=512, H=4, key lengths 120..197, 1 thread, CPU time): the per-head score GEMMs
-// plus softmax, which a recomputation would repeat in backward, take ~9 ms, while the saved
-// probabilities (H*L*Kc floats, ~16 MB, written once and read once) cost ~2 ms of memory traffic;
-// every (Lq, count) block of scores (<= 155 KB) fits in L2 either way, so tiling over keys would
-// save no cache misses at these lengths. Without grad the probabilities go to a per-thread scratch
-// block instead.
+// plus softmax, which a recomputation would repeat in backward, take ~15 ms, while the saved
+// probabilities (H*L*Kc floats, ~16 MB) take ~0.4 ms to write and ~1-2.5 ms to read back; every
+// (Lq, count) block of scores (<= 155 KB) fits in L2 either way, so tiling over keys would save no
+// cache misses at these lengths. Without grad the probabilities go to a per-thread scratch block.
+
 #include "nn/attention.h"
 
 #include <omp.h>
