@@ -104,7 +104,7 @@ void AdamW::step() {
     for (int64_t i = 0; i < n; ++i) {
       w[i] = w[i] * decay;
       m[i] = m[i] * b1 + gp[i] * one_b1;
-      v[i] = v[i] * b2 + one_b2 * (gp[i] * gp[i]);
+      v[i] = v[i] * b2 + one_b2 * gp[i] * gp[i];  // addcmul: (value * t1) * t2
       const float denom = std::sqrt(v[i]) / bc2s + eps;
       w[i] = w[i] + neg_step_size * (m[i] / denom);
     }

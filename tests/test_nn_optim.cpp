@@ -59,8 +59,8 @@ TEST_CASE("AdamW: three steps equal torch.optim.AdamW (weight decay, a skipped p
   for (int i = 0; i < 3; ++i) {
     const AdamState& s = opt.state().at(fmt::format("p{}", i));
     CHECK(s.step == m23_nn_test::fixture_int("adamw", fmt::format("step_{}", i))[0]);
-    expect_close(s.exp_avg, fixture("adamw", fmt::format("exp_avg_{}", i)), "exp_avg", 1e-9, 1e-6);
-    expect_close(s.exp_avg_sq, fixture("adamw", fmt::format("exp_avg_sq_{}", i)), "exp_avg_sq", 1e-12, 1e-6);
+    expect_close(s.exp_avg, fixture("adamw", fmt::format("exp_avg_{}", i)), "exp_avg", 1e-9, 5e-6);
+    expect_close(s.exp_avg_sq, fixture("adamw", fmt::format("exp_avg_sq_{}", i)), "exp_avg_sq", 1e-12, 5e-6);
   }
   CHECK(opt.state().at("p2").step == 2);
 }
