@@ -16,12 +16,14 @@ const std::string kOptimAvg = "optim.exp_avg.";
 const std::string kOptimAvgSq = "optim.exp_avg_sq.";
 const std::string kOptimStep = "optim.step.";
 const std::string kEma = "ema.";
+const std::string kRng = "rng.";
 
 bool starts_with(const std::string& s, const std::string& prefix) { return s.rfind(prefix, 0) == 0; }
 bool is_model_key(const std::string& k) { return !starts_with(k, "optim.") && !starts_with(k, kEma); }
 
-int64_t parse_int(const std::string& s, const std::string& key, const std::filesystem::path& path) {
-  int64_t v = 0;
+template <class T = int64_t>
+T parse_int(const std::string& s, const std::string& key, const std::filesystem::path& path) {
+  T v = 0;
   const auto [end, ec] = std::from_chars(s.data(), s.data() + s.size(), v);
   M23_CHECK(ec == std::errc() && end == s.data() + s.size(),
             "checkpoint {}: metadata '{}' = '{}' is not an integer", path.string(), key, s);
@@ -61,7 +63,8 @@ CheckpointInfo info_of(const FileContent& f, const std::filesystem::path& path) 
       info.step = parse_int(v, k, path);
     } else if (k == "config") {
       info.config = v;
-    } else if (k != "format" && k != "optim" && k != "ema.decay" && !starts_with(k, kOptimStep)) {
+    } else if (k != "format" && k != "optim" && k != "ema.decay" && !starts_with(k, kOptimStep) &&
+               !starts_with(k, kRng)) {
       info.extra[k] = v;
     }
   }
@@ -102,8 +105,12 @@ void save_checkpoint(const std::filesystem::path& path, const Module& model, con
     meta["ema.decay"] = fmt::format("{}", extras.ema->decay());
     for (const auto& [n, e] : extras.ema->shadow()) tensors[kEma + n] = e;
   }
+  for (const auto& [name, g] : extras.generators) {
+    M23_CHECK(g != nullptr, "save_checkpoint {}: generator '{}' is null", path.string(), name);
+    meta[kRng + name] = fmt::format("{} {}", g->seed(), g->offset());
+  }
   for (const auto& [k, v] : info.extra) {
-    M23_CHECK(!meta.contains(k) && !starts_with(k, kOptimStep),
+    M23_CHECK(!meta.contains(k) && !starts_with(k, kOptimStep) && !starts_with(k, kRng),
               "save_checkpoint {}: extra metadata key '{}' collides with a reserved key", path.string(), k);
     meta[k] = v;
   }
@@ -183,6 +190,21 @@ CheckpointInfo load_checkpoint(const std::filesystem::path& path, Module& model,
               extras.ema->shadow().size());
   }
 
+  std::vector<std::pair<Generator*, std::pair<uint64_t, uint64_t>>> rng_states;
+  for (const auto& [name, g] : extras.generators) {
+    M23_CHECK(g != nullptr, "checkpoint {}: generator '{}' is null", path.string(), name);
+    auto it = f.meta.find(kRng + name);
+    M23_CHECK(it != f.meta.end(), "checkpoint {}: no state for generator '{}' (metadata '{}')", path.string(),
+              name, kRng + name);
+    const std::string& v = it->second;
+    const size_t sp = v.find(' ');
+    M23_CHECK(sp != std::string::npos, "checkpoint {}: metadata '{}' = '{}' is not '<seed> <offset>'",
+              path.string(), it->first, v);
+    rng_states.push_back({g,
+                          {parse_int<uint64_t>(v.substr(0, sp), it->first, path),
+                           parse_int<uint64_t>(v.substr(sp + 1), it->first, path)}});
+  }
+
   // ---- apply ----
   {
     NoGradGuard ng;
@@ -193,6 +215,7 @@ CheckpointInfo load_checkpoint(const std::filesystem::path& path, Module& model,
   }
   if (extras.optim) extras.optim->load_state(optim_state);
   if (extras.ema) extras.ema->load_shadow(ema_shadow);
+  for (const auto& [g, st] : rng_states) g->set_state(st.first, st.second);
   return info_of(f, path);
 }
 

@@ -12,6 +12,8 @@
 //   "format" = "m23-checkpoint-1", "step" = the training step, "config" = the model configuration
 //   (a JSON string, by convention), "optim" = "adamw" when the AdamW state is present, with
 //   "optim.step.<param name>" = that parameter's AdamW step, "ema.decay" when the EMA is present,
+//   "rng.<name>" = "<seed> <offset>" for each named Generator (e.g. the dropout stream), so that a
+//   resumed run draws the masks it would have drawn,
 //   plus any extra key/values of CheckpointInfo::extra (keys must not collide with these).
 // A model parameter name may therefore not start with "optim." or "ema." (refused at save).
 //
@@ -25,19 +27,22 @@
 
 #include "nn/module.h"
 #include "nn/optim.h"
+#include "tensor/rng.h"
 
 namespace m23::nn {
 
 struct CheckpointInfo {
   int64_t step = 0;
-  std::string config;                        // model configuration (JSON by convention)
-  std::map<std::string, std::string> extra;  // further metadata
+  std::string config;                             // model configuration (JSON by convention)
+  std::map<std::string, std::string> extra = {};  // further metadata
 };
 
 // Optional parts to save with the model or restore from the file.
 struct CheckpointExtras {
   AdamW* optim = nullptr;  // save: its state; load: required in the file, restored
   EMA* ema = nullptr;      // save: its shadow weights; load: required in the file, restored
+  // save: each generator's (seed, offset); load: each one required in the file, restored.
+  std::map<std::string, Generator*> generators = {};
 };
 
 void save_checkpoint(const std::filesystem::path& path, const Module& model, const CheckpointInfo& info,

@@ -75,7 +75,7 @@ TEST_CASE("checkpoint: round trip of model, AdamW state, EMA and metadata") {
   train_step(a, opt);
   ema.update(a);
   save_checkpoint(path, a, CheckpointInfo{1234, R"({"layers": 2, "dim": 4})", {{"run", "unit-test"}}},
-                  {&opt, &ema});
+                  {.optim = &opt, .ema = &ema});
 
   // The file is plain safetensors keyed by parameter names.
   std::map<std::string, std::string> meta;
@@ -96,7 +96,7 @@ TEST_CASE("checkpoint: round trip of model, AdamW state, EMA and metadata") {
   CHECK(values_of(a) != values_of(b));
   AdamW opt_b(b, AdamWOptions{.lr = 0.01});
   EMA ema_b(b, 0.99);
-  const CheckpointInfo info = load_checkpoint(path, b, {&opt_b, &ema_b});
+  const CheckpointInfo info = load_checkpoint(path, b, {.optim = &opt_b, .ema = &ema_b});
   CHECK(info.step == 1234);
   CHECK(info.extra.at("run") == "unit-test");
   CHECK(values_of(a) == values_of(b));
@@ -112,12 +112,23 @@ TEST_CASE("checkpoint: round trip of model, AdamW state, EMA and metadata") {
   train_step(b, opt_b);
   CHECK(values_of(a) == values_of(b));
 
+  // Generator states (the dropout stream) are restored too.
+  Generator drop(0xfedcba9876543210ull);
+  drop.reserve(1001);
+  save_checkpoint(dir / "rng.safetensors", a, {}, {.generators = {{"dropout", &drop}}});
+  Generator other(1);
+  load_checkpoint(dir / "rng.safetensors", b, {.generators = {{"dropout", &other}}});
+  CHECK(other.seed() == 0xfedcba9876543210ull);
+  CHECK(other.offset() == drop.offset());
+  CHECK_NN_ERROR(load_checkpoint(path, b, {.generators = {{"dropout", &other}}}), "ckpt.safetensors",
+                 "no state for generator 'dropout'");
+
   // A model-only checkpoint loads into a model, but not into a model + optimizer.
   save_checkpoint(dir / "model_only.safetensors", a, {});
   load_checkpoint(dir / "model_only.safetensors", b);
-  CHECK_NN_ERROR(load_checkpoint(dir / "model_only.safetensors", b, {&opt_b}), "model_only.safetensors",
-                 "no optimizer state");
-  CHECK_NN_ERROR(load_checkpoint(dir / "model_only.safetensors", b, {nullptr, &ema_b}), "no EMA weights");
+  CHECK_NN_ERROR(load_checkpoint(dir / "model_only.safetensors", b, {.optim = &opt_b}),
+                 "model_only.safetensors", "no optimizer state");
+  CHECK_NN_ERROR(load_checkpoint(dir / "model_only.safetensors", b, {.ema = &ema_b}), "no EMA weights");
   CHECK_NN_ERROR(save_checkpoint(dir / "x.safetensors", a, CheckpointInfo{0, "", {{"step", "1"}}}), "'step'",
                  "reserved");
 }
@@ -153,13 +164,13 @@ TEST_CASE("checkpoint: strict loading names the key and the file, and changes no
     ToyModel mv(3, true);
     AdamW opt(mv);
     train_step(mv, opt);
-    save_checkpoint(dir / "with_optim.safetensors", mv, {}, {&opt});
+    save_checkpoint(dir / "with_optim.safetensors", mv, {}, {.optim = &opt});
     ToyModel other(4, true);
     AdamW opt_other(other.named_parameters().front().second.defined()
                         ? std::vector<std::pair<std::string, Tensor>>{other.named_parameters().front()}
                         : std::vector<std::pair<std::string, Tensor>>{});
     const auto before = values_of(other);
-    CHECK_NN_ERROR(load_checkpoint(dir / "with_optim.safetensors", other, {&opt_other}),
+    CHECK_NN_ERROR(load_checkpoint(dir / "with_optim.safetensors", other, {.optim = &opt_other}),
                    "with_optim.safetensors", "not a parameter of this optimizer");
     CHECK(values_of(other) == before);
     CHECK(opt_other.state().empty());
