@@ -29,6 +29,8 @@ namespace m23::nn {
 // get zero gradient).
 // A query whose keys are all masked attends to nothing: its a_h is 0 (so out = out_proj_bias),
 // where PyTorch gives NaN.
+// Memory: with grad, the node keeps the projected q/k/v, the probabilities (H*Lq*Kc floats, Kc the
+// unmasked keys over all sequences) and the heads' outputs (N*Lq*D).
 // Threads: the result is bitwise the same for any thread count.
 Tensor multihead_attention(const Tensor& query_in, const Tensor& kv_in, const Tensor& in_proj_weight,
                            const Tensor& in_proj_bias, const Tensor& out_proj_weight,

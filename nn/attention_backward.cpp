@@ -47,7 +47,9 @@ void core_backward(const MhaDims& d, const KeyPlan& plan, float* qkv, float* kv,
   const int64_t dh = d.dh, D = d.D, per = d.Lq * std::max<int64_t>(plan.max_count, 1) + 16;
   Tensor scratch = Tensor::empty({threads * per});  // dp (Lq, c) per thread
   const int64_t tasks = d.N * d.H;
-#pragma omp parallel for schedule(dynamic, 1) num_threads(threads)
+  // Few (sequence, head) pairs (one long sequence, say): run them in turn, each GEMM multithreaded
+  // inside. Either way every task computes the same numbers (the GEMM does not depend on threads).
+#pragma omp parallel for schedule(dynamic, 1) num_threads(threads) if (tasks >= 2 * threads)
   for (int64_t t = 0; t < tasks; ++t) {
     const int64_t n = t / d.H, h = t % d.H, c = plan.count[static_cast<size_t>(n)];
     float* dp = scratch.data() + omp_get_thread_num() * per;

@@ -263,6 +263,23 @@ TEST_CASE("attention: 1 and 2 threads give bitwise the same outputs and gradient
       if (a.grads[i].defined() || b.grads[i].defined())
         CHECK_MESSAGE(bitwise_equal(a.grads[i], b.grads[i]), kNames[i]);
   }
+  // One long sequence, one head: the (sequence, head) loop runs serially, its GEMMs multithreaded.
+  {
+    const Tensor x1 = randn_leaf({1, 300, 64}, 75), m1 = length_mask({250}, 300);
+    const Params p1 = make_params(64, 76);
+    const Tensor R1 = randn({1, 300, 64}, g);
+    const AttnFn f = [&](const TV& v) {
+      return nn::multihead_attention(v[0], v[0], v[1], v[2], v[3], v[4], 1, m1);
+    };
+    const TV in1 = {x1, p1.w_in, p1.b_in, p1.w_out, p1.b_out};
+    set_num_threads(1);
+    const Run a = run(f, in1, R1);
+    set_num_threads(2);
+    const Run b = run(f, in1, R1);
+    CHECK(bitwise_equal(a.out, b.out));
+    for (size_t i = 0; i < in1.size(); ++i) CHECK(bitwise_equal(a.grads[i], b.grads[i]));
+    compare_mha(1, 300, 300, 64, 1, m1, true, 77, "one long sequence, one head");
+  }
   set_num_threads(saved);
 }
 
