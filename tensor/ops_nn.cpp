@@ -120,11 +120,15 @@ struct LayerNormNode final : Node {
     float* gxp = need_x ? gx.data() : nullptr;
     const int64_t nblk = (R + kRowBlock - 1) / kRowBlock;
     // Per-block partial sums of g * xhat (dweight) and g (dbias).
-    std::vector<float> pw(need_wb ? static_cast<size_t>(nblk * D) : 0), pb(pw.size());
+    // From the caching allocator, not std::vector: at 6304 rows these are 200 KiB each, which glibc
+    // would mmap and page-fault afresh on every backward.
+    Tensor pw_t = need_wb ? Tensor::zeros({nblk, D}) : Tensor(),
+           pb_t = need_wb ? Tensor::zeros({nblk, D}) : Tensor();
+    float *pw = need_wb ? pw_t.data() : nullptr, *pb = need_wb ? pb_t.data() : nullptr;
 #pragma omp parallel for schedule(static) if (parallel_rows(R, D)) num_threads(num_threads())
     for (int64_t blk = 0; blk < nblk; ++blk) {
-      float* pwb = need_wb ? pw.data() + blk * D : nullptr;
-      float* pbb = need_wb ? pb.data() + blk * D : nullptr;
+      float* pwb = need_wb ? pw + blk * D : nullptr;
+      float* pbb = need_wb ? pb + blk * D : nullptr;
       for (int64_t r = blk * kRowBlock; r < std::min(R, (blk + 1) * kRowBlock); ++r) {
         const float *xr = xp + r * D, *gr = gp + r * D;
         const float mu = mp[r], rs = rp[r];
@@ -158,8 +162,8 @@ struct LayerNormNode final : Node {
       float *gwp = gw.data(), *gbp = gb.data();
       for (int64_t blk = 0; blk < nblk; ++blk)
         for (int64_t i = 0; i < D; ++i) {
-          gwp[i] += pw[static_cast<size_t>(blk * D + i)];
-          gbp[i] += pb[static_cast<size_t>(blk * D + i)];
+          gwp[i] += pw[blk * D + i];
+          gbp[i] += pb[blk * D + i];
         }
       accumulate(1, std::move(gw));
       accumulate(2, std::move(gb));

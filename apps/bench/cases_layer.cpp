@@ -17,13 +17,16 @@
 // with R = N*L = 6304 token rows, N = S*V = 32 sequences: 55.7 GFLOP forward. Backward doubles
 // every product (gradients of both operands) except the k/v projection of the memory (no input
 // gradient): fwdbwd = 3 fwd - 2(N*M)*D*2D = 164.5 GFLOP.
+#include <algorithm>
 #include <cmath>
 #include <memory>
+#include <utility>
 
 #include "apps/bench/bench.h"
 #include "nn/init.h"
 #include "nn/transformer.h"
 #include "tensor/autograd.h"
+#include "tensor/memory.h"
 #include "tensor/ops.h"
 #include "tensor/rng.h"
 
@@ -76,31 +79,52 @@ struct Setup {
   }
 };
 
-Result finish(Result r, double flops) {
+// Adds gflops, and what the caching allocator did per timed repetition (os_allocs_per_rep: blocks
+// it had to get from the OS; 0 once the warm-up has filled the cache).
+Result finish(Result r, double flops, uint64_t os_allocs_before, int reps) {
   r.extra["gflops"] = std::round(flops / median(r.ms) / 1e6 * 10.0) / 10.0;
+  r.extra["os_allocs_per_rep"] =
+      static_cast<double>(memory::stats().os_allocs - os_allocs_before) / std::max(1, reps);
+  r.extra["alloc_peak_mib"] = std::round(memory::stats().peak_in_use / 1048576.0 * 10.0) / 10.0;
   return r;
+}
+
+// time_reps with the warm-up run first, so that os_allocs counts the timed repetitions only.
+template <class F>
+Result timed(const Options& opt, F&& fn, uint64_t* os_allocs_before) {
+  for (int i = 0; i < opt.warmup; ++i) fn();
+  *os_allocs_before = memory::stats().os_allocs;
+  Options o = opt;
+  o.warmup = 0;
+  return time_reps(o, fn);
 }
 
 Result run_fwd(const Options& opt) {
   Setup s;
-  return finish(time_reps(opt,
-                          [&] {
-                            NoGradGuard ng;
-                            Tensor y = s.layer->forward(s.x, s.mem, s.tpad, s.mpad);
-                          }),
-                layer_flops().fwd);
+  uint64_t allocs = 0;
+  Result r = timed(
+      opt,
+      [&] {
+        NoGradGuard ng;
+        Tensor y = s.layer->forward(s.x, s.mem, s.tpad, s.mpad);
+      },
+      &allocs);
+  return finish(std::move(r), layer_flops().fwd, allocs, opt.reps);
 }
 
 Result run_fwdbwd(const Options& opt) {
   Setup s;
   s.x.requires_grad_();
-  return finish(time_reps(opt,
-                          [&] {
-                            s.x.zero_grad();
-                            s.layer->zero_grad();
-                            sum(s.layer->forward(s.x, s.mem, s.tpad, s.mpad)).backward();
-                          }),
-                layer_flops().fwdbwd);
+  uint64_t allocs = 0;
+  Result r = timed(
+      opt,
+      [&] {
+        s.x.zero_grad();
+        s.layer->zero_grad();
+        sum(s.layer->forward(s.x, s.mem, s.tpad, s.mpad)).backward();
+      },
+      &allocs);
+  return finish(std::move(r), layer_flops().fwdbwd, allocs, opt.reps);
 }
 
 [[maybe_unused]] const bool registered = [] {
