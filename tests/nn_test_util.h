@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <string>
 
+#include "check_close.h"
 #include "tensor/error.h"
 #include "tensor/io_npy.h"
 #include "tensor/tensor.h"
@@ -26,24 +27,10 @@ inline std::vector<int64_t> fixture_int(const std::string& c, const std::string&
   return m23::read_npy(fixture_dir() / (c + "__" + key + ".npy")).to_int64();
 }
 
-// |got - want| <= atol + rtol * |want| elementwise; the message names the worst element.
+// |got - want| <= atol + rtol * |want| elementwise (tests/check_close.h).
 inline void expect_close(const m23::Tensor& got, const m23::Tensor& want, const std::string& what,
                          double atol = 1e-6, double rtol = 1e-5) {
-  REQUIRE_MESSAGE(got.defined(), what, ": undefined");
-  REQUIRE_MESSAGE(got.shape() == want.shape(), what, ": shape ", got.shape().str(), " vs ",
-                  want.shape().str());
-  const auto g = got.to_vector(), w = want.to_vector();
-  double worst = 0;
-  size_t at = 0;
-  for (size_t i = 0; i < g.size(); ++i) {
-    const double excess = std::fabs(static_cast<double>(g[i]) - w[i]) - (atol + rtol * std::fabs(w[i]));
-    if (excess > worst || std::isnan(g[i])) {
-      worst = std::isnan(g[i]) ? INFINITY : excess;
-      at = i;
-    }
-  }
-  CHECK_MESSAGE(worst <= 0, what, ": element ", at, " is ", g.empty() ? 0.f : g[at], ", expected ",
-                w.empty() ? 0.f : w[at]);
+  m23::testing::expect_close(got, want, what, atol, rtol);
 }
 
 inline bool equal(const m23::Tensor& a, const m23::Tensor& b) {

@@ -3,6 +3,8 @@
 // PyTorch fixtures (tests/fixtures/gen_attention_fixtures.py), 1 vs 2 threads, errors.
 #include <doctest/doctest.h>
 
+#include "check_close.h"
+
 #include <cmath>
 #include <cstring>
 #include <filesystem>
@@ -64,22 +66,7 @@ Tensor random_mask(int64_t N, int64_t Lk, float prob, uint64_t seed) {
 
 void expect_close(const Tensor& got, const Tensor& want, const std::string& what, double atol = 2e-5,
                   double rtol = 2e-4) {
-  REQUIRE_MESSAGE(got.defined(), what, ": missing");
-  REQUIRE_MESSAGE(want.defined(), what, ": reference missing");
-  REQUIRE_MESSAGE(got.shape() == want.shape(), what, ": shape ", got.shape().str(), " vs ",
-                  want.shape().str());
-  const auto g = got.to_vector(), w = want.to_vector();
-  double worst = 0;
-  size_t at = 0;
-  for (size_t i = 0; i < g.size(); ++i) {
-    const double excess =
-        std::isfinite(g[i]) ? std::fabs(g[i] - w[i]) - (atol + rtol * std::fabs(w[i])) : INFINITY;
-    if (excess > worst) {
-      worst = excess;
-      at = i;
-    }
-  }
-  CHECK_MESSAGE(worst <= 0, what, ": element ", at, " is ", g[at], ", expected ", w[at]);
+  m23::testing::expect_close(got, want, what, atol, rtol);
 }
 
 bool bitwise_equal(const Tensor& a, const Tensor& b) {

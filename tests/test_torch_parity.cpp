@@ -3,6 +3,8 @@
 // every input for loss = sum(out * R).
 #include <doctest/doctest.h>
 
+#include "check_close.h"
+
 #include <cmath>
 #include <filesystem>
 #include <map>
@@ -31,20 +33,7 @@ struct Case {
 
 void expect_close(const Tensor& got, const Tensor& want, const std::string& what, double atol = 1e-5,
                   double rtol = 1e-4) {
-  REQUIRE_MESSAGE(got.defined(), what, ": missing");
-  REQUIRE_MESSAGE(got.shape() == want.shape(), what, ": shape ", got.shape().str(), " vs ",
-                  want.shape().str());
-  const auto g = got.to_vector(), w = want.to_vector();
-  double worst = 0;
-  size_t at = 0;
-  for (size_t i = 0; i < g.size(); ++i) {
-    const double excess = std::fabs(g[i] - w[i]) - (atol + rtol * std::fabs(w[i]));
-    if (excess > worst || std::isnan(g[i])) {
-      worst = std::isnan(g[i]) ? INFINITY : excess;
-      at = i;
-    }
-  }
-  CHECK_MESSAGE(worst <= 0, what, ": element ", at, " is ", g[at], ", PyTorch has ", w[at]);
+  m23::testing::expect_close(got, want, what, atol, rtol);
 }
 
 // Runs loss = sum(out * R) backward and compares out and the gradients of `leaves` by name.
