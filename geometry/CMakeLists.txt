@@ -1,5 +1,16 @@
-# m23_geometry: see ../shared/DESIGN.md. Its sources arrive with their issue; until then an interface
-# target so the layering (and what may link to what) is fixed from the start.
-add_library(m23_geometry INTERFACE)
-target_link_libraries(m23_geometry INTERFACE m23_tensor)
+# m23_geometry: skeleton, rotations, kinematics, cameras, projection, triangulation, HumanML3D
+# features, motion file formats (../shared/DESIGN.md). Needs no autodiff: tensor/ for bulk arrays,
+# Eigen for small linear algebra. Each area lists its sources in its own block.
+set(M23_GEOMETRY_SOURCES
+  # skeleton, rotations, kinematics, resampling, HumanML3D features
+  # cameras, projection, 2D local motion, triangulation, recovery
+  # formats: BVH, ASF/AMC, 2D keypoint sets, retargeting, rendering
+)
+if(M23_GEOMETRY_SOURCES)
+  add_library(m23_geometry STATIC ${M23_GEOMETRY_SOURCES})
+  target_link_libraries(m23_geometry PUBLIC m23_tensor)
+else()
+  add_library(m23_geometry INTERFACE)
+  target_link_libraries(m23_geometry INTERFACE m23_tensor)
+endif()
 add_library(m23::geometry ALIAS m23_geometry)
