@@ -23,12 +23,15 @@
 
 #include <omp.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "nn/attention_internal.h"
 #include "nn/attention_kernels.h"
 #include "tensor/autograd.h"
+#include "tensor/error.h"
 #include "tensor/kernels/gemm.h"
+#include "tensor/rng.h"
 #include "tensor/threads.h"
 
 namespace m23::nn {
@@ -53,6 +56,18 @@ KeyPlan make_key_plan(const Tensor& mask, int64_t N, int64_t Lk) {
     if (c != Lk) plan.full = false;
   }
   return plan;
+}
+
+void dropout_probs(const MhaDims& d, int64_t task, const float* p, int64_t rows, int64_t c, float* pd) {
+  const float scale = 1.0f / (1.0f - d.drop_p);
+  const int64_t n = rows * c;
+  const uint64_t base = d.drop_first + static_cast<uint64_t>(task) * d.drop_stride;
+  float u[256];
+  for (int64_t i0 = 0; i0 < n; i0 += 256) {
+    const int64_t m = std::min<int64_t>(256, n - i0);
+    fill_uniform(u, m, d.drop_seed, base + static_cast<uint64_t>(i0));
+    for (int64_t i = 0; i < m; ++i) pd[i0 + i] = u[i] >= d.drop_p ? p[i0 + i] * scale : 0.0f;
+  }
 }
 
 void gather_key_rows(const KeyPlan& plan, const float* src, int64_t Lk, int64_t D, float* dst) {
@@ -107,12 +122,14 @@ void check_args(const Tensor& q, const Tensor& kv, const Tensor& w_in, const Ten
 }
 
 // The per-(sequence, head) part of the forward: biases, scores, softmax, weighted values. p is the
-// saved probabilities buffer, or null (no grad): then each thread uses a scratch block.
+// saved probabilities buffer, or null (no grad): then each thread uses a scratch block. With
+// dropout and a saved p, the dropped probabilities go to a scratch block (p keeps the softmax).
 void core_forward(const MhaDims& d, const KeyPlan& plan, float* qkv, float* kv, const float* b_in, float* p,
                   float* attn) {
   const int threads = num_threads();
   const int64_t dh = d.dh, D = d.D, per = d.Lq * plan.max_count + 16;
-  Tensor scratch = p ? Tensor() : Tensor::empty({threads * per});
+  const bool drop = d.drop_p > 0.0f;
+  Tensor scratch = (!p || drop) ? Tensor::empty({threads * per}) : Tensor();
   const int64_t tasks = d.N * d.H;
   // Few (sequence, head) pairs (one long sequence, say): run them in turn, each GEMM multithreaded
   // inside. Either way every task computes the same numbers (the GEMM does not depend on threads).
@@ -130,10 +147,17 @@ void core_forward(const MhaDims& d, const KeyPlan& plan, float* qkv, float* kv, 
       detail::zero_block(a, d.Lq, dh, D);
       continue;
     }
-    float* s = p ? p + detail::p_offset(d, plan, n, h) : scratch.data() + omp_get_thread_num() * per;
+    const int64_t off = detail::p_offset(d, plan, n, h);
+    float* tmp = scratch.defined() ? scratch.data() + omp_get_thread_num() * per : nullptr;
+    float* s = p ? p + off : tmp;
     kernels::gemm(false, true, d.Lq, c, dh, d.scale, o.q, o.ldq, o.k, o.ldkv, 0.0f, s, c);  // (Lq, c)
     detail::softmax_rows(s, d.Lq, c);
-    kernels::gemm(false, false, d.Lq, dh, c, 1.0f, s, c, o.v, o.ldkv, 0.0f, a, D);  // (Lq, dh)
+    const float* w = s;  // what weights the values
+    if (drop) {
+      detail::dropout_probs(d, t, s, d.Lq, c, tmp);
+      w = tmp;
+    }
+    kernels::gemm(false, false, d.Lq, dh, c, 1.0f, w, c, o.v, o.ldkv, 0.0f, a, D);  // (Lq, dh)
   }
 }
 
@@ -141,9 +165,13 @@ void core_forward(const MhaDims& d, const KeyPlan& plan, float* qkv, float* kv, 
 
 Tensor multihead_attention(const Tensor& query_in, const Tensor& kv_in, const Tensor& in_proj_weight,
                            const Tensor& in_proj_bias, const Tensor& out_proj_weight,
-                           const Tensor& out_proj_bias, int64_t heads, const Tensor& key_padding_mask) {
+                           const Tensor& out_proj_bias, int64_t heads, const Tensor& key_padding_mask,
+                           const AttentionDropout& dropout) {
   check_args(query_in, kv_in, in_proj_weight, in_proj_bias, out_proj_weight, out_proj_bias, heads,
              key_padding_mask);
+  M23_CHECK(dropout.p >= 0.0f && dropout.p < 1.0f, "multihead_attention: dropout {} not in [0, 1)",
+            dropout.p);
+  M23_CHECK(dropout.p == 0.0f || dropout.gen, "multihead_attention: dropout {} needs a Generator", dropout.p);
   MhaDims d;
   d.self = same_tensor(query_in, kv_in);
   d.N = query_in.size(0);
@@ -168,6 +196,12 @@ Tensor multihead_attention(const Tensor& query_in, const Tensor& kv_in, const Te
   const Tensor mask = key_padding_mask.defined() ? key_padding_mask.detach().contiguous() : Tensor();
   KeyPlan plan = detail::make_key_plan(mask, N, d.Lk);
   const int64_t Kc = plan.total();
+  if (dropout.p > 0.0f) {
+    d.drop_p = dropout.p;
+    d.drop_seed = dropout.gen->seed();
+    d.drop_stride = static_cast<uint64_t>((d.Lq * plan.max_count + 3) / 4 * 4);
+    d.drop_first = dropout.gen->reserve(static_cast<uint64_t>(N * d.H) * d.drop_stride);
+  }
 
   // 1. Projections.
   d.packed = d.self && plan.full;

@@ -10,6 +10,7 @@
 // Letters: N sequences, Lq query tokens, Lk key tokens, D model width, H heads, dh = D / H.
 #include <cstdint>
 
+#include "tensor/rng.h"
 #include "tensor/tensor.h"
 
 namespace m23::nn {
@@ -32,9 +33,18 @@ namespace m23::nn {
 // Memory: with grad, the node keeps the projected q/k/v, the probabilities (H*Lq*Kc floats, Kc the
 // unmasked keys over all sequences) and the heads' outputs (N*Lq*D).
 // Threads: the result is bitwise the same for any thread count.
+//
+// Attention dropout (torch's MultiheadAttention(dropout=p) in training): each probability is kept
+// with probability 1 - p and scaled by 1 / (1 - p) before it weights the values; the softmax itself
+// (and its backward) sees the undropped probabilities. The masks come from `dropout_gen` (Philox:
+// the same for a seed whatever the thread count), which is required when dropout_p > 0.
+struct AttentionDropout {
+  float p = 0.0f;            // in [0, 1); 0 = none
+  Generator* gen = nullptr;  // required when p > 0
+};
 Tensor multihead_attention(const Tensor& query_in, const Tensor& kv_in, const Tensor& in_proj_weight,
                            const Tensor& in_proj_bias, const Tensor& out_proj_weight,
                            const Tensor& out_proj_bias, int64_t heads,
-                           const Tensor& key_padding_mask = Tensor());
+                           const Tensor& key_padding_mask = Tensor(), const AttentionDropout& dropout = {});
 
 }  // namespace m23::nn

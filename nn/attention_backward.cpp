@@ -45,14 +45,16 @@ void core_backward(const MhaDims& d, const KeyPlan& plan, float* qkv, float* kv,
                    const float* dattn, float* dqkv, float* dkv, float* partial) {
   const int threads = num_threads();
   const int64_t dh = d.dh, D = d.D, per = d.Lq * std::max<int64_t>(plan.max_count, 1) + 16;
-  Tensor scratch = Tensor::empty({threads * per});  // dp (Lq, c) per thread
+  const bool drop = d.drop_p > 0.0f;
+  // dp (Lq, c) per thread; with dropout also the dropped probabilities pd (Lq, c).
+  Tensor scratch = Tensor::empty({threads * per * (drop ? 2 : 1)});
   const int64_t tasks = d.N * d.H;
   // Few (sequence, head) pairs (one long sequence, say): run them in turn, each GEMM multithreaded
   // inside. Either way every task computes the same numbers (the GEMM does not depend on threads).
 #pragma omp parallel for schedule(dynamic, 1) num_threads(threads) if (tasks >= 2 * threads)
   for (int64_t t = 0; t < tasks; ++t) {
     const int64_t n = t / d.H, h = t % d.H, c = plan.count[static_cast<size_t>(n)];
-    float* dp = scratch.data() + omp_get_thread_num() * per;
+    float* dp = scratch.data() + omp_get_thread_num() * per * (drop ? 2 : 1);
     const HeadOperands o = head_operands(d, plan, qkv, kv, n, h);
     const HeadOperands go = head_operands(d, plan, dqkv, dkv, n, h);  // where the gradients go
     float* pq = partial + n * 3 * D + h * dh;
@@ -61,9 +63,21 @@ void core_backward(const MhaDims& d, const KeyPlan& plan, float* qkv, float* kv,
       continue;
     }
     const float* da = dattn + n * d.Lq * D + h * dh;  // (Lq, dh), row stride D
-    const float* pb = p + p_offset(d, plan, n, h);    // (Lq, c)
-    kernels::gemm(true, false, c, dh, d.Lq, 1.0f, pb, c, da, D, 0.0f, go.v, go.ldkv);           // dv = p^T da
-    kernels::gemm(false, true, d.Lq, c, dh, 1.0f, da, D, o.v, o.ldkv, 0.0f, dp, c);             // dp = da v^T
+    const int64_t off = p_offset(d, plan, n, h);
+    const float* pb = p + off;  // (Lq, c)
+    const float* w = pb;        // the probabilities that weighted the values
+    if (drop) {
+      float* pd = dp + per;
+      dropout_probs(d, t, pb, d.Lq, c, pd);
+      w = pd;
+    }
+    kernels::gemm(true, false, c, dh, d.Lq, 1.0f, w, c, da, D, 0.0f, go.v, go.ldkv);  // dv = pd^T da
+    kernels::gemm(false, true, d.Lq, c, dh, 1.0f, da, D, o.v, o.ldkv, 0.0f, dp, c);   // d(pd) = da v^T
+    if (drop) {  // d(p) = d(pd) * keep / (1 - drop_p); a dropped entry has pd == 0 (and p > 0, or
+                 // p == 0, where softmax_backward multiplies by p = 0 anyway)
+      const float scale = 1.0f / (1.0f - d.drop_p);
+      for (int64_t i = 0; i < d.Lq * c; ++i) dp[i] = w[i] != 0.0f ? dp[i] * scale : 0.0f;
+    }
     softmax_backward_rows(pb, dp, d.Lq, c);                                                     // ds, in dp
     kernels::gemm(false, false, d.Lq, dh, c, d.scale, dp, c, o.k, o.ldkv, 0.0f, go.q, go.ldq);  // dq
     kernels::gemm(true, false, c, dh, d.Lq, d.scale, dp, c, o.q, o.ldq, 0.0f, go.k, go.ldkv);   // dk

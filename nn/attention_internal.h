@@ -39,7 +39,15 @@ struct MhaDims {
   float scale = 1.0f;   // 1 / sqrt(dh)
   bool self = false;    // query and key/value inputs are one tensor (one gradient)
   bool packed = false;  // the packed layout (see above)
+  // Attention dropout: element i of the probability block of task t = n * H + h is kept iff the
+  // Philox uniform at counter drop_first + t * drop_stride + i of stream drop_seed is >= drop_p
+  // (drop_stride >= Lq * max_count, a multiple of 4: every block starts on a whole Philox block).
+  float drop_p = 0.0f;
+  uint64_t drop_seed = 0, drop_first = 0, drop_stride = 0;
 };
+
+// pd (rows, c) := p * keep / (1 - drop_p) for the probability block of task t = n * H + h.
+void dropout_probs(const MhaDims& d, int64_t task, const float* p, int64_t rows, int64_t c, float* pd);
 
 // Pointers to the operands of one (sequence, head): q (Lq, dh) rows of stride ldq; k and v rows of
 // its j-th unmasked key (j = 0 .. count-1) at k + j*ldkv and v + j*ldkv.

@@ -38,15 +38,27 @@ void check_mask(const Tensor& mask, int64_t n, int64_t l, const char* layer, con
 
 // ---- MultiheadAttention ----
 
-MultiheadAttention::MultiheadAttention(int64_t dim, int64_t heads, Generator& gen)
-    : Module("MultiheadAttention"), dim_(dim), heads_(heads) {
+MultiheadAttention::MultiheadAttention(int64_t dim, int64_t heads, Generator& gen, float dropout,
+                                       std::shared_ptr<Generator> dropout_gen)
+    : Module("MultiheadAttention"),
+      dim_(dim),
+      heads_(heads),
+      dropout_(dropout),
+      dropout_gen_(std::move(dropout_gen)) {
+  M23_CHECK(dropout_ >= 0.0f && dropout_ < 1.0f, "MultiheadAttention: dropout must be in [0, 1), got {}",
+            dropout_);
+  M23_CHECK(dropout_ == 0.0f || dropout_gen_,
+            "MultiheadAttention: dropout {} needs a Generator (share the model's dropout generator)",
+            dropout_);
   init_attention(*this, dim, heads, gen, "MultiheadAttention", in_proj_weight_, in_proj_bias_, out_proj_);
 }
 
 Tensor MultiheadAttention::forward(const Tensor& query_in, const Tensor& kv_in,
                                    const Tensor& key_padding_mask) {
+  AttentionDropout drop;
+  if (is_training() && dropout_ > 0.0f) drop = {dropout_, dropout_gen_.get()};
   return multihead_attention(query_in, kv_in, in_proj_weight_, in_proj_bias_, out_proj_->weight(),
-                             out_proj_->bias(), heads_, key_padding_mask);
+                             out_proj_->bias(), heads_, key_padding_mask, drop);
 }
 
 // ---- ViewAttention ----
@@ -80,9 +92,10 @@ TransformerDecoderLayer::TransformerDecoderLayer(const DecoderLayerConfig& cfg, 
 // the parameters in the order of its state_dict.
 void TransformerDecoderLayer::build(Generator& gen) {
   const int64_t D = cfg_.dim;
-  self_attn_ = register_module("self_attn", std::make_shared<MultiheadAttention>(D, cfg_.heads, gen));
-  multihead_attn_ =
-      register_module("multihead_attn", std::make_shared<MultiheadAttention>(D, cfg_.heads, gen));
+  self_attn_ = register_module(
+      "self_attn", std::make_shared<MultiheadAttention>(D, cfg_.heads, gen, cfg_.dropout, dropout_gen_));
+  multihead_attn_ = register_module(
+      "multihead_attn", std::make_shared<MultiheadAttention>(D, cfg_.heads, gen, cfg_.dropout, dropout_gen_));
   linear1_ = register_module("linear1", std::make_shared<Linear>(D, cfg_.ff, gen));
   dropout_ = register_module("dropout", std::make_shared<Dropout>(cfg_.dropout, dropout_gen_));
   linear2_ = register_module("linear2", std::make_shared<Linear>(cfg_.ff, D, gen));

@@ -14,10 +14,10 @@
 // (B*V, L, D) reshape is the sequence batch of its views (free: contiguous).
 // Key-padding masks are fp32 (N, L): nonzero = ignore that key (torch's bool True).
 //
-// Dropout: the layers apply dropout where torch's do after each block (dropout1..3 and the FFN's);
-// torch's attention modules also drop attention probabilities, which the fused kernels do not (they
-// are built for dropout-free sampling and for the benchmarks at dropout 0). With dropout > 0 in
-// training the difference is only in the regulariser's form.
+// Dropout: where torch's layers apply it — after each block (dropout1..3), inside the FFN, and on
+// the attention probabilities of self_attn and multihead_attn (torch's MultiheadAttention(dropout)).
+// The view attention has none inside (the peer's mv_attn is built with dropout 0); its block's
+// output goes through mv_dropout. All masks of a layer come from its dropout Generator.
 #include <cstdint>
 #include <memory>
 
@@ -28,11 +28,14 @@
 
 namespace m23::nn {
 
-// torch.nn.MultiheadAttention(D, H, batch_first=True) without attention dropout. Initialised as
-// torch does: in_proj_weight xavier_uniform, biases 0, out_proj.weight as a Linear.
+// torch.nn.MultiheadAttention(D, H, dropout, batch_first=True). Initialised as torch does:
+// in_proj_weight xavier_uniform, biases 0, out_proj.weight as a Linear. In training mode the
+// attention probabilities are dropped with probability `dropout` (masks from dropout_gen, required
+// when dropout > 0); in eval mode never.
 class MultiheadAttention : public Module {
  public:
-  MultiheadAttention(int64_t dim, int64_t heads, Generator& gen);
+  MultiheadAttention(int64_t dim, int64_t heads, Generator& gen, float dropout = 0.0f,
+                     std::shared_ptr<Generator> dropout_gen = nullptr);
   // query_in (N, Lq, D), kv_in (N, Lk, D), key_padding_mask (N, Lk) or undefined -> (N, Lq, D).
   // Pass the same tensor as query_in and kv_in for self-attention (one fused QKV projection).
   Tensor forward(const Tensor& query_in, const Tensor& kv_in, const Tensor& key_padding_mask = Tensor());
@@ -42,9 +45,12 @@ class MultiheadAttention : public Module {
   const Tensor& in_proj_weight() const { return in_proj_weight_; }
   const Tensor& in_proj_bias() const { return in_proj_bias_; }
   Linear& out_proj() const { return *out_proj_; }
+  float dropout() const { return dropout_; }
 
  private:
   int64_t dim_, heads_;
+  float dropout_;
+  std::shared_ptr<Generator> dropout_gen_;
   Tensor in_proj_weight_, in_proj_bias_;
   std::shared_ptr<Linear> out_proj_;  // parameters only: the fused kernel applies it
 };

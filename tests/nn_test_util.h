@@ -7,10 +7,10 @@
 #include <filesystem>
 #include <string>
 
-#include "check_close.h"
 #include "tensor/error.h"
 #include "tensor/io_npy.h"
 #include "tensor/tensor.h"
+#include "tests/check_close.h"
 
 namespace m23_nn_test {
 

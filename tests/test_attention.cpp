@@ -3,8 +3,7 @@
 // PyTorch fixtures (tests/fixtures/gen_attention_fixtures.py), 1 vs 2 threads, errors.
 #include <doctest/doctest.h>
 
-#include "check_close.h"
-
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
@@ -14,10 +13,12 @@
 #include "nn/attention_reference.h"
 #include "nn/view_attention.h"
 #include "tensor/autograd.h"
+#include "tensor/error.h"
 #include "tensor/io_npy.h"
 #include "tensor/ops.h"
 #include "tensor/rng.h"
 #include "tensor/threads.h"
+#include "tests/check_close.h"
 #include "tests/gradcheck.h"
 
 using namespace m23;
@@ -386,4 +387,105 @@ TEST_CASE("parity with torch.nn.MultiheadAttention over the views (the peer's mv
   sum(mul(out, load_fixture(c, "R"))).backward();
   for (const auto& [k, v] : t)
     expect_close(v.grad(), load_fixture(c, "grad_" + k), "view grad_" + k, 1e-5, 1e-4);
+}
+
+// ---- attention dropout (AttentionDropout) ----
+
+TEST_CASE("attention dropout: central differences with a fixed mask, self and cross") {
+  GradCheckOptions opt;
+  opt.eps = 1e-2f;
+  opt.atol = 3e-3;
+  opt.rtol = 2e-2;
+  const int64_t N = 2, L = 5, D = 8, H = 2;
+  const Params p = make_params(D, 100);
+  const Tensor x = randn_leaf({N, L, D}, 101), mem = randn_leaf({N, 4, D}, 102);
+  const Tensor mask = length_mask({5, 3}, L), mmask = length_mask({4, 2}, 4);
+  // The generator is re-seeded inside f, so every evaluation drops the same probabilities.
+  auto self = [&](const TV& v) {
+    Generator g(7);
+    return nn::multihead_attention(v[0], v[0], v[1], v[2], v[3], v[4], H, mask, {0.3f, &g});
+  };
+  auto r = check_gradients("self mha, dropout 0.3", self, {x, p.w_in, p.b_in, p.w_out, p.b_out}, opt);
+  CHECK_MESSAGE(r.ok, r.message);
+  auto cross = [&](const TV& v) {
+    Generator g(8);
+    return nn::multihead_attention(v[0], v[1], v[2], v[3], v[4], v[5], H, mmask, {0.5f, &g});
+  };
+  r = check_gradients("cross mha, dropout 0.5", cross, {x, mem, p.w_in, p.b_in, p.w_out, p.b_out}, opt);
+  CHECK_MESSAGE(r.ok, r.message);
+  // And the mask does matter: dropout changes the output, a different seed changes it again.
+  NoGradGuard ng;
+  Generator g1(7), g2(7), g3(9);
+  const Tensor plain = nn::multihead_attention(x, x, p.w_in, p.b_in, p.w_out, p.b_out, H, mask);
+  const Tensor a = nn::multihead_attention(x, x, p.w_in, p.b_in, p.w_out, p.b_out, H, mask, {0.3f, &g1});
+  const Tensor b = nn::multihead_attention(x, x, p.w_in, p.b_in, p.w_out, p.b_out, H, mask, {0.3f, &g2});
+  const Tensor c = nn::multihead_attention(x, x, p.w_in, p.b_in, p.w_out, p.b_out, H, mask, {0.3f, &g3});
+  CHECK(bitwise_equal(a, b));
+  CHECK_FALSE(bitwise_equal(a, plain));
+  CHECK_FALSE(bitwise_equal(a, c));
+  // The generator moves on: the next call draws new masks.
+  const Tensor a2 = nn::multihead_attention(x, x, p.w_in, p.b_in, p.w_out, p.b_out, H, mask, {0.3f, &g1});
+  CHECK_FALSE(bitwise_equal(a, a2));
+}
+
+TEST_CASE("attention dropout: unbiased (the mean over masks is the undropped output)") {
+  // out is linear in the dropped probabilities, and E[keep / (1 - p)] = 1: the mean of K draws
+  // approaches the dropout-free output like 1/sqrt(K). Without the 1/(1-p) scale it would stay
+  // (1 - p) off.
+  const int64_t N = 2, L = 6, D = 8, H = 2, K = 400;
+  const Params p = make_params(D, 110);
+  NoGradGuard ng;
+  const Tensor x = randn_leaf({N, L, D}, 111).detach();
+  const Tensor mask = length_mask({6, 4}, L);
+  const auto plain = nn::multihead_attention(x, x, p.w_in, p.b_in, p.w_out, p.b_out, H, mask).to_vector();
+  std::vector<double> mean(plain.size(), 0.0);
+  double single = 0;
+  Generator g(5);
+  for (int64_t k = 0; k < K; ++k) {
+    const auto y =
+        nn::multihead_attention(x, x, p.w_in, p.b_in, p.w_out, p.b_out, H, mask, {0.4f, &g}).to_vector();
+    for (size_t i = 0; i < y.size(); ++i) {
+      mean[i] += y[i] / static_cast<double>(K);
+      if (k == 0) single = std::max(single, std::fabs(static_cast<double>(y[i]) - plain[i]));
+    }
+  }
+  double worst = 0;
+  for (size_t i = 0; i < mean.size(); ++i) worst = std::max(worst, std::fabs(mean[i] - plain[i]));
+  CAPTURE(single);
+  CAPTURE(worst);
+  CHECK(single > 0.05);         // one draw is far off ...
+  CHECK(worst < single / 6.0);  // ... the mean of 400 close (1/sqrt(400) = 1/20 of the spread)
+}
+
+TEST_CASE("attention dropout: 1 and 2 threads give bitwise the same outputs and gradients") {
+  const int64_t N = 6, L = 40, D = 32, H = 4;
+  const Params p = make_params(D, 120);
+  const Tensor mask = random_mask(N, L, 0.2f, 121);
+  const int saved = num_threads();
+  std::vector<Tensor> out, grads;
+  for (int t : {1, 2}) {
+    set_num_threads(t);
+    Tensor x = randn_leaf({N, L, D}, 122);
+    Generator g(3);
+    Tensor y = nn::multihead_attention(x, x, p.w_in, p.b_in, p.w_out, p.b_out, H, mask, {0.2f, &g});
+    sum(y * y).backward();
+    out.push_back(y.detach());
+    grads.push_back(x.grad());
+  }
+  set_num_threads(saved);
+  CHECK(bitwise_equal(out[0], out[1]));
+  CHECK(bitwise_equal(grads[0], grads[1]));
+}
+
+TEST_CASE("attention dropout: bad settings are clear errors") {
+  const int64_t D = 8;
+  const Params p = make_params(D, 130);
+  const Tensor x = Tensor::zeros({1, 3, D});
+  Generator g(1);
+  CHECK_THROWS_WITH_AS(
+      nn::multihead_attention(x, x, p.w_in, p.b_in, p.w_out, p.b_out, 2, Tensor(), {0.2f, nullptr}),
+      doctest::Contains("needs a Generator"), Error);
+  CHECK_THROWS_WITH_AS(
+      nn::multihead_attention(x, x, p.w_in, p.b_in, p.w_out, p.b_out, 2, Tensor(), {1.0f, &g}),
+      doctest::Contains("not in [0, 1)"), Error);
 }

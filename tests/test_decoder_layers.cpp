@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -191,4 +192,49 @@ TEST_CASE("decoder layers: shape errors name the layer and the shapes") {
                        doctest::Contains("mem_pad must be (6, 4)"), Error);
   CHECK_THROWS_WITH_AS(nn::TransformerDecoderLayer({16, 3, 24, 0.0f}, gen),
                        doctest::Contains("heads dividing dim"), Error);
+}
+
+TEST_CASE("decoder layers: dropout in training mode (blocks, FFN, attention probabilities), none in eval") {
+  const nn::DecoderLayerConfig cfg{8, 2, 12, 0.25f}, no_drop{8, 2, 12, 0.0f};
+  auto dgen = std::make_shared<Generator>(42);
+  Generator g1(3), g2(3);
+  nn::MVTransformerDecoderLayer layer(cfg, g1, dgen), plain(no_drop, g2);
+  {  // the same parameters in both (g1 and g2 drew the same), and a live view-attention block
+    NoGradGuard ng;
+    Generator g(4);
+    for (auto& [name, p] : layer.named_parameters()) {
+      Tensor q = plain.parameter(name);
+      if (name == "mv_linear.weight") p.copy_(randn(p.shape(), g) * 0.3f);
+      q.copy_(p);
+    }
+  }
+  const int64_t B = 1, V = 3, L = 4, M = 3;
+  Generator gx(5);
+  const Tensor x = randn({B, V, L, 8}, gx), mem = randn({B * V, M, 8}, gx);
+  layer.eval();
+  CHECK(layer.forward(x, mem).to_vector() == plain.forward(x, mem).to_vector());
+  layer.train();
+  dgen->set_state(42, 0);
+  const Tensor a = layer.forward(x, mem);
+  dgen->set_state(42, 0);
+  const Tensor b = layer.forward(x, mem);
+  CHECK(a.to_vector() == b.to_vector());
+  CHECK(a.to_vector() != plain.forward(x, mem).to_vector());
+  CHECK(layer.forward(x, mem).to_vector() != a.to_vector());  // the stream moved on: new masks
+
+  // Gradients through every dropout, with the masks fixed by re-seeding the stream inside f.
+  std::vector<Tensor> inputs = {testing::randn_leaf({B, V, L, 8}, 21),
+                                testing::randn_leaf({B * V, M, 8}, 22)};
+  for (auto& [name, p] : layer.named_parameters()) inputs.push_back(p);
+  testing::GradCheckOptions opt;
+  opt.samples = 12;
+  opt.eps = 3e-3f;
+  const auto r = testing::check_gradients(
+      "MVTransformerDecoderLayer, dropout 0.25",
+      [&](const std::vector<Tensor>& in) {
+        dgen->set_state(42, 0);
+        return layer.forward(in[0], in[1]);
+      },
+      inputs, opt);
+  CHECK_MESSAGE(r.ok, r.message);
 }

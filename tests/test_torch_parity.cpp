@@ -3,14 +3,13 @@
 // every input for loss = sum(out * R).
 #include <doctest/doctest.h>
 
-#include "check_close.h"
-
 #include <cmath>
 #include <filesystem>
 #include <map>
 
 #include "tensor/io_npy.h"
 #include "tensor/ops.h"
+#include "tests/check_close.h"
 
 using namespace m23;
 
