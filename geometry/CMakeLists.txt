@@ -5,6 +5,8 @@ set(M23_GEOMETRY_SOURCES
   # skeleton, rotations, kinematics, resampling, HumanML3D features
   # cameras, projection, 2D local motion, triangulation, recovery
   # formats: BVH, ASF/AMC, 2D keypoint sets, retargeting, rendering
+  text_lines.cpp
+  bvh.cpp
 )
 if(M23_GEOMETRY_SOURCES)
   add_library(m23_geometry STATIC ${M23_GEOMETRY_SOURCES})
