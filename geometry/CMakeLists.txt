@@ -4,6 +4,10 @@
 set(M23_GEOMETRY_SOURCES
   # skeleton, rotations, kinematics, resampling, HumanML3D features
   # cameras, projection, 2D local motion, triangulation, recovery
+  camera.cpp
+  projection.cpp
+  local_motion.cpp
+  triangulation.cpp
   # formats: BVH, ASF/AMC, 2D keypoint sets, retargeting, rendering
   text_lines.cpp
   bvh.cpp
@@ -11,6 +15,7 @@ set(M23_GEOMETRY_SOURCES
 if(M23_GEOMETRY_SOURCES)
   add_library(m23_geometry STATIC ${M23_GEOMETRY_SOURCES})
   target_link_libraries(m23_geometry PUBLIC m23_tensor)
+  target_link_libraries(m23_geometry PRIVATE nlohmann_json::nlohmann_json)  # cameras JSON
 else()
   add_library(m23_geometry INTERFACE)
   target_link_libraries(m23_geometry INTERFACE m23_tensor)

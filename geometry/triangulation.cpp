@@ -1,0 +1,349 @@
+// GCC 12's AVX-512 intrinsics pass _mm512_undefined_ps() and, inlined into Eigen's 4x4 kernels
+// with -march=native, trip -Wmaybe-uninitialized (GCC PR 105593): silenced for this file only, as
+// in tensor/kernels/gemm_reference.cpp.
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#pragma GCC diagnostic ignored "-Wuninitialized"
+#include "geometry/triangulation.h"
+
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <string>
+
+#include "geometry/local_motion.h"
+#include "geometry/projection.h"
+#include "tensor/error.h"
+
+namespace m23::geometry {
+namespace {
+
+// What the per-point solvers need from a camera.
+struct CamRows {
+  Eigen::Matrix<double, 3, 4> p;  // [R_w2c | t], t = -R_w2c position
+  double f, cx, cy;
+};
+
+std::vector<CamRows> camera_rows(const std::vector<Camera>& cameras) {
+  std::vector<CamRows> out;
+  for (const Camera& c : cameras) {
+    CamRows r;
+    const Eigen::Matrix3d rw = c.rotation_w2c();
+    r.p.leftCols<3>() = rw;
+    r.p.col(3) = -(rw * c.position());
+    r.f = c.intrinsics().focal;
+    r.cx = c.intrinsics().cx;
+    r.cy = c.intrinsics().cy;
+    out.push_back(r);
+  }
+  return out;
+}
+
+std::string shape_str(const Tensor& t) { return t.defined() ? t.shape().str() : std::string("undefined"); }
+
+// Failure codes recorded inside the parallel loops (exceptions cannot leave an OpenMP region).
+enum Fail : int { kOk = 0, kFewViews = 1, kSingular = 2, kInfinity = 3 };
+
+}  // namespace
+
+Tensor triangulate(const Tensor& kp, const std::vector<Camera>& cameras, Projection projection,
+                   const Tensor& weights) {
+  M23_CHECK(kp.defined() && kp.ndim() >= 2 && kp.size(-1) == 2,
+            "triangulate: keypoints must be (V, ..., 2), got {}", shape_str(kp));
+  const int64_t v = kp.size(0);
+  M23_CHECK(v == static_cast<int64_t>(cameras.size()),
+            "triangulate: keypoints {} have {} views but there are {} cameras", kp.shape().str(), v,
+            cameras.size());
+  M23_CHECK(v >= 2, "triangulate: {} view(s): at least 2 are needed to triangulate", v);
+  const int64_t n = kp.numel() / (2 * v);
+  Shape wshape = kp.shape();
+  wshape.erase(wshape.ndim() - 1);
+  const bool weighted = weights.defined();
+  M23_CHECK(!weighted || weights.shape() == wshape,
+            "triangulate: weights must be {} (keypoints without the last dim), got {}", wshape.str(),
+            shape_str(weights));
+  const Tensor kc = kp.contiguous();
+  const Tensor wc = weighted ? weights.contiguous() : Tensor();
+  const float* x = kc.data();
+  const float* w = weighted ? wc.data() : nullptr;
+  for (int64_t c = 0; c < v; ++c)
+    for (int64_t i = 0; i < n; ++i) {
+      const int64_t e = c * n + i;
+      if (w)
+        M23_CHECK(std::isfinite(w[e]) && w[e] >= 0,
+                  "triangulate: weight {} of view {} point {} must be finite and >= 0", w[e], c, i);
+      if (w && w[e] == 0) continue;  // a dropped view may hold NaN
+      M23_CHECK(std::isfinite(x[e * 2]) && std::isfinite(x[e * 2 + 1]),
+                "triangulate: view {} point {} is not finite ({}, {})", c, i, x[e * 2], x[e * 2 + 1]);
+    }
+  const std::vector<CamRows> cam = camera_rows(cameras);
+
+  Shape oshape = kp.shape();
+  oshape.erase(0);
+  oshape[oshape.ndim() - 1] = 3;
+  Tensor out = Tensor::empty(oshape);
+  float* o = out.data();
+  std::atomic<int64_t> bad_point{-1};
+  std::atomic<int> bad_code{kOk};
+  auto fail = [&](int64_t i, int code) {
+  // Keep the smallest failing index, so that the message does not depend on the threads.
+#pragma omp critical(m23_triangulate_fail)
+    {
+      const int64_t cur = bad_point.load();
+      if (cur < 0 || i < cur) bad_point.store(i), bad_code.store(code);
+    }
+  };
+
+  if (projection == Projection::Orthographic) {
+    // Camera-level check: the stacked x, y rows of the rotations must span 3D.
+    Eigen::Matrix3d m0 = Eigen::Matrix3d::Zero();
+    for (const CamRows& c : cam) {
+      const Eigen::Matrix<double, 2, 3> r = c.p.topLeftCorner<2, 3>();
+      m0 += r.transpose() * r;
+    }
+    const Eigen::Vector3d ev = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(m0).eigenvalues();
+    M23_CHECK(
+        ev[0] > 1e-9 * ev[2],
+        "triangulate: the {} orthographic cameras look along parallel directions (e.g. coincident cameras): "
+        "depth is undetermined (normal-matrix eigenvalues {:.3g}, {:.3g}, {:.3g})",
+        v, ev[0], ev[1], ev[2]);
+    const Eigen::Matrix3d m0_inv = m0.inverse();
+#pragma omp parallel for schedule(static)
+    for (int64_t i = 0; i < n; ++i) {
+      Eigen::Matrix3d m = weighted ? Eigen::Matrix3d::Zero() : m0;
+      Eigen::Vector3d b = Eigen::Vector3d::Zero();
+      int used = 0;
+      for (int64_t c = 0; c < v; ++c) {
+        const int64_t e = c * n + i;
+        const double ww = w ? double(w[e]) * double(w[e]) : 1.0;
+        if (ww == 0) continue;
+        ++used;
+        const CamRows& k = cam[static_cast<size_t>(c)];
+        const double xc = (double(x[e * 2]) - k.cx) / k.f, yc = (double(x[e * 2 + 1]) - k.cy) / k.f;
+        const Eigen::Vector3d r0 = k.p.row(0).head<3>().transpose(), r1 = k.p.row(1).head<3>().transpose();
+        b += ww * ((xc - k.p(0, 3)) * r0 + (yc - k.p(1, 3)) * r1);
+        if (weighted) m += ww * (r0 * r0.transpose() + r1 * r1.transpose());
+      }
+      Eigen::Vector3d X;
+      if (!weighted) {
+        X = m0_inv * b;
+      } else {
+        if (used < 2) {
+          fail(i, kFewViews);
+          continue;
+        }
+        const double tr = m.trace();
+        if (!(m.determinant() > 1e-10 * tr * tr * tr / 27.0)) {
+          fail(i, kSingular);
+          continue;
+        }
+        X = m.inverse() * b;
+      }
+      for (int k = 0; k < 3; ++k) o[i * 3 + k] = static_cast<float>(X[k]);
+    }
+  } else {
+    // Camera-level check: at least two distinct camera centres.
+    double spread = 0, scale = 0;
+    for (const Camera& c : cameras) {
+      spread = std::max(spread, (c.position() - cameras[0].position()).norm());
+      scale = std::max(scale, c.distance());
+    }
+    M23_CHECK(spread > 1e-9 * scale,
+              "triangulate: the {} perspective cameras share one centre ({}, {}, {}): depth is undetermined",
+              v, cameras[0].position().x(), cameras[0].position().y(), cameras[0].position().z());
+#pragma omp parallel for schedule(static)
+    for (int64_t i = 0; i < n; ++i) {
+      Eigen::Matrix4d m = Eigen::Matrix4d::Zero();
+      int used = 0;
+      for (int64_t c = 0; c < v; ++c) {
+        const int64_t e = c * n + i;
+        const double ww = w ? double(w[e]) * double(w[e]) : 1.0;
+        if (ww == 0) continue;
+        ++used;
+        const CamRows& k = cam[static_cast<size_t>(c)];
+        const double xn = (double(x[e * 2]) - k.cx) / k.f, yn = (double(x[e * 2 + 1]) - k.cy) / k.f;
+        const Eigen::Matrix<double, 1, 4> a0 = xn * k.p.row(2) - k.p.row(0),
+                                          a1 = yn * k.p.row(2) - k.p.row(1);
+        m.noalias() += ww * (a0.transpose() * a0 + a1.transpose() * a1);
+      }
+      if (used < 2) {
+        fail(i, kFewViews);
+        continue;
+      }
+      // Smallest eigenvector of m by inverse iteration; the eigensolver when it does not converge.
+      const double tr = m.trace();
+      Eigen::Vector4d h(0, 0, 0, 1);
+      const Eigen::LDLT<Eigen::Matrix4d> ldlt(m + Eigen::Matrix4d::Identity() * (1e-14 * tr));
+      bool ok = ldlt.info() == Eigen::Success;
+      for (int it = 0; ok && it < 4; ++it) {
+        h = ldlt.solve(h);
+        const double nh = h.norm();
+        ok = std::isfinite(nh) && nh > 0;
+        if (ok) h /= nh;
+      }
+      if (ok) {
+        const double lambda = h.dot(m * h);
+        ok = (m * h - lambda * h).norm() <= 1e-10 * tr;
+      }
+      if (!ok) h = Eigen::SelfAdjointEigenSolver<Eigen::Matrix4d>(m).eigenvectors().col(0);
+      if (!(std::abs(h[3]) > 1e-12 * h.head<3>().norm())) {
+        fail(i, kInfinity);
+        continue;
+      }
+      for (int k = 0; k < 3; ++k) o[i * 3 + k] = static_cast<float>(h[k] / h[3]);
+    }
+  }
+  const int64_t bi = bad_point.load();
+  if (bi >= 0) {
+    const int code = bad_code.load();
+    throw Error(fmt::format("triangulate ({}): point {}: {}", projection_name(projection), bi,
+                            code == kFewViews ? "fewer than 2 views with weight > 0"
+                            : code == kSingular
+                                ? "the views with weight > 0 cannot determine it (parallel rays)"
+                                : "the solution is at infinity (parallel rays)"));
+  }
+  return out;
+}
+
+Tensor triangulate_reproject(const Tensor& kp, const std::vector<Camera>& cameras, Projection projection,
+                             const Tensor& weights) {
+  return project_points(triangulate(kp, cameras, projection, weights), cameras, projection);
+}
+
+Tensor local_to_global(const Tensor& local, const Eigen::Vector3d& origin) {
+  M23_CHECK(local.defined() && local.ndim() == 3 && local.size(1) == kJoints + 1 && local.size(2) == 3,
+            "local_to_global: local motion must be (F, 23, 3), got {}", shape_str(local));
+  const int64_t f = local.size(0);
+  const Tensor c = local.contiguous();
+  const float* p = c.data();
+  Tensor out = Tensor::empty({f, kJoints, 3});
+  float* o = out.data();
+  Eigen::Vector3d acc = origin;  // origin + sum of next-root offsets of frames < t
+  for (int64_t t = 0; t < f; ++t) {
+    const float* q = p + t * (kJoints + 1) * 3;
+    for (int j = 0; j < kJoints; ++j)
+      for (int k = 0; k < 3; ++k)
+        o[(t * kJoints + j) * 3 + k] = static_cast<float>(double(q[j * 3 + k]) + acc[k]);
+    for (int k = 0; k < 3; ++k) acc[k] += double(q[kJoints * 3 + k]);
+  }
+  return out;
+}
+
+HeightNormalized height_normalize(const Tensor& points) {
+  M23_CHECK(points.defined() && points.ndim() == 3 && points.size(1) >= 16 && points.size(2) == 3,
+            "height_normalize: points must be (F, P >= 16, 3), got {}", shape_str(points));
+  const int64_t f = points.size(0), np = points.size(1);
+  const Tensor c = points.contiguous();
+  const float* p = c.data();
+  HeightNormalized out{Tensor::empty(points.shape()), Tensor::empty({f})};
+  float* o = out.points.data();
+  float* s = out.scale.data();
+  static constexpr int kLeft[] = {0, 1, 4, 7, 10}, kRight[] = {0, 2, 5, 8, 11},
+                       kSpine[] = {0, 3, 6, 9, 12, 15};
+  for (int64_t t = 0; t < f; ++t) {
+    const float* q = p + t * np * 3;
+    auto bone = [&](int a, int b) {
+      const Eigen::Vector3d d(double(q[a * 3]) - q[b * 3], double(q[a * 3 + 1]) - q[b * 3 + 1],
+                              double(q[a * 3 + 2]) - q[b * 3 + 2]);
+      return d.norm();
+    };
+    double left = 0, right = 0, spine = 0;
+    for (int k = 0; k < 4; ++k) left += bone(kLeft[k], kLeft[k + 1]), right += bone(kRight[k], kRight[k + 1]);
+    for (int k = 0; k < 5; ++k) spine += bone(kSpine[k], kSpine[k + 1]);
+    const double height = (left + right) / 2.0 + spine;
+    const double scale = std::clamp(kNeutralHeight / (height + 1e-9), 0.0, kMaxHeightScale);
+    s[t] = static_cast<float>(scale);
+    for (int64_t i = 0; i < np * 3; ++i) o[t * np * 3 + i] = static_cast<float>(double(q[i]) * scale);
+  }
+  return out;
+}
+
+namespace {
+
+// x (V, F, 22, 2) normalised local motion -> (V, F, 23, 2) pixels with the root prepended at the
+// principal point. box_size <= 0: S = 2 f (orthographic only).
+Tensor local_to_pixels(const Tensor& x, const std::vector<Camera>& cameras, Projection projection,
+                       double box_size, const char* op) {
+  M23_CHECK(x.defined() && x.ndim() == 4 && x.size(2) == kLocalPoints && x.size(3) == 2,
+            "{}: local motion must be (V, F, 22, 2), got {}", op, shape_str(x));
+  const int64_t v = x.size(0), f = x.size(1);
+  M23_CHECK(v == static_cast<int64_t>(cameras.size()),
+            "{}: local motion has {} views but there are {} cameras", op, v, cameras.size());
+  M23_CHECK(box_size > 0 || projection == Projection::Orthographic,
+            "{}: perspective cameras need the normalisation box size (got {})", op, box_size);
+  M23_CHECK(std::isfinite(box_size), "{}: box size {} is not finite", op, box_size);
+  const Tensor c = x.contiguous();
+  const float* p = c.data();
+  Tensor out = Tensor::empty({v, f, kLocalPoints + 1, 2});
+  float* o = out.data();
+  for (int64_t vv = 0; vv < v; ++vv) {
+    const Intrinsics& k = cameras[static_cast<size_t>(vv)].intrinsics();
+    const double h = box_size > 0 ? box_size / 2.0 : k.focal;
+    for (int64_t t = 0; t < f; ++t) {
+      float* ot = o + (vv * f + t) * (kLocalPoints + 1) * 2;
+      const float* pt = p + (vv * f + t) * kLocalPoints * 2;
+      ot[0] = static_cast<float>(k.cx);
+      ot[1] = static_cast<float>(k.cy);
+      for (int j = 0; j < kLocalPoints; ++j) {
+        ot[(j + 1) * 2] = static_cast<float>(double(pt[j * 2]) * h + k.cx);
+        ot[(j + 1) * 2 + 1] = static_cast<float>(double(pt[j * 2 + 1]) * h + k.cy);
+      }
+    }
+  }
+  return out;
+}
+
+// weights (V, F, 22) -> (V, F, 23) with weight 1 for the root.
+Tensor root_weights(const Tensor& w, const Tensor& x, const char* op) {
+  if (!w.defined()) return Tensor();
+  M23_CHECK(w.ndim() == 3 && w.size(0) == x.size(0) && w.size(1) == x.size(1) && w.size(2) == kLocalPoints,
+            "{}: weights must be (V, F, 22) for local motion {}, got {}", op, x.shape().str(),
+            w.shape().str());
+  const Tensor c = w.contiguous();
+  const int64_t vf = w.size(0) * w.size(1);
+  Tensor out = Tensor::empty({w.size(0), w.size(1), kLocalPoints + 1});
+  for (int64_t i = 0; i < vf; ++i) {
+    out.data()[i * (kLocalPoints + 1)] = 1.0f;
+    std::copy_n(c.data() + i * kLocalPoints, kLocalPoints, out.data() + i * (kLocalPoints + 1) + 1);
+  }
+  return out;
+}
+
+}  // namespace
+
+Tensor recover_joints(const Tensor& x, const std::vector<Camera>& cameras, Projection projection,
+                      const RecoverOptions& opt) {
+  const Tensor pix = local_to_pixels(x, cameras, projection, opt.box_size, "recover_joints");
+  Tensor local =
+      triangulate(pix, root_following(cameras), projection, root_weights(opt.weights, x, "recover_joints"));
+  if (opt.height_normalization) local = height_normalize(local).points;
+  return local_to_global(local, opt.origin);
+}
+
+Tensor consistent_local_motion(const Tensor& x, const std::vector<Camera>& cameras, Projection projection,
+                               double box_size, const Tensor& weights) {
+  const Tensor pix = local_to_pixels(x, cameras, projection, box_size, "consistent_local_motion");
+  const std::vector<Camera> cams = root_following(cameras);
+  const Tensor re =
+      triangulate_reproject(pix, cams, projection, root_weights(weights, x, "consistent_local_motion"));
+  const int64_t v = x.size(0), f = x.size(1);
+  Tensor out = Tensor::empty(x.shape());
+  float* o = out.data();
+  const float* r = re.data();
+  for (int64_t vv = 0; vv < v; ++vv) {
+    const Intrinsics& k = cams[static_cast<size_t>(vv)].intrinsics();
+    const double inv = box_size > 0 ? 2.0 / box_size : 1.0 / k.focal;
+    for (int64_t t = 0; t < f; ++t)
+      for (int j = 0; j < kLocalPoints; ++j) {
+        const float* q = r + ((vv * f + t) * (kLocalPoints + 1) + j + 1) * 2;
+        float* d = o + ((vv * f + t) * kLocalPoints + j) * 2;
+        d[0] = static_cast<float>((double(q[0]) - k.cx) * inv);
+        d[1] = static_cast<float>((double(q[1]) - k.cy) * inv);
+      }
+  }
+  return out;
+}
+
+}  // namespace m23::geometry

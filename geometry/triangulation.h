@@ -1,0 +1,79 @@
+#pragma once
+// From V views back to 3D (../shared/SPEC.md §5): triangulation, recovery of the global motion from
+// the next-root offsets, height normalisation, and triangulate-then-re-project (the building block
+// of the MAS consistency step, SPEC §7).
+//
+// Dimension letters: V views, N points (any leading shape, flattened), F frames.
+//
+// Orthographic cameras: per point, least squares on the 2V stacked rows r_k . X + t_k = x_k
+// (k = camera x, y; x_k = (pixel - c) / f) — a 2V x 3 system solved through its 3x3 normal
+// equations, not a homogeneous DLT. Perspective cameras: the DLT, rows x_k P_2 - P_k of the
+// normalised image coordinates and P = [R_w2c | t]; the solution is the right singular vector of
+// the smallest singular value, computed as the smallest eigenvector of A^T A by inverse iteration
+// (checked, with Eigen's eigensolver as the fallback) — the same vector an SVD gives, tested
+// against JacobiSVD. Both batched over points with OpenMP; the result does not depend on the
+// thread count (every point is solved on its own).
+//
+// Confidence weights w (V, N) >= 0 multiply each view's two rows (so a view's squared residual
+// counts w^2); w = 0 drops the view for that point.
+//
+// Errors (m23::Error, naming the problem and the point): fewer than 2 cameras; cameras that cannot
+// determine a point (orthographic: parallel viewing directions, e.g. coincident cameras;
+// perspective: one shared camera centre); fewer than 2 views with weight > 0 for a point; NaN or
+// infinite input; a perspective solution at infinity.
+#include <vector>
+
+#include "geometry/camera.h"
+#include "tensor/tensor.h"
+
+namespace m23::geometry {
+
+inline constexpr double kNeutralHeight = 1.6787;  // SMPL neutral, beta = 0 (the published code)
+inline constexpr double kMaxHeightScale = 5.0;
+
+// kp (V, ..., 2) pixel coordinates in `cameras` -> (..., 3) world points. weights: undefined, or
+// (V, ...) matching kp without its last dim.
+Tensor triangulate(const Tensor& kp, const std::vector<Camera>& cameras, Projection projection,
+                   const Tensor& weights = Tensor());
+
+// triangulate, then project_points: (V, ..., 2) -> (V, ..., 2), the views made consistent.
+Tensor triangulate_reproject(const Tensor& kp, const std::vector<Camera>& cameras, Projection projection,
+                             const Tensor& weights = Tensor());
+
+// local (F, 23, 3): point 0 the root (about zero), 1..21 root-relative joints, 22 the next-root
+// offset -> joints (F, 22, 3) with root[0] = origin: every point of frame t >= 1 is moved by the sum
+// of the next-root offsets of frames 0..t-1 (the published code's
+// localmotion_withnr_to_globalmotion), then by origin.
+Tensor local_to_global(const Tensor& local, const Eigen::Vector3d& origin = Eigen::Vector3d::Zero());
+
+// points (F, P >= 16, 3) -> the per-frame scale (F) and the scaled points: height = mean of the
+// two leg chains 0-1-4-7-10 and 0-2-5-8-11 plus the spine 0-3-6-9-12-15 (sums of bone lengths),
+// scale = clamp(1.6787 / (height + 1e-9), 0, 5), every point of the frame multiplied by it.
+struct HeightNormalized {
+  Tensor points;  // (F, P, 3)
+  Tensor scale;   // (F)
+};
+HeightNormalized height_normalize(const Tensor& points);
+
+// The inverse of local_motion_2d + the global recovery: x (V, F, 22, 2), normalised local motion
+// with next root, in cameras that follow the root -> joints (F, 22, 3). Prepends the zero root,
+// undoes the normalisation with box_size S (pixels = x S / 2 + c; S <= 0 means unknown, allowed
+// for orthographic cameras only, where it is taken as 2 f so that x is read as camera x, y as the
+// published sampler does — the scale then comes from height_normalization), triangulates each
+// point, optionally height-normalises (before the root is accumulated, as the published sampler
+// does), then local_to_global with `origin`.
+struct RecoverOptions {
+  double box_size = 0.0;
+  Eigen::Vector3d origin = Eigen::Vector3d::Zero();
+  bool height_normalization = false;
+  Tensor weights;  // undefined, or (V, F, 22) confidences of the 22 local points
+};
+Tensor recover_joints(const Tensor& x, const std::vector<Camera>& cameras, Projection projection,
+                      const RecoverOptions& opt = {});
+
+// The MAS consistency block on normalised local motion: x (V, F, 22, 2) -> (V, F, 22, 2), triangulated
+// with a zero root and re-projected, normalised with the same box S (S <= 0 as in recover_joints).
+Tensor consistent_local_motion(const Tensor& x, const std::vector<Camera>& cameras, Projection projection,
+                               double box_size, const Tensor& weights = Tensor());
+
+}  // namespace m23::geometry

@@ -1,0 +1,68 @@
+#pragma once
+// Shared by the camera and triangulation tests (test_geometry_camera*.cpp,
+// test_geometry_triangulation.cpp): a synthetic SMPL-22-like motion and an error-message matcher.
+#include <doctest/doctest.h>
+
+#include <cmath>
+#include <functional>
+#include <string>
+
+#include "geometry/camera.h"
+#include "tensor/error.h"
+#include "tensor/tensor.h"
+
+namespace m23::geometry::test {
+
+// The message of the m23::Error that fn throws ("" if it throws nothing).
+inline std::string error_of(const std::function<void()>& fn) {
+  try {
+    fn();
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "";
+}
+
+#define GEO_CHECK_ERROR(expr, problem)                                               \
+  do {                                                                               \
+    const std::string msg_ = ::m23::geometry::test::error_of([&] { (void)(expr); }); \
+    INFO("error message: ", msg_);                                                   \
+    CHECK(msg_.find(std::string(problem)) != std::string::npos);                     \
+  } while (0)
+
+// (F, 22, 3): a rest pose of the SMPL-22 joints (y up, facing +z) that sways joint by joint, with
+// the root walking along +z and turning slowly. Deterministic.
+inline Tensor synthetic_joints(int64_t frames) {
+  static const float rest[22][3] = {
+      {0.00f, 0.95f, 0.00f},   {0.08f, 0.86f, 0.00f},  {-0.08f, 0.86f, 0.00f}, {0.00f, 1.07f, 0.00f},
+      {0.10f, 0.48f, 0.01f},   {-0.10f, 0.48f, 0.01f}, {0.00f, 1.20f, 0.02f},  {0.10f, 0.08f, -0.02f},
+      {-0.10f, 0.08f, -0.02f}, {0.00f, 1.26f, 0.03f},  {0.11f, 0.02f, 0.10f},  {-0.11f, 0.02f, 0.10f},
+      {0.00f, 1.48f, 0.00f},   {0.08f, 1.38f, 0.00f},  {-0.08f, 1.38f, 0.00f}, {0.00f, 1.60f, 0.04f},
+      {0.18f, 1.40f, 0.00f},   {-0.18f, 1.40f, 0.00f}, {0.43f, 1.38f, -0.02f}, {-0.43f, 1.38f, -0.02f},
+      {0.67f, 1.38f, 0.00f},   {-0.67f, 1.38f, 0.00f}};
+  Tensor j = Tensor::empty({frames, 22, 3});
+  float* p = j.data();
+  for (int64_t t = 0; t < frames; ++t) {
+    const double yaw = 0.004 * static_cast<double>(t), c = std::cos(yaw), s = std::sin(yaw);
+    const double rx = 0.3 * std::sin(0.05 * t), rz = 0.03 * t, ry = 0.02 * std::sin(0.3 * t);
+    for (int k = 0; k < 22; ++k) {
+      const double x = rest[k][0] + 0.05 * std::sin(0.21 * t + k),
+                   y = rest[k][1] + 0.03 * std::cos(0.17 * t + 2 * k);
+      const double z = rest[k][2] + 0.06 * std::sin(0.13 * t + 3 * k);
+      p[(t * 22 + k) * 3 + 0] = static_cast<float>(c * x + s * z + rx);
+      p[(t * 22 + k) * 3 + 1] = static_cast<float>(y + ry);
+      p[(t * 22 + k) * 3 + 2] = static_cast<float>(-s * x + c * z + rz);
+    }
+  }
+  return j;
+}
+
+inline double max_abs_diff(const Tensor& a, const Tensor& b) {
+  REQUIRE(a.shape() == b.shape());
+  const std::vector<float> x = a.to_vector(), y = b.to_vector();
+  double m = 0;
+  for (size_t i = 0; i < x.size(); ++i) m = std::max(m, std::abs(double(x[i]) - double(y[i])));
+  return m;
+}
+
+}  // namespace m23::geometry::test
