@@ -11,13 +11,16 @@ add_executable(m23-bench
   bench/cases_mlp.cpp
   bench/cases_attn.cpp
   bench/cases_layer.cpp
+  bench/cases_geometry.cpp
   ${PROJECT_SOURCE_DIR}/benchmarks/fma_peak.cpp)
-target_link_libraries(m23-bench PRIVATE m23_tensor m23_nn m23_options CLI11::CLI11 nlohmann_json::nlohmann_json fmt::fmt)
+target_link_libraries(m23-bench PRIVATE m23_tensor m23_nn m23_geometry m23_options CLI11::CLI11 nlohmann_json::nlohmann_json fmt::fmt)
 
 # m23-data: motion data tools; one file per subcommand (apps/data/command.h), listed here.
 add_executable(m23-data
   m23_data.cpp
   # subcommands: apps/data/cmd_*.cpp
+  data/cmd_project.cpp
+  data/cmd_triangulate.cpp
 )
 target_link_libraries(m23-data PRIVATE m23_geometry m23_tensor m23_options CLI11::CLI11 nlohmann_json::nlohmann_json
                                        fmt::fmt)

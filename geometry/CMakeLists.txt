@@ -8,6 +8,7 @@ set(M23_GEOMETRY_SOURCES
   projection.cpp
   local_motion.cpp
   triangulation.cpp
+  multiview_files.cpp
   # formats: BVH, ASF/AMC, 2D keypoint sets, retargeting, rendering
   text_lines.cpp
   bvh.cpp
