@@ -5,7 +5,6 @@
 #pragma GCC diagnostic ignored "-Wuninitialized"
 #include "geometry/triangulation.h"
 
-#include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 
 #include <algorithm>
@@ -45,6 +44,39 @@ std::string shape_str(const Tensor& t) { return t.defined() ? t.shape().str() : 
 
 // Failure codes recorded inside the parallel loops (exceptions cannot leave an OpenMP region).
 enum Fail : int { kOk = 0, kFewViews = 1, kSingular = 2, kInfinity = 3 };
+
+// Cholesky factor L of a symmetric 4x4 matrix plus delta I (lower triangle, unrolled loops).
+struct Chol4 {
+  double l[4][4] = {};
+  bool factor(const Eigen::Matrix4d& a, double delta) {
+    for (int j = 0; j < 4; ++j) {
+      double d = a(j, j) + delta;
+      for (int k = 0; k < j; ++k) d -= l[j][k] * l[j][k];
+      if (!(d > 0)) return false;
+      l[j][j] = std::sqrt(d);
+      for (int i = j + 1; i < 4; ++i) {
+        double v = a(i, j);
+        for (int k = 0; k < j; ++k) v -= l[i][k] * l[j][k];
+        l[i][j] = v / l[j][j];
+      }
+    }
+    return true;
+  }
+  Eigen::Vector4d solve(const Eigen::Vector4d& b) const {  // (L L^T)^-1 b
+    double y[4], x[4];
+    for (int i = 0; i < 4; ++i) {
+      double v = b[i];
+      for (int k = 0; k < i; ++k) v -= l[i][k] * y[k];
+      y[i] = v / l[i][i];
+    }
+    for (int i = 3; i >= 0; --i) {
+      double v = y[i];
+      for (int k = i + 1; k < 4; ++k) v -= l[k][i] * x[k];
+      x[i] = v / l[i][i];
+    }
+    return {x[0], x[1], x[2], x[3]};
+  }
+};
 
 }  // namespace
 
@@ -172,21 +204,25 @@ Tensor triangulate(const Tensor& kp, const std::vector<Camera>& cameras, Project
         fail(i, kFewViews);
         continue;
       }
-      // Smallest eigenvector of m by inverse iteration; the eigensolver when it does not converge.
+      // Smallest eigenvector of m by inverse iteration (a hand-unrolled 4x4 Cholesky of
+      // m + delta I, in place of Eigen's pivoting LDLT); the eigensolver when the
+      // factorisation or the convergence check fails.
       const double tr = m.trace();
       Eigen::Vector4d h(0, 0, 0, 1);
-      const Eigen::LDLT<Eigen::Matrix4d> ldlt(m + Eigen::Matrix4d::Identity() * (1e-14 * tr));
-      bool ok = ldlt.info() == Eigen::Success;
-      for (int it = 0; ok && it < 4; ++it) {
-        h = ldlt.solve(h);
+      Chol4 chol;
+      bool ok = chol.factor(m, 1e-14 * tr), converged = false;
+      // Stop as soon as h is an eigenvector to 1e-10 of the trace (one step for exact rays, about
+      // three for noisy ones: the error shrinks by lambda_0 / lambda_1 per step).
+      for (int it = 0; ok && !converged && it < 6; ++it) {
+        h = chol.solve(h);
         const double nh = h.norm();
         ok = std::isfinite(nh) && nh > 0;
-        if (ok) h /= nh;
+        if (!ok) break;
+        h /= nh;
+        const Eigen::Vector4d mh = m * h;
+        converged = (mh - h.dot(mh) * h).norm() <= 1e-10 * tr;
       }
-      if (ok) {
-        const double lambda = h.dot(m * h);
-        ok = (m * h - lambda * h).norm() <= 1e-10 * tr;
-      }
+      ok = ok && converged;
       if (!ok) h = Eigen::SelfAdjointEigenSolver<Eigen::Matrix4d>(m).eigenvectors().col(0);
       if (!(std::abs(h[3]) > 1e-12 * h.head<3>().norm())) {
         fail(i, kInfinity);
