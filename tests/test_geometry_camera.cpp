@@ -250,6 +250,14 @@ TEST_CASE("local motion with next root: 3D layout, root-following projection, no
     CHECK(lm.box_size == n.box_size);
     CHECK(max_abs_diff(lm.x, n.kp.slice(2, 1, 23).contiguous()) == 0);
   }
+  // The 2D pretraining sample: one camera with a random elevation, the same 44 channels.
+  const Camera pre = sample_pretrain_camera(g);
+  const LocalMotion2D one = local_motion_2d(j, {pre}, Projection::Orthographic, g);
+  CHECK(one.x.shape() == Shape{1, 40, 22, 2});
+  CHECK(one.ref_view == 0);
+  double mx1 = 0;
+  for (float x : one.x.to_vector()) mx1 = std::max(mx1, double(std::abs(x)));
+  CHECK(mx1 == doctest::Approx(1.0 / 1.2).epsilon(1e-6));
   Generator ga(1), gb(1);
   CHECK(local_motion_2d(j, cams, Projection::Orthographic, ga).ref_view ==
         local_motion_2d(j, cams, Projection::Orthographic, gb).ref_view);
