@@ -112,7 +112,7 @@ Camera sample_pretrain_camera(Generator& gen, double distance, const Intrinsics&
                 Eigen::Vector3d::Zero(), intrinsics);
 }
 
-Tensor camera_embedding(const std::vector<Camera>& cameras) {
+Tensor camera_embedding(const std::vector<Camera>& cameras, float scale) {
   M23_CHECK(!cameras.empty(), "camera_embedding: no cameras");
   const int64_t v = static_cast<int64_t>(cameras.size());
   Tensor out = Tensor::empty({v, 5});
@@ -130,7 +130,7 @@ Tensor camera_embedding(const std::vector<Camera>& cameras) {
     o[i * 5 + 1] = static_cast<float>(std::sin(dphi));
     o[i * 5 + 2] = static_cast<float>(std::cos(dphi));
     o[i * 5 + 3] = static_cast<float>(r - r0);
-    o[i * 5 + 4] = 1.0f;
+    o[i * 5 + 4] = scale;
   }
   return out;
 }

@@ -118,8 +118,10 @@ Camera sample_pretrain_camera(Generator& gen, double distance = kCameraDistance,
 
 // The 5-d relative camera embedding of the multi-view model, (V, 5): for each camera, spherical
 // coordinates of its position relative to its target (theta from +y, phi = atan2(z, x), r), then
-// [theta - theta_0, sin(dphi), cos(dphi), r - r_0, 1] with dphi = (phi - phi_0) mod 2 pi.
-Tensor camera_embedding(const std::vector<Camera>& cameras);
+// [theta - theta_0, sin(dphi), cos(dphi), r - r_0, scale] with dphi = (phi - phi_0) mod 2 pi.
+// scale is 1 for the orthographic model; the published code's perspective training data put the
+// normalisation box S / 200 there instead.
+Tensor camera_embedding(const std::vector<Camera>& cameras, float scale = 1.0f);
 
 // JSON: {"format": "m23-cameras", "version": 1, "projection": "orthographic",
 //        "representation": "local_motion", "kp_box_size": 250.1, "origin": [x, y, z],

@@ -109,6 +109,8 @@ TEST_CASE("camera embedding: [dtheta, sin dphi, cos dphi, dr, 1] relative to vie
   CHECK(e2.at({1, 0}) == doctest::Approx(-15 * kDeg).epsilon(1e-6));
   CHECK(e2.at({1, 3}) == doctest::Approx(1.5).epsilon(1e-6));
   CHECK(e2.at({1, 2}) == doctest::Approx(1.0).epsilon(1e-6));
+  CHECK(camera_embedding(cams, 2.5f).at({3, 4}) == 2.5f);
+  GEO_CHECK_ERROR(camera_embedding({}), "no cameras");
 }
 
 TEST_CASE("cameras JSON: round trip and malformed files") {
