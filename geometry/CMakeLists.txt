@@ -12,6 +12,7 @@ set(M23_GEOMETRY_SOURCES
   # formats: BVH, ASF/AMC, 2D keypoint sets, retargeting, rendering
   text_lines.cpp
   bvh.cpp
+  amc.cpp
 )
 if(M23_GEOMETRY_SOURCES)
   add_library(m23_geometry STATIC ${M23_GEOMETRY_SOURCES})
