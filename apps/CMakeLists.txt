@@ -21,6 +21,8 @@ add_executable(m23-data
   # subcommands: apps/data/cmd_*.cpp
   data/cmd_project.cpp
   data/cmd_triangulate.cpp
+  data/cmd_features.cpp
+  data/cmd_recover.cpp
 )
 target_link_libraries(m23-data PRIVATE m23_geometry m23_tensor m23_options CLI11::CLI11 nlohmann_json::nlohmann_json
                                        fmt::fmt)

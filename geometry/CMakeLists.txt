@@ -3,6 +3,12 @@
 # Eigen for small linear algebra. Each area lists its sources in its own block.
 set(M23_GEOMETRY_SOURCES
   # skeleton, rotations, kinematics, resampling, HumanML3D features
+  rotation.cpp
+  frame_array.cpp
+  skeleton.cpp
+  kinematics.cpp
+  resample.cpp
+  humanml3d.cpp
   # cameras, projection, 2D local motion, triangulation, recovery
   camera.cpp
   projection.cpp
