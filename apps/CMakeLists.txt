@@ -19,6 +19,9 @@ target_link_libraries(m23-bench PRIVATE m23_tensor m23_nn m23_geometry m23_optio
 add_executable(m23-data
   m23_data.cpp
   # subcommands: apps/data/cmd_*.cpp
+  data/cmd_bvh.cpp
+  data/cmd_amc.cpp
+  data/cmd_render.cpp
   data/cmd_project.cpp
   data/cmd_triangulate.cpp
   data/cmd_features.cpp

@@ -18,7 +18,11 @@ set(M23_GEOMETRY_SOURCES
   # formats: BVH, ASF/AMC, 2D keypoint sets, retargeting, rendering
   text_lines.cpp
   bvh.cpp
+  bvh_smpl.cpp
+  retarget.cpp
   amc.cpp
+  keypoints.cpp
+  render.cpp
 )
 if(M23_GEOMETRY_SOURCES)
   add_library(m23_geometry STATIC ${M23_GEOMETRY_SOURCES})
@@ -29,3 +33,7 @@ else()
   target_link_libraries(m23_geometry INTERFACE m23_tensor)
 endif()
 add_library(m23::geometry ALIAS m23_geometry)
+# formats: the renderer writes GIF (giflib, Debian libgif-dev) and PNG (libpng-dev).
+find_package(GIF 5 REQUIRED)
+find_package(PNG REQUIRED)
+target_link_libraries(m23_geometry PRIVATE GIF::GIF PNG::PNG)
