@@ -184,27 +184,47 @@ std::array<double, 2> RenderCamera::project(const std::array<double, 3>& p) cons
   return {cx + scale * dot(d, right), cy - scale * dot(d, up)};
 }
 
-RenderCamera render_camera(const Tensor& joints, const RenderOptions& o, int view, int64_t frame) {
-  check_options(o, "render_camera");
-  M23_CHECK(view >= 0 && view < o.views, "render_camera: view {} outside 0..{}", view, o.views - 1);
-  const std::vector<P3> pts = clip_points(joints, "render_camera");
-  const int64_t F = static_cast<int64_t>(pts.size() / 22);
-  M23_CHECK(frame >= 0 && frame < F, "render_camera: frame {} outside 0..{}", frame, F - 1);
-  double ylo = 0, yhi = 0;  // the floor y = 0 is in the scene
-  for (const P3& p : pts) ylo = std::min(ylo, p[1]), yhi = std::max(yhi, p[1]);
-  RenderCamera cam;
-  const double ymid = (ylo + yhi) / 2;
-  if (o.follow) {
-    // Around the root's floor position, at half the clip's height.
-    const P3& r = pts[static_cast<size_t>(frame * 22)];
-    cam.centre = {r[0], ymid, r[2]};
-  } else {
-    double xlo = 1e300, xhi = -1e300, zlo = 1e300, zhi = -1e300;
-    for (const P3& p : pts)
-      xlo = std::min(xlo, p[0]), xhi = std::max(xhi, p[0]), zlo = std::min(zlo, p[2]),
-      zhi = std::max(zhi, p[2]);
-    cam.centre = {(xlo + xhi) / 2, ymid, (zlo + zhi) / 2};
+namespace {
+
+// What every frame's cameras need, computed once per clip (not once per frame: O(F), not O(F²)).
+struct Scene {
+  std::vector<P3> pts;  // (F, 22)
+  int64_t F = 0;
+  double ymid = 0;           // half the clip's height, the floor y = 0 included
+  P3 box_centre{0, 0, 0};    // centre of the clip's bounding box (fixed camera)
+  double radius_follow = 0;  // largest distance of a joint from (root x, ymid, root z) of its frame
+  double radius_fixed = 0;   // largest distance of a joint from box_centre
+};
+
+Scene make_scene(const Tensor& joints, const char* op) {
+  Scene sc;
+  sc.pts = clip_points(joints, op);
+  sc.F = static_cast<int64_t>(sc.pts.size() / 22);
+  double ylo = 0, yhi = 0, xlo = 1e300, xhi = -1e300, zlo = 1e300, zhi = -1e300;
+  for (const P3& p : sc.pts) {
+    ylo = std::min(ylo, p[1]), yhi = std::max(yhi, p[1]);
+    xlo = std::min(xlo, p[0]), xhi = std::max(xhi, p[0]), zlo = std::min(zlo, p[2]),
+    zhi = std::max(zhi, p[2]);
   }
+  sc.ymid = (ylo + yhi) / 2;
+  sc.box_centre = {(xlo + xhi) / 2, sc.ymid, (zlo + zhi) / 2};
+  for (int64_t f = 0; f < sc.F; ++f) {
+    const P3& r = sc.pts[static_cast<size_t>(f * 22)];
+    for (int64_t j = 0; j < 22; ++j) {
+      const P3& p = sc.pts[static_cast<size_t>(f * 22 + j)];
+      const P3 d = sub(p, {r[0], sc.ymid, r[2]}), e = sub(p, sc.box_centre);
+      sc.radius_follow = std::max(sc.radius_follow, std::sqrt(dot(d, d)));
+      sc.radius_fixed = std::max(sc.radius_fixed, std::sqrt(dot(e, e)));
+    }
+  }
+  return sc;
+}
+
+RenderCamera scene_camera(const Scene& sc, const RenderOptions& o, int view, int64_t frame) {
+  RenderCamera cam;
+  // Following: around the root's floor position, at half the clip's height.
+  const P3& r = sc.pts[static_cast<size_t>(frame * 22)];
+  cam.centre = o.follow ? P3{r[0], sc.ymid, r[2]} : sc.box_centre;
   const double az = (o.azimuth_deg + 360.0 * view / o.views) * std::numbers::pi / 180;
   const double el = o.elevation_deg * std::numbers::pi / 180;
   const P3 eye = {std::sin(az) * std::cos(el), std::sin(el), std::cos(az) * std::cos(el)};
@@ -212,44 +232,50 @@ RenderCamera render_camera(const Tensor& joints, const RenderOptions& o, int vie
   cam.right = normalized(cross(cam.forward, {0, 1, 0}));
   cam.up = cross(cam.right, cam.forward);
   // Fit into 90% of the view: following, every pose around its own root; fixed, the whole clip.
-  double radius = 0;
-  for (int64_t f = 0; f < F; ++f) {
-    const P3& r = pts[static_cast<size_t>(f * 22)];
-    const P3 c = o.follow ? P3{r[0], ymid, r[2]} : cam.centre;
-    for (int64_t j = 0; j < 22; ++j) {
-      const P3 d = sub(pts[static_cast<size_t>(f * 22 + j)], c);
-      radius = std::max(radius, std::sqrt(dot(d, d)));
-    }
-  }
+  const double radius = o.follow ? sc.radius_follow : sc.radius_fixed;
   cam.scale = 0.45 * std::min(o.width, o.height) / std::max(radius, 0.25);
   cam.cx = 0.5 * o.width;
   cam.cy = 0.5 * o.height;
   return cam;
 }
 
-IndexedImage render_frame(const Tensor& joints, int64_t frame, const RenderOptions& o) {
-  check_options(o, "render_frame");
-  const std::vector<P3> pts = clip_points(joints, "render_frame");
-  const int64_t F = static_cast<int64_t>(pts.size() / 22);
-  M23_CHECK(frame >= 0 && frame < F, "render_frame: frame {} outside 0..{}", frame, F - 1);
+IndexedImage scene_frame(const Scene& sc, int64_t frame, const RenderOptions& o) {
+  M23_CHECK(frame >= 0 && frame < sc.F, "render_frame: frame {} outside 0..{}", frame, sc.F - 1);
   IndexedImage img{o.width * o.views, o.height, {}};
   img.pixels.assign(static_cast<size_t>(img.width) * static_cast<size_t>(img.height), kBackground);
   for (int v = 0; v < o.views; ++v)
-    draw_view(img, v * o.width, pts, F, frame, render_camera(joints, o, v, frame), o);
+    draw_view(img, v * o.width, sc.pts, sc.F, frame, scene_camera(sc, o, v, frame), o);
   return img;
+}
+
+}  // namespace
+
+RenderCamera render_camera(const Tensor& joints, const RenderOptions& o, int view, int64_t frame) {
+  check_options(o, "render_camera");
+  M23_CHECK(view >= 0 && view < o.views, "render_camera: view {} outside 0..{}", view, o.views - 1);
+  const Scene sc = make_scene(joints, "render_camera");
+  M23_CHECK(frame >= 0 && frame < sc.F, "render_camera: frame {} outside 0..{}", frame, sc.F - 1);
+  return scene_camera(sc, o, view, frame);
+}
+
+IndexedImage render_frame(const Tensor& joints, int64_t frame, const RenderOptions& o) {
+  check_options(o, "render_frame");
+  return scene_frame(make_scene(joints, "render_frame"), frame, o);
 }
 
 IndexedImage render_contact_sheet(const Tensor& joints, int count, int columns, const RenderOptions& o) {
   M23_CHECK(count >= 1 && columns >= 1, "render_contact_sheet: count {} and columns {} must be >= 1", count,
             columns);
-  const int64_t F = joints.defined() && joints.ndim() == 3 ? joints.size(0) : 0;
+  check_options(o, "render_contact_sheet");
+  const Scene sc = make_scene(joints, "render_contact_sheet");
+  const int64_t F = sc.F;
   const int cols = std::min(columns, count), rows = (count + cols - 1) / cols;
   IndexedImage sheet;
   for (int i = 0; i < count; ++i) {
     const int64_t f = count == 1 || F <= 1
                           ? 0
                           : static_cast<int64_t>(std::lround(static_cast<double>(i) * (F - 1) / (count - 1)));
-    const IndexedImage one = render_frame(joints, f, o);
+    const IndexedImage one = scene_frame(sc, f, o);
     if (sheet.pixels.empty()) {
       sheet.width = one.width * cols;
       sheet.height = one.height * rows;
@@ -358,9 +384,10 @@ void render_motion(const Tensor& joints, const std::filesystem::path& path, cons
   std::string ext = path.extension().string();
   for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
   if (ext == ".gif") {
-    const int64_t F = static_cast<int64_t>(clip_points(joints, "render_motion").size() / 22);
+    check_options(o, "render_motion");
+    const Scene sc = make_scene(joints, "render_motion");
     std::vector<IndexedImage> frames;
-    for (int64_t f = 0; f < F; ++f) frames.push_back(render_frame(joints, f, o));
+    for (int64_t f = 0; f < sc.F; ++f) frames.push_back(scene_frame(sc, f, o));
     write_gif(path, frames, o.fps);
   } else if (ext == ".png") {
     write_png(path,
