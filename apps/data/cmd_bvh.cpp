@@ -6,6 +6,7 @@
 // Inputs are checked before anything is written; outputs are written atomically.
 #include <fmt/format.h>
 
+#include <cmath>
 #include <memory>
 #include <string>
 
@@ -34,11 +35,14 @@ void run_bvh2joints(const Bvh2JointsArgs& a) {
   const double scale = a.metres_per_unit > 0 ? a.metres_per_unit : map.metres_per_unit;
   Tensor joints = geometry::to_humanml3d_convention(
       geometry::map_to_smpl22(geometry::bvh_world_positions(b), names, map, scale, a.in));
-  if (a.fps > 0 && std::abs(a.fps - b.fps()) > 1e-6 * a.fps)
-    joints = geometry::resample_fps(joints, b.fps(), a.fps);
+  // Frame times are stored rounded ("0.0333333"): snap a rate within 1e-3 of a whole number to it,
+  // so that 195 frames at 30 fps give int(195 * 20 / 30) = 130 frames at 20 fps, not 129.
+  double src = b.fps();
+  if (std::abs(src - std::round(src)) < 1e-3) src = std::round(src);
+  if (a.fps > 0 && std::abs(a.fps - src) > 1e-9 * a.fps) joints = geometry::resample_fps(joints, src, a.fps);
   save_npy(a.out, joints);
-  fmt::print("bvh2joints: {} ({} frames at {:.4g} fps, map {}) -> {} {}\n", a.in, b.num_frames, b.fps(),
-             map.name, a.out, joints.shape());
+  fmt::print("bvh2joints: {} ({} frames at {:.4g} fps, map {}) -> {} {}\n", a.in, b.num_frames, src, map.name,
+             a.out, joints.shape());
 }
 
 struct Joints2BvhArgs {
