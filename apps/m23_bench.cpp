@@ -8,12 +8,12 @@
 
 #include <algorithm>
 #include <cstdio>
-#include <exception>
 #include <set>
 #include <string>
 #include <vector>
 
 #include "apps/bench/bench.h"
+#include "apps/tool_main.h"
 #include "tensor/error.h"
 #include "tensor/threads.h"
 
@@ -100,13 +100,4 @@ int run(int argc, char** argv) {
 
 }  // namespace
 
-int main(int argc, char** argv) {
-  try {
-    return run(argc, argv);
-  } catch (const m23::Error& e) {
-    std::fprintf(stderr, "m23-bench: error: %s\n", e.what());
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "m23-bench: error: %s\n", e.what());
-  }
-  return 1;
-}
+int main(int argc, char** argv) { return m23::apps::tool_main("m23-bench", run, argc, argv); }

@@ -3,9 +3,9 @@
 //   m23-data --help             lists the subcommands
 //   m23-data SUBCOMMAND --help  its options
 #include <cstdio>
-#include <exception>
 
 #include "apps/data/command.h"
+#include "apps/tool_main.h"
 #include "tensor/error.h"
 #include "tensor/threads.h"
 
@@ -44,13 +44,4 @@ int run(int argc, char** argv) {
 
 }  // namespace
 
-int main(int argc, char** argv) {
-  try {
-    return run(argc, argv);
-  } catch (const m23::Error& e) {
-    std::fprintf(stderr, "m23-data: error: %s\n", e.what());
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "m23-data: error: %s\n", e.what());
-  }
-  return 1;
-}
+int main(int argc, char** argv) { return m23::apps::tool_main("m23-data", run, argc, argv); }
