@@ -16,6 +16,7 @@ option(M23_NATIVE "Tune generic code for this CPU (-march=native); the GEMM kern
 option(M23_SANITIZE "Build with -fsanitize=address,undefined" OFF)
 option(M23_BUILD_TESTS "Build the doctest suite" ON)
 option(M23_BUILD_BENCHMARKS "Build the Google Benchmark binaries" ON)
+option(M23_BUILD_APPS "Build the command-line tools (m23-bench, m23-data, ...)" ON)
 
 find_package(OpenMP REQUIRED)
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
@@ -51,7 +52,9 @@ add_subdirectory(tensor)
 add_subdirectory(nn)
 add_subdirectory(geometry)
 add_subdirectory(diffusion)
-add_subdirectory(apps)
+if(M23_BUILD_APPS)
+  add_subdirectory(apps)
+endif()
 
 if(M23_BUILD_TESTS)
   enable_testing()
