@@ -49,6 +49,7 @@ endif()
 target_include_directories(m23_options INTERFACE ${PROJECT_SOURCE_DIR})
 
 add_subdirectory(tensor)
+add_subdirectory(text)
 add_subdirectory(nn)
 add_subdirectory(geometry)
 add_subdirectory(diffusion)

@@ -26,6 +26,9 @@ add_executable(m23-data
   data/cmd_triangulate.cpp
   data/cmd_features.cpp
   data/cmd_recover.cpp
+  # datasets: layouts (stats, checks)
+  # datasets: procedural
+  # datasets: importers
 )
 target_link_libraries(m23-data PRIVATE m23_geometry m23_tensor m23_options CLI11::CLI11 nlohmann_json::nlohmann_json
                                        fmt::fmt)

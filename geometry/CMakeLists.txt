@@ -23,10 +23,13 @@ set(M23_GEOMETRY_SOURCES
   amc.cpp
   keypoints.cpp
   render.cpp
+  # datasets (geometry/datasets/): layouts, loaders, batching
+  # datasets: procedural motion generator
+  # datasets: importers (Bandai, ASF/AMC trees, Penn Action, synth2d)
 )
 if(M23_GEOMETRY_SOURCES)
   add_library(m23_geometry STATIC ${M23_GEOMETRY_SOURCES})
-  target_link_libraries(m23_geometry PUBLIC m23_tensor)
+  target_link_libraries(m23_geometry PUBLIC m23_tensor m23_text)
   target_link_libraries(m23_geometry PRIVATE nlohmann_json::nlohmann_json)  # cameras JSON
 else()
   add_library(m23_geometry INTERFACE)

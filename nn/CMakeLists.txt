@@ -15,5 +15,5 @@ add_library(m23_nn STATIC
   # Transformer layers (modules over the kernels above)
   transformer.cpp
 )
-target_link_libraries(m23_nn PUBLIC m23_tensor)
+target_link_libraries(m23_nn PUBLIC m23_tensor m23_text)
 add_library(m23::nn ALIAS m23_nn)
