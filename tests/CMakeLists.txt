@@ -28,4 +28,10 @@ m23_add_test(test_nn_core test_nn_module.cpp test_nn_layers.cpp test_nn_optim.cp
 m23_add_test(test_geometry_formats test_geometry_formats_bvh.cpp test_geometry_formats_retarget.cpp test_geometry_formats_amc.cpp test_geometry_formats_keypoints.cpp test_geometry_formats_render.cpp test_geometry_formats_bvh_smpl.cpp)
 m23_add_test(test_geometry_core test_geometry_skeleton.cpp test_geometry_humanml3d.cpp)
 m23_add_test(test_geometry_cameras test_geometry_camera.cpp test_geometry_triangulation.cpp test_geometry_camera_files.cpp)
+# The command-line tools as people run them (only when they are built; the asan preset leaves them out).
+if(TARGET m23-data)
+  m23_add_test(test_cli_data test_cli_data.cpp)
+  target_compile_definitions(test_cli_data PRIVATE M23_DATA_EXE="$<TARGET_FILE:m23-data>")
+  add_dependencies(test_cli_data m23-data)
+endif()
 # datasets and text (one line per area):

@@ -1,0 +1,245 @@
+// m23-data as people run it: the executable (M23_DATA_EXE) on files, checking exit codes, what
+// it writes and what it says. The library functions behind each command are tested on their own
+// (test_geometry_*); this checks the command lines: options reach the functions, outputs equal the
+// library's results, round trips through files work, and bad input gives exit code 1, one clear
+// line naming the file, and leaves an existing output untouched.
+#include <doctest/doctest.h>
+#include <fmt/format.h>
+#include <sys/wait.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <fstream>
+#include <limits>
+#include <random>
+#include <sstream>
+#include <string>
+
+#include "geometry/humanml3d.h"
+#include "geometry/kinematics.h"
+#include "geometry/retarget.h"
+#include "geometry/rotation.h"
+#include "geometry/skeleton.h"
+#include "tensor/io_npy.h"
+#include "tests/test_geometry_formats_util.h"
+
+using namespace m23;
+using namespace m23::geometry;
+using m23_test::TempDir;
+
+namespace {
+
+struct Run {
+  int code = -1;
+  std::string out, err;
+};
+
+std::string slurp(const fs::path& p) {
+  std::ifstream f(p, std::ios::binary);
+  std::stringstream s;
+  s << f.rdbuf();
+  return s.str();
+}
+
+// Runs `m23-data ARGS` (ARGS already quoted where needed) with stdout/stderr captured in `dir`.
+Run m23_data(const TempDir& dir, const std::string& args) {
+  const fs::path out = dir / "stdout.txt", err = dir / "stderr.txt";
+  const std::string cmd =
+      fmt::format("'{}' --threads 2 {} >'{}' 2>'{}'", M23_DATA_EXE, args, out.string(), err.string());
+  const int status = std::system(cmd.c_str());
+  Run r;
+  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  r.out = slurp(out);
+  r.err = slurp(err);
+  INFO("command: m23-data ", args);
+  INFO("stderr: ", r.err);
+  return r;
+}
+
+std::string q(const fs::path& p) { return fmt::format("'{}'", p.string()); }
+
+// F frames of a skeleton motion with HumanML3D's bone lengths: smooth local rotations by forward
+// kinematics, the root walking along +z. Constant bones, so IK -> FK (the BVH writer) is exact.
+Tensor skeleton_motion(int64_t F) {
+  Tensor local = Tensor::empty({F, 22, 4}), root = Tensor::empty({F, 3}), off = Tensor::empty({22, 3});
+  for (int64_t f = 0; f < F; ++f) {
+    const double t = static_cast<double>(f) / 20;
+    for (int64_t j = 0; j < 22; ++j) {
+      const double a = 0.4 * std::sin(2.0 * t + 0.7 * static_cast<double>(j));
+      const Vec3 aa = j == 0 ? Vec3(0, 0.2 * std::sin(t), 0) : Vec3(a, 0.5 * a, 0.3 * std::cos(1.3 * t + j));
+      const Quat qj = axis_angle_to_quat(aa);
+      for (int c = 0; c < 4; ++c) local.set({f, j, c}, static_cast<float>(qj[c]));
+    }
+    root.set({f, 0}, 0.f);
+    root.set({f, 1}, static_cast<float>(0.95 + 0.02 * std::sin(6 * t)));
+    root.set({f, 2}, static_cast<float>(1.2 * t));
+  }
+  for (int64_t j = 0; j < 22; ++j)
+    for (int c = 0; c < 3; ++c)
+      off.set({j, c}, static_cast<float>(humanml3d_reference_offsets()[static_cast<size_t>(j)][c]));
+  return forward_kinematics(local, root, off);
+}
+
+// An existing output file that a failing command must leave as it was.
+void plant(const fs::path& p) { std::ofstream(p) << "keep me"; }
+bool untouched(const fs::path& p) { return slurp(p) == "keep me"; }
+
+}  // namespace
+
+TEST_CASE("m23-data: --help lists every subcommand, each subcommand has --help") {
+  TempDir dir;
+  const Run r = m23_data(dir, "--help");
+  CHECK(r.code == 0);
+  for (const char* sub : {"features", "recover", "project", "triangulate", "bvh2joints", "joints2bvh",
+                          "amc2joints", "render"}) {
+    INFO("subcommand ", sub);
+    CHECK(r.out.find(sub) != std::string::npos);
+    const Run h = m23_data(dir, std::string(sub) + " --help");
+    CHECK(h.code == 0);
+    CHECK(h.out.find("-o") != std::string::npos);
+  }
+  const Run none = m23_data(dir, "");
+  CHECK(none.code != 0);
+  const Run unknown = m23_data(dir, "no-such-command");
+  CHECK(unknown.code != 0);
+}
+
+TEST_CASE("m23-data features / recover: the files hold the library's results") {
+  TempDir dir;
+  const Tensor joints = skeleton_motion(60);
+  save_npy(dir / "j.npy", joints);
+  const Run f = m23_data(dir, "features " + q(dir / "j.npy") + " -o " + q(dir / "f.npy"));
+  REQUIRE(f.code == 0);
+  const Tensor feat = load_npy(dir / "f.npy");
+  CHECK(feat.shape() == Shape{59, 263});
+  CHECK(m23_test::max_abs_diff(feat, joints_to_features(joints)) == 0);
+
+  const Run r = m23_data(dir, "recover " + q(dir / "f.npy") + " -o " + q(dir / "r.npy"));
+  REQUIRE(r.code == 0);
+  const Tensor rec = load_npy(dir / "r.npy");
+  CHECK(rec.shape() == Shape{59, 22, 3});
+  CHECK(m23_test::max_abs_diff(rec, recover_from_ric(feat)) == 0);
+  // HumanML3D's processing puts the clip on the floor facing +z with uniform bones; the recovered
+  // root still travels ~1.2 m/s along the facing direction over the 59 frames (2.95 s).
+  const double travelled =
+      std::hypot(rec.at({58, 0, 0}) - rec.at({0, 0, 0}), rec.at({58, 0, 2}) - rec.at({0, 0, 2}));
+  CHECK(travelled == doctest::Approx(1.2 * 58 / 20).epsilon(0.1));
+}
+
+TEST_CASE("m23-data project -> triangulate returns the joints; cameras JSON beside the output") {
+  TempDir dir;
+  const Tensor joints = skeleton_motion(40);
+  save_npy(dir / "j.npy", joints);
+  const Run p = m23_data(dir, "project " + q(dir / "j.npy") + " --views 4 --seed 5 -o " + q(dir / "p.npy"));
+  REQUIRE(p.code == 0);
+  CHECK(load_npy(dir / "p.npy").shape() == Shape{4, 40, 22, 2});
+  REQUIRE(fs::exists(dir / "p.cameras.json"));
+  const Run t = m23_data(dir, "triangulate " + q(dir / "p.npy") + " --cameras " + q(dir / "p.cameras.json") +
+                                  " -o " + q(dir / "t.npy"));
+  REQUIRE(t.code == 0);
+  const Tensor back = load_npy(dir / "t.npy");
+  REQUIRE(back.shape() == joints.shape());
+  // Through float32 files and normalised coordinates: ~1e-6 relative to metres-sized coordinates.
+  CHECK(m23_test::max_abs_diff(back, joints) < 1e-4);
+  // Another seed gives other cameras.
+  REQUIRE(m23_data(dir, "project " + q(dir / "j.npy") + " --views 4 --seed 6 -o " + q(dir / "p6.npy")).code ==
+          0);
+  CHECK(m23_test::max_abs_diff(load_npy(dir / "p6.npy"), load_npy(dir / "p.npy")) > 1e-3);
+  // A cameras file for another number of views is refused.
+  REQUIRE(m23_data(dir, "project " + q(dir / "j.npy") + " --views 3 --seed 5 -o " + q(dir / "p3.npy")).code ==
+          0);
+  plant(dir / "t3.npy");
+  const Run bad = m23_data(dir, "triangulate " + q(dir / "p.npy") + " --cameras " +
+                                    q(dir / "p3.cameras.json") + " -o " + q(dir / "t3.npy"));
+  CHECK(bad.code == 1);
+  CHECK(untouched(dir / "t3.npy"));
+}
+
+TEST_CASE("m23-data joints2bvh -> bvh2joints round trip, and resampling by --fps") {
+  TempDir dir;
+  const Tensor joints = skeleton_motion(45);
+  save_npy(dir / "j.npy", joints);
+  REQUIRE(m23_data(dir, "joints2bvh " + q(dir / "j.npy") + " --fps 20 -o " + q(dir / "m.bvh")).code == 0);
+  const std::string bvh = slurp(dir / "m.bvh");
+  CHECK(bvh.rfind("HIERARCHY", 0) == 0);
+  CHECK(bvh.find("Frames: 45") != std::string::npos);
+  CHECK(bvh.find("Frame Time: 0.05") != std::string::npos);
+  REQUIRE(m23_data(dir, "bvh2joints " + q(dir / "m.bvh") + " -o " + q(dir / "b.npy")).code == 0);
+  // bvh2joints gives HumanML3D's conventions (floor at 0, frame 0 at the origin facing +z).
+  const Tensor expected = to_humanml3d_convention(joints);
+  CHECK(m23_test::max_abs_diff(expected, joints) > 0.1);  // the convention does change this clip
+  CHECK(m23_test::max_abs_diff(load_npy(dir / "b.npy"), expected) < 1e-4);
+  // 45 frames at 20 fps (2.2 s) -> 30 fps: 67 frames, the first and last equal.
+  REQUIRE(m23_data(dir, "bvh2joints " + q(dir / "m.bvh") + " --fps 30 -o " + q(dir / "b30.npy")).code == 0);
+  const Tensor b30 = load_npy(dir / "b30.npy");
+  CHECK(b30.size(0) == 67);
+  CHECK(std::abs(b30.at({66, 0, 2}) - expected.at({44, 0, 2})) < 1e-4);
+}
+
+TEST_CASE("m23-data render writes a GIF and a PNG") {
+  TempDir dir;
+  save_npy(dir / "j.npy", skeleton_motion(12));
+  REQUIRE(m23_data(dir, "render " + q(dir / "j.npy") + " --views 2 -o " + q(dir / "m.gif")).code == 0);
+  CHECK(slurp(dir / "m.gif").rfind("GIF89a", 0) == 0);
+  REQUIRE(m23_data(dir, "render " + q(dir / "j.npy") + " --frame 3 -o " + q(dir / "m.png")).code == 0);
+  CHECK(slurp(dir / "m.png").rfind("\x89PNG", 0) == 0);
+}
+
+TEST_CASE("m23-data: bad input gives exit code 1, one line naming the file, and overwrites nothing") {
+  TempDir dir;
+  plant(dir / "out.npy");
+  auto expect_refused = [&](const std::string& args, const std::string& needle) {
+    const Run r = m23_data(dir, args);
+    INFO("args: ", args, "\nstderr: ", r.err);
+    CHECK(r.code == 1);
+    CHECK(r.err.find(needle) != std::string::npos);
+    CHECK(std::count(r.err.begin(), r.err.end(), '\n') == 1);
+    CHECK(untouched(dir / "out.npy"));
+  };
+  // A missing file.
+  expect_refused("features " + q(dir / "missing.npy") + " -o " + q(dir / "out.npy"), "missing.npy");
+  // A wrong shape.
+  save_npy(dir / "wrong.npy", Tensor::zeros({10, 21, 3}));
+  expect_refused("features " + q(dir / "wrong.npy") + " -o " + q(dir / "out.npy"), "wrong.npy");
+  // NaN.
+  Tensor nan = skeleton_motion(10);
+  nan.set({4, 7, 1}, std::numeric_limits<float>::quiet_NaN());
+  save_npy(dir / "nan.npy", nan);
+  expect_refused("features " + q(dir / "nan.npy") + " -o " + q(dir / "out.npy"), "nan.npy");
+  expect_refused("joints2bvh " + q(dir / "nan.npy") + " -o " + q(dir / "out.npy"), "nan.npy");
+  // A truncated .npy.
+  save_npy(dir / "whole.npy", skeleton_motion(10));
+  const std::string bytes = slurp(dir / "whole.npy");
+  std::ofstream(dir / "cut.npy", std::ios::binary) << bytes.substr(0, bytes.size() - 100);
+  expect_refused("recover " + q(dir / "cut.npy") + " -o " + q(dir / "out.npy"), "cut.npy");
+  // A malformed BVH names the file and the line.
+  std::ofstream(dir / "bad.bvh") << "HIERARCHY\nROOT hips\n{\n  OFFSET 0 zero 0\n";
+  expect_refused("bvh2joints " + q(dir / "bad.bvh") + " -o " + q(dir / "out.npy"), "bad.bvh:4");
+  // Cameras JSON that is not JSON.
+  save_npy(dir / "p.npy", Tensor::zeros({2, 5, 22, 2}));
+  std::ofstream(dir / "cams.json") << "{ not json";
+  expect_refused(
+      "triangulate " + q(dir / "p.npy") + " --cameras " + q(dir / "cams.json") + " -o " + q(dir / "out.npy"),
+      "cams.json");
+  // An option out of range.
+  save_npy(dir / "j.npy", skeleton_motion(10));
+  const Run r = m23_data(dir, "project " + q(dir / "j.npy") + " --views 0 -o " + q(dir / "out.npy"));
+  CHECK(r.code != 0);
+  CHECK(untouched(dir / "out.npy"));
+}
+
+TEST_CASE("m23-data amc2joints on the HDM05 sample") {
+  const fs::path hdm = m23_test::shared_data("hdm05_sample");
+  if (hdm.empty()) return;
+  TempDir dir;
+  fs::path amc;
+  for (const auto& e : fs::directory_iterator(hdm))
+    if (e.path().extension() == ".amc") amc = e.path();
+  REQUIRE(!amc.empty());
+  const Run r = m23_data(
+      dir, "amc2joints " + q(hdm / "HDM_bd.asf") + " " + q(amc) + " --fps 20 -o " + q(dir / "a.npy"));
+  REQUIRE(r.code == 0);
+  const Tensor j = load_npy(dir / "a.npy");
+  CHECK(j.size(1) == 22);
+  CHECK(j.size(0) > 20);
+}
