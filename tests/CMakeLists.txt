@@ -35,3 +35,4 @@ if(TARGET m23-data)
   add_dependencies(test_cli_data m23-data)
 endif()
 # datasets and text (one line per area):
+m23_add_test(test_text test_text.cpp)

@@ -4,6 +4,10 @@
 # encoders map tokens to ids), so neither depends on the other (a change to ../shared/DESIGN.md's
 # layers: a tokenizer is neither a neural network nor geometry).
 set(M23_TEXT_SOURCES
+  tokenize.cpp
+  pos.cpp
+  pos_lexicon.cpp
+  vocabulary.cpp
 )
 if(M23_TEXT_SOURCES)
   add_library(m23_text STATIC ${M23_TEXT_SOURCES})
