@@ -5,6 +5,7 @@
 #include <limits>
 
 #include "geometry/frame_array.h"
+#include "geometry/humanml3d.h"
 #include "geometry/kinematics.h"
 #include "geometry/skeleton.h"
 #include "tensor/error.h"
@@ -150,26 +151,17 @@ Tensor to_humanml3d_convention(const Tensor& joints) {
   Positions p = positions_from_tensor(joints, "to_humanml3d_convention: joints");
   M23_CHECK(p.joints == 22 && p.frames >= 1,
             "to_humanml3d_convention: joints must be (F >= 1, 22, 3), got {}", joints.shape());
-  double floor = std::numeric_limits<double>::infinity();
-  for (const Vec3& v : p.data) floor = std::min(floor, v.y());
-  const Vec3 origin(p(0, 0).x(), floor, p(0, 0).z());
-  for (Vec3& v : p.data) v -= origin;
-  // Frame 0's facing (right minus left hips and shoulders, as HumanML3D's frame-0 alignment).
+  // Frame 0 must have a left-right direction (hips and shoulders), else the facing is undefined.
+  const auto [r_hip, l_hip, r_sdr, l_sdr] = hml::kFaceJoints;
   const Vec3* f0 = p.frame(0);
-  Vec3 across = (f0[2] - f0[1]) + (f0[17] - f0[16]);
+  Vec3 across = (f0[r_hip] - f0[l_hip]) + (f0[r_sdr] - f0[l_sdr]);
   across.y() = 0;
   M23_CHECK(across.norm() > 1e-9,
             "to_humanml3d_convention: frame 0 has no left-right direction (hips and "
             "shoulders coincide)");
-  const Vec3 forward = Vec3::UnitY().cross(across).normalized();
-  // Turn by -yaw about +y, where yaw = atan2(x, z) of forward: forward -> +z.
-  const double yaw = std::atan2(forward.x(), forward.z());
-  const double c = std::cos(yaw), s = std::sin(yaw);
-  for (Vec3& v : p.data) {
-    const double x = c * v.x() - s * v.z(), z = s * v.x() + c * v.z();
-    v.x() = x;
-    v.z() = z;
-  }
+  // The same steps as HumanML3D's processing (geometry/humanml3d.h), without its uniform skeleton.
+  put_on_floor(p);
+  align_first_frame(p);
   return to_tensor(p);
 }
 

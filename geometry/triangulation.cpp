@@ -127,6 +127,18 @@ Tensor triangulate(const Tensor& kp, const std::vector<Camera>& cameras, Project
       if (cur < 0 || i < cur) bad_point.store(i), bad_code.store(code);
     }
   };
+  // View c's sight of point i: its squared weight (0 = not seen) and its image point in the
+  // camera's normalised coordinates ((pixel - c) / f); both solvers below build on it.
+  struct Sight {
+    double ww, u, v;
+    const CamRows* k;
+  };
+  auto sight = [&](int64_t c, int64_t i) {
+    const int64_t e = c * n + i;
+    const CamRows& k = cam[static_cast<size_t>(c)];
+    const double ww = w ? double(w[e]) * double(w[e]) : 1.0;
+    return Sight{ww, (double(x[e * 2]) - k.cx) / k.f, (double(x[e * 2 + 1]) - k.cy) / k.f, &k};
+  };
 
   if (projection == Projection::Orthographic) {
     // Camera-level check: the stacked x, y rows of the rotations must span 3D.
@@ -148,15 +160,13 @@ Tensor triangulate(const Tensor& kp, const std::vector<Camera>& cameras, Project
       Eigen::Vector3d b = Eigen::Vector3d::Zero();
       int used = 0;
       for (int64_t c = 0; c < v; ++c) {
-        const int64_t e = c * n + i;
-        const double ww = w ? double(w[e]) * double(w[e]) : 1.0;
-        if (ww == 0) continue;
+        const Sight s = sight(c, i);
+        if (s.ww == 0) continue;
         ++used;
-        const CamRows& k = cam[static_cast<size_t>(c)];
-        const double xc = (double(x[e * 2]) - k.cx) / k.f, yc = (double(x[e * 2 + 1]) - k.cy) / k.f;
-        const Eigen::Vector3d r0 = k.p.row(0).head<3>().transpose(), r1 = k.p.row(1).head<3>().transpose();
-        b += ww * ((xc - k.p(0, 3)) * r0 + (yc - k.p(1, 3)) * r1);
-        if (weighted) m += ww * (r0 * r0.transpose() + r1 * r1.transpose());
+        const auto& p = s.k->p;
+        const Eigen::Vector3d r0 = p.row(0).head<3>().transpose(), r1 = p.row(1).head<3>().transpose();
+        b += s.ww * ((s.u - p(0, 3)) * r0 + (s.v - p(1, 3)) * r1);
+        if (weighted) m += s.ww * (r0 * r0.transpose() + r1 * r1.transpose());
       }
       Eigen::Vector3d X;
       if (!weighted) {
@@ -190,15 +200,12 @@ Tensor triangulate(const Tensor& kp, const std::vector<Camera>& cameras, Project
       Eigen::Matrix4d m = Eigen::Matrix4d::Zero();
       int used = 0;
       for (int64_t c = 0; c < v; ++c) {
-        const int64_t e = c * n + i;
-        const double ww = w ? double(w[e]) * double(w[e]) : 1.0;
-        if (ww == 0) continue;
+        const Sight s = sight(c, i);
+        if (s.ww == 0) continue;
         ++used;
-        const CamRows& k = cam[static_cast<size_t>(c)];
-        const double xn = (double(x[e * 2]) - k.cx) / k.f, yn = (double(x[e * 2 + 1]) - k.cy) / k.f;
-        const Eigen::Matrix<double, 1, 4> a0 = xn * k.p.row(2) - k.p.row(0),
-                                          a1 = yn * k.p.row(2) - k.p.row(1);
-        m.noalias() += ww * (a0.transpose() * a0 + a1.transpose() * a1);
+        const auto& p = s.k->p;
+        const Eigen::Matrix<double, 1, 4> a0 = s.u * p.row(2) - p.row(0), a1 = s.v * p.row(2) - p.row(1);
+        m.noalias() += s.ww * (a0.transpose() * a0 + a1.transpose() * a1);
       }
       if (used < 2) {
         fail(i, kFewViews);
