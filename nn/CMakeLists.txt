@@ -17,3 +17,5 @@ add_library(m23_nn STATIC
 )
 target_link_libraries(m23_nn PUBLIC m23_tensor m23_text)
 add_library(m23::nn ALIAS m23_nn)
+# text encoders (captions -> token memory; the tokenizer and vocabulary are in text/)
+target_sources(m23_nn PRIVATE text_encoder.cpp word_vectors.cpp)

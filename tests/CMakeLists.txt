@@ -36,3 +36,4 @@ if(TARGET m23-data)
 endif()
 # datasets and text (one line per area):
 m23_add_test(test_text test_text.cpp)
+m23_add_test(test_text_encoder test_text_encoder.cpp)
