@@ -1,5 +1,10 @@
-# m23_diffusion: see ../shared/DESIGN.md. Its sources arrive with their issue; until then an interface
-# target so the layering (and what may link to what) is fixed from the start.
-add_library(m23_diffusion INTERFACE)
-target_link_libraries(m23_diffusion INTERFACE m23_nn)
+# m23_diffusion: noise schedules, q_sample, the x0 loss, DDPM/DDIM steps, classifier-free guidance
+# and the sampling loop with its hooks (../shared/DESIGN.md). It knows nothing of cameras or views:
+# the Motion-2-to-3 pipeline that joins diffusion and geometry lives above both.
+add_library(m23_diffusion STATIC
+  schedule.cpp
+  gaussian.cpp
+  sampler.cpp
+)
+target_link_libraries(m23_diffusion PUBLIC m23_nn)
 add_library(m23::diffusion ALIAS m23_diffusion)

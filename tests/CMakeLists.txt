@@ -3,7 +3,7 @@
 set(M23_SHARED_DIR "${PROJECT_SOURCE_DIR}/../shared" CACHE PATH "The team's shared folder (data, peer); optional")
 
 add_library(m23_test_main STATIC test_main.cpp gradcheck.cpp check_close.cpp)
-target_link_libraries(m23_test_main PUBLIC m23_tensor m23_nn m23_geometry doctest::doctest)
+target_link_libraries(m23_test_main PUBLIC m23_tensor m23_nn m23_geometry m23_diffusion doctest::doctest)
 target_compile_definitions(m23_test_main PUBLIC
   M23_FIXTURES_DIR="${CMAKE_CURRENT_SOURCE_DIR}/fixtures"
   M23_SHARED_DIR="${M23_SHARED_DIR}")
@@ -28,6 +28,7 @@ m23_add_test(test_nn_core test_nn_module.cpp test_nn_layers.cpp test_nn_optim.cp
 m23_add_test(test_geometry_formats test_geometry_formats_bvh.cpp test_geometry_formats_retarget.cpp test_geometry_formats_amc.cpp test_geometry_formats_keypoints.cpp test_geometry_formats_render.cpp test_geometry_formats_bvh_smpl.cpp)
 m23_add_test(test_geometry_core test_geometry_skeleton.cpp test_geometry_humanml3d.cpp)
 m23_add_test(test_geometry_cameras test_geometry_camera.cpp test_geometry_triangulation.cpp test_geometry_camera_files.cpp)
+m23_add_test(test_diffusion test_diffusion.cpp)
 # The command-line tools as people run them (only when they are built; the asan preset leaves them out).
 if(TARGET m23-data)
   m23_add_test(test_cli_data test_cli_data.cpp)

@@ -1,0 +1,285 @@
+// diffusion/: the schedule against its closed form, the posterior against Gaussian conditioning
+// done the long way, q_sample's statistics, DDPM and DDIM chains that must reproduce known data
+// distributions with an exact x_0 predictor, guidance, the sampler's hooks and its errors.
+#include <doctest/doctest.h>
+
+#include <cmath>
+#include <numbers>
+
+#include "diffusion/gaussian.h"
+#include "diffusion/sampler.h"
+#include "diffusion/schedule.h"
+#include "tensor/error.h"
+#include "tensor/ops.h"
+
+using namespace m23;
+using namespace m23::diffusion;
+
+namespace {
+
+double f_cos(double u) {
+  const double c = std::cos((u + 0.008) / 1.008 * std::numbers::pi / 2);
+  return c * c;
+}
+
+struct Moments {
+  double mean = 0, std = 0;
+};
+Moments moments(const Tensor& x) {
+  const auto v = x.to_vector();
+  double s = 0, q = 0;
+  for (float e : v) s += e;
+  const double m = s / static_cast<double>(v.size());
+  for (float e : v) q += (e - m) * (e - m);
+  return {m, std::sqrt(q / static_cast<double>(v.size()))};
+}
+
+// The exact x_0 predictor for data x_0 ~ N(m, sd^2) elementwise: E[x_0 | x_t].
+Model gaussian_oracle(const NoiseSchedule& s, double m, double sd) {
+  return [&s, m, sd](const Tensor& x, int64_t t) {
+    const double ab = s.alpha_bar(t), v = sd * sd;
+    const double gain = v * std::sqrt(ab) / (ab * v + 1 - ab);
+    return (x - static_cast<float>(std::sqrt(ab) * m)) * static_cast<float>(gain) + static_cast<float>(m);
+  };
+}
+
+std::string error_of(const std::function<void()>& fn) {
+  try {
+    fn();
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "";
+}
+
+}  // namespace
+
+TEST_CASE("squaredcos_cap_v2: abar_t telescopes to f((t+1)/T) / f(0) below the cap; the cap at the end") {
+  for (int T : {10, 100, 1000}) {
+    const NoiseSchedule s = make_schedule(BetaSchedule::SquaredCosCapV2, T);
+    REQUIRE(s.betas.size() == static_cast<size_t>(T));
+    for (int t = 0; t < T - 1; ++t) {
+      INFO("T ", T, " t ", t);
+      CHECK(s.alpha_bars[static_cast<size_t>(t)] ==
+            doctest::Approx(f_cos((t + 1.0) / T) / f_cos(0)).epsilon(1e-9));
+      CHECK(s.betas[static_cast<size_t>(t)] < 0.999);
+    }
+    CHECK(s.betas.back() == 0.999);  // f(1) = cos^2(pi/2) = 0: the last beta is capped
+    for (int t = 1; t < T; ++t) CHECK(s.betas[static_cast<size_t>(t)] >= s.betas[static_cast<size_t>(t - 1)]);
+  }
+  const NoiseSchedule s = make_schedule();
+  CHECK(s.steps == 100);
+  CHECK(s.betas[0] == doctest::Approx(1 - f_cos(0.01) / f_cos(0)));
+  CHECK(s.alpha_bar(-1) == 1.0);
+  // Linear, DDPM's 1e-4 .. 0.02 for T = 1000.
+  const NoiseSchedule l = make_schedule(BetaSchedule::Linear, 1000);
+  CHECK(l.betas.front() == doctest::Approx(1e-4));
+  CHECK(l.betas.back() == doctest::Approx(0.02));
+  CHECK(beta_schedule("linear") == BetaSchedule::Linear);
+  CHECK(error_of([] { (void)beta_schedule("cosine"); }).find("squaredcos_cap_v2") != std::string::npos);
+  CHECK(error_of([] { (void)make_schedule(BetaSchedule::Linear, 0); }).find("steps") != std::string::npos);
+}
+
+TEST_CASE("posterior q(x_{t-1} | x_t, x_0) equals Gaussian conditioning of the joint (x_{t-1}, x_t)") {
+  const NoiseSchedule s = make_schedule();
+  for (int64_t t : {0, 1, 17, 50, 98, 99}) {
+    const double abp = s.alpha_bar(t - 1), beta = s.betas[static_cast<size_t>(t)], a = 1 - beta;
+    // x_{t-1} = sqrt(abp) x0 + sqrt(1 - abp) e1,  x_t = sqrt(a) x_{t-1} + sqrt(beta) e2
+    const double s11 = 1 - abp, s12 = std::sqrt(a) * (1 - abp), s22 = a * (1 - abp) + beta;
+    const double ct = s12 / s22, c0 = std::sqrt(abp) - ct * std::sqrt(a * abp), var = s11 - s12 * s12 / s22;
+    const auto p = s.posterior(t);
+    INFO("t ", t);
+    CHECK(p.ct == doctest::Approx(ct).epsilon(1e-12));
+    CHECK(p.c0 == doctest::Approx(c0).epsilon(1e-12));
+    CHECK(p.var == doctest::Approx(var).epsilon(1e-10));
+    CHECK(s22 == doctest::Approx(1 - s.alpha_bar(t)).epsilon(1e-12));
+  }
+  CHECK(s.posterior(0).c0 == doctest::Approx(1.0));  // the last step returns the prediction
+  CHECK(s.posterior(0).var == 0.0);
+}
+
+TEST_CASE("q_sample: per-sample coefficients and the marginal's moments") {
+  const NoiseSchedule s = make_schedule();
+  Generator gen(3);
+  const int64_t n = 40000;
+  const Tensor x0 = Tensor::full({3, n}, 2.0f), noise = randn({3, n}, gen);
+  const std::vector<int64_t> t = {0, 40, 99};
+  const Tensor xt = q_sample(s, x0, t, noise);
+  for (int64_t b = 0; b < 3; ++b) {
+    const double ab = s.alpha_bar(t[static_cast<size_t>(b)]);
+    const Moments m = moments(xt.select(0, b).contiguous());
+    INFO("t ", t[static_cast<size_t>(b)]);
+    CHECK(m.mean == doctest::Approx(2 * std::sqrt(ab)).epsilon(0.02).scale(1));
+    CHECK(m.std == doctest::Approx(std::sqrt(1 - ab)).epsilon(0.02).scale(1));
+    CHECK(xt.at({b, 7}) ==
+          doctest::Approx(std::sqrt(ab) * 2 + std::sqrt(1 - ab) * noise.at({b, 7})).epsilon(1e-6));
+  }
+  // Steps drawn for training are in range and cover it.
+  const std::vector<int64_t> steps = sample_steps(s, 5000, gen);
+  std::vector<int> seen(100, 0);
+  for (int64_t v : steps) {
+    REQUIRE(v >= 0);
+    REQUIRE(v < 100);
+    seen[static_cast<size_t>(v)]++;
+  }
+  for (int c : seen) CHECK(c > 20);
+  CHECK(error_of([&] {
+          (void)q_sample(s, x0, std::vector<int64_t>{0, 1, 100}, noise);
+        }).find("100") != std::string::npos);
+  CHECK(error_of([&] {
+          (void)q_sample(s, x0, std::vector<int64_t>{0, 1}, noise);
+        }).find("steps") != std::string::npos);
+}
+
+TEST_CASE("DDPM and DDIM chains with the exact x_0 predictor reproduce Gaussian data") {
+  const NoiseSchedule s = make_schedule();
+  const double m = 1.5, sd = 0.4;
+  const Model oracle = gaussian_oracle(s, m, sd);
+  const Shape shape{20000};
+  struct Case {
+    SamplerOptions opt;
+    double tol;
+  };
+  for (const Case& c :
+       {Case{{SamplerKind::Ddpm, 0, 0}, 0.03}, Case{{SamplerKind::Ddim, 50, 0}, 0.03},
+        Case{{SamplerKind::Ddim, 20, 1.0}, 0.03}, Case{{SamplerKind::Ddim, 100, 0.5}, 0.03}}) {
+    Generator gen(11);
+    int calls = 0;
+    SamplerHooks hooks;
+    hooks.progress = [&](int done, int total) {
+      ++calls;
+      CHECK(done <= total);
+    };
+    const Tensor x = sample(s, shape, oracle, c.opt, gen, hooks);
+    const Moments mo = moments(x);
+    INFO(std::string(sampler_kind_name(c.opt.kind)), " steps ", c.opt.steps, " eta ", c.opt.eta, ": mean ",
+         mo.mean, " std ", mo.std);
+    // Near the data distribution (a plug-in mean loses some spread over coarse steps) ...
+    CHECK(std::abs(mo.mean - m) < 0.02);
+    CHECK(std::abs(mo.std - sd) < 0.2 * sd);
+    // ... and exactly what the linear-Gaussian chain gives: x_prev = A x + b + sigma z, so the mean
+    // and variance follow in closed form, step by step (eq. 12 of Song et al., written out here).
+    double mean = 0, var = 1;
+    const auto steps = c.opt.steps == 0 ? sampling_steps(s, 100) : sampling_steps(s, c.opt.steps);
+    for (size_t i = 0; i < steps.size(); ++i) {
+      const int64_t t = steps[i], tp = i + 1 < steps.size() ? steps[i + 1] : -1;
+      const double ab = s.alpha_bar(t), abp = s.alpha_bar(tp), v = sd * sd;
+      const double g = v * std::sqrt(ab) / (ab * v + 1 - ab);  // x0_hat = m + g (x - sqrt(ab) m)
+      double cx0, cx, sig;
+      if (c.opt.kind == SamplerKind::Ddpm) {
+        const auto p = s.posterior(t);
+        cx0 = p.c0, cx = p.ct, sig = std::sqrt(p.var);
+      } else {
+        sig = c.opt.eta * std::sqrt((1 - abp) / (1 - ab) * (1 - ab / abp));
+        const double ce = std::sqrt(1 - abp - sig * sig) / std::sqrt(1 - ab);
+        cx0 = std::sqrt(abp) - ce * std::sqrt(ab), cx = ce;
+      }
+      const double A = cx0 * g + cx, b = cx0 * (m - g * std::sqrt(ab) * m);
+      mean = A * mean + b;
+      var = A * A * var + sig * sig;
+    }
+    const double n = static_cast<double>(shape[0]);
+    CHECK(std::abs(mo.mean - mean) < 4 * std::sqrt(var / n));
+    CHECK(std::abs(mo.std - std::sqrt(var)) < 4 * std::sqrt(var / (2 * n)) + 1e-4);
+    CHECK(calls == (c.opt.steps == 0 ? 100 : c.opt.steps));
+  }
+  // A data set of one point: the chain ends exactly on it.
+  const Model point = [](const Tensor& x, int64_t) { return Tensor::full(x.shape(), 0.25f); };
+  for (SamplerKind k : {SamplerKind::Ddpm, SamplerKind::Ddim}) {
+    Generator gen(2);
+    const Tensor x = sample(s, {64}, point, {k, k == SamplerKind::Ddim ? 10 : 0, 0.3}, gen);
+    for (float v : x.to_vector()) CHECK(v == doctest::Approx(0.25).epsilon(1e-6));
+  }
+}
+
+TEST_CASE("DDIM with eta = 1 over consecutive steps is the DDPM step; eta = 0 is deterministic") {
+  const NoiseSchedule s = make_schedule();
+  Generator gen(5);
+  const Tensor xt = randn({2, 44, 30}, gen), x0 = randn({2, 44, 30}, gen), z = randn({2, 44, 30}, gen);
+  for (int64_t t : {1, 30, 99}) {
+    const Tensor a = ddpm_step(s, xt, x0, t, z), b = ddim_step(s, xt, x0, t, t - 1, 1.0, z);
+    const auto va = a.to_vector(), vb = b.to_vector();
+    double d = 0;
+    for (size_t i = 0; i < va.size(); ++i) d = std::max(d, std::abs(double(va[i]) - vb[i]));
+    INFO("t ", t);
+    CHECK(d < 1e-5);
+  }
+  const Tensor d0 = ddim_step(s, xt, x0, 50, 40, 0.0, Tensor()), d1 = ddim_step(s, xt, x0, 50, 40, 0.0, z);
+  CHECK(d0.to_vector() == d1.to_vector());
+  CHECK(error_of([&] { (void)ddim_step(s, xt, x0, 50, 50, 0.0, z); }).find("previous step") !=
+        std::string::npos);
+  CHECK(error_of([&] { (void)ddim_step(s, xt, x0, 50, 40, 1.5, z); }).find("eta") != std::string::npos);
+  CHECK(error_of([&] { (void)ddpm_step(s, xt, x0, 50, Tensor()); }).find("noise") != std::string::npos);
+  CHECK(error_of([&] {
+          (void)ddpm_step(s, xt, x0.reshape({2, 30, 44}), 50, z);
+        }).find("shape") != std::string::npos);
+}
+
+TEST_CASE("sampling steps: DDPM visits all, DDIM diffusers' leading spacing") {
+  const NoiseSchedule s = make_schedule();
+  const auto all = sampling_steps(s, 100);
+  REQUIRE(all.size() == 100);
+  CHECK(all.front() == 99);
+  CHECK(all.back() == 0);
+  const auto fifty = sampling_steps(s, 50);
+  REQUIRE(fifty.size() == 50);
+  CHECK(fifty.front() == 98);
+  CHECK(fifty[1] == 96);
+  CHECK(fifty.back() == 0);
+  const auto thirty = sampling_steps(s, 30);
+  CHECK(thirty.front() == 87);
+  CHECK(thirty.back() == 0);
+  CHECK(error_of([&] { (void)sampling_steps(s, 101); }).find("101") != std::string::npos);
+}
+
+TEST_CASE("guidance, the x0 loss with masks, and the sampler's hooks") {
+  Generator gen(9);
+  const Tensor c = randn({4, 6}, gen), u = randn({4, 6}, gen);
+  CHECK(guided(c, u, 1.0).to_vector() == c.contiguous().to_vector());
+  CHECK(guided(c, u, 0.0).to_vector() == u.contiguous().to_vector());
+  CHECK(guided(c, u, 2.5).at({1, 2}) == doctest::Approx(u.at({1, 2}) + 2.5 * (c.at({1, 2}) - u.at({1, 2}))));
+
+  // Masked loss: only the valid frames count.
+  Tensor pred = Tensor::zeros({1, 2, 3}), x0 = Tensor::zeros({1, 2, 3}), mask = Tensor::zeros({1, 1, 3});
+  pred.set({0, 0, 0}, 1.f);
+  pred.set({0, 1, 0}, 3.f);
+  pred.set({0, 1, 2}, 100.f);  // masked out
+  mask.set({0, 0, 0}, 1.f);
+  mask.set({0, 0, 1}, 1.f);
+  CHECK(x0_loss(pred, x0, mask).item() == doctest::Approx((1.0 + 9.0) / 4));
+
+  // Hooks: the noise function replaces randn; the x0 hook sees every prediction.
+  const NoiseSchedule s = make_schedule(BetaSchedule::SquaredCosCapV2, 10);
+  const Model model = [](const Tensor& x, int64_t) { return x * 0.5f; };
+  SamplerHooks zero;
+  zero.noise = [](const Shape& sh, Generator&) { return Tensor::zeros(sh); };
+  Generator g1(1), g2(2);
+  const Tensor a = sample(s, {8}, model, {}, g1, zero), b = sample(s, {8}, model, {}, g2, zero);
+  CHECK(a.to_vector() == b.to_vector());  // no randomness left
+  for (float v : a.to_vector()) CHECK(v == 0.f);
+  int seen = 0;
+  SamplerHooks clamp;
+  clamp.x0 = [&](const Tensor& x, int64_t t) {
+    CHECK(t == 9 - seen);
+    ++seen;
+    return m23::clamp(x, -0.1f, 0.1f);
+  };
+  Generator g3(3), g4(3), g5(3);
+  const Tensor plain = sample(s, {64}, model, {}, g3), again = sample(s, {64}, model, {}, g4);
+  const Tensor hooked = sample(s, {64}, model, {}, g5, clamp);
+  CHECK(seen == 10);
+  CHECK(plain.to_vector() == again.to_vector());  // deterministic for a seed
+  CHECK(plain.to_vector() != hooked.to_vector());
+  for (float v : hooked.to_vector()) CHECK(std::abs(v) <= 0.1f + 1e-6f);  // the last step returns x0
+  CHECK(error_of([&] {
+          Generator g(0);
+          (void)sample(s, {4}, model, {SamplerKind::Ddpm, 5, 0}, g);
+        }).find("DDIM") != std::string::npos);
+  CHECK(error_of([&] {
+          Generator g(0);
+          (void)sample(
+              s, {4}, [](const Tensor&, int64_t) { return Tensor::zeros({3}); }, {}, g);
+        }).find("model returned") != std::string::npos);
+  CHECK(sampler_kind("ddim") == SamplerKind::Ddim);
+  CHECK(error_of([] { (void)sampler_kind("euler"); }).find("ddpm") != std::string::npos);
+}
