@@ -14,6 +14,8 @@ add_library(m23_nn STATIC
   view_attention.cpp
   # Transformer layers (modules over the kernels above)
   transformer.cpp
+  # the Motion-2-to-3 denoisers (MDM2D, MDM2DMV)
+  denoiser.cpp
 )
 target_link_libraries(m23_nn PUBLIC m23_tensor m23_text)
 add_library(m23::nn ALIAS m23_nn)
