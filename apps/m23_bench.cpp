@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "apps/bench/bench.h"
+#include "apps/bench/forward.h"
 #include "apps/tool_main.h"
 #include "tensor/error.h"
 #include "tensor/threads.h"
@@ -79,10 +80,33 @@ int run(int argc, char** argv) {
       ->capture_default_str()
       ->check(CLI::Range(1, 1024));
   app.add_flag("--list", list, "print the case names (with their group) and exit");
+  m23::bench::ForwardArgs fwd;
+  CLI::App* forward = app.add_subcommand(
+      "forward",
+      "one forward pass of a denoiser from published-name weights (checks the port against PyTorch)");
+  forward->add_option("--model", fwd.model, "2d (MDM2D) or mv (MDM2DMV)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"2d", "mv"}));
+  forward
+      ->add_option("--checkpoint", fwd.checkpoint, "weights .safetensors under the published parameter names")
+      ->required();
+  forward->add_option("--inputs", fwd.inputs, "inputs .safetensors: x, t, text, text_len, length[, cam]")
+      ->required();
+  forward
+      ->add_option("-o,--output", fwd.output, "output .safetensors with x0 (B, V, 44, F), written atomically")
+      ->required();
+  forward->add_option("--heads", fwd.heads, "attention heads (not stored in the weights)")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 1024));
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     return app.exit(e);
+  }
+  if (*forward) {
+    m23::set_num_threads(opt.threads);
+    m23::bench::run_forward(fwd);
+    return 0;
   }
   if (list) {
     for (const Case& c : m23::bench::registry()) std::printf("%s\t%s\n", c.name.c_str(), c.group.c_str());

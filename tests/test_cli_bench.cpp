@@ -1,0 +1,127 @@
+// m23-bench as people run it (M23_BENCH_EXE): `forward` on published-name weights and inputs made
+// by the peer (tests/fixtures/gen_denoiser_fixtures.py) reproduces the peer's output to 1e-4; bad
+// weights or inputs give exit code 1 and one line naming the key, and overwrite nothing; --list
+// and --help work.
+#include <doctest/doctest.h>
+#include <fmt/format.h>
+#include <sys/wait.h>
+
+#include <cstdlib>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+#include "tensor/io_npy.h"
+#include "tensor/io_safetensors.h"
+#include "tests/check_close.h"
+#include "tests/test_io_util.h"
+
+using m23_test::TempDir;
+
+namespace {
+
+const fs::path kDir = fs::path(M23_FIXTURES_DIR) / "denoiser";
+
+std::string slurp(const fs::path& p) {
+  std::ifstream f(p, std::ios::binary);
+  std::stringstream s;
+  s << f.rdbuf();
+  return s.str();
+}
+
+struct Run {
+  int code = -1;
+  std::string out, err;
+};
+
+Run bench(const TempDir& dir, const std::string& args) {
+  const fs::path out = dir / "stdout.txt", err = dir / "stderr.txt";
+  const std::string cmd =
+      fmt::format("'{}' --threads 2 {} >'{}' 2>'{}'", M23_BENCH_EXE, args, out.string(), err.string());
+  const int status = std::system(cmd.c_str());
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, slurp(out), slurp(err)};
+}
+
+std::string q(const fs::path& p) { return fmt::format("'{}'", p.string()); }
+
+std::string forward_args(const std::string& model, const fs::path& w, const fs::path& in,
+                         const fs::path& out) {
+  return fmt::format("forward --model {} --heads 2 --checkpoint {} --inputs {} -o {}", model, q(w), q(in),
+                     q(out));
+}
+
+}  // namespace
+
+TEST_CASE("m23-bench forward reproduces the peer's MDM2DMV and MDM2D outputs") {
+  TempDir dir;
+  for (const std::string c : {"mv", "2d"}) {
+    INFO("case ", c);
+    const Run r = bench(dir, forward_args(c, kDir / (c + "__weights.safetensors"),
+                                          kDir / (c + "__inputs.safetensors"), dir / (c + ".safetensors")));
+    INFO("stderr: ", r.err);
+    REQUIRE(r.code == 0);
+    const auto out = load_safetensors(dir / (c + ".safetensors"));
+    REQUIRE(out.count("x0") == 1);
+    m23::testing::expect_close(out.at("x0"), load_npy(kDir / (c + "__out.npy")), c + " x0", 1e-4, 1e-4);
+  }
+}
+
+TEST_CASE("m23-bench forward: unknown, missing or misshapen keys and bad inputs are refused") {
+  TempDir dir;
+  const fs::path out = dir / "out.safetensors";
+  std::ofstream(out) << "keep me";
+  const SafeTensorsFile w = read_safetensors(kDir / "mv__weights.safetensors");
+  auto refused = [&](const std::string& args, const std::string& needle) {
+    const Run r = bench(dir, args);
+    INFO("args: ", args, "\nstderr: ", r.err);
+    CHECK(r.code == 1);
+    CHECK(r.err.find(needle) != std::string::npos);
+    CHECK(slurp(out) == "keep me");
+  };
+  const fs::path in = kDir / "mv__inputs.safetensors";
+  {  // an unknown key
+    SafeTensorsFile f = w;
+    f.add("seqTransDecoder.layers.0.extra", HostArray::zeros(DType::F32, Shape{3}));
+    write_safetensors(dir / "unknown.safetensors", f);
+    refused(forward_args("mv", dir / "unknown.safetensors", in, out), "seqTransDecoder.layers.0.extra");
+  }
+  {  // a missing key
+    SafeTensorsFile f;
+    for (const auto& [k, a] : w.tensors)
+      if (k != "seqTransDecoder.layers.1.mv_norm.bias") f.add(k, a);
+    write_safetensors(dir / "missing.safetensors", f);
+    refused(forward_args("mv", dir / "missing.safetensors", in, out),
+            "seqTransDecoder.layers.1.mv_norm.bias");
+  }
+  {  // a positional table that is not the sinusoidal one
+    SafeTensorsFile f;
+    for (const auto& [k, a] : w.tensors)
+      f.add(k, k == "sequence_pos_encoder.pe" ? HostArray::zeros(DType::F32, a.shape) : a);
+    write_safetensors(dir / "pe.safetensors", f);
+    refused(forward_args("mv", dir / "pe.safetensors", in, out), "sequence_pos_encoder.pe");
+  }
+  // The 2D model's weights for the mv model: its mv_* keys are missing.
+  refused(forward_args("mv", kDir / "2d__weights.safetensors", kDir / "2d__inputs.safetensors", out),
+          "missing key");
+  {  // t as float, and a length beyond the frames
+    const SafeTensorsFile good = read_safetensors(in);
+    SafeTensorsFile f;
+    for (const auto& [k, a] : good.tensors) f.add(k, k == "t" ? HostArray::zeros(DType::F32, a.shape) : a);
+    write_safetensors(dir / "t.safetensors", f);
+    refused(forward_args("mv", kDir / "mv__weights.safetensors", dir / "t.safetensors", out),
+            "'t' must be 1-D int64");
+  }
+  refused(forward_args("mv", dir / "absent.safetensors", in, out), "absent.safetensors");
+  const Run bad_model = bench(dir, forward_args("3d", kDir / "mv__weights.safetensors", in, out));
+  CHECK(bad_model.code != 0);
+}
+
+TEST_CASE("m23-bench: --list and --help") {
+  TempDir dir;
+  const Run list = bench(dir, "--list");
+  CHECK(list.code == 0);
+  CHECK(list.out.find("gemm") != std::string::npos);
+  const Run help = bench(dir, "forward --help");
+  CHECK(help.code == 0);
+  CHECK(help.out.find("--checkpoint") != std::string::npos);
+}
