@@ -105,6 +105,11 @@ TEST_CASE("pos_tokens: HumanML3D-like captions") {
   CHECK(pos_tokens("he kicks and punches") == "he/PRON kick/VERB and/CCONJ punch/VERB");
   CHECK(pos_tokens("walks forward, turns") == "walk/VERB forward/ADV turn/VERB");
   CHECK(pos_tokens("walks up the stairs") == "walk/VERB up/ADP the/DET stair/NOUN");
+  CHECK(pos_tokens("he is injured and limping") == "he/PRON is/AUX injured/ADJ and/CCONJ limp/VERB");
+  CHECK(pos_tokens("throws a ball overhand") == "throw/VERB a/DET ball/NOUN overhand/ADV");
+  CHECK(pos_tokens("looks around as if confused") == "look/VERB around/ADV as/SCONJ if/SCONJ confused/ADJ");
+  CHECK(pos_tokens("the man is boxing, throwing punches with both fists") ==
+        "the/DET man/NOUN is/AUX box/VERB throw/VERB punch/NOUN with/ADP both/DET fist/NOUN");
   // Hyphens removed first, digits and punctuation dropped, unknown words are nouns.
   CHECK(pos_tokens("stands in a t-pose for 3 seconds.") ==
         "stand/VERB in/ADP a/DET tpose/NOUN for/ADP second/NOUN");

@@ -163,7 +163,7 @@ std::string pos_tokens(std::string_view caption) {
     } else if (c.noun && (noun_slot || !c.verb)) {
       tag = "NOUN";
       lemma = *c.noun;
-    } else if (c.verb && c.adj && (prev_tag == "AUX" || prev_tag == "DET")) {
+    } else if (c.verb && c.adj && !ends_with(w, "ing") && (prev_tag == "AUX" || prev_tag == "DET")) {
       tag = "ADJ";  // "is injured", "a bent knee" (before a noun handled above)
     } else if (c.verb) {
       tag = "VERB";

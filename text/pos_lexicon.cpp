@@ -121,7 +121,9 @@ constexpr std::string_view kAdjectives =
     "distant top bottom overhead extended bent folded crossed raised lowered clenched outstretched "
     "athletic sporty rhythmic repetitive continuous alternating consecutive quick brisk leisurely "
     "sluggish swift hurried frantic limp stiff rigid flexible balanced unbalanced unsteady shaky "
-    "wobbly zigzag counterclockwise clockwise";
+    "wobbly zigzag counterclockwise clockwise overhand underhand sidearm confused surprised frightened "
+    "startled shocked bored annoyed frustrated depressed worried anxious sneaky stealthy joyful cheerful "
+    "gleeful upset furious hesitant determined drowsy sleepy dizzy sore";
 
 constexpr std::string_view kAdverbs =
     "forward forwards backward backwards back sideways sideway upward upwards downward downwards "
@@ -132,7 +134,8 @@ constexpr std::string_view kAdverbs =
     "alternately simultaneously immediately suddenly finally eventually afterwards afterward later "
     "first next here there where when how else instead maybe perhaps probably clockwise "
     "counterclockwise straight high low upright overhead underneath beneath outside inside home "
-    "backwards diagonally slightly halfway midway together onward onwards along";
+    "backwards diagonally slightly halfway midway together onward onwards along overhand underhand "
+    "sidearm";
 
 }  // namespace
 
