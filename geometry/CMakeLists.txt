@@ -24,6 +24,9 @@ set(M23_GEOMETRY_SOURCES
   keypoints.cpp
   render.cpp
   # datasets (geometry/datasets/): layouts, loaders, batching
+  datasets/layout.cpp
+  datasets/mirror.cpp
+  datasets/batching.cpp
   # datasets: procedural motion generator
   # datasets: importers (Bandai, ASF/AMC trees, Penn Action, synth2d)
 )

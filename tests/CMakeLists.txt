@@ -44,3 +44,4 @@ endif()
 # datasets and text (one line per area):
 m23_add_test(test_text test_text.cpp)
 m23_add_test(test_text_encoder test_text_encoder.cpp)
+m23_add_test(test_datasets_layout test_datasets_layout.cpp test_datasets_batching.cpp)
