@@ -12,7 +12,6 @@ add_executable(m23-bench
   bench/cases_attn.cpp
   bench/cases_layer.cpp
   bench/cases_geometry.cpp
-  bench/forward.cpp
   ${PROJECT_SOURCE_DIR}/benchmarks/fma_peak.cpp)
 target_link_libraries(m23-bench PRIVATE m23_tensor m23_nn m23_geometry m23_options CLI11::CLI11 nlohmann_json::nlohmann_json fmt::fmt)
 
@@ -28,6 +27,7 @@ add_executable(m23-data
   data/cmd_features.cpp
   data/cmd_recover.cpp
   # datasets: layouts (stats, checks)
+  data/cmd_stats.cpp
   # datasets: procedural
   # datasets: importers
 )
