@@ -131,6 +131,28 @@ TEST_CASE("LearnedTextEncoder: padded ids change nothing; a caption's rows do no
   CHECK(!all_zero(g.slice(0, 7, 8).contiguous().to_vector()));
 }
 
+TEST_CASE("LearnedTextEncoder: as the memory of a decoder layer (joint training graph)") {
+  Generator gen(12);
+  nn::LearnedTextEncoder enc(Vocabulary::build(kCaptions), tiny_config(1), gen);
+  nn::TransformerDecoderLayer layer({16, 2, 24, 0.0f}, gen);
+  const Tensor x = testing::randn_leaf({2, 5, 16}, 13);
+  const auto run = [&](const std::vector<int64_t>& ids) {
+    const nn::TextMemory mem = enc.forward_ids(ids, {5, 3});
+    return layer.forward(x, mem.tokens, Tensor(), mem.padding_mask());
+  };
+  const std::vector<int64_t> ids = {2, 4, 5, 6, 3, 2, 7, 3, 0, 0};
+  std::vector<int64_t> other = ids;
+  other[8] = 12;
+  const Tensor y = run(ids);
+  CHECK(y.to_vector() == run(other).to_vector());  // padded memory rows are invisible to the decoder
+  Generator rg(14);
+  sum(mul(y, randn(y.shape(), rg))).backward();
+  for (auto& [name, p] : enc.named_parameters()) {
+    REQUIRE_MESSAGE(p.grad().defined(), name);
+    CHECK_MESSAGE(!all_zero(p.grad().to_vector()), name);
+  }
+}
+
 TEST_CASE("LearnedTextEncoder: torch's parameter names and order, PyTorch parity (tiny config)") {
   if (!std::filesystem::exists(kDir / "tiny__out.npy")) {
     MESSAGE("skipped: fixtures missing in ", kDir.string(), " (tests/fixtures/text/gen_text_fixtures.py)");
