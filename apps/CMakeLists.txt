@@ -12,6 +12,7 @@ add_executable(m23-bench
   bench/cases_attn.cpp
   bench/cases_layer.cpp
   bench/cases_geometry.cpp
+  bench/cases_model.cpp
   bench/forward.cpp
   ${PROJECT_SOURCE_DIR}/benchmarks/fma_peak.cpp)
 target_link_libraries(m23-bench PRIVATE m23_tensor m23_nn m23_geometry m23_options CLI11::CLI11 nlohmann_json::nlohmann_json fmt::fmt)
