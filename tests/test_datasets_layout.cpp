@@ -220,6 +220,12 @@ TEST_CASE("layout: the HumanML3D reference sample loads (one clip, no texts)") {
   CHECK(clips[0].joints(0, 0).y() == doctest::Approx(load_npy(dir / "new_joints/012314.npy").at({0, 0, 1})));
   // Uncaptioned: kept whole by expand_subclips (the batcher gives it the caption "").
   CHECK(expand_subclips(clips).size() == 1);
+  // HumanML3D's own Std.npy is one value per feature block, as feature_mean_std makes it.
+  const Tensor sd = load_npy(dir / "Std.npy");
+  const int blocks[] = {0, 1, 3, 4, hml::kRot, hml::kVel, hml::kFeet, 263};
+  for (size_t b = 0; b + 1 < std::size(blocks); ++b)
+    for (int d = blocks[b]; d < blocks[b + 1]; ++d) CHECK(sd.at({d}) == sd.at({blocks[b]}));
+  CHECK(sd.at({0}) != sd.at({1}));
 }
 
 TEST_CASE("layout: make_splits is deterministic, follows the fractions and keeps mirrored copies along") {
@@ -270,6 +276,9 @@ TEST_CASE("layout: errors name the file and what is wrong; a failed write leaves
               "write_dataset3d", "not unique");
   CHECK_ERROR(write_dataset3d(tmp / "w6", {m23_test::clip3d("c7", 50)}, Splits{{"c7"}, {"c7"}, {}}),
               "clip 'c7'", "in both the train and the val split");
+  // A failure after the staging directory exists (too few frames for the features) removes it too.
+  CHECK_ERROR(write_dataset3d(tmp / "w7", {m23_test::clip3d("c8", 50), m23_test::clip3d("c9", 1)}, Splits{}),
+              "clip 'c9'", "need at least 2");
   CHECK(tmp.files() == std::vector<std::string>{"ds", "empty"});
 
   // Reading: missing file, wrong shape, NaN, malformed texts line.

@@ -1,5 +1,6 @@
 #include "geometry/datasets/layout.h"
 
+#include <fcntl.h>
 #include <unistd.h>
 
 #include <atomic>
@@ -34,9 +35,19 @@ void check_name(const std::string& name, std::string_view op) {
   M23_CHECK(name != "." && name != "..", "{}: clip name '{}' is not a file name", op, name);
 }
 
+// Files inside a staging directory are written plainly (no per-file temp + fsync: the directory
+// as a whole appears atomically at commit(), after one syncfs). Per-file fsync made a 300-clip
+// dataset take 7.5-9.4 s instead of 1.0-1.3 s (loaded 2-core machine).
 void write_text_file(const fs::path& path, std::string_view op, const std::string& content) {
-  io_detail::write_file_atomic(path, op,
-                               [&](io_detail::FileSink& s) { s.write(content.data(), content.size()); });
+  std::ofstream out(path, std::ios::binary | std::ios::trunc);
+  out.write(content.data(), static_cast<std::streamsize>(content.size()));
+  out.close();
+  M23_CHECK(out.good(), "{}: {}: cannot write", op, path.string());
+}
+
+void write_npy_file(const fs::path& path, std::string_view op, const Tensor& t) {
+  const std::vector<uint8_t> bytes = encode_npy(HostArray::from_tensor(t));
+  write_text_file(path, op, std::string(bytes.begin(), bytes.end()));
 }
 
 std::string read_text_file(const fs::path& path, std::string_view op) {
@@ -72,6 +83,12 @@ StagingDir::~StagingDir() {
 
 void StagingDir::commit() {
   std::error_code ec;
+  // One flush of the file system for every file written, before the directory appears.
+  const int fd = ::open(tmp_.c_str(), O_RDONLY | O_DIRECTORY);
+  M23_CHECK(fd >= 0, "{}: {}: cannot open to flush", op_, tmp_.string());
+  const int rc = ::syncfs(fd);
+  ::close(fd);
+  M23_CHECK(rc == 0, "{}: {}: cannot flush to disk", op_, tmp_.string());
   if (fs::exists(final_, ec)) {
     M23_CHECK(fs::is_empty(final_), "{}: {}: became non-empty while writing", op_, final_.string());
     fs::remove(final_, ec);
@@ -331,16 +348,16 @@ void write_dataset3d(const fs::path& dir, const std::vector<Clip3D>& clips, cons
     M23_CHECK(j.size(0) >= 2, "{}: clip '{}': {} frames at 20 fps, need at least 2 for the features", op,
               c.name, j.size(0));
     const Tensor feat = joints_to_features(j);
-    save_npy(tmp / "new_joints" / (c.name + ".npy"), j);
-    save_npy(tmp / "new_joint_vecs" / (c.name + ".npy"), feat);
+    write_npy_file(tmp / "new_joints" / (c.name + ".npy"), op, j);
+    write_npy_file(tmp / "new_joint_vecs" / (c.name + ".npy"), op, feat);
     write_texts(tmp, op, c.name, c.captions);
     (train.count(c.name) ? train_features : all_features).push_back(feat);
   }
   if (train_features.empty()) train_features = all_features;
   if (!train_features.empty()) {
     const MeanStd ms = feature_mean_std(train_features);
-    save_npy(tmp / "Mean.npy", ms.mean);
-    save_npy(tmp / "Std.npy", ms.std);
+    write_npy_file(tmp / "Mean.npy", op, ms.mean);
+    write_npy_file(tmp / "Std.npy", op, ms.std);
   }
   stage.commit();
 }
@@ -443,8 +460,8 @@ void write_dataset2d(const fs::path& dir, const std::vector<Clip2D>& clips, cons
   for (const char* sub : {"keypoints2d", "confidence", "texts"}) fs::create_directory(tmp / sub);
   write_splits(tmp, op, names, splits);
   for (const Clip2D& c : clips) {
-    save_npy(tmp / "keypoints2d" / (c.name + ".npy"), c.keypoints.xy);
-    save_npy(tmp / "confidence" / (c.name + ".npy"), c.keypoints.confidence);
+    write_npy_file(tmp / "keypoints2d" / (c.name + ".npy"), op, c.keypoints.xy);
+    write_npy_file(tmp / "confidence" / (c.name + ".npy"), op, c.keypoints.confidence);
     write_texts(tmp, op, c.name, c.captions);
   }
   nlohmann::ordered_json meta;

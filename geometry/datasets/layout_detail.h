@@ -29,7 +29,9 @@ class StagingDir {
 };
 
 void check_name(const std::string& name, std::string_view op);
+// Plain writes, for files inside a StagingDir (errors name the file).
 void write_text_file(const std::filesystem::path& path, std::string_view op, const std::string& content);
+void write_npy_file(const std::filesystem::path& path, std::string_view op, const Tensor& t);
 std::string read_text_file(const std::filesystem::path& path, std::string_view op);
 
 // m23::text (text/tokenize.h) behind one switch (geometry/datasets/mirror.cpp), so the layouts
