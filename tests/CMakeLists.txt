@@ -3,7 +3,7 @@
 set(M23_SHARED_DIR "${PROJECT_SOURCE_DIR}/../shared" CACHE PATH "The team's shared folder (data, peer); optional")
 
 add_library(m23_test_main STATIC test_main.cpp gradcheck.cpp check_close.cpp)
-target_link_libraries(m23_test_main PUBLIC m23_tensor m23_nn m23_geometry m23_diffusion doctest::doctest)
+target_link_libraries(m23_test_main PUBLIC m23_tensor m23_nn m23_geometry m23_diffusion m23_pipeline doctest::doctest)
 target_compile_definitions(m23_test_main PUBLIC
   M23_FIXTURES_DIR="${CMAKE_CURRENT_SOURCE_DIR}/fixtures"
   M23_SHARED_DIR="${M23_SHARED_DIR}")
@@ -30,6 +30,7 @@ m23_add_test(test_geometry_core test_geometry_skeleton.cpp test_geometry_humanml
 m23_add_test(test_geometry_cameras test_geometry_camera.cpp test_geometry_triangulation.cpp test_geometry_camera_files.cpp)
 m23_add_test(test_diffusion test_diffusion.cpp)
 m23_add_test(test_denoiser test_denoiser.cpp)
+m23_add_test(test_pipeline test_pipeline.cpp)
 # The command-line tools as people run them (only when they are built; the asan preset leaves them out).
 if(TARGET m23-data)
   m23_add_test(test_cli_data test_cli_data.cpp)
