@@ -1,6 +1,9 @@
-#m23_pipeline : the Motion - 2 - to - 3 pipeline — where motion data, cameras and the diffusion model's
-#tensors meet(../ shared / DESIGN.md : diffusion / must not know about cameras, so this sits above
-#diffusion /, geometry / and nn /).
-add_library(m23_pipeline STATIC views.cpp)
-    target_link_libraries(m23_pipeline PUBLIC m23_diffusion m23_geometry m23_nn)
-        add_library(m23::pipeline ALIAS m23_pipeline)
+# m23_pipeline: the Motion-2-to-3 pipeline — where motion data, cameras and the diffusion model's
+# tensors meet (../shared/DESIGN.md: diffusion/ must not know about cameras, so this sits above
+# diffusion/, geometry/ and nn/).
+add_library(m23_pipeline STATIC
+  views.cpp
+  train_step.cpp
+)
+target_link_libraries(m23_pipeline PUBLIC m23_diffusion m23_geometry m23_nn)
+add_library(m23::pipeline ALIAS m23_pipeline)

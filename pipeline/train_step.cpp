@@ -1,0 +1,69 @@
+#include "pipeline/train_step.h"
+
+#include <cmath>
+
+#include "diffusion/gaussian.h"
+#include "tensor/error.h"
+#include "tensor/ops.h"
+
+namespace m23::pipeline {
+
+std::vector<std::pair<std::string, Tensor>> trainable_parameters(const nn::Denoiser& model,
+                                                                 const nn::TextEncoder& text) {
+  std::vector<std::pair<std::string, Tensor>> out = model.named_trainable_parameters();
+  for (auto& [name, p] : text.named_trainable_parameters()) out.emplace_back("text." + name, p);
+  return out;
+}
+
+StepStats train_step(TrainContext& ctx, const ViewBatch& batch, const TrainStepOptions& options) {
+  const Tensor& x = batch.x0;
+  M23_CHECK(x.defined() && x.ndim() == 4 && x.size(2) == kChannels,
+            "train_step: x0 must be (B, V, 44, F), got {}", x.defined() ? x.shape().str() : "undefined");
+  const int64_t B = x.size(0), V = x.size(1), F = x.size(3);
+  const bool mv = ctx.model.config().multiview;
+  M23_CHECK(
+      static_cast<int64_t>(batch.captions.size()) == B && static_cast<int64_t>(batch.lengths.size()) == B,
+      "train_step: {} captions and {} lengths for a batch of {}", batch.captions.size(), batch.lengths.size(),
+      B);
+
+  // Everything random comes from ctx.gen, in this order: steps, noise, captions, cameras.
+  const Tensor x0 = ctx.stats.normalize(x);
+  const std::vector<int64_t> t = diffusion::sample_steps(ctx.schedule, B, ctx.gen);
+  const bool world = mv && V > 1 && options.world_noise;
+  M23_CHECK(!world || static_cast<int64_t>(batch.cameras.size()) == B,
+            "train_step: world noise needs the batch's cameras (video data have none)");
+  const Tensor noise = world ? world_noise(batch.cameras, F, ctx.gen) : randn(x.shape(), ctx.gen);
+  const Tensor x_t = diffusion::q_sample(ctx.schedule, x0, t, noise);
+
+  std::vector<std::string> captions = batch.captions;
+  const std::vector<float> drop_text = rand({B}, ctx.gen).to_vector();
+  for (int64_t b = 0; b < B; ++b)
+    if (drop_text[static_cast<size_t>(b)] < options.text_dropout) captions[static_cast<size_t>(b)].clear();
+  Tensor cam;
+  if (mv) {
+    M23_CHECK(batch.cam.shape() == Shape({B, V, 5}), "train_step: cam must be ({}, {}, 5), got {}", B, V,
+              batch.cam.shape());
+    cam = batch.cam.clone();
+    const std::vector<float> drop_cam = rand({B * V}, ctx.gen).to_vector();
+    for (int64_t i = 0; i < B * V; ++i)
+      if (drop_cam[static_cast<size_t>(i)] < options.camera_dropout)
+        for (int k = 0; k < 5; ++k) cam.data()[i * 5 + k] = 0.f;
+  }
+
+  ctx.optim.zero_grad();
+  const nn::TextMemory mem = ctx.text.encode(captions);
+  const Tensor pred = ctx.model.forward(x_t, t, mem.tokens, mem.lengths, batch.lengths, cam);
+  const Tensor loss = diffusion::x0_loss(pred, x0, batch.loss_mask);
+  StepStats st;
+  st.loss = loss.item();
+  M23_CHECK(std::isfinite(st.loss), "train_step: the loss is not finite ({})", st.loss);
+  loss.backward();
+  std::vector<Tensor> params;
+  for (auto& [name, p] : trainable_parameters(ctx.model, ctx.text)) params.push_back(p);
+  if (ctx.reduce_gradients) ctx.reduce_gradients(params);
+  st.grad_norm = nn::clip_grad_norm_(params, options.max_grad_norm);
+  ctx.optim.step();
+  return st;
+}
+
+}  // namespace m23::pipeline

@@ -1,0 +1,58 @@
+#pragma once
+// One training step of the Motion-2-to-3 denoisers (SPEC §4, §6) on a ViewBatch: draw the steps
+// and the noise (view-consistent world noise for the multi-view stage), q_sample, classifier-free
+// guidance dropout (the caption -> "" with p = 0.1, each view's camera embedding zeroed with
+// p = 0.1), encode the captions, predict x0, the masked x0 loss, backward, the gradient reduction
+// hook, clipping, AdamW. The text encoder trains with the denoiser (its parameters are in the same
+// optimizer); in the multi-view stage the caller freezes the base (Denoiser::freeze_base) and
+// typically the text encoder.
+//
+// Gradient reduction happens here and only here (TrainContext::reduce_gradients): a data-parallel
+// trainer over several processes installs an all-reduce of the trainable gradients without touching
+// the models.
+#include <cstdint>
+#include <functional>
+#include <vector>
+
+#include "diffusion/schedule.h"
+#include "nn/denoiser.h"
+#include "nn/optim.h"
+#include "nn/text_encoder.h"
+#include "pipeline/views.h"
+#include "tensor/rng.h"
+
+namespace m23::pipeline {
+
+inline constexpr double kTextDropout = 0.1, kCameraDropout = 0.1, kMaxGradNorm = 0.5;  // SPEC §4, §6
+
+struct TrainStepOptions {
+  double text_dropout = kTextDropout;
+  double camera_dropout = kCameraDropout;
+  double max_grad_norm = kMaxGradNorm;
+  bool world_noise = true;  // multi-view batches (V > 1): noise drawn in 3D and projected (SPEC §4)
+};
+
+struct TrainContext {
+  nn::Denoiser& model;
+  nn::TextEncoder& text;
+  const diffusion::NoiseSchedule& schedule;
+  const ChannelStats& stats;
+  nn::AdamW& optim;  // over the trainable parameters of model and text
+  Generator& gen;    // steps, noise, dropout of captions and cameras
+  // Called with every trainable parameter after backward, before clipping; empty = one process.
+  std::function<void(const std::vector<Tensor>& params)> reduce_gradients = {};
+};
+
+struct StepStats {
+  double loss = 0;       // the masked x0 MSE, before the update
+  double grad_norm = 0;  // the total gradient norm before clipping
+};
+
+StepStats train_step(TrainContext& ctx, const ViewBatch& batch, const TrainStepOptions& options = {});
+
+// AdamW over the trainable parameters of a denoiser and its text encoder, the text encoder's under
+// "text." (names key the optimizer state in checkpoints).
+std::vector<std::pair<std::string, Tensor>> trainable_parameters(const nn::Denoiser& model,
+                                                                 const nn::TextEncoder& text);
+
+}  // namespace m23::pipeline
