@@ -4,6 +4,7 @@
 add_library(m23_pipeline STATIC
   views.cpp
   train_step.cpp
+  sample.cpp
 )
 target_link_libraries(m23_pipeline PUBLIC m23_diffusion m23_geometry m23_nn)
 add_library(m23::pipeline ALIAS m23_pipeline)

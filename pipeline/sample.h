@@ -1,0 +1,60 @@
+#pragma once
+// Sampling with the Motion-2-to-3 pipeline (SPEC §4-§5): V views of a motion drawn jointly by a
+// denoiser (with classifier-free guidance), view-consistent world noise, optionally the MAS
+// consistency block at every step ("w/ CB": each x0 prediction triangulated and re-projected),
+// then the views -> 3D: triangulation, root integration, height normalisation, HumanML3D
+// conventions (floor at 0, frame 0 at the origin facing +z).
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "diffusion/sampler.h"
+#include "geometry/camera.h"
+#include "nn/denoiser.h"
+#include "nn/text_encoder.h"
+#include "pipeline/views.h"
+
+namespace m23::pipeline {
+
+inline constexpr double kReleasedGuidance = 1.0;  // SPEC §4: the released run (MDM: 2.5)
+
+struct SampleOptions {
+  int views = 4;
+  int64_t frames = 120;  // at 30 fps
+  diffusion::SamplerOptions sampler = {};
+  bool consistency_block = false;
+  bool world_noise = true;           // V > 1: noise drawn in 3D and projected (SPEC §4)
+  bool height_normalization = true;  // SPEC §5
+  bool humanml3d_convention = true;  // floor at 0, frame 0 at the origin facing +z
+  geometry::Projection projection = geometry::Projection::Orthographic;
+  double box_size = 0;  // normalize_kp_2d's S for the recovery; 0 = unknown (orthographic only)
+};
+
+struct Sample {
+  Tensor views;  // (V, F, 22, 2) box-normalised local motion (channel statistics undone)
+  std::vector<geometry::Camera> cameras;
+  Tensor joints;  // (F, 22, 3)
+};
+
+// The denoiser as a sampler model in the normalised channel space: x_t (B, V, 44, F), t -> x0. The
+// captions (B) and the empty caption are encoded once; with guidance != 1 every call runs the
+// conditional and the unconditional rows as one batch of 2B and returns
+// uncond + guidance (cond - uncond). cam (B, V, 5) is used by a multi-view denoiser only.
+diffusion::Model denoiser_model(nn::Denoiser& model, nn::TextEncoder& text,
+                                const std::vector<std::string>& captions, const Tensor& cam,
+                                double guidance = kReleasedGuidance);
+
+// Draws `cameras.size()` motions (each with its V cameras) with `model` (normalised channel
+// space; stats undoes the normalisation) and recovers each in 3D.
+std::vector<Sample> sample_motions(const diffusion::Model& model,
+                                   const std::vector<std::vector<geometry::Camera>>& cameras,
+                                   const ChannelStats& stats, const diffusion::NoiseSchedule& schedule,
+                                   const SampleOptions& options, Generator& gen,
+                                   const diffusion::ProgressFn& progress = {});
+
+// The cameras of B samples: V = 1 one 2D pretraining camera each, V >= 2 the multi-view cameras.
+std::vector<std::vector<geometry::Camera>> sample_cameras(int64_t batch, int views, Generator& gen);
+// Their (B, V, 5) relative embeddings.
+Tensor camera_embeddings(const std::vector<std::vector<geometry::Camera>>& cameras);
+
+}  // namespace m23::pipeline
