@@ -32,6 +32,8 @@ add_executable(m23-data
   data/cmd_stats.cpp
   # datasets: procedural
   # datasets: importers
+  data/cmd_import.cpp
+  data/cmd_synth2d.cpp
 )
 target_link_libraries(m23-data PRIVATE m23_geometry m23_tensor m23_options CLI11::CLI11 nlohmann_json::nlohmann_json
                                        fmt::fmt)

@@ -29,6 +29,13 @@ set(M23_GEOMETRY_SOURCES
   datasets/batching.cpp
   # datasets: procedural motion generator
   # datasets: importers (Bandai, ASF/AMC trees, Penn Action, synth2d)
+  datasets/import_common.cpp
+  datasets/captions_bandai.cpp
+  datasets/import_bandai.cpp
+  datasets/captions_hdm05.cpp
+  datasets/import_amc.cpp
+  datasets/import_penn.cpp
+  datasets/synth2d.cpp
 )
 if(M23_GEOMETRY_SOURCES)
   add_library(m23_geometry STATIC ${M23_GEOMETRY_SOURCES})
