@@ -244,6 +244,10 @@ TEST_CASE("import: the HDM05 sample imports with the built-in classes; unknown c
   const Imported3D s = import_amc(tree, skip);
   CHECK(s.clips.size() == 1);
   CHECK(s.summary.skipped.at("unlabelled") == 1);
+  std::filesystem::remove(tree / "bd" / "HDM_bd_squat1Reps_001_120.amc");
+  CHECK_ERROR(import_amc(tree, skip), "import-amc", "no labelled .amc files (1 unlabelled skipped)");
+  std::filesystem::copy_file(dir / "HDM_bd_squat1Reps_001_120.amc",
+                             tree / "bd" / "HDM_bd_squat1Reps_001_120.amc");
   // A labels file gives the unknown class captions and overrides the table by path.
   {
     std::ofstream f(tmp / "labels.tsv");
@@ -257,6 +261,28 @@ TEST_CASE("import: the HDM05 sample imports with the built-in classes; unknown c
   CHECK(with.clips[0].captions[0].text == "a person flaps both arms.");
   CHECK(with.clips[1].captions.size() == 2);
   CHECK(with.clips[1].captions[0].text == "a person does one squat.");
+
+  // A CMU-style tree: subject folders with NN.asf and NN_MM.amc, captions only from labels.
+  const auto cmu = tmp / "cmu";
+  std::filesystem::create_directories(cmu / "subjects" / "07");
+  std::filesystem::copy_file(dir / "HDM_bd.asf", cmu / "subjects" / "07" / "07.asf");
+  std::filesystem::copy_file(dir / "HDM_bd.asf", cmu / "subjects" / "07" / "07b.asf");
+  std::filesystem::copy_file(dir / "HDM_bd_squat1Reps_001_120.amc", cmu / "subjects" / "07" / "07_01.amc");
+  CHECK_ERROR(import_amc(cmu), "subjects/07/07_01.amc", "without captions");
+  {
+    std::ofstream f(tmp / "cmu.tsv");
+    f << "subjects/07/07_01\ta person squats down.\n";
+  }
+  AmcImportOptions cl;
+  cl.labels = tmp / "cmu.tsv";
+  const Imported3D c = import_amc(cmu, cl);
+  REQUIRE(c.clips.size() == 1);
+  CHECK(c.clips[0].name == "07_01");
+  CHECK(c.clips[0].captions[0].text == "a person squats down.");
+  std::vector<AmcEntry> none;
+  const auto entries = find_amc_entries(cmu, read_amc_labels(tmp / "cmu.tsv"), &none);
+  REQUIRE(entries.size() == 1);
+  CHECK(entries[0].asf.filename() == "07.asf");  // the name prefix picks it among two
 }
 
 TEST_CASE("import: Penn Action's stored left joints are the subject's right (front/back views)") {

@@ -199,11 +199,14 @@ Imported3D import_amc(const fs::path& tree, const AmcImportOptions& o) {
                                  : fmt::format("{} (class {})", unlabelled[i].relative, cls));
     }
     throw Error(
-        fmt::format("import-amc: {} file(s) without captions: {}{} — give them in a --labels file "
+        fmt::format("import-amc: {} file(s) without captions: {}{}: give them captions in a --labels file "
                     "(KEY<TAB>caption, KEY = the "
                     "path or the class) or pass --skip-unlabelled",
                     unlabelled.size(), fmt::join(what, ", "), unlabelled.size() > 5 ? ", ..." : ""));
   }
+  M23_CHECK(!entries.empty(),
+            "import-amc: {}: no labelled .amc files ({} unlabelled skipped), nothing to import",
+            tree.string(), unlabelled.size());
   // One skeleton per ASF file, read once.
   std::map<fs::path, Asf> skeletons;
   for (const auto& e : entries)
