@@ -12,7 +12,7 @@
 #include "pipeline/views.h"
 #include "tensor/error.h"
 #include "tensor/ops.h"
-#include "tests/test_geometry_cameras_util.h"
+#include "tests/pipeline_test_util.h"
 #include "tests/test_io_util.h"
 
 using namespace m23;
@@ -23,16 +23,7 @@ namespace {
 
 // Two clips of 30 and 22 frames padded to 30.
 ds::Batch3D batch3d() {
-  ds::Batch3D b;
-  const Tensor a = geometry::test::synthetic_joints(30), c = geometry::test::synthetic_joints(22);
-  b.joints = Tensor::zeros({2, 30, 22, 3});
-  for (int64_t i = 0; i < 30 * 66; ++i) b.joints.data()[i] = a.data()[i];
-  for (int64_t i = 0; i < 22 * 66; ++i)
-    b.joints.data()[30 * 66 + i] = c.data()[i] + (i % 3 == 0 ? 0.5f : 0.f);
-  b.lengths = {30, 22};
-  b.captions = {"a person walks", "a person turns"};
-  b.names = {"a", "c"};
-  return b;
+  return test::synthetic_batch({30, 22}, {0, 0}, {"a person walks", "a person turns"});
 }
 
 // (V, L, 22, 2) of sample b.

@@ -11,7 +11,7 @@
 #include "pipeline/sample.h"
 #include "tensor/autograd.h"
 #include "tensor/ops.h"
-#include "tests/test_geometry_cameras_util.h"
+#include "tests/pipeline_test_util.h"
 
 using namespace m23;
 using namespace m23::pipeline;
@@ -76,23 +76,9 @@ TEST_CASE("sample_motions: an oracle's views come back as the clip") {
 }
 
 TEST_CASE("denoiser_model: guidance 1 is the conditional model; g mixes cond and uncond") {
-  nn::DenoiserConfig cfg;
-  cfg.dim = 16;
-  cfg.heads = 2;
-  cfg.ff = 32;
-  cfg.layers = 1;
-  cfg.text_dim = 16;
-  cfg.dropout = 0;
-  cfg.multiview = true;
   Generator init(2);
-  nn::Denoiser model(cfg, init);
-  nn::TextEncoderConfig tc;
-  tc.dim = 16;
-  tc.heads = 2;
-  tc.ff = 32;
-  tc.layers = 1;
-  tc.dropout = 0;
-  nn::LearnedTextEncoder text(text::Vocabulary::build({"a person jumps"}), tc, init);
+  nn::Denoiser model(test::tiny_denoiser(16, 1, true), init);
+  nn::LearnedTextEncoder text(text::Vocabulary::build({"a person jumps"}), test::tiny_text(16), init);
   // A nonzero camera embedding, so that the camera path is exercised.
   {
     NoGradGuard g;

@@ -11,7 +11,7 @@
 #include "nn/text_encoder.h"
 #include "pipeline/train_step.h"
 #include "pipeline/views.h"
-#include "tests/test_geometry_cameras_util.h"
+#include "tests/pipeline_test_util.h"
 
 using namespace m23;
 using namespace m23::pipeline;
@@ -19,18 +19,10 @@ namespace ds = m23::geometry::datasets;
 
 namespace {
 
-// Four clips of 24 frames, two captions.
+// Four clips of up to 24 frames, two captions.
 ds::Batch3D batch() {
-  ds::Batch3D b;
-  b.joints = Tensor::zeros({4, 24, 22, 3});
-  for (int64_t s = 0; s < 4; ++s) {
-    const Tensor j = geometry::test::synthetic_joints(24 + 10 * s);
-    for (int64_t i = 0; i < 24 * 66; ++i) b.joints.data()[s * 24 * 66 + i] = j.data()[10 * s * 66 + i];
-  }
-  b.lengths = {24, 24, 20, 24};
-  b.captions = {"a person walks", "a person sways", "a person walks", "a person sways"};
-  b.names = {"a", "b", "c", "d"};
-  return b;
+  return test::synthetic_batch({24, 24, 20, 24}, {0, 10, 20, 30},
+                               {"a person walks", "a person sways", "a person walks", "a person sways"});
 }
 
 struct Rig {

@@ -1,0 +1,59 @@
+#pragma once
+// Helpers of the pipeline tests (test_pipeline, test_train_step, test_sample): tiny model configs
+// and padded batches of synthetic clips.
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "geometry/datasets/batching.h"
+#include "nn/denoiser.h"
+#include "nn/text_encoder.h"
+#include "tests/test_geometry_cameras_util.h"
+
+namespace m23::pipeline::test {
+
+// A denoiser of width `dim` (2 heads, ff 2 dim, text width dim, no dropout).
+inline nn::DenoiserConfig tiny_denoiser(int64_t dim, int64_t layers, bool multiview) {
+  nn::DenoiserConfig c;
+  c.dim = dim;
+  c.heads = 2;
+  c.ff = 2 * dim;
+  c.layers = layers;
+  c.text_dim = dim;
+  c.dropout = 0;
+  c.multiview = multiview;
+  return c;
+}
+
+// A one-layer learned text encoder of width `dim` (2 heads, ff 2 dim, no dropout).
+inline nn::TextEncoderConfig tiny_text(int64_t dim) {
+  nn::TextEncoderConfig c;
+  c.dim = dim;
+  c.heads = 2;
+  c.ff = 2 * dim;
+  c.layers = 1;
+  c.dropout = 0;
+  return c;
+}
+
+// Clip s = synthetic_joints(first[s] + lengths[s]) from frame first[s], padded to the longest.
+inline geometry::datasets::Batch3D synthetic_batch(const std::vector<int64_t>& lengths,
+                                                   const std::vector<int64_t>& first,
+                                                   const std::vector<std::string>& captions) {
+  geometry::datasets::Batch3D b;
+  const int64_t B = static_cast<int64_t>(lengths.size());
+  int64_t F = 0;
+  for (int64_t l : lengths) F = std::max(F, l);
+  b.joints = Tensor::zeros({B, F, 22, 3});
+  for (int64_t s = 0; s < B; ++s) {
+    const int64_t L = lengths[static_cast<size_t>(s)], f0 = first[static_cast<size_t>(s)];
+    const Tensor j = geometry::test::synthetic_joints(f0 + L);
+    std::copy(j.data() + f0 * 66, j.data() + (f0 + L) * 66, b.joints.data() + s * F * 66);
+    b.names.push_back("clip" + std::to_string(s));
+  }
+  b.lengths = lengths;
+  b.captions = captions;
+  return b;
+}
+
+}  // namespace m23::pipeline::test
