@@ -1,5 +1,6 @@
 #include "nn/word_vectors.h"
 
+#include <algorithm>
 #include <charconv>
 #include <cmath>
 #include <cstring>
@@ -175,6 +176,17 @@ class WinkScanner {
       }
     }
   }
+  // A vector element: from_chars stops at the first character that is not part of the number, so
+  // no separate scan (the reader's hot loop: ~35M numbers in the package).
+  float element() {
+    skip_ws();
+    float v = 0;
+    const char* start = s_.data() + i_;
+    const auto [p, ec] = std::from_chars(start, s_.data() + s_.size(), v);
+    if (ec != std::errc() || p == start || !std::isfinite(v)) fail("expected a finite number");
+    i_ = static_cast<size_t>(p - s_.data());
+    return v;
+  }
   double number() {
     skip_ws();
     size_t j = i_;
@@ -240,6 +252,7 @@ WordVectors read_wink_embeddings(const std::filesystem::path& path, int64_t max_
   WordVectors wv;
   std::unordered_map<std::string, int64_t> seen;
   bool have_vectors = false;
+  int64_t size_hint = 0;
   sc.expect('{');
   while (!sc.peek('}')) {
     const std::string key = sc.string();
@@ -249,8 +262,14 @@ WordVectors read_wink_embeddings(const std::filesystem::path& path, int64_t max_
       if (!(d >= 1 && d <= 100000 && d == static_cast<double>(static_cast<int64_t>(d))))
         sc.fail(fmt::format("\"dimensions\" {} is not a positive whole number", d));
       wv.dim = static_cast<int64_t>(d);
+    } else if (key == "size") {
+      const double n = sc.number();  // a hint only: reserve, never trusted as the count
+      if (n >= 1 && n <= 1e7) size_hint = static_cast<int64_t>(n);
     } else if (key == "vectors") {
       if (wv.dim == 0) sc.fail("\"vectors\" before \"dimensions\"");
+      const int64_t expect = max_words == 0 ? size_hint : std::min(size_hint, max_words);
+      wv.values.reserve(static_cast<size_t>(expect * wv.dim));
+      wv.words.reserve(static_cast<size_t>(expect));
       have_vectors = true;
       sc.expect('{');
       while (!sc.peek('}') && (max_words == 0 || wv.size() < max_words)) {
@@ -260,8 +279,8 @@ WordVectors read_wink_embeddings(const std::filesystem::path& path, int64_t max_
         sc.expect('[');
         int64_t count = 0;
         while (!sc.peek(']')) {
-          const double v = sc.number();
-          if (count < wv.dim) wv.values.push_back(static_cast<float>(v));
+          const float v = sc.element();
+          if (count < wv.dim) wv.values.push_back(v);
           ++count;
           if (sc.peek(',')) sc.expect(',');
         }

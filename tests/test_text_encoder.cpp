@@ -333,7 +333,8 @@ TEST_CASE("read_wink_embeddings: the package's JSON layout (sample), errors") {
         std::string::npos);
   CHECK(bad(R"({"vectors":{"a":[1,2]},"dimensions":2})").find("\"vectors\" before \"dimensions\"") !=
         std::string::npos);
-  CHECK(bad(R"({"dimensions":2,"vectors":{"a":[1,x]}})").find("expected a number") != std::string::npos);
+  CHECK(bad(R"({"dimensions":2,"vectors":{"a":[1,x]}})").find("expected a finite number") !=
+        std::string::npos);
   CHECK(bad(R"({"dimensions":2})").find("no \"vectors\"") != std::string::npos);
   CHECK(bad(R"({"dimensions":2,"vectors":{"a":[1,2])").find("byte") != std::string::npos);
   std::filesystem::remove_all(dir);
