@@ -120,8 +120,9 @@ TEST_CASE("import: long clips split into <= 10 s segments, each placed again") {
     total += p.joints.frames;
   }
   CHECK(total == 450);
-  CHECK(split_long_clip(walking("w", 201), 10).size() == 2);
-  CHECK(split_long_clip(walking("w", 200), 10).size() == 1);
+  // HumanML3D's loader keeps F < 200 at 20 fps: 200 frames are two segments, 199 one.
+  CHECK(split_long_clip(walking("w", 200), 10).size() == 2);
+  CHECK(split_long_clip(walking("w", 199), 10).size() == 1);
   CHECK(split_long_clip(walking("w", 450), 0).size() == 1);
 }
 

@@ -106,9 +106,11 @@ const data_cli::Registrar kImportBandai(
           "20 fps,\n"
           "3-4 captions from its content and style labels (\"a person walks forward happily.\", \"someone "
           "walks along\n"
-          "in a cheerful mood.\"; dataset-2's style 'normal' adds no style words). Clips over --max-seconds "
+          "in a cheerful mood.\"; dataset-2's style 'normal' adds no style words). Clips of --max-seconds or "
+          "more "
           "are split\n"
-          "into equal segments NAME_000, NAME_001, ... (HumanML3D's clips are <= 10 s). Splits are by take.");
+          "into equal segments NAME_000, NAME_001, ... (HumanML3D keeps clips under 10 s). Splits are by "
+          "take.");
       sub.add_option("IN", a->in, "the Bandai folder (with clips.tsv)")->required();
       sub.add_option("-o,--output", a->out, "dataset directory to create (must not exist or be empty)")
           ->required();

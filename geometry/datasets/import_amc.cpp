@@ -253,11 +253,14 @@ Imported3D import_amc(const fs::path& tree, const AmcImportOptions& o) {
   }
   out.splits = expand_splits(make_splits(names, o.val_fraction, o.test_fraction, o.seed), parent);
   out.summary.clips = static_cast<int64_t>(out.clips.size());
+  const int64_t short_clips = std::count_if(out.clips.begin(), out.clips.end(),
+                                            [](const Clip3D& c) { return c.joints.frames < 2 * c.fps; });
+  if (short_clips > 0)
+    out.summary.remarks["kept shorter than 2 s (HumanML3D's loader skips them)"] = short_clips;
   if (!unlabelled.empty()) out.summary.skipped["unlabelled"] = static_cast<int64_t>(unlabelled.size());
   if (segmented > 0)
-    out.summary
-        .remarks[fmt::format("files (of {}) split into <= {:g} s segments", entries.size(), o.max_seconds)] =
-        segmented;
+    out.summary.remarks[fmt::format("files (of {}) split into segments under {:g} s", entries.size(),
+                                    o.max_seconds)] = segmented;
   out.summary.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return out;
 }

@@ -117,9 +117,13 @@ Imported3D import_bandai(const fs::path& dir, const BandaiImportOptions& o) {
   }
   out.splits = expand_splits(make_splits(split_names, o.val_fraction, o.test_fraction, o.seed), parent);
   out.summary.clips = static_cast<int64_t>(out.clips.size());
+  const int64_t short_clips = std::count_if(out.clips.begin(), out.clips.end(),
+                                            [](const Clip3D& c) { return c.joints.frames < 2 * c.fps; });
+  if (short_clips > 0)
+    out.summary.remarks["kept shorter than 2 s (HumanML3D's loader skips them)"] = short_clips;
   if (segmented > 0)
     out.summary
-        .remarks[fmt::format("takes (of {}) split into <= {:g} s segments", clips.size(), o.max_seconds)] =
+        .remarks[fmt::format("takes (of {}) split into segments under {:g} s", clips.size(), o.max_seconds)] =
         segmented;
   if (!out.holdout.empty())
     out.summary.remarks["held out (holdout.txt)"] = static_cast<int64_t>(out.holdout.size());

@@ -8,11 +8,11 @@
 // phrasings each, chosen by a hash of the clip name: deterministic, and varied across the takes of
 // one label pair); dataset-2's only style, "normal", adds no style words.
 //
-// Long clips are SPLIT into <= 10 s segments NAME_000, NAME_001, ... (import_common.h
+// Long clips are SPLIT into segments under 10 s, NAME_000, NAME_001, ... (import_common.h
 // split_long_clip): HumanML3D's clips are <= 10 s, its loader drops clips of 200 frames (10 s at
 // 20 fps) or more, its evaluators and Mean/Std assume that range and the batcher's crops are at
 // most 300 frames at 30 fps = 10 s. Cropping a 63 s dance at random would give one training
-// example per epoch from it; segments give all of it. The 16 d1 clips over 10 s become 2–7
+// example per epoch from it; segments give all of it. The 17 d1 takes of 10 s or more become 2–7
 // segments each; the labels (one content, one style per take) hold for every segment.
 //
 // Splits are by clip (a clip's segments stay together), from make_splits on the clip names;

@@ -77,8 +77,9 @@ void for_each_clip(int64_t n, const std::function<void(int64_t)>& fn, std::strin
 
 std::vector<Clip3D> split_long_clip(Clip3D clip, double max_seconds) {
   const int64_t F = clip.joints.frames;
+  // Strictly shorter than max_seconds: HumanML3D's loader keeps clips of 40 <= F < 200 frames.
   const int64_t max_frames =
-      max_seconds > 0 ? static_cast<int64_t>(std::floor(max_seconds * clip.fps + 1e-9)) : F;
+      max_seconds > 0 ? static_cast<int64_t>(std::ceil(max_seconds * clip.fps - 1e-9)) - 1 : F;
   std::vector<Clip3D> out;
   if (F <= max_frames || max_frames < 1) {
     out.push_back(std::move(clip));

@@ -51,8 +51,9 @@ void write_imported(const std::filesystem::path& dir, const Imported2D& data);
 // "<progress>: k/n" is rewritten on stderr about once a second.
 void for_each_clip(int64_t n, const std::function<void(int64_t)>& fn, std::string_view progress = {});
 
-// Splits a clip (F, 22, 3) at `fps` that is longer than `max_seconds` into ceil(F / max) equal
-// consecutive segments (lengths differ by at most one frame, none longer than max_seconds), each
+// Splits a clip (F, 22, 3) at `fps` that is not shorter than `max_seconds` into ceil(F / max)
+// equal consecutive segments of at most max = ceil(max_seconds · fps) − 1 frames (199 for 10 s at
+// 20 fps: HumanML3D's loader keeps 40 <= F < 200; lengths differ by at most one frame), each
 // placed again in HumanML3D's conventions (geometry/retarget.h to_humanml3d_convention) and named
 // NAME_000, NAME_001, ...; a clip that fits is returned unchanged. max_seconds <= 0 keeps it whole.
 // Every segment keeps the clip's captions (the labels describe the whole take).
