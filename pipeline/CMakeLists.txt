@@ -5,6 +5,8 @@ add_library(m23_pipeline STATIC
   views.cpp
   train_step.cpp
   sample.cpp
+  trainer.cpp
 )
 target_link_libraries(m23_pipeline PUBLIC m23_diffusion m23_geometry m23_nn)
+target_link_libraries(m23_pipeline PRIVATE nlohmann_json::nlohmann_json)  # checkpoint metadata
 add_library(m23::pipeline ALIAS m23_pipeline)

@@ -1,0 +1,300 @@
+#include "pipeline/trainer.h"
+
+#include <fmt/format.h>
+#include <unistd.h>
+
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "nn/checkpoint.h"
+#include "tensor/error.h"
+#include "tensor/ops.h"
+
+namespace m23::pipeline {
+namespace {
+
+using json = nlohmann::json;
+namespace ds = geometry::datasets;
+
+constexpr const char* kFormat = "m23-trainer-1";
+
+template <class T>
+T get(const json& j, const char* key, const std::string& where) {
+  M23_CHECK(j.contains(key), "{}: missing key '{}'", where, key);
+  try {
+    return j.at(key).get<T>();
+  } catch (const json::exception& e) {
+    throw Error(fmt::format("{}: key '{}': {}", where, key, e.what()));
+  }
+}
+
+// The vocabulary through its own text format (text::Vocabulary reads and writes files).
+std::string vocab_text(const text::Vocabulary& v) {
+  const std::filesystem::path p =
+      std::filesystem::temp_directory_path() /
+      fmt::format("m23_vocab_{}_{}.txt", ::getpid(), static_cast<const void*>(&v));
+  v.save(p);
+  std::ifstream f(p);
+  std::stringstream s;
+  s << f.rdbuf();
+  std::filesystem::remove(p);
+  return s.str();
+}
+
+text::Vocabulary vocab_from_text(const std::string& text) {
+  const std::filesystem::path p =
+      std::filesystem::temp_directory_path() /
+      fmt::format("m23_vocab_{}_{}.txt", ::getpid(), static_cast<const void*>(&text));
+  std::ofstream(p) << text;
+  try {
+    text::Vocabulary v = text::Vocabulary::load(p);
+    std::filesystem::remove(p);
+    return v;
+  } catch (...) {
+    std::filesystem::remove(p);
+    throw;
+  }
+}
+
+std::vector<float> floats(const Tensor& t) { return t.contiguous().to_vector(); }
+
+Tensor tensor44(const std::vector<float>& v, const std::string& where) {
+  M23_CHECK(v.size() == static_cast<size_t>(kChannels), "{}: expected {} values, got {}", where, kChannels,
+            v.size());
+  return Tensor::from_data({kChannels}, v.data());
+}
+
+struct Meta {
+  TrainerConfig cfg;
+  text::Vocabulary vocab;
+  ChannelStats stats;
+};
+
+Meta read_meta(const std::filesystem::path& path) {
+  const nn::CheckpointInfo info = nn::read_checkpoint_info(path);
+  const std::string where = fmt::format("checkpoint {}", path.string());
+  json j;
+  try {
+    j = json::parse(info.config);
+  } catch (const json::exception& e) {
+    throw Error(fmt::format("{}: the config metadata is not JSON: {}", where, e.what()));
+  }
+  M23_CHECK(j.value("format", "") == kFormat, "{}: not an m23 trainer checkpoint (format '{}')", where,
+            j.value("format", ""));
+  Meta m;
+  m.cfg = TrainerConfig::from_json(get<json>(j, "trainer", where).dump());
+  m.vocab = vocab_from_text(get<std::string>(j, "vocabulary", where));
+  m.stats.mean = tensor44(get<std::vector<float>>(j, "channel_mean", where), where + ": channel_mean");
+  m.stats.std = tensor44(get<std::vector<float>>(j, "channel_std", where), where + ": channel_std");
+  return m;
+}
+
+ds::BatchOptions batch_options(const TrainerConfig& c) {
+  ds::BatchOptions o;
+  o.batch_size = c.batch;
+  o.min_frames = c.min_frames;
+  o.max_frames = c.max_frames;
+  o.seed = c.seed;
+  o.prefetch = 0;  // batches by index (Batcher3D::batch), so a resumed run sees the same stream
+  return o;
+}
+
+void check_config(const TrainerConfig& c) {
+  M23_CHECK(c.stage == "2d" || c.stage == "mv", "trainer: stage must be 2d or mv, got '{}'", c.stage);
+  M23_CHECK(c.views >= 2 && c.views <= 16, "trainer: views must be in [2, 16], got {}", c.views);
+  M23_CHECK(c.batch >= 1 && c.min_frames >= 2 && c.max_frames >= c.min_frames,
+            "trainer: batch {} and frames {}..{} are not valid", c.batch, c.min_frames, c.max_frames);
+  M23_CHECK(c.lr > 0 && c.weight_decay >= 0 && c.ema_decay >= 0 && c.ema_decay < 1 && c.dropout >= 0 &&
+                c.dropout < 1,
+            "trainer: lr {} weight decay {} EMA decay {} dropout {} are not valid", c.lr, c.weight_decay,
+            c.ema_decay, c.dropout);
+  (void)nn::DenoiserConfig::preset(c.model, false);  // names the known presets
+}
+
+}  // namespace
+
+std::string TrainerConfig::to_json() const {
+  return json{{"stage", stage},
+              {"model", model},
+              {"views", views},
+              {"batch", batch},
+              {"min_frames", min_frames},
+              {"max_frames", max_frames},
+              {"lr", lr},
+              {"weight_decay", weight_decay},
+              {"ema_decay", ema_decay},
+              {"dropout", dropout},
+              {"seed", seed},
+              {"stats_batches", stats_batches}}
+      .dump();
+}
+
+TrainerConfig TrainerConfig::from_json(const std::string& text) {
+  const json j = json::parse(text);
+  const std::string w = "trainer config";
+  TrainerConfig c;
+  c.stage = get<std::string>(j, "stage", w);
+  c.model = get<std::string>(j, "model", w);
+  c.views = get<int>(j, "views", w);
+  c.batch = get<int64_t>(j, "batch", w);
+  c.min_frames = get<int64_t>(j, "min_frames", w);
+  c.max_frames = get<int64_t>(j, "max_frames", w);
+  c.lr = get<double>(j, "lr", w);
+  c.weight_decay = get<double>(j, "weight_decay", w);
+  c.ema_decay = get<double>(j, "ema_decay", w);
+  c.dropout = get<float>(j, "dropout", w);
+  c.seed = get<uint64_t>(j, "seed", w);
+  c.stats_batches = get<int64_t>(j, "stats_batches", w);
+  check_config(c);
+  return c;
+}
+
+nn::TextEncoderConfig text_config_for(const nn::DenoiserConfig& model, float dropout) {
+  nn::TextEncoderConfig t;
+  t.dim = model.text_dim;
+  t.dropout = dropout;
+  if (model.dim < 512) {
+    t.heads = 4;
+    t.ff = 2 * model.text_dim;
+    t.layers = 1;
+  }
+  return t;
+}
+
+Trainer::Trainer(const TrainerConfig& config, const std::vector<ds::Clip3D>& clips, text::Vocabulary vocab,
+                 ChannelStats stats)
+    : cfg_(config),
+      vocab_(std::move(vocab)),
+      stats_(std::move(stats)),
+      schedule_(diffusion::make_schedule()),
+      init_gen_(config.seed),
+      gen_(config.seed + 1),
+      dropout_gen_(std::make_shared<Generator>(config.seed + 2)) {
+  check_config(cfg_);
+  batcher_ = std::make_unique<ds::Batcher3D>(clips, batch_options(cfg_));
+  M23_CHECK(batcher_->clips() > 0, "trainer: no clip is at least {} frames long at 30 fps ({} dropped)",
+            cfg_.min_frames, batcher_->dropped_short());
+}
+
+Trainer::~Trainer() = default;
+
+void Trainer::build() {
+  nn::DenoiserConfig mc = nn::DenoiserConfig::preset(cfg_.model, cfg_.stage == "mv");
+  mc.dropout = cfg_.dropout;
+  if (mc.dim < 512) mc.text_dim = mc.dim;  // the small model's text encoder is as wide as it
+  model_ = std::make_shared<nn::Denoiser>(mc, init_gen_, dropout_gen_);
+  text_ = std::make_shared<nn::LearnedTextEncoder>(vocab_, text_config_for(mc, cfg_.dropout), init_gen_,
+                                                   dropout_gen_);
+  model_->train();
+  text_->train();
+}
+
+std::unique_ptr<nn::Module> Trainer::state_module() const {
+  auto m = std::make_unique<nn::Module>("TrainState");
+  for (const auto& [name, child] : model_->children()) m->register_module(name, child);
+  m->register_module("text", text_);
+  return m;
+}
+
+Trainer::Trainer(const TrainerConfig& config, const std::vector<ds::Clip3D>& clips,
+                 const std::filesystem::path& init)
+    : Trainer(config, clips, text::Vocabulary(), ChannelStats()) {
+  if (cfg_.stage == "mv") {
+    M23_CHECK(!init.empty(), "trainer: the mv stage starts from a 2D checkpoint (--init)");
+    Meta m = read_meta(init);
+    M23_CHECK(m.cfg.model == cfg_.model, "trainer: {} is a '{}' model, this run is '{}'", init.string(),
+              m.cfg.model, cfg_.model);
+    vocab_ = std::move(m.vocab);
+    stats_ = std::move(m.stats);
+    build();
+    const auto state = state_module();
+    nn::PartialLoadOptions po;
+    po.ignore_unexpected = false;
+    const nn::PartialLoadReport r = nn::load_checkpoint_partial(init, *state, po);
+    for (const std::string& k : r.missing)
+      M23_CHECK(k.find(".mv_") != std::string::npos || k.rfind("embed_cam.", 0) == 0 ||
+                    k.rfind("root_process.", 0) == 0,
+                "trainer: {} lacks '{}', which the 2D model has", init.string(), k);
+    model_->freeze_base();
+    text_->set_trainable(false);
+  } else {
+    M23_CHECK(init.empty(), "trainer: --init is for the mv stage");
+    std::vector<std::string> captions;
+    for (const ds::Clip3D& c : clips)
+      for (const ds::Caption& cap : c.captions) captions.push_back(cap.text);
+    vocab_ = text::Vocabulary::build(captions);
+    // Channel statistics from the first batches, seen through their own cameras.
+    Generator g(cfg_.seed + 3);
+    std::vector<Tensor> xs, masks;
+    for (int64_t i = 0; i < cfg_.stats_batches; ++i) {
+      const ViewBatch vb = views_from_3d(batcher_->batch(i), 1, g);
+      xs.push_back(vb.x0);
+      masks.push_back(vb.loss_mask);
+    }
+    int64_t F = 0;
+    for (const Tensor& x : xs) F = std::max(F, x.size(3));
+    for (Tensor& x : xs)
+      x = x.size(3) == F ? x : concat({x, Tensor::zeros({x.size(0), 1, kChannels, F - x.size(3)})}, 3);
+    for (Tensor& m : masks)
+      m = m.size(3) == F ? m : concat({m, Tensor::zeros({m.size(0), 1, kChannels, F - m.size(3)})}, 3);
+    stats_ = ChannelStats::estimate(concat(xs, 0), concat(masks, 0));
+    build();
+  }
+  optim_ = std::make_unique<nn::AdamW>(trainable_parameters(*model_, *text_),
+                                       nn::AdamWOptions{.lr = cfg_.lr, .weight_decay = cfg_.weight_decay});
+  ema_ = std::make_unique<nn::EMA>(*state_module(), cfg_.ema_decay);
+}
+
+std::unique_ptr<Trainer> Trainer::resume(const std::filesystem::path& checkpoint,
+                                         const std::vector<ds::Clip3D>& clips) {
+  Meta m = read_meta(checkpoint);
+  std::unique_ptr<Trainer> t(new Trainer(m.cfg, clips, std::move(m.vocab), std::move(m.stats)));
+  t->build();
+  if (t->cfg_.stage == "mv") {
+    t->model_->freeze_base();
+    t->text_->set_trainable(false);
+  }
+  t->optim_ =
+      std::make_unique<nn::AdamW>(trainable_parameters(*t->model_, *t->text_),
+                                  nn::AdamWOptions{.lr = t->cfg_.lr, .weight_decay = t->cfg_.weight_decay});
+  const auto state = t->state_module();
+  t->ema_ = std::make_unique<nn::EMA>(*state, t->cfg_.ema_decay);
+  nn::CheckpointExtras ex;
+  ex.optim = t->optim_.get();
+  ex.ema = t->ema_.get();
+  ex.generators = {{"init", &t->init_gen_}, {"train", &t->gen_}, {"dropout", t->dropout_gen_.get()}};
+  const nn::CheckpointInfo info = nn::load_checkpoint(checkpoint, *state, ex);
+  t->step_ = info.step;
+  return t;
+}
+
+StepStats Trainer::step() {
+  const ds::Batch3D b = batcher_->batch(step_);
+  const ViewBatch vb = views_from_3d(b, cfg_.stage == "mv" ? cfg_.views : 1, gen_);
+  TrainContext ctx{*model_, *text_, schedule_, stats_, *optim_, gen_};
+  const StepStats s = train_step(ctx, vb);
+  ema_->update(*state_module());
+  ++step_;
+  return s;
+}
+
+void Trainer::save(const std::filesystem::path& path) const {
+  json meta = {{"format", kFormat},
+               {"trainer", json::parse(cfg_.to_json())},
+               {"vocabulary", vocab_text(vocab_)},
+               {"channel_mean", floats(stats_.mean)},
+               {"channel_std", floats(stats_.std)},
+               {"denoiser", model_->config().str()}};
+  nn::CheckpointInfo info;
+  info.step = step_;
+  info.config = meta.dump();
+  nn::CheckpointExtras ex;
+  ex.optim = optim_.get();
+  ex.ema = ema_.get();
+  Generator init = init_gen_, gen = gen_;
+  ex.generators = {{"init", &init}, {"train", &gen}, {"dropout", dropout_gen_.get()}};
+  nn::save_checkpoint(path, *state_module(), info, ex);
+}
+
+}  // namespace m23::pipeline

@@ -1,0 +1,91 @@
+#pragma once
+// The Motion-2-to-3 trainer (SPEC §6) without its command line: a denoiser and its learned text
+// encoder trained on 3D clips seen through virtual cameras — stage "2d" (one random pretraining
+// camera per clip, MDM2D) or "mv" (V root-following cameras, MDM2DMV with the base frozen,
+// initialised from a 2D checkpoint). Batch k of the run is batch k of the data stream (a pure
+// function of the seed), and every random draw of a step comes from one generator that the
+// checkpoint stores, so a resumed run continues bit for bit.
+//
+// Checkpoint (nn/checkpoint.h, one safetensors file): the denoiser under its published names, the
+// text encoder under "text.", the AdamW and EMA state, the generator, and in the metadata the
+// trainer config, the vocabulary and the channel statistics (JSON).
+#include <cstdint>
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "diffusion/schedule.h"
+#include "geometry/datasets/batching.h"
+#include "geometry/datasets/layout.h"
+#include "nn/denoiser.h"
+#include "nn/optim.h"
+#include "nn/text_encoder.h"
+#include "pipeline/train_step.h"
+#include "pipeline/views.h"
+
+namespace m23::pipeline {
+
+struct TrainerConfig {
+  std::string stage = "2d";     // "2d" or "mv"
+  std::string model = "small";  // nn::DenoiserConfig::preset
+  int views = 4;                // the mv stage's cameras
+  int64_t batch = 32;
+  int64_t min_frames = 40, max_frames = 196;  // crop lengths at 30 fps
+  double lr = 1e-4, weight_decay = 1e-2;      // SPEC §6
+  double ema_decay = 0.999;
+  float dropout = 0.1f;  // the denoiser's and the text encoder's (SPEC §3)
+  uint64_t seed = 0;
+  int64_t stats_batches = 8;  // batches the channel statistics are estimated from
+
+  std::string to_json() const;
+  static TrainerConfig from_json(const std::string& text);  // errors name the key
+};
+
+class Trainer {
+ public:
+  // A fresh run on `clips` (the train split). For stage "mv", `init` is a 2D checkpoint whose
+  // denoiser base, text encoder, vocabulary and statistics are taken over (required).
+  Trainer(const TrainerConfig& config, const std::vector<geometry::datasets::Clip3D>& clips,
+          const std::filesystem::path& init = {});
+  // Continues the run saved in `checkpoint` on the same clips.
+  static std::unique_ptr<Trainer> resume(const std::filesystem::path& checkpoint,
+                                         const std::vector<geometry::datasets::Clip3D>& clips);
+  ~Trainer();
+
+  StepStats step();  // one optimisation step on the next batch
+  int64_t steps_done() const { return step_; }
+  void save(const std::filesystem::path& path) const;  // atomic
+
+  const TrainerConfig& config() const { return cfg_; }
+  nn::Denoiser& model() { return *model_; }
+  nn::TextEncoder& text() { return *text_; }
+  const ChannelStats& stats() const { return stats_; }
+  const text::Vocabulary& vocabulary() const { return vocab_; }
+  const nn::EMA& ema() const { return *ema_; }
+
+ private:
+  Trainer(const TrainerConfig& config, const std::vector<geometry::datasets::Clip3D>& clips,
+          text::Vocabulary vocab, ChannelStats stats);
+  void build();
+  std::unique_ptr<nn::Module> state_module() const;  // denoiser children + "text"
+
+  TrainerConfig cfg_;
+  text::Vocabulary vocab_;
+  ChannelStats stats_;
+  diffusion::NoiseSchedule schedule_;
+  Generator init_gen_, gen_;
+  std::shared_ptr<Generator> dropout_gen_;
+  std::shared_ptr<nn::Denoiser> model_;
+  std::shared_ptr<nn::LearnedTextEncoder> text_;
+  std::unique_ptr<nn::AdamW> optim_;
+  std::unique_ptr<nn::EMA> ema_;
+  std::unique_ptr<geometry::datasets::Batcher3D> batcher_;
+  int64_t step_ = 0;
+};
+
+// The text encoder that goes with a denoiser preset: "paper" 2 layers x 512 (8 heads, ff 2048),
+// "small" 1 layer of the model's text width (4 heads, ff 2 x width).
+nn::TextEncoderConfig text_config_for(const nn::DenoiserConfig& model, float dropout);
+
+}  // namespace m23::pipeline

@@ -1,0 +1,114 @@
+// pipeline/trainer: a run resumed from its checkpoint continues bit for bit (parameters, EMA,
+// losses); the multi-view stage starts from a 2D checkpoint and trains only its new parts; bad
+// configurations and checkpoints are refused.
+#include <doctest/doctest.h>
+
+#include "pipeline/trainer.h"
+#include "tests/pipeline_test_util.h"
+#include "tests/test_io_util.h"
+
+using namespace m23;
+using namespace m23::pipeline;
+namespace ds = m23::geometry::datasets;
+
+namespace {
+
+std::vector<ds::Clip3D> clips() {
+  std::vector<ds::Clip3D> out;
+  const char* caps[] = {"a person walks forward", "a person sways", "someone walks slowly"};
+  for (int i = 0; i < 6; ++i) {
+    ds::Clip3D c;
+    c.name = "clip" + std::to_string(i);
+    c.joints = geometry::positions_from_tensor(geometry::test::synthetic_joints(40 + 5 * i));
+    c.fps = 20;
+    c.captions.push_back({caps[i % 3], "", 0, 0});
+    out.push_back(std::move(c));
+  }
+  return out;
+}
+
+TrainerConfig config() {
+  TrainerConfig c;
+  c.model = "small";
+  c.batch = 3;
+  c.min_frames = 30;
+  c.max_frames = 48;
+  c.stats_batches = 2;
+  c.seed = 5;
+  return c;
+}
+
+std::map<std::string, std::vector<float>> params(const nn::Module& m) {
+  std::map<std::string, std::vector<float>> out;
+  for (const auto& [n, p] : m.named_parameters()) out[n] = p.to_vector();
+  return out;
+}
+
+}  // namespace
+
+TEST_CASE("Trainer: resuming from a checkpoint continues bit for bit") {
+  const auto data = clips();
+  m23_test::TempDir dir;
+  Trainer straight(config(), data);
+  std::vector<double> losses;
+  for (int i = 0; i < 4; ++i) losses.push_back(straight.step().loss);
+  Trainer first(config(), data);
+  for (int i = 0; i < 2; ++i) CHECK(first.step().loss == losses[static_cast<size_t>(i)]);
+  first.save(dir / "half.safetensors");
+  const auto resumed = Trainer::resume(dir / "half.safetensors", data);
+  CHECK(resumed->steps_done() == 2);
+  CHECK(resumed->vocabulary() == straight.vocabulary());
+  CHECK(resumed->stats().std.to_vector() == straight.stats().std.to_vector());
+  for (int i = 2; i < 4; ++i) CHECK(resumed->step().loss == losses[static_cast<size_t>(i)]);
+  CHECK(params(resumed->model()) == params(straight.model()));
+  CHECK(params(resumed->text()) == params(straight.text()));
+  for (const auto& [n, t] : straight.ema().shadow()) {
+    INFO(n);
+    CHECK(resumed->ema().shadow().at(n).to_vector() == t.to_vector());
+  }
+}
+
+TEST_CASE(
+    "Trainer: the mv stage starts from the 2D checkpoint and trains only mv_*, embed_cam, root_process") {
+  const auto data = clips();
+  m23_test::TempDir dir;
+  Trainer base(config(), data);
+  (void)base.step();
+  base.save(dir / "2d.safetensors");
+  TrainerConfig mc = config();
+  mc.stage = "mv";
+  mc.views = 3;
+  Trainer mv(mc, data, dir / "2d.safetensors");
+  const auto before = params(mv.model());
+  const auto base_params = params(base.model());
+  for (const auto& [n, v] : before)
+    if (base_params.count(n)) CHECK(v == base_params.at(n));  // taken over from the 2D model
+  for (int i = 0; i < 2; ++i) (void)mv.step();
+  for (const auto& [n, v] : params(mv.model())) {
+    const bool trains = n.find(".mv_") != std::string::npos || n.rfind("embed_cam.", 0) == 0 ||
+                        n.rfind("root_process.", 0) == 0;
+    INFO(n);
+    CHECK((v != before.at(n)) == trains);
+  }
+  mv.save(dir / "mv.safetensors");
+  CHECK(Trainer::resume(dir / "mv.safetensors", data)->steps_done() == 2);
+}
+
+TEST_CASE("Trainer: errors") {
+  const auto data = clips();
+  TrainerConfig c = config();
+  c.stage = "mv";
+  CHECK(geometry::test::error_of([&] { Trainer t(c, data); }).find("--init") != std::string::npos);
+  c = config();
+  c.model = "huge";
+  CHECK(geometry::test::error_of([&] { Trainer t(c, data); }).find("huge") != std::string::npos);
+  c = config();
+  c.min_frames = 500;
+  c.max_frames = 600;
+  CHECK(geometry::test::error_of([&] { Trainer t(c, data); }).find("no clip") != std::string::npos);
+  m23_test::TempDir dir;
+  std::ofstream(dir / "bad.safetensors") << "not a checkpoint";
+  CHECK(geometry::test::error_of([&] {
+          (void)Trainer::resume(dir / "bad.safetensors", data);
+        }).find("bad.safetensors") != std::string::npos);
+}
