@@ -450,16 +450,17 @@ TEST_CASE("synth2d: noise statistics, dropped joints, coco17, read-back") {
   // Through the layouts: a 3D dataset -> synth2d -> read back.
   TempDir tmp;
   Imported3D in;
-  in.clips = {walking("a", 60), walking("b", 90)};
+  in.clips = {walking("a", 60), walking("b", 90), walking("c", 50)};
   in.splits.train = {"a"};
   in.splits.test = {"b"};
+  in.holdout = {"c"};  // held out of the 3D data: its 2D goes to train
   write_imported(tmp / "in3d", in);
   Synth2DOptions so;
   so.views = 2;
   so.joint_set = KeypointSet::Coco17;
   const Imported2D out = synth2d(tmp / "in3d", so);
-  CHECK(out.clips.size() == 4);
-  CHECK(out.splits.train == std::vector<std::string>{"a_v0", "a_v1"});
+  CHECK(out.clips.size() == 6);
+  CHECK(out.splits.train == std::vector<std::string>{"a_v0", "a_v1", "c_v0", "c_v1"});
   CHECK(out.splits.test == std::vector<std::string>{"b_v0", "b_v1"});
   write_imported(tmp / "out2d", out);
   const auto back = read_clips2d(tmp / "out2d", "test");
