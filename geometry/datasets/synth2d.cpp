@@ -116,6 +116,8 @@ Synth2DView synth2d_view(const Clip3D& clip, int view, const Synth2DOptions& o) 
   const std::vector<double> sx = smooth_noise(g, F, 0.08 * o.fps), sy = smooth_noise(g, F, 0.08 * o.fps);
   const double alpha = o.pan_lag > 0 ? 1 - std::exp(-1.0 / (o.fps * o.pan_lag)) : 1.0;
 
+  // Nearer than where the person fills 90 % of the image height, the operator steps back.
+  const double min_distance = std::max(o.min_distance, focal * height / (0.9 * o.image_height));
   Vector3d look = r0, push = Vector3d::Zero();
   out.cameras.reserve(static_cast<size_t>(F));
   for (int64_t t = 0; t < F; ++t) {
@@ -124,9 +126,9 @@ Synth2DView synth2d_view(const Clip3D& clip, int view, const Synth2DOptions& o) 
     Vector3d pos = p0 + push + toward * (o.dolly * dolly[static_cast<size_t>(t)]);
     Vector3d flat = pos - r;
     flat.y() = 0;
-    if (flat.norm() < o.min_distance) {  // the operator steps back along the line to the person
+    if (flat.norm() < min_distance) {  // the operator steps back along the line to the person
       const Vector3d dir = flat.norm() > 1e-6 ? Vector3d(flat / flat.norm()) : Vector3d(-toward);
-      const Vector3d step = dir * (o.min_distance - flat.norm());
+      const Vector3d step = dir * (min_distance - flat.norm());
       push += step;
       pos += step;
     }

@@ -9,7 +9,8 @@
 //   - the operator stands at the azimuth U(0, 2π) (views spread evenly from it) at a height U(1.2,
 //     1.8) m, at the distance where the person's height fills U(40 %, 70 %) of the image height
 //     (about 6–11 m for 1.7 m at 50 mm), and dollies slowly forward and back (smooth noise,
-//     `dolly` m std over ~1 s), stepping back whenever the person comes nearer than min_distance;
+//     `dolly` m std over ~1 s), stepping back whenever the person comes nearer than min_distance
+//     or than the distance where they would fill 90 % of the image height (~5 m at 50 mm);
 //   - the camera pans (and tilts) to follow the root with a lag (an exponential follower with time
 //     constant pan_lag), plus hand shake: smooth noise of `shake` px std over ~0.08 s moving the
 //     look-at point across the image. No roll (geometry/camera.h has none).
