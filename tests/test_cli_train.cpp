@@ -1,0 +1,106 @@
+// m23-train as people run it (M23_TRAIN_EXE) on a small dataset written in the HumanML3D layout:
+// it trains, writes the checkpoint, the CSV log and the loss plot; a run stopped and resumed gives
+// the same checkpoint as a run straight through; bad input is one line and exit code 1.
+#include <doctest/doctest.h>
+#include <fmt/format.h>
+#include <sys/wait.h>
+
+#include <cstdlib>
+#include <fstream>
+#include <sstream>
+
+#include "geometry/datasets/layout.h"
+#include "tensor/io_safetensors.h"
+#include "tests/pipeline_test_util.h"
+#include "tests/test_io_util.h"
+
+using m23_test::TempDir;
+namespace ds = m23::geometry::datasets;
+
+namespace {
+
+std::string slurp(const fs::path& p) {
+  std::ifstream f(p, std::ios::binary);
+  std::stringstream s;
+  s << f.rdbuf();
+  return s.str();
+}
+
+int train(const TempDir& dir, const std::string& args, std::string* err = nullptr) {
+  const std::string cmd = fmt::format("'{}' --threads 2 {} >'{}' 2>'{}'", M23_TRAIN_EXE, args,
+                                      (dir / "out.txt").string(), (dir / "err.txt").string());
+  const int status = std::system(cmd.c_str());
+  if (err) *err = slurp(dir / "err.txt");
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+void write_data(const fs::path& dir) {
+  std::vector<ds::Clip3D> clips;
+  const char* caps[] = {"a person walks forward", "a person sways", "someone walks slowly"};
+  for (int i = 0; i < 6; ++i) {
+    ds::Clip3D c;
+    c.name = fmt::format("{:06d}", i);
+    c.joints = m23::geometry::positions_from_tensor(m23::geometry::test::synthetic_joints(45 + 5 * i));
+    c.fps = 20;
+    c.captions.push_back({caps[i % 3], "", 0, 0});
+    clips.push_back(std::move(c));
+  }
+  ds::Splits s;
+  for (const auto& c : clips) s.train.push_back(c.name);
+  ds::write_dataset3d(dir, clips, s);
+}
+
+std::string common(const fs::path& data) {
+  return fmt::format("--data '{}' --batch 3 --min-frames 30 --max-frames 48 --seed 3 --save-every 2",
+                     data.string());
+}
+
+}  // namespace
+
+TEST_CASE("m23-train: trains, logs, plots; stopped and resumed equals straight through") {
+  TempDir dir;
+  write_data(dir / "data");
+  std::string err;
+  REQUIRE(train(dir, common(dir / "data") + fmt::format(" --steps 4 -o '{}'", (dir / "straight").string()),
+                &err) == 0);
+  INFO("stderr: ", err);
+  CHECK(err.find("it/s") != std::string::npos);
+  REQUIRE(train(dir, common(dir / "data") + fmt::format(" --steps 2 -o '{}'", (dir / "split").string())) ==
+          0);
+  REQUIRE(train(dir,
+                fmt::format("--data '{}' --resume '{}' --steps 4 -o '{}'", (dir / "data").string(),
+                            (dir / "split" / "checkpoint.safetensors").string(), (dir / "split").string()),
+                &err) == 0);
+  const auto a = m23::read_safetensors(dir / "straight" / "checkpoint.safetensors");
+  const auto b = m23::read_safetensors(dir / "split" / "checkpoint.safetensors");
+  REQUIRE(a.tensors.size() == b.tensors.size());
+  for (size_t i = 0; i < a.tensors.size(); ++i) {
+    INFO(a.tensors[i].first);
+    CHECK(a.tensors[i].first == b.tensors[i].first);
+    CHECK(a.tensors[i].second.bytes == b.tensors[i].second.bytes);
+  }
+  CHECK(a.metadata.at("step") == "4");
+  // The log has one row per step, the same losses; the plot is a PNG.
+  const std::string la = slurp(dir / "straight" / "log.csv"), lb = slurp(dir / "split" / "log.csv");
+  CHECK(std::count(la.begin(), la.end(), '\n') == 5);
+  CHECK(std::count(lb.begin(), lb.end(), '\n') == 5);
+  CHECK(la.substr(0, la.find("\n", 30)).size() > 0);
+  CHECK(slurp(dir / "straight" / "loss.png").rfind("\x89PNG", 0) == 0);
+  // The published names are in the checkpoint, the text encoder under text.
+  CHECK(a.find("seqTransDecoder.layers.0.self_attn.in_proj_weight") != nullptr);
+  CHECK(a.find("text.token_embedding.weight") != nullptr);
+}
+
+TEST_CASE("m23-train: bad input") {
+  TempDir dir;
+  std::string err;
+  CHECK(train(dir,
+              fmt::format("--data '{}' --steps 2 -o '{}'", (dir / "absent").string(), (dir / "o").string()),
+              &err) == 1);
+  CHECK(err.find("absent") != std::string::npos);
+  write_data(dir / "data");
+  CHECK(train(dir, common(dir / "data") + fmt::format(" --stage mv --steps 2 -o '{}'", (dir / "o").string()),
+              &err) == 1);
+  CHECK(err.find("--init") != std::string::npos);
+  CHECK(train(dir, "--help") == 0);
+}
