@@ -31,6 +31,7 @@ add_executable(m23-data
   # datasets: layouts (stats, checks)
   data/cmd_stats.cpp
   # datasets: procedural
+  data/cmd_procedural.cpp
   # datasets: importers
   data/cmd_import.cpp
   data/cmd_synth2d.cpp

@@ -28,6 +28,12 @@ set(M23_GEOMETRY_SOURCES
   datasets/mirror.cpp
   datasets/batching.cpp
   # datasets: procedural motion generator
+  datasets/procedural_body.cpp
+  datasets/procedural_gait.cpp
+  datasets/procedural_inplace.cpp
+  datasets/procedural_jumps.cpp
+  datasets/procedural_captions.cpp
+  datasets/procedural_driver.cpp
   # datasets: importers (Bandai, ASF/AMC trees, Penn Action, synth2d)
   datasets/import_common.cpp
   datasets/captions_bandai.cpp
