@@ -279,6 +279,39 @@ StepStats Trainer::step() {
   return s;
 }
 
+TrainedModel load_trained(const std::filesystem::path& checkpoint, bool ema) {
+  Meta m = read_meta(checkpoint);
+  TrainedModel out;
+  out.config = m.cfg;
+  out.stats = m.stats;
+  nn::DenoiserConfig mc = nn::DenoiserConfig::preset(m.cfg.model, m.cfg.stage == "mv");
+  mc.dropout = 0;
+  if (mc.dim < 512) mc.text_dim = mc.dim;
+  Generator g(0);
+  out.model = std::make_shared<nn::Denoiser>(mc, g);
+  out.text = std::make_shared<nn::LearnedTextEncoder>(m.vocab, text_config_for(mc, 0), g);
+  nn::Module state("TrainState");
+  for (const auto& [name, child] : out.model->children()) state.register_module(name, child);
+  state.register_module("text", out.text);
+  // The EMA covers the trainable parameters of the run (frozen as in training); the rest are the
+  // model's own.
+  if (m.cfg.stage == "mv") {
+    out.model->freeze_base();
+    out.text->set_trainable(false);
+  }
+  nn::EMA averaged(state, 0.5);
+  nn::CheckpointExtras ex;
+  if (ema) ex.ema = &averaged;
+  const nn::CheckpointInfo info = nn::load_checkpoint(checkpoint, state, ex);
+  if (ema) averaged.copy_to(state);
+  out.step = info.step;
+  out.model->eval();
+  out.text->eval();
+  out.model->set_trainable(false);
+  out.text->set_trainable(false);
+  return out;
+}
+
 void Trainer::save(const std::filesystem::path& path) const {
   json meta = {{"format", kFormat},
                {"trainer", json::parse(cfg_.to_json())},

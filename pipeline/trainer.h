@@ -84,6 +84,17 @@ class Trainer {
   int64_t step_ = 0;
 };
 
+// A trained model for sampling: the denoiser and text encoder of a trainer checkpoint (with the EMA
+// weights when `ema`, the published practice), in eval mode, with its statistics and settings.
+struct TrainedModel {
+  TrainerConfig config;
+  int64_t step = 0;
+  std::shared_ptr<nn::Denoiser> model;
+  std::shared_ptr<nn::LearnedTextEncoder> text;
+  ChannelStats stats;
+};
+TrainedModel load_trained(const std::filesystem::path& checkpoint, bool ema = true);
+
 // The text encoder that goes with a denoiser preset: "paper" 2 layers x 512 (8 heads, ff 2048),
 // "small" 1 layer of the model's text width (4 heads, ff 2 x width).
 nn::TextEncoderConfig text_config_for(const nn::DenoiserConfig& model, float dropout);

@@ -5,11 +5,13 @@
 #include <fmt/format.h>
 #include <sys/wait.h>
 
+#include <cmath>
 #include <cstdlib>
 #include <fstream>
 #include <sstream>
 
 #include "geometry/datasets/layout.h"
+#include "tensor/io_npy.h"
 #include "tensor/io_safetensors.h"
 #include "tests/pipeline_test_util.h"
 #include "tests/test_io_util.h"
@@ -89,6 +91,48 @@ TEST_CASE("m23-train: trains, logs, plots; stopped and resumed equals straight t
   // The published names are in the checkpoint, the text encoder under text.
   CHECK(a.find("seqTransDecoder.layers.0.self_attn.in_proj_weight") != nullptr);
   CHECK(a.find("text.token_embedding.weight") != nullptr);
+}
+
+TEST_CASE("m23-sample on a checkpoint of m23-train: the four files per sample, deterministic for a seed") {
+  TempDir dir;
+  write_data(dir / "data");
+  REQUIRE(train(dir, common(dir / "data") + fmt::format(" --steps 2 -o '{}'", (dir / "run").string())) == 0);
+  const std::string ckpt = (dir / "run" / "checkpoint.safetensors").string();
+  auto sample = [&](const std::string& out, std::string* err) {
+    const std::string cmd = fmt::format(
+        "'{}' --threads 2 --checkpoint '{}' --text 'a person walks forward' --text 'someone sways' --frames "
+        "30 "
+        "--views 3 --sampler ddim --steps 4 --num 2 --seed 7 -o '{}' >'{}' 2>'{}'",
+        M23_SAMPLE_EXE, ckpt, (dir / out).string(), (dir / "so.txt").string(), (dir / "se.txt").string());
+    const int status = std::system(cmd.c_str());
+    *err = slurp(dir / "se.txt");
+    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  };
+  std::string err;
+  REQUIRE(sample("a", &err) == 0);
+  INFO("stderr: ", err);
+  for (const char* name : {"00_00_a_person_walks_forward", "00_01_a_person_walks_forward",
+                           "01_00_someone_sways", "01_01_someone_sways"}) {
+    INFO(name);
+    const fs::path base = dir / "a" / name;
+    const m23::Tensor j = m23::load_npy(base.string() + ".npy");
+    CHECK(j.shape() == m23::Shape{30, 22, 3});
+    for (float v : j.to_vector()) CHECK(std::isfinite(v));
+    CHECK(slurp(base.string() + ".bvh").rfind("HIERARCHY", 0) == 0);
+    CHECK(slurp(base.string() + ".gif").rfind("GIF89a", 0) == 0);
+    CHECK(slurp(base.string() + ".json").find("\"guidance\"") != std::string::npos);
+  }
+  REQUIRE(sample("b", &err) == 0);
+  CHECK(slurp(dir / "a" / "01_01_someone_sways.npy") == slurp(dir / "b" / "01_01_someone_sways.npy"));
+  CHECK(slurp(dir / "a" / "01_00_someone_sways.npy") != slurp(dir / "a" / "01_01_someone_sways.npy"));
+  // A checkpoint that is not one.
+  std::ofstream(dir / "bad.safetensors") << "x";
+  const std::string cmd =
+      fmt::format("'{}' --checkpoint '{}' --text x -o '{}' 2>'{}'", M23_SAMPLE_EXE,
+                  (dir / "bad.safetensors").string(), (dir / "c").string(), (dir / "se.txt").string());
+  const int status = std::system(cmd.c_str());
+  CHECK(WEXITSTATUS(status) == 1);
+  CHECK(slurp(dir / "se.txt").find("bad.safetensors") != std::string::npos);
 }
 
 TEST_CASE("m23-train: bad input") {

@@ -1,0 +1,156 @@
+// m23-sample: text -> 3D motion with a trained checkpoint (m23-train), as SPEC §4-§5 sample: V views
+// drawn jointly (world noise, guidance), triangulated, the root integrated, heights normalised.
+//   m23-sample --checkpoint runs/mv/checkpoint.safetensors --text "a person walks forward" -o out
+//   m23-sample --checkpoint C --text-file prompts.txt --seconds 4 --num 3 --sampler ddim --steps 25 -o out
+// For each sample NAME (prompt index, sample index, the first words): NAME.npy joints (F, 22, 3) in
+// HumanML3D conventions (metres, y up, floor 0, facing +z) at 30 fps, NAME.bvh, NAME.gif (a preview)
+// and NAME.json (the settings). A 2D checkpoint samples its views MAS-style: the consistency block
+// is then always on.
+#include <fmt/format.h>
+#include <CLI/CLI.hpp>
+
+#include <cctype>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "apps/progress.h"
+#include "apps/tool_main.h"
+#include "geometry/bvh.h"
+#include "geometry/bvh_smpl.h"
+#include "geometry/render.h"
+#include "pipeline/sample.h"
+#include "pipeline/trainer.h"
+#include "tensor/error.h"
+#include "tensor/io_npy.h"
+#include "tensor/threads.h"
+
+namespace {
+
+using namespace m23;
+namespace fs = std::filesystem;
+
+std::string slug(const std::string& text) {
+  std::string out;
+  for (char c : text) {
+    if (std::isalnum(static_cast<unsigned char>(c)))
+      out += static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    else if (!out.empty() && out.back() != '_')
+      out += '_';
+    if (out.size() >= 32) break;
+  }
+  while (!out.empty() && out.back() == '_') out.pop_back();
+  return out.empty() ? "empty" : out;
+}
+
+void write_text_atomic(const fs::path& path, const std::string& text) {
+  const fs::path tmp = fs::path(path.string() + ".tmp");
+  {
+    std::ofstream f(tmp);
+    f << text;
+    M23_CHECK(f.good(), "m23-sample: could not write {}", tmp.string());
+  }
+  fs::rename(tmp, path);
+}
+
+int run(int argc, char** argv) {
+  CLI::App app{
+      "m23-sample: text -> 3D human motion with a Motion-2-to-3 checkpoint (npy, BVH, GIF, JSON per sample)"};
+  std::string checkpoint, out, text_file;
+  std::vector<std::string> texts;
+  double seconds = 4, guidance = pipeline::kReleasedGuidance, eta = 0;
+  int64_t frames = 0;
+  int views = 4, steps = 0, num = 1, threads = 0;
+  uint64_t seed = 0;
+  std::string sampler = "ddpm";
+  bool cb = false, no_ema = false;
+  app.add_option("--checkpoint", checkpoint, "checkpoint.safetensors written by m23-train")->required();
+  app.add_option("--text", texts, "a prompt (repeatable)");
+  app.add_option("--text-file", text_file, "prompts, one per line");
+  app.add_option("--seconds", seconds, "length in seconds at 30 fps")
+      ->capture_default_str()
+      ->check(CLI::Range(0.1, 60.0));
+  app.add_option("--frames", frames, "length in frames at 30 fps (instead of --seconds)")
+      ->check(CLI::Range(2, 5000));
+  app.add_option("--views", views, "views drawn jointly")->capture_default_str()->check(CLI::Range(2, 16));
+  app.add_option("--sampler", sampler, "ddpm (every step) or ddim")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"ddpm", "ddim"}));
+  app.add_option("--steps", steps, "DDIM steps (0: all)")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 100000));
+  app.add_option("--eta", eta, "DDIM eta")->capture_default_str()->check(CLI::Range(0.0, 1.0));
+  app.add_option("--guidance", guidance, "classifier-free guidance scale (1: none, the released run)")
+      ->capture_default_str();
+  app.add_option("--seed", seed, "seed of the noise and cameras")->capture_default_str();
+  app.add_option("--num", num, "samples per prompt")->capture_default_str()->check(CLI::Range(1, 1000));
+  app.add_flag("--consistency-block", cb, "triangulate and re-project every x0 prediction (\"w/ CB\", MAS)");
+  app.add_flag("--no-ema", no_ema, "use the raw weights instead of the EMA average");
+  app.add_option("-o,--output", out, "output directory")->required();
+  app.add_option("--threads", threads, "OpenMP threads")->check(CLI::Range(1, 1024));
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  }
+  if (threads > 0) set_num_threads(threads);
+  if (!text_file.empty()) {
+    std::ifstream f(text_file);
+    M23_CHECK(f.good(), "m23-sample: cannot read {}", text_file);
+    for (std::string line; std::getline(f, line);)
+      if (line.find_first_not_of(" \t\r") != std::string::npos) texts.push_back(line);
+  }
+  M23_CHECK(!texts.empty(), "m23-sample: no prompt (--text or --text-file)");
+  if (frames == 0) frames = static_cast<int64_t>(std::lround(seconds * 30));
+
+  const pipeline::TrainedModel tm = pipeline::load_trained(checkpoint, !no_ema);
+  const bool mv = tm.model->config().multiview;
+  if (!mv) cb = true;  // a 2D model's views agree only through the consistency block
+  pipeline::SampleOptions so;
+  so.views = views;
+  so.frames = frames;
+  so.consistency_block = cb;
+  so.sampler = {diffusion::sampler_kind(sampler), steps, eta};
+  const diffusion::NoiseSchedule schedule = diffusion::make_schedule();
+  fs::create_directories(out);
+  std::fprintf(stderr,
+               "m23-sample: %s (%s, step %lld, %s), %zu prompt(s) x %d, %lld frames, %d views, %s%s\n",
+               checkpoint.c_str(), tm.model->config().str().c_str(), static_cast<long long>(tm.step),
+               no_ema ? "raw weights" : "EMA weights", texts.size(), num, static_cast<long long>(frames),
+               views, sampler.c_str(), cb ? ", consistency block" : "");
+  Generator gen(seed);
+  for (size_t p = 0; p < texts.size(); ++p)
+    for (int k = 0; k < num; ++k) {
+      const auto cams = pipeline::sample_cameras(1, views, gen);
+      const Tensor cam = pipeline::camera_embeddings(cams);
+      const diffusion::Model model = pipeline::denoiser_model(*tm.model, *tm.text, {texts[p]}, cam, guidance);
+      const std::string name = fmt::format("{:02d}_{:02d}_{}", p, k, slug(texts[p]));
+      apps::Progress progress(name, so.sampler.steps == 0 ? schedule.steps : so.sampler.steps, 0, 25);
+      const auto s = pipeline::sample_motions(model, cams, tm.stats, schedule, so, gen,
+                                              [&](int done, int) { progress.update(done); });
+      const fs::path base = fs::path(out) / name;
+      save_npy(base.string() + ".npy", s[0].joints);
+      geometry::write_bvh(base.string() + ".bvh", geometry::smpl22_to_bvh(s[0].joints, {.fps = 30}));
+      geometry::RenderOptions ro;
+      ro.views = 2;
+      ro.fps = 30;
+      geometry::render_motion(s[0].joints, base.string() + ".gif", ro);
+      const nlohmann::ordered_json settings = {{"text", texts[p]},     {"checkpoint", checkpoint},
+                                               {"step", tm.step},      {"model", tm.model->config().str()},
+                                               {"frames", frames},     {"fps", 30},
+                                               {"views", views},       {"sampler", sampler},
+                                               {"steps", steps},       {"eta", eta},
+                                               {"guidance", guidance}, {"consistency_block", cb},
+                                               {"ema", !no_ema},       {"seed", seed},
+                                               {"sample", k}};
+      write_text_atomic(base.string() + ".json", settings.dump(2) + "\n");
+      std::fprintf(stderr, "m23-sample: %s.{npy,bvh,gif,json}\n", base.c_str());
+    }
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) { return m23::apps::tool_main("m23-sample", run, argc, argv); }
