@@ -197,20 +197,20 @@ TEST_CASE("procedural: locomotion goes where it says") {
 TEST_CASE("procedural: circles come back near the start after turning >= 300 degrees, the claimed way") {
   for (Family fam : {Family::Walk, Family::Jog, Family::Run})
     for (Direction d : {Direction::CircleLeft, Direction::CircleRight})
-      for (uint64_t i = 0; i < 8; ++i) {
+      for (uint64_t i = 0; i < 3; ++i) {
         Params p = draw(fam, i);
         p.direction = d;
         p.transition = Transition::None;
         p.seconds = 8;
-        p.distance = p.speed * (p.seconds - (p.start_standing ? 1.0 : 0.0) - 0.3) / (2 * kPi);
+        p.turn_deg = 360;
+        p.speed = fam == Family::Walk ? 1.1 : fam == Family::Jog ? 2.5 : 3.8;  // a circle's speeds
         const Positions x = generate_motion(p, kFps);
         const std::vector<double> a = facing(x);
         const double turned = a.back() - a.front();
         CAPTURE(family_name(fam));
         CHECK((d == Direction::CircleLeft ? turned : -turned) > 300 * kPi / 180);
         const Vec3 e = x(x.frames - 1, kPelvis);
-        CHECK(std::hypot(e.x(), e.z()) < 0.25 * p.distance + 0.3);
-        break;
+        CHECK(std::hypot(e.x(), e.z()) < 0.3);
       }
 }
 

@@ -91,7 +91,7 @@ struct Params {
   double speed = 1.2;          // m/s
   bool start_standing = true;  // walks start from rest; jog/run start in stride
   // turns, circles
-  double turn_deg = 180;  // turn_around: 180; turn transitions: 90
+  double turn_deg = 180;  // turn_around: 180; turn transitions: 90; circles: the total turn (360 = a lap)
   // in-place and jumps
   Side side = Side::Right;
   double amplitude = 0.5;     // 0..1: depth, height, lean, reach (family-specific)

@@ -124,11 +124,9 @@ Params draw_params(Family f, uint64_t seed, uint64_t index, const ProceduralOpti
       }
       p.turn_deg = 90;
       if (circle) {
-        // One lap in the clip (after the start); the radius follows from speed and lap time.
-        p.seconds = seconds(5.5, 10);
-        const double lap = p.seconds - (p.start_standing ? 1.0 : 0.0) - 0.3;
-        p.distance = p.speed * lap / (2 * kPi);
-        if (p.distance < 0.7 + 0.25 * p.speed) p.distance = 0.7 + 0.25 * p.speed;  // no tighter than that
+        // One lap over the clip: the gait sets the radius from the distance covered.
+        p.seconds = seconds(6.5, 10);
+        p.turn_deg = 360;
       } else {
         p.seconds = seconds(p.transition == Transition::None ? 2.5 : 5, f == Family::Walk ? 10 : 7);
       }

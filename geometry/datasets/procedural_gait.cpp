@@ -89,8 +89,8 @@ Path make_path(const Params& p, double T, double fps, const Gait& g) {
   const double t_acc = 0.5 + 0.25 * vmax;
   const double t_stop = 0.55 * T, t_dec = 0.5 + 0.3 * vmax;
   const double t_turn = 0.4 * T, dur_turn = 1.0 + 0.15 * vmax;
-  const double radius = p.distance;
-  double delta = 0;  // travel direction relative to facing
+  double radius = 1;  // circles: set below from the distance covered
+  double delta = 0;   // travel direction relative to facing
   if (p.direction == Direction::Backward) delta = kPi;
   if (p.direction == Direction::Left) delta = kPi / 2;
   if (p.direction == Direction::Right) delta = -kPi / 2;
@@ -125,6 +125,14 @@ Path make_path(const Params& p, double T, double fps, const Gait& g) {
                       : p.start_standing         ? g.duty - t_go * cadence(p.family, p.direction, 0) / 2
                                                  : g.duty + 0.3;
   for (size_t i = 0; i < n; ++i) path.v[i] = speed(path.t0 + path.h * static_cast<double>(i));
+  if (p.direction == Direction::CircleLeft || p.direction == Direction::CircleRight) {
+    // The radius that turns the body by turn_deg over the clip's distance (one lap for 360), but
+    // no tighter than a person would take at that speed.
+    double dist = 0;
+    for (size_t i = i0; i < n && path.t0 + path.h * static_cast<double>(i) <= T; ++i)
+      dist += path.v[i] * path.h;
+    radius = std::max(dist / std::max(turn, deg(30)), 0.5 + 0.2 * vmax);
+  }
   path.psi[i0] = 0;
   path.c[i0] = Vec3::Zero();
   path.phi[i0] = phi0;
