@@ -184,9 +184,12 @@ EMA::EMA(const Module& model, double decay, bool include_frozen) : decay_(decay)
     shadow_[n] = p.detach().clone();
 }
 
-void EMA::update(const Module& model) {
+void EMA::update(const Module& model) { update(model, decay_); }
+
+void EMA::update(const Module& model, double decay) {
+  M23_CHECK(decay >= 0 && decay <= 1, "EMA::update: decay must be in [0, 1], got {}", decay);
   NoGradGuard ng;
-  const float d = static_cast<float>(decay_), one_d = static_cast<float>(1.0 - decay_);
+  const float d = static_cast<float>(decay), one_d = static_cast<float>(1.0 - decay);
   for (auto& [n, e] : shadow_) {
     const Tensor w = model.parameter(n).detach().contiguous();
     M23_CHECK(w.shape() == e.shape(), "EMA::update: '{}' has shape {}, the average {}", n, w.shape(),

@@ -81,6 +81,9 @@ class EMA {
  public:
   EMA(const Module& model, double decay, bool include_frozen = false);
   void update(const Module& model);
+  // One update with this step's decay in place of decay() (e.g. a warm-up, min(decay, (1 + step) /
+  // (10 + step)), so that a short run's average is not dominated by the initial weights).
+  void update(const Module& model, double decay);
   // Writes the averaged weights into the model's parameters of the same names.
   void copy_to(Module& model) const;
   double decay() const { return decay_; }

@@ -274,7 +274,10 @@ StepStats Trainer::step() {
   const ViewBatch vb = views_from_3d(b, cfg_.stage == "mv" ? cfg_.views : 1, gen_);
   TrainContext ctx{*model_, *text_, schedule_, stats_, *optim_, gen_};
   const StepStats s = train_step(ctx, vb);
-  ema_->update(*state_module());
+  // The EMA's warm-up: an average over about the last (step / 10) steps early in a run, so that a
+  // short run's EMA weights are not its initial ones; ema_decay from step ~10 / (1 - decay) on.
+  const double decay = std::min(cfg_.ema_decay, (1.0 + double(step_)) / (10.0 + double(step_)));
+  ema_->update(*state_module(), decay);
   ++step_;
   return s;
 }

@@ -33,8 +33,8 @@ struct TrainerConfig {
   int64_t batch = 32;
   int64_t min_frames = 40, max_frames = 196;  // crop lengths at 30 fps
   double lr = 1e-4, weight_decay = 1e-2;      // SPEC §6
-  double ema_decay = 0.999;
-  float dropout = 0.1f;  // the denoiser's and the text encoder's (SPEC §3)
+  double ema_decay = 0.999;                   // with a warm-up: min(decay, (1 + step) / (10 + step))
+  float dropout = 0.1f;                       // the denoiser's and the text encoder's (SPEC §3)
   uint64_t seed = 0;
   int64_t stats_batches = 8;  // batches the channel statistics are estimated from
 

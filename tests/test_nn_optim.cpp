@@ -196,6 +196,16 @@ TEST_CASE("EMA: ema = decay * ema + (1 - decay) * w; copy_to; frozen excluded by
   CHECK(ema.shadow().at("weight").at({0, 1}) == doctest::Approx(0.81 * w0 + 0.19).epsilon(1e-6));
   ema.copy_to(lin);
   CHECK(lin.weight().at({0, 1}) == doctest::Approx(0.81 * w0 + 0.19).epsilon(1e-6));
+  // A step's own decay (a warm-up): 0.5 * ema + 0.5 * w.
+  const float e0 = ema.shadow().at("weight").at({0, 1});
+  {
+    NoGradGuard ng;
+    Tensor w = lin.weight();
+    w.fill_(1.0f);
+  }
+  ema.update(lin, 0.5);
+  CHECK(ema.shadow().at("weight").at({0, 1}) == doctest::Approx(0.5 * e0 + 0.5).epsilon(1e-6));
+  CHECK_NN_ERROR(ema.update(lin, 1.2), "decay must be in [0, 1]");
   CHECK_NN_ERROR(EMA(lin, 1.5), "decay 1.5");
   CHECK_NN_ERROR(ema.load_shadow({{"weight", Tensor::zeros({3})}}), "'weight'", "(3)");
 }
