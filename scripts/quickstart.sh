@@ -1,0 +1,27 @@
+#!/usr/bin/env bash
+# The README's main job on the built-in default: the procedural dataset (m23-data procedural,
+# synthetic hand-modelled motion, no files needed), a short training run of the small 2D model
+# (m23-train), and a few motions sampled from it (m23-sample: .npy, .bvh, .gif, .json each).
+#   scripts/quickstart.sh [BUILD_DIR] [OUT_DIR]     (defaults: build/release, quickstart/)
+# Re-running it keeps the dataset and starts the run and the samples afresh (its own OUT_DIR only).
+# QUICKSTART_STEPS (default 600) sets the training length; the model is tiny and briefly trained,
+# so its motions are rough: the point is the whole pipeline, end to end, in a few minutes on 2 cores.
+set -euo pipefail
+build="${1:-build/release}"
+out="${2:-quickstart}"
+steps="${QUICKSTART_STEPS:-600}"
+bin="$build/apps"
+for tool in m23-data m23-train m23-sample; do
+  [ -x "$bin/$tool" ] || { echo "quickstart: $bin/$tool is missing (build first)" >&2; exit 1; }
+done
+mkdir -p "$out"
+if [ ! -f "$out/data/train.txt" ]; then
+  rm -rf "$out/data"
+  "$bin/m23-data" procedural --clips 400 --seed 1 -o "$out/data"
+fi
+rm -rf "$out/run" "$out/samples"
+"$bin/m23-train" --data "$out/data" --stage 2d --model small --batch 16 --max-frames 120 --steps "$steps" \
+  --save-every "$steps" --lr 5e-4 --seed 1 -o "$out/run"
+"$bin/m23-sample" --checkpoint "$out/run/checkpoint.safetensors" --text "a person walks forward" \
+  --text "a person jumps in place" --seconds 3 --sampler ddim --steps 25 --seed 1 -o "$out/samples"
+echo "quickstart: data $out/data, run $out/run (log.csv, loss.png), samples $out/samples"
