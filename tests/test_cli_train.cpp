@@ -11,6 +11,7 @@
 #include <sstream>
 
 #include "geometry/datasets/layout.h"
+#include "geometry/datasets/procedural.h"
 #include "tensor/io_npy.h"
 #include "tensor/io_safetensors.h"
 #include "tests/pipeline_test_util.h"
@@ -36,17 +37,14 @@ int train(const TempDir& dir, const std::string& args, std::string* err = nullpt
   return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
 }
 
+// The built-in default data: 6 procedural clips of 2-3 s (walk, jog, run, turn around, stand, squat).
 void write_data(const fs::path& dir) {
-  std::vector<ds::Clip3D> clips;
-  const char* caps[] = {"a person walks forward", "a person sways", "someone walks slowly"};
-  for (int i = 0; i < 6; ++i) {
-    ds::Clip3D c;
-    c.name = fmt::format("{:06d}", i);
-    c.joints = m23::geometry::positions_from_tensor(m23::geometry::test::synthetic_joints(45 + 5 * i));
-    c.fps = 20;
-    c.captions.push_back({caps[i % 3], "", 0, 0});
-    clips.push_back(std::move(c));
-  }
+  ds::ProceduralOptions o;
+  o.clips = 6;
+  o.seed = 2;
+  o.min_seconds = 2;
+  o.max_seconds = 3;
+  const std::vector<ds::Clip3D> clips = ds::generate_procedural(o);
   ds::Splits s;
   for (const auto& c : clips) s.train.push_back(c.name);
   ds::write_dataset3d(dir, clips, s);

@@ -3,6 +3,7 @@
 // configurations and checkpoints are refused.
 #include <doctest/doctest.h>
 
+#include "geometry/datasets/procedural.h"
 #include "pipeline/trainer.h"
 #include "tests/pipeline_test_util.h"
 #include "tests/test_io_util.h"
@@ -13,18 +14,14 @@ namespace ds = m23::geometry::datasets;
 
 namespace {
 
+// The built-in default data: 6 procedural clips of 2-3 s.
 std::vector<ds::Clip3D> clips() {
-  std::vector<ds::Clip3D> out;
-  const char* caps[] = {"a person walks forward", "a person sways", "someone walks slowly"};
-  for (int i = 0; i < 6; ++i) {
-    ds::Clip3D c;
-    c.name = "clip" + std::to_string(i);
-    c.joints = geometry::positions_from_tensor(geometry::test::synthetic_joints(40 + 5 * i));
-    c.fps = 20;
-    c.captions.push_back({caps[i % 3], "", 0, 0});
-    out.push_back(std::move(c));
-  }
-  return out;
+  ds::ProceduralOptions o;
+  o.clips = 6;
+  o.seed = 4;
+  o.min_seconds = 2;
+  o.max_seconds = 3;
+  return ds::generate_procedural(o);
 }
 
 TrainerConfig config() {
