@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "nn/checkpoint.h"
+#include "nn/word_vectors.h"
 #include "tensor/error.h"
 #include "tensor/ops.h"
 
@@ -126,7 +127,9 @@ std::string TrainerConfig::to_json() const {
               {"ema_decay", ema_decay},
               {"dropout", dropout},
               {"seed", seed},
-              {"stats_batches", stats_batches}}
+              {"stats_batches", stats_batches},
+              {"word_vectors", word_vectors},
+              {"max_words", max_words}}
       .dump();
 }
 
@@ -146,8 +149,20 @@ TrainerConfig TrainerConfig::from_json(const std::string& text) {
   c.dropout = get<float>(j, "dropout", w);
   c.seed = get<uint64_t>(j, "seed", w);
   c.stats_batches = get<int64_t>(j, "stats_batches", w);
+  c.word_vectors = j.value("word_vectors", std::string());
+  c.max_words = j.value("max_words", int64_t{0});
   check_config(c);
   return c;
+}
+
+std::shared_ptr<nn::TextEncoder> make_text_encoder(const TrainerConfig& config, const text::Vocabulary& vocab,
+                                                   const nn::DenoiserConfig& model, float dropout,
+                                                   Generator& gen, std::shared_ptr<Generator> dropout_gen) {
+  const nn::TextEncoderConfig tc = text_config_for(model, dropout);
+  if (config.word_vectors.empty())
+    return std::make_shared<nn::LearnedTextEncoder>(vocab, tc, gen, dropout_gen);
+  const nn::WordVectors wv = nn::read_word_vectors(config.word_vectors, config.max_words);
+  return std::make_shared<nn::GloveTextEncoder>(vocab, wv, tc, gen, dropout_gen);
 }
 
 nn::TextEncoderConfig text_config_for(const nn::DenoiserConfig& model, float dropout) {
@@ -184,8 +199,7 @@ void Trainer::build() {
   mc.dropout = cfg_.dropout;
   if (mc.dim < 512) mc.text_dim = mc.dim;  // the small model's text encoder is as wide as it
   model_ = std::make_shared<nn::Denoiser>(mc, init_gen_, dropout_gen_);
-  text_ = std::make_shared<nn::LearnedTextEncoder>(vocab_, text_config_for(mc, cfg_.dropout), init_gen_,
-                                                   dropout_gen_);
+  text_ = make_text_encoder(cfg_, vocab_, mc, cfg_.dropout, init_gen_, dropout_gen_);
   model_->train();
   text_->train();
 }
@@ -292,7 +306,7 @@ TrainedModel load_trained(const std::filesystem::path& checkpoint, bool ema) {
   if (mc.dim < 512) mc.text_dim = mc.dim;
   Generator g(0);
   out.model = std::make_shared<nn::Denoiser>(mc, g);
-  out.text = std::make_shared<nn::LearnedTextEncoder>(m.vocab, text_config_for(mc, 0), g);
+  out.text = make_text_encoder(m.cfg, m.vocab, mc, 0, g);
   nn::Module state("TrainState");
   for (const auto& [name, child] : out.model->children()) state.register_module(name, child);
   state.register_module("text", out.text);

@@ -91,6 +91,25 @@ TEST_CASE(
   CHECK(Trainer::resume(dir / "mv.safetensors", data)->steps_done() == 2);
 }
 
+TEST_CASE("Trainer: fixed word vectors under a learned projection; resumed and loaded for sampling") {
+  const auto data = clips();
+  m23_test::TempDir dir;
+  TrainerConfig c = config();
+  c.word_vectors = (std::filesystem::path(M23_FIXTURES_DIR) / "text" / "glove_sample.txt").string();
+  Trainer t(c, data);
+  CHECK(t.text().type_name() == "GloveTextEncoder");
+  const double l0 = t.step().loss;
+  CHECK(std::isfinite(l0));
+  t.save(dir / "g.safetensors");
+  const auto r = Trainer::resume(dir / "g.safetensors", data);
+  CHECK(r->config().word_vectors == c.word_vectors);
+  CHECK(params(r->text()) == params(t.text()));
+  const TrainedModel tm = load_trained(dir / "g.safetensors");
+  CHECK(tm.text->type_name() == "GloveTextEncoder");
+  c.word_vectors = (dir / "absent.txt").string();
+  CHECK(geometry::test::error_of([&] { Trainer bad(c, data); }).find("absent.txt") != std::string::npos);
+}
+
 TEST_CASE("Trainer: errors") {
   const auto data = clips();
   TrainerConfig c = config();
