@@ -176,10 +176,17 @@ TEST_CASE("procedural: locomotion goes where it says") {
       const Vec3 e = root_at(fwd, 4.0);
       CHECK(e.z() > (fam == Family::Walk ? 1.0 : 3.0));
       CHECK(std::abs(e.x()) < 0.1 * e.z());
-      if (fam == Family::Run) continue;
       p.direction = Direction::Backward;
-      p.speed = fam == Family::Walk ? 0.8 : 1.8;
-      CHECK(root_at(generate_motion(p, kFps), 4.0).z() < -1.0);
+      p.speed = fam == Family::Walk ? 0.8 : fam == Family::Jog ? 1.8 : 2.5;
+      CHECK(root_at(generate_motion(p, kFps), 4.0).z() < (fam == Family::Run ? -3.0 : -1.0));
+      if (fam != Family::Jog) continue;
+      p.speed = 1.3;  // the jog's sideways shuffle
+      p.direction = Direction::Left;
+      const Vec3 jl = root_at(generate_motion(p, kFps), 4.0);
+      CHECK(jl.x() > 2.0);
+      CHECK(std::abs(jl.z()) < 0.3);
+      p.direction = Direction::Right;
+      CHECK(root_at(generate_motion(p, kFps), 4.0).x() < -2.0);
     }
   }
   Params p = draw(Family::Walk, 3);

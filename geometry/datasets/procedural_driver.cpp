@@ -29,8 +29,11 @@ constexpr FamilyInfo kFamilies[kNumFamilies] = {
     {Family::Walk, "walk",
      "walking 1.0-1.5 m/s forward (backward 0.6-1.1, sideways 0.35-0.7), or in a circle to the left/right; "
      "from rest or in stride; some then stop or turn left/right"},
-    {Family::Jog, "jog", "jogging 2-3 m/s forward, backward (slower) or in a circle; some then stop or turn"},
-    {Family::Run, "run", "running 3-4.5 m/s forward or in a circle; some then turn"},
+    {Family::Jog, "jog",
+     "jogging 2-3 m/s forward, backward (slower), sideways (a 1-1.6 m/s shuffle) or in a circle; some then "
+     "stop or "
+     "turn"},
+    {Family::Run, "run", "running 3-4.5 m/s forward, backward (2.2-3) or in a circle; some then turn"},
     {Family::TurnAround, "turn_around",
      "standing, then turning 180 degrees on the spot to the left or right"},
     {Family::Stand, "stand", "standing: weight shifts, looking around (variant 1) or still"},
@@ -95,10 +98,11 @@ Params draw_params(Family f, uint64_t seed, uint64_t index, const ProceduralOpti
                                      Direction::Left,       Direction::Right,   Direction::CircleLeft,
                                      Direction::CircleRight};
       if (f == Family::Jog)
+        dirs = {Direction::Forward, Direction::Forward,    Direction::Backward,   Direction::Left,
+                Direction::Right,   Direction::CircleLeft, Direction::CircleRight};
+      if (f == Family::Run)
         dirs = {Direction::Forward, Direction::Forward, Direction::Backward, Direction::CircleLeft,
                 Direction::CircleRight};
-      if (f == Family::Run)
-        dirs = {Direction::Forward, Direction::Forward, Direction::CircleLeft, Direction::CircleRight};
       p.direction = r.pick(dirs);
       const bool circle = p.direction == Direction::CircleLeft || p.direction == Direction::CircleRight;
       if (f == Family::Walk) {
@@ -108,8 +112,10 @@ Params draw_params(Family f, uint64_t seed, uint64_t index, const ProceduralOpti
         if (circle) p.speed = 0.9 + 0.4 * u;
       } else if (f == Family::Jog) {
         p.speed = p.direction == Direction::Backward ? 1.5 + 0.7 * u : 2.0 + 1.0 * u;
+        if (p.direction == Direction::Left || p.direction == Direction::Right)
+          p.speed = 1.0 + 0.6 * u;  // a shuffle
       } else {
-        p.speed = 3.0 + 1.5 * u;
+        p.speed = p.direction == Direction::Backward ? 2.2 + 0.8 * u : 3.0 + 1.5 * u;
       }
       p.start_standing = f == Family::Walk && r.chance(0.5);
       p.transition = Transition::None;
