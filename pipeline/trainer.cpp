@@ -1,7 +1,6 @@
 #include "pipeline/trainer.h"
 
 #include <fmt/format.h>
-#include <unistd.h>
 
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -27,34 +26,6 @@ T get(const json& j, const char* key, const std::string& where) {
     return j.at(key).get<T>();
   } catch (const json::exception& e) {
     throw Error(fmt::format("{}: key '{}': {}", where, key, e.what()));
-  }
-}
-
-// The vocabulary through its own text format (text::Vocabulary reads and writes files).
-std::string vocab_text(const text::Vocabulary& v) {
-  const std::filesystem::path p =
-      std::filesystem::temp_directory_path() /
-      fmt::format("m23_vocab_{}_{}.txt", ::getpid(), static_cast<const void*>(&v));
-  v.save(p);
-  std::ifstream f(p);
-  std::stringstream s;
-  s << f.rdbuf();
-  std::filesystem::remove(p);
-  return s.str();
-}
-
-text::Vocabulary vocab_from_text(const std::string& text) {
-  const std::filesystem::path p =
-      std::filesystem::temp_directory_path() /
-      fmt::format("m23_vocab_{}_{}.txt", ::getpid(), static_cast<const void*>(&text));
-  std::ofstream(p) << text;
-  try {
-    text::Vocabulary v = text::Vocabulary::load(p);
-    std::filesystem::remove(p);
-    return v;
-  } catch (...) {
-    std::filesystem::remove(p);
-    throw;
   }
 }
 
@@ -85,7 +56,7 @@ Meta read_meta(const std::filesystem::path& path) {
             j.value("format", ""));
   Meta m;
   m.cfg = TrainerConfig::from_json(get<json>(j, "trainer", where).dump());
-  m.vocab = vocab_from_text(get<std::string>(j, "vocabulary", where));
+  m.vocab = text::Vocabulary::from_text(get<std::string>(j, "vocabulary", where), where + " vocabulary");
   m.stats.mean = tensor44(get<std::vector<float>>(j, "channel_mean", where), where + ": channel_mean");
   m.stats.std = tensor44(get<std::vector<float>>(j, "channel_std", where), where + ": channel_std");
   return m;
@@ -332,7 +303,7 @@ TrainedModel load_trained(const std::filesystem::path& checkpoint, bool ema) {
 void Trainer::save(const std::filesystem::path& path) const {
   json meta = {{"format", kFormat},
                {"trainer", json::parse(cfg_.to_json())},
-               {"vocabulary", vocab_text(vocab_)},
+               {"vocabulary", vocab_.to_text()},
                {"channel_mean", floats(stats_.mean)},
                {"channel_std", floats(stats_.std)},
                {"denoiser", model_->config().str()}};

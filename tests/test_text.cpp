@@ -171,6 +171,16 @@ TEST_CASE("Vocabulary: save and load round trip, errors name file:line") {
   std::getline(in, second);
   CHECK(first == "m23-vocabulary 1");
   CHECK(second == "<pad>");
+  // The same format in memory (a checkpoint's metadata), with errors naming the source.
+  CHECK(Vocabulary::from_text(v.to_text(), "meta") == v);
+  std::string broken = v.to_text();
+  broken.replace(broken.find("<unk>"), 5, "<unk> x");
+  try {
+    (void)Vocabulary::from_text(broken, "meta");
+    FAIL("no error");
+  } catch (const m23::Error& e) {
+    CHECK(std::string(e.what()).find("meta:3") != std::string::npos);
+  }
   // Only the specials survive a round trip too.
   Vocabulary().save(dir / "empty.txt");
   CHECK(Vocabulary::load(dir / "empty.txt").size() == 4);

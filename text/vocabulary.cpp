@@ -70,13 +70,18 @@ EncodedCaption Vocabulary::encode(std::string_view caption, int64_t max_len) con
   return e;
 }
 
-void Vocabulary::save(const std::filesystem::path& path) const {
+std::string Vocabulary::to_text() const {
   std::string content(kHeader);
   content.push_back('\n');
   for (const std::string& t : tokens_) {
     content += t;
     content.push_back('\n');
   }
+  return content;
+}
+
+void Vocabulary::save(const std::filesystem::path& path) const {
+  const std::string content = to_text();
   io_detail::write_file_atomic(path, "Vocabulary::save", [&](io_detail::FileSink& sink) {
     sink.write(content.data(), content.size());
   });
@@ -85,7 +90,15 @@ void Vocabulary::save(const std::filesystem::path& path) const {
 Vocabulary Vocabulary::load(const std::filesystem::path& path) {
   std::ifstream in(path, std::ios::binary);
   M23_CHECK(in, "Vocabulary::load: {}: cannot open", path.string());
-  const std::string name = path.string();
+  return read(in, path.string());
+}
+
+Vocabulary Vocabulary::from_text(const std::string& text, const std::string& source) {
+  std::istringstream in(text);
+  return read(in, source);
+}
+
+Vocabulary Vocabulary::read(std::istream& in, const std::string& name) {
   std::string line;
   int64_t line_no = 0;
   M23_CHECK(std::getline(in, line), "Vocabulary::load: {}:1: empty file (expected \"{}\")", name, kHeader);

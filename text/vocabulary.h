@@ -9,6 +9,7 @@
 // that attention could not normalise over.
 #include <cstdint>
 #include <filesystem>
+#include <istream>
 #include <string>
 #include <string_view>
 #include <unordered_map>
@@ -49,10 +50,14 @@ class Vocabulary {
   // Reads save()'s format; errors name file:line (bad header, empty line, a token with
   // whitespace, duplicates, missing or misplaced special tokens).
   static Vocabulary load(const std::filesystem::path& path);
+  // The same format in memory (e.g. a checkpoint's metadata); errors name `source`:line.
+  std::string to_text() const;
+  static Vocabulary from_text(const std::string& text, const std::string& source);
 
   bool operator==(const Vocabulary& other) const { return tokens_ == other.tokens_; }
 
  private:
+  static Vocabulary read(std::istream& in, const std::string& name);
   void add(std::string token);
   std::vector<std::string> tokens_;
   std::unordered_map<std::string, int64_t> ids_;
