@@ -134,16 +134,8 @@ PennAction::PennAction(const std::filesystem::path& dir) {
   const detail::TextLines t = detail::TextLines::from_file(dir / "clips.tsv", "PennAction");
   const std::vector<std::string_view> header = {"clip_id", "action", "first_frame", "num_frames",
                                                 "width",   "height", "train",       "pose_view"};
-  bool first = true;
-  for (const auto& l : t.lines()) {
-    if (l.words.empty()) continue;
-    if (first) {
-      if (l.words != header) t.fail(l.number, fmt::format("header must be '{}'", fmt::join(header, " ")));
-      first = false;
-      continue;
-    }
-    if (l.words.size() != header.size())
-      t.fail(l.number, fmt::format("{} fields, expected {}", l.words.size(), header.size()));
+  for (const detail::TextLine* row : t.table_rows(header)) {
+    const detail::TextLine& l = *row;
     PennActionClipInfo c;
     c.clip_id = l.words[0];
     c.action = l.words[1];
@@ -160,7 +152,6 @@ PennAction::PennAction(const std::filesystem::path& dir) {
                                    c.first_frame + c.num_frames - 1, rows_));
     clips_.push_back(std::move(c));
   }
-  if (first) t.fail(1, "empty file");
 }
 
 size_t PennAction::find(std::string_view clip_id) const {

@@ -1,5 +1,7 @@
 #include "geometry/text_lines.h"
 
+#include <fmt/ranges.h>
+
 #include <charconv>
 #include <cmath>
 #include <fstream>
@@ -74,6 +76,24 @@ int64_t TextLines::integer(const TextLine& line, size_t word, std::string_view w
   if (r.ec != std::errc() || r.ptr != t.data() + t.size())
     fail(line.number, fmt::format("{} is not a whole number: '{}'", what, t));
   return v;
+}
+
+std::vector<const TextLine*> TextLines::table_rows(const std::vector<std::string_view>& header) const {
+  std::vector<const TextLine*> rows;
+  bool first = true;
+  for (const TextLine& l : lines_) {
+    if (l.words.empty()) continue;
+    if (first) {
+      if (l.words != header) fail(l.number, fmt::format("header must be '{}'", fmt::join(header, " ")));
+      first = false;
+      continue;
+    }
+    if (l.words.size() != header.size())
+      fail(l.number, fmt::format("{} fields, expected {}", l.words.size(), header.size()));
+    rows.push_back(&l);
+  }
+  if (first) fail(1, "empty file");
+  return rows;
 }
 
 }  // namespace m23::geometry::detail

@@ -34,6 +34,10 @@ class TextLines {
   double number(const TextLine& line, size_t word, std::string_view what) const;
   // A whole number in int64 range.
   int64_t integer(const TextLine& line, size_t word, std::string_view what) const;
+  // A table (the TSV files of the datasets): the first non-empty line must be exactly `header`, and
+  // every later non-empty line has header.size() fields; returns those rows in file order. A file
+  // without the header line is an error ("empty file").
+  std::vector<const TextLine*> table_rows(const std::vector<std::string_view>& header) const;
 
  private:
   std::string text_;

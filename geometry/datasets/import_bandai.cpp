@@ -23,16 +23,8 @@ std::vector<BandaiClipInfo> read_bandai_clips(const fs::path& dir) {
   const detail::TextLines t = detail::TextLines::from_file(dir / "clips.tsv", "import-bandai");
   const std::vector<std::string_view> header = {"file", "dataset", "content", "style", "frames", "fps"};
   std::vector<BandaiClipInfo> clips;
-  bool first = true;
-  for (const auto& l : t.lines()) {
-    if (l.words.empty()) continue;
-    if (first) {
-      if (l.words != header) t.fail(l.number, fmt::format("header must be '{}'", fmt::join(header, " ")));
-      first = false;
-      continue;
-    }
-    if (l.words.size() != header.size())
-      t.fail(l.number, fmt::format("{} fields, expected {}", l.words.size(), header.size()));
+  for (const detail::TextLine* row : t.table_rows(header)) {
+    const detail::TextLine& l = *row;
     BandaiClipInfo c;
     c.file = l.words[0];
     c.dataset = l.words[1];
@@ -49,7 +41,6 @@ std::vector<BandaiClipInfo> read_bandai_clips(const fs::path& dir) {
       t.fail(l.number, fmt::format("unknown style '{}'", c.style));
     clips.push_back(std::move(c));
   }
-  if (first) t.fail(1, "empty file");
   return clips;
 }
 
