@@ -109,6 +109,21 @@ SamplePlan Sampler::plan(int64_t sample) const {
   return p;
 }
 
+namespace {
+
+// The plans of batch `index` (samples index * B ... index * B + B - 1) and their longest crop.
+std::vector<SamplePlan> batch_plans(const Sampler& sampler, int64_t index, int64_t B, int64_t& fmax) {
+  std::vector<SamplePlan> plans;
+  fmax = 0;
+  for (int64_t i = 0; i < B; ++i) {
+    plans.push_back(sampler.plan(index * B + i));
+    fmax = std::max(fmax, plans.back().length);
+  }
+  return plans;
+}
+
+}  // namespace
+
 // ---- 3D ----
 
 Batcher3D::Batcher3D(const std::vector<Clip3D>& clips, const BatchOptions& options) : options_(options) {
@@ -134,14 +149,10 @@ Batcher3D::~Batcher3D() { prefetch_.reset(); }
 
 Batch3D Batcher3D::batch(int64_t index) const {
   const int64_t B = options_.batch_size;
-  std::vector<SamplePlan> plans;
+  int64_t fmax = 0;
+  const std::vector<SamplePlan> plans = batch_plans(*sampler_, index, B, fmax);
   Batch3D out;
   out.index = index;
-  int64_t fmax = 0;
-  for (int64_t i = 0; i < B; ++i) {
-    plans.push_back(sampler_->plan(index * B + i));
-    fmax = std::max(fmax, plans.back().length);
-  }
   out.joints = Tensor::zeros({B, fmax, 22, 3});
   for (int64_t i = 0; i < B; ++i) {
     const SamplePlan& p = plans[static_cast<size_t>(i)];
@@ -201,15 +212,11 @@ Batcher2D::~Batcher2D() { prefetch_.reset(); }
 
 Batch2D Batcher2D::batch(int64_t index) const {
   const int64_t B = options_.batch_size;
-  std::vector<SamplePlan> plans;
+  int64_t fmax = 0;
+  const std::vector<SamplePlan> plans = batch_plans(*sampler_, index, B, fmax);
   Batch2D out;
   out.index = index;
   out.present = present_;
-  int64_t fmax = 0;
-  for (int64_t i = 0; i < B; ++i) {
-    plans.push_back(sampler_->plan(index * B + i));
-    fmax = std::max(fmax, plans.back().length);
-  }
   out.keypoints = Tensor::zeros({B, fmax, 22, 2});
   out.confidence = Tensor::zeros({B, fmax, 22});
   for (int64_t i = 0; i < B; ++i) {
