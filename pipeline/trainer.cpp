@@ -41,6 +41,8 @@ struct Meta {
   TrainerConfig cfg;
   text::Vocabulary vocab;
   ChannelStats stats;
+  bool exported = false;  // export_trained: the weights only (the EMA's), no optimizer or EMA state
+  json raw;               // the whole metadata object
 };
 
 Meta read_meta(const std::filesystem::path& path) {
@@ -59,6 +61,8 @@ Meta read_meta(const std::filesystem::path& path) {
   m.vocab = text::Vocabulary::from_text(get<std::string>(j, "vocabulary", where), where + " vocabulary");
   m.stats.mean = tensor44(get<std::vector<float>>(j, "channel_mean", where), where + ": channel_mean");
   m.stats.std = tensor44(get<std::vector<float>>(j, "channel_std", where), where + ": channel_std");
+  m.exported = j.value("exported", false);
+  m.raw = j;
   return m;
 }
 
@@ -234,6 +238,10 @@ Trainer::Trainer(const TrainerConfig& config, const std::vector<ds::Clip3D>& cli
 std::unique_ptr<Trainer> Trainer::resume(const std::filesystem::path& checkpoint,
                                          const std::vector<ds::Clip3D>& clips) {
   Meta m = read_meta(checkpoint);
+  M23_CHECK(!m.exported,
+            "trainer: {} is an exported model (weights only, no optimizer state): it samples but "
+            "cannot be resumed",
+            checkpoint.string());
   std::unique_ptr<Trainer> t(new Trainer(m.cfg, clips, std::move(m.vocab), std::move(m.stats)));
   t->build();
   if (t->cfg_.stage == "mv") {
@@ -267,8 +275,11 @@ StepStats Trainer::step() {
   return s;
 }
 
-TrainedModel load_trained(const std::filesystem::path& checkpoint, bool ema) {
-  Meta m = read_meta(checkpoint);
+namespace {
+
+// The denoiser and text encoder of a checkpoint's run, built as the trainer builds them (dropout 0),
+// with `state` holding them under the checkpoint's names (denoiser children + "text").
+TrainedModel build_trained(const Meta& m, nn::Module& state) {
   TrainedModel out;
   out.config = m.cfg;
   out.stats = m.stats;
@@ -278,26 +289,55 @@ TrainedModel load_trained(const std::filesystem::path& checkpoint, bool ema) {
   Generator g(0);
   out.model = std::make_shared<nn::Denoiser>(mc, g);
   out.text = make_text_encoder(m.cfg, m.vocab, mc, 0, g);
-  nn::Module state("TrainState");
   for (const auto& [name, child] : out.model->children()) state.register_module(name, child);
   state.register_module("text", out.text);
-  // The EMA covers the trainable parameters of the run (frozen as in training); the rest are the
-  // model's own.
-  if (m.cfg.stage == "mv") {
-    out.model->freeze_base();
-    out.text->set_trainable(false);
+  return out;
+}
+
+}  // namespace
+
+TrainedModel load_trained(const std::filesystem::path& checkpoint, bool ema) {
+  const Meta m = read_meta(checkpoint);
+  nn::Module state("TrainState");
+  TrainedModel out = build_trained(m, state);
+  if (m.exported) {
+    // An exported file holds one set of weights (the EMA's, or the raw ones, as exported).
+    out.step = nn::load_checkpoint(checkpoint, state).step;
+  } else {
+    // The EMA covers the trainable parameters of the run (frozen as in training); the rest are the
+    // model's own.
+    if (m.cfg.stage == "mv") {
+      out.model->freeze_base();
+      out.text->set_trainable(false);
+    }
+    nn::EMA averaged(state, 0.5);
+    nn::CheckpointExtras ex;
+    if (ema) ex.ema = &averaged;
+    const nn::CheckpointInfo info = nn::load_checkpoint(checkpoint, state, ex);
+    if (ema) averaged.copy_to(state);
+    out.step = info.step;
   }
-  nn::EMA averaged(state, 0.5);
-  nn::CheckpointExtras ex;
-  if (ema) ex.ema = &averaged;
-  const nn::CheckpointInfo info = nn::load_checkpoint(checkpoint, state, ex);
-  if (ema) averaged.copy_to(state);
-  out.step = info.step;
   out.model->eval();
   out.text->eval();
   out.model->set_trainable(false);
   out.text->set_trainable(false);
   return out;
+}
+
+void export_trained(const std::filesystem::path& checkpoint, const std::filesystem::path& out, bool ema) {
+  const Meta m = read_meta(checkpoint);
+  M23_CHECK(!m.exported, "export: {} is already an exported model (weights only)", checkpoint.string());
+  const TrainedModel tm = load_trained(checkpoint, ema);
+  nn::Module state("TrainState");
+  for (const auto& [name, child] : tm.model->children()) state.register_module(name, child);
+  state.register_module("text", tm.text);
+  json meta = m.raw;
+  meta["exported"] = true;
+  meta["weights"] = ema ? "ema" : "raw";
+  nn::CheckpointInfo info;
+  info.step = tm.step;
+  info.config = meta.dump();
+  nn::save_checkpoint(out, state, info);
 }
 
 void Trainer::save(const std::filesystem::path& path) const {

@@ -98,7 +98,14 @@ struct TrainedModel {
   std::shared_ptr<nn::TextEncoder> text;
   ChannelStats stats;
 };
+// An exported checkpoint (export_trained) holds one set of weights: `ema` is then ignored.
 TrainedModel load_trained(const std::filesystem::path& checkpoint, bool ema = true);
+
+// Writes the weights of a trainer checkpoint (the EMA average when `ema`) with its metadata and no
+// optimizer, EMA or generator state: a file a quarter of the size that samples exactly as the
+// checkpoint does (load_trained) but cannot be resumed or fine-tuned from (atomic write).
+void export_trained(const std::filesystem::path& checkpoint, const std::filesystem::path& out,
+                    bool ema = true);
 
 // The text encoder of a run: learned, or on the config's word vectors.
 std::shared_ptr<nn::TextEncoder> make_text_encoder(const TrainerConfig& config, const text::Vocabulary& vocab,
