@@ -3,9 +3,10 @@
 //   m23-sample --checkpoint runs/mv/checkpoint.safetensors --text "a person walks forward" -o out
 //   m23-sample --checkpoint C --text-file prompts.txt --seconds 4 --num 3 --sampler ddim --steps 25 -o out
 // For each sample NAME (prompt index, sample index, the first words): NAME.npy joints (F, 22, 3) in
-// HumanML3D conventions (metres, y up, floor 0, facing +z) at 30 fps, NAME.bvh, NAME.gif (a preview)
-// and NAME.json (the settings). A 2D checkpoint samples its views MAS-style: the consistency block
-// is then always on.
+// HumanML3D conventions (metres, y up, floor 0, facing +z) at 30 fps, NAME.bvh, NAME.gif (a preview:
+// the 3D skeleton over its ground grid and trajectory beside the V generated 2D views, see
+// geometry/render_views.h; --no-gif leaves it out) and NAME.json (the settings). A 2D checkpoint samples its
+// views MAS-style: the consistency block is then always on.
 #include <fmt/format.h>
 #include <CLI/CLI.hpp>
 
@@ -20,7 +21,7 @@
 #include "apps/tool_main.h"
 #include "geometry/bvh.h"
 #include "geometry/bvh_smpl.h"
-#include "geometry/render.h"
+#include "geometry/render_views.h"
 #include "pipeline/sample.h"
 #include "pipeline/trainer.h"
 #include "tensor/error.h"
@@ -65,7 +66,7 @@ int run(int argc, char** argv) {
   int views = 4, steps = 0, num = 1, threads = 0;
   uint64_t seed = 0;
   std::string sampler = "ddpm";
-  bool cb = false, no_ema = false;
+  bool cb = false, no_ema = false, no_gif = false;
   app.add_option("--checkpoint", checkpoint, "checkpoint.safetensors written by m23-train")->required();
   app.add_option("--text", texts, "a prompt (repeatable)");
   app.add_option("--text-file", text_file, "prompts, one per line");
@@ -88,6 +89,7 @@ int run(int argc, char** argv) {
   app.add_option("--num", num, "samples per prompt")->capture_default_str()->check(CLI::Range(1, 1000));
   app.add_flag("--consistency-block", cb, "triangulate and re-project every x0 prediction (\"w/ CB\", MAS)");
   app.add_flag("--no-ema", no_ema, "use the raw weights instead of the EMA average");
+  app.add_flag("--no-gif", no_gif, "do not write the NAME.gif previews");
   app.add_option("-o,--output", out, "output directory")->required();
   app.add_option("--threads", threads, "OpenMP threads")->check(CLI::Range(1, 1024));
   try {
@@ -120,6 +122,7 @@ int run(int argc, char** argv) {
                checkpoint.c_str(), tm.model->config().str().c_str(), static_cast<long long>(tm.step),
                no_ema ? "raw weights" : "EMA weights", texts.size(), num, static_cast<long long>(frames),
                views, sampler.c_str(), cb ? ", consistency block" : "");
+  const bool gif = !no_gif;
   Generator gen(seed);
   for (size_t p = 0; p < texts.size(); ++p)
     for (int k = 0; k < num; ++k) {
@@ -133,10 +136,11 @@ int run(int argc, char** argv) {
       const fs::path base = fs::path(out) / name;
       save_npy(base.string() + ".npy", s[0].joints);
       geometry::write_bvh(base.string() + ".bvh", geometry::smpl22_to_bvh(s[0].joints, {.fps = 30}));
-      geometry::RenderOptions ro;
-      ro.views = 2;
-      ro.fps = 30;
-      geometry::render_motion(s[0].joints, base.string() + ".gif", ro);
+      if (gif) {  // the 3D motion beside the V views the model generated
+        geometry::PreviewOptions po;
+        po.scene.fps = 30;
+        geometry::render_preview(s[0].joints, s[0].views, base.string() + ".gif", po);
+      }
       const nlohmann::ordered_json settings = {{"text", texts[p]},     {"checkpoint", checkpoint},
                                                {"step", tm.step},      {"model", tm.model->config().str()},
                                                {"frames", frames},     {"fps", 30},
@@ -146,7 +150,7 @@ int run(int argc, char** argv) {
                                                {"ema", !no_ema},       {"seed", seed},
                                                {"sample", k}};
       write_text_atomic(base.string() + ".json", settings.dump(2) + "\n");
-      std::fprintf(stderr, "m23-sample: %s.{npy,bvh,gif,json}\n", base.c_str());
+      std::fprintf(stderr, "m23-sample: %s.{npy,bvh,%sjson}\n", base.c_str(), gif ? "gif," : "");
     }
   return 0;
 }

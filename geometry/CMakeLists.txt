@@ -23,6 +23,7 @@ set(M23_GEOMETRY_SOURCES
   amc.cpp
   keypoints.cpp
   render.cpp
+  render_views.cpp
   # datasets (geometry/datasets/): layouts, loaders, batching
   datasets/layout.cpp
   datasets/mirror.cpp

@@ -9,6 +9,7 @@
 #include <cstring>
 #include <numbers>
 
+#include "geometry/render_canvas.h"
 #include "geometry/skeleton.h"
 #include "tensor/error.h"
 #include "tensor/io_common.h"
@@ -17,6 +18,8 @@ namespace m23::geometry {
 namespace {
 
 using P3 = std::array<double, 3>;
+using render_detail::Canvas;
+using render_detail::chain_color;
 
 P3 sub(const P3& a, const P3& b) { return {a[0] - b[0], a[1] - b[1], a[2] - b[2]}; }
 double dot(const P3& a, const P3& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
@@ -52,42 +55,9 @@ void check_options(const RenderOptions& o, const char* op) {
   M23_CHECK(std::isfinite(o.fps) && o.fps > 0, "{}: fps {} must be > 0", op, o.fps);
 }
 
-class Canvas {
- public:
-  Canvas(IndexedImage& img, int x0, int w) : img_(img), x0_(x0), w_(w) {}
-  void dot(double x, double y, double r, uint8_t c) {
-    const int r2 = static_cast<int>(std::ceil(r));
-    const int xi = static_cast<int>(std::lround(x)), yi = static_cast<int>(std::lround(y));
-    for (int dy = -r2; dy <= r2; ++dy)
-      for (int dx = -r2; dx <= r2; ++dx)
-        if (dx * dx + dy * dy <= r * r + 0.25) put(xi + dx, yi + dy, c);
-  }
-  void line(std::array<double, 2> a, std::array<double, 2> b, double r, uint8_t c) {
-    const double len = std::hypot(b[0] - a[0], b[1] - a[1]);
-    const int steps = std::max(1, static_cast<int>(std::ceil(len)));
-    if (steps > 100000) return;  // a projection far outside the image: skip, never hang
-    for (int i = 0; i <= steps; ++i) {
-      const double t = static_cast<double>(i) / steps;
-      dot(a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1]), r, c);
-    }
-  }
-  void put(int x, int y, uint8_t c) {
-    if (x < 0 || x >= w_ || y < 0 || y >= img_.height) return;
-    img_.pixels[static_cast<size_t>(y) * static_cast<size_t>(img_.width) + static_cast<size_t>(x0_ + x)] = c;
-  }
-
- private:
-  IndexedImage& img_;
-  int x0_, w_;
-};
-
-uint8_t chain_color(size_t chain) {
-  return chain == 2 ? kSpine : (chain == 0 || chain == 3) ? kRight : kLeft;
-}
-
 void draw_view(IndexedImage& img, int x0, const std::vector<P3>& pts, int64_t F, int64_t f,
                const RenderCamera& cam, const RenderOptions& o) {
-  Canvas cv(img, x0, o.width);
+  Canvas cv(img, x0, 0, o.width, o.height);
   // Ground grid: 0.5 m lines over the clip's floor extent plus a margin.
   double xmin = 1e300, xmax = -1e300, zmin = 1e300, zmax = -1e300;
   if (o.follow) {  // a square of the view's size around the root
@@ -241,8 +211,7 @@ RenderCamera scene_camera(const Scene& sc, const RenderOptions& o, int view, int
 
 IndexedImage scene_frame(const Scene& sc, int64_t frame, const RenderOptions& o) {
   M23_CHECK(frame >= 0 && frame < sc.F, "render_frame: frame {} outside 0..{}", frame, sc.F - 1);
-  IndexedImage img{o.width * o.views, o.height, {}};
-  img.pixels.assign(static_cast<size_t>(img.width) * static_cast<size_t>(img.height), kBackground);
+  IndexedImage img = render_detail::blank_image(o.width * o.views, o.height);
   for (int v = 0; v < o.views; ++v)
     draw_view(img, v * o.width, sc.pts, sc.F, frame, scene_camera(sc, o, v, frame), o);
   return img;
@@ -263,32 +232,49 @@ IndexedImage render_frame(const Tensor& joints, int64_t frame, const RenderOptio
   return scene_frame(make_scene(joints, "render_frame"), frame, o);
 }
 
+std::vector<IndexedImage> render_frames(const Tensor& joints, const RenderOptions& o) {
+  check_options(o, "render_frames");
+  const Scene sc = make_scene(joints, "render_frames");
+  std::vector<IndexedImage> frames;
+  frames.reserve(static_cast<size_t>(sc.F));
+  for (int64_t f = 0; f < sc.F; ++f) frames.push_back(scene_frame(sc, f, o));
+  return frames;
+}
+
+std::vector<int64_t> contact_sheet_frames(int64_t frames, int count) {
+  M23_CHECK(frames >= 1 && count >= 1, "contact_sheet_frames: frames {} and count {} must be >= 1", frames,
+            count);
+  std::vector<int64_t> out;
+  for (int i = 0; i < count; ++i)
+    out.push_back(count == 1 || frames <= 1
+                      ? 0
+                      : static_cast<int64_t>(std::lround(static_cast<double>(i) *
+                                                         static_cast<double>(frames - 1) / (count - 1))));
+  return out;
+}
+
+IndexedImage contact_sheet(const std::vector<IndexedImage>& cells, int columns) {
+  M23_CHECK(!cells.empty() && columns >= 1, "contact_sheet: {} cells in {} columns (need >= 1 of each)",
+            cells.size(), columns);
+  const int n = static_cast<int>(cells.size()), cols = std::min(columns, n), rows = (n + cols - 1) / cols;
+  const int w = cells[0].width, h = cells[0].height;
+  for (const IndexedImage& c : cells)
+    M23_CHECK(c.width == w && c.height == h, "contact_sheet: cells must all be {}x{}, got {}x{}", w, h,
+              c.width, c.height);
+  IndexedImage sheet = render_detail::blank_image(w * cols, h * rows);
+  for (int i = 0; i < n; ++i)
+    render_detail::blit(sheet, cells[static_cast<size_t>(i)], (i % cols) * w, (i / cols) * h);
+  return sheet;
+}
+
 IndexedImage render_contact_sheet(const Tensor& joints, int count, int columns, const RenderOptions& o) {
   M23_CHECK(count >= 1 && columns >= 1, "render_contact_sheet: count {} and columns {} must be >= 1", count,
             columns);
   check_options(o, "render_contact_sheet");
   const Scene sc = make_scene(joints, "render_contact_sheet");
-  const int64_t F = sc.F;
-  const int cols = std::min(columns, count), rows = (count + cols - 1) / cols;
-  IndexedImage sheet;
-  for (int i = 0; i < count; ++i) {
-    const int64_t f = count == 1 || F <= 1
-                          ? 0
-                          : static_cast<int64_t>(std::lround(static_cast<double>(i) * (F - 1) / (count - 1)));
-    const IndexedImage one = scene_frame(sc, f, o);
-    if (sheet.pixels.empty()) {
-      sheet.width = one.width * cols;
-      sheet.height = one.height * rows;
-      sheet.pixels.assign(static_cast<size_t>(sheet.width) * static_cast<size_t>(sheet.height), kBackground);
-    }
-    const int ox = (i % cols) * one.width, oy = (i / cols) * one.height;
-    for (int y = 0; y < one.height; ++y)
-      std::memcpy(&sheet.pixels[static_cast<size_t>(oy + y) * static_cast<size_t>(sheet.width) +
-                                static_cast<size_t>(ox)],
-                  &one.pixels[static_cast<size_t>(y) * static_cast<size_t>(one.width)],
-                  static_cast<size_t>(one.width));
-  }
-  return sheet;
+  std::vector<IndexedImage> cells;
+  for (int64_t f : contact_sheet_frames(sc.F, count)) cells.push_back(scene_frame(sc, f, o));
+  return contact_sheet(cells, columns);
 }
 
 std::vector<uint8_t> encode_gif(const std::vector<IndexedImage>& frames, double fps) {
@@ -384,11 +370,7 @@ void render_motion(const Tensor& joints, const std::filesystem::path& path, cons
   std::string ext = path.extension().string();
   for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
   if (ext == ".gif") {
-    check_options(o, "render_motion");
-    const Scene sc = make_scene(joints, "render_motion");
-    std::vector<IndexedImage> frames;
-    for (int64_t f = 0; f < sc.F; ++f) frames.push_back(scene_frame(sc, f, o));
-    write_gif(path, frames, o.fps);
+    write_gif(path, render_frames(joints, o), o.fps);
   } else if (ext == ".png") {
     write_png(path,
               png_frame >= 0 ? render_frame(joints, png_frame, o) : render_contact_sheet(joints, 8, 4, o));

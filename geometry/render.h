@@ -53,9 +53,15 @@ RenderCamera render_camera(const Tensor& joints, const RenderOptions& options, i
 
 // joints (F, 22, 3) -> frame f drawn in every view: (views · width) × height.
 IndexedImage render_frame(const Tensor& joints, int64_t frame, const RenderOptions& options);
+// Every frame of the clip, as render_frame draws it (the clip's cameras computed once).
+std::vector<IndexedImage> render_frames(const Tensor& joints, const RenderOptions& options);
 // `count` frames evenly spaced over the clip (first and last included), one row each of all
 // views, rows stacked top to bottom in `columns` columns: a contact sheet.
 IndexedImage render_contact_sheet(const Tensor& joints, int count, int columns, const RenderOptions& options);
+// The frames of such a sheet: `count` indices evenly spaced over 0..frames-1, ends included.
+std::vector<int64_t> contact_sheet_frames(int64_t frames, int count);
+// Images of one size laid out row-major in `columns` columns (fewer when there are fewer cells).
+IndexedImage contact_sheet(const std::vector<IndexedImage>& cells, int columns);
 
 // Encoders (in memory) and atomic file writers (nothing is written on error).
 std::vector<uint8_t> encode_gif(const std::vector<IndexedImage>& frames, double fps);  // looping

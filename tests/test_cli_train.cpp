@@ -1,8 +1,10 @@
 // m23-train as people run it (M23_TRAIN_EXE) on a small dataset written in the HumanML3D layout:
 // it trains, writes the checkpoint, the CSV log and the loss plot; a run stopped and resumed gives
-// the same checkpoint as a run straight through; bad input is one line and exit code 1.
+// the same checkpoint as a run straight through; bad input is one line and exit code 1. m23-sample on
+// its checkpoint writes the four files per sample, its preview GIF laid out for the views drawn.
 #include <doctest/doctest.h>
 #include <fmt/format.h>
+#include <gif_lib.h>
 #include <sys/wait.h>
 
 #include <cmath>
@@ -96,12 +98,13 @@ TEST_CASE("m23-sample on a checkpoint of m23-train: the four files per sample, d
   write_data(dir / "data");
   REQUIRE(train(dir, common(dir / "data") + fmt::format(" --steps 2 -o '{}'", (dir / "run").string())) == 0);
   const std::string ckpt = (dir / "run" / "checkpoint.safetensors").string();
-  auto sample = [&](const std::string& out, std::string* err) {
+  auto sample = [&](const std::string& out, std::string* err, const std::string& extra = "") {
     const std::string cmd = fmt::format(
         "'{}' --threads 2 --checkpoint '{}' --text 'a person walks forward' --text 'someone sways' --frames "
         "30 "
-        "--views 3 --sampler ddim --steps 4 --num 2 --seed 7 -o '{}' >'{}' 2>'{}'",
-        M23_SAMPLE_EXE, ckpt, (dir / out).string(), (dir / "so.txt").string(), (dir / "se.txt").string());
+        "--views 3 --sampler ddim --steps 4 --num 2 --seed 7 {} -o '{}' >'{}' 2>'{}'",
+        M23_SAMPLE_EXE, ckpt, extra, (dir / out).string(), (dir / "so.txt").string(),
+        (dir / "se.txt").string());
     const int status = std::system(cmd.c_str());
     *err = slurp(dir / "se.txt");
     return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
@@ -118,9 +121,22 @@ TEST_CASE("m23-sample on a checkpoint of m23-train: the four files per sample, d
     for (float v : j.to_vector()) CHECK(std::isfinite(v));
     CHECK(slurp(base.string() + ".bvh").rfind("HIERARCHY", 0) == 0);
     CHECK(slurp(base.string() + ".gif").rfind("GIF89a", 0) == 0);
+    // The preview: the 320x320 3D panel beside the 3 generated views in 2x2 cells of 160, a frame
+    // per frame of the motion.
+    int gerr = 0;
+    GifFileType* g = DGifOpenFileName((base.string() + ".gif").c_str(), &gerr);
+    REQUIRE(g != nullptr);
+    REQUIRE(DGifSlurp(g) == GIF_OK);
+    CHECK(g->SWidth == 640);
+    CHECK(g->SHeight == 320);
+    CHECK(g->ImageCount == 30);
+    DGifCloseFile(g, &gerr);
     CHECK(slurp(base.string() + ".json").find("\"guidance\"") != std::string::npos);
   }
-  REQUIRE(sample("b", &err) == 0);
+  // Without previews: the same motions (the GIF draws nothing from the generator), no GIF.
+  REQUIRE(sample("b", &err, "--no-gif") == 0);
+  CHECK(!fs::exists(dir / "b" / "01_01_someone_sways.gif"));
+  CHECK(fs::exists(dir / "b" / "01_01_someone_sways.bvh"));
   CHECK(slurp(dir / "a" / "01_01_someone_sways.npy") == slurp(dir / "b" / "01_01_someone_sways.npy"));
   CHECK(slurp(dir / "a" / "01_00_someone_sways.npy") != slurp(dir / "a" / "01_01_someone_sways.npy"));
   // A checkpoint that is not one.

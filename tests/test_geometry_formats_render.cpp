@@ -1,14 +1,20 @@
 // Rendering: GIF files decoded by giflib (header, size, frame count, loop, pixels equal to the
 // rendered frames), PNG files decoded by libpng (signature, IHDR size, pixels through the
-// palette), the figure's pixels lie where its joints project and move with it, views side by side.
+// palette), the figure's pixels lie where its joints project and move with it, views side by side;
+// the preview of a sample (the 3D panel beside its 2D views): upright figures in the chains'
+// colours, fitted scales, the layout for any V, the GIF's frames.
 #include <doctest/doctest.h>
 #include <gif_lib.h>
 #include <png.h>
 
 #include <cstring>
+#include <numbers>
 
+#include "geometry/local_motion.h"
 #include "geometry/render.h"
+#include "geometry/render_views.h"
 #include "geometry/skeleton.h"
+#include "tensor/ops.h"
 #include "tests/test_geometry_formats_util.h"
 
 using namespace m23;
@@ -193,4 +199,227 @@ TEST_CASE("render: PNG frames and contact sheets decode with libpng") {
   for (int y = 0; y < last.height; ++y)
     CHECK(std::memcmp(&sheet.pixels[static_cast<size_t>(48 + y) * 512 + 384],
                       &last.pixels[static_cast<size_t>(y) * 128], 128) == 0);
+}
+
+// ---- The preview: the 3D panel beside the 2D views (geometry/render_views.h) ----
+
+namespace {
+
+// The walking clip seen by 4 cameras at 90-degree steps (view 0 from azimuth 0), as the model's
+// views: (4, F, 22, 2) box-normalised local motion.
+Tensor walking_views(const Tensor& clip) {
+  std::vector<Camera> cams;
+  for (int v = 0; v < 4; ++v) cams.emplace_back(v * std::numbers::pi / 2, 5 * std::numbers::pi / 180, 4.5);
+  return local_motion_2d(clip, cams, Projection::Orthographic, 0).x;
+}
+
+bool drawn(uint8_t c) { return c != kBackground; }
+
+struct DecodedGif {
+  int width = 0, height = 0, frames = 0;
+  std::vector<std::vector<uint8_t>> rasters;
+};
+
+DecodedGif decode_gif(const std::filesystem::path& path) {
+  int err = 0;
+  GifFileType* g = DGifOpenFileName(path.c_str(), &err);
+  REQUIRE(g != nullptr);
+  REQUIRE(DGifSlurp(g) == GIF_OK);
+  DecodedGif d{g->SWidth, g->SHeight, g->ImageCount, {}};
+  for (int k = 0; k < g->ImageCount; ++k) {
+    const SavedImage& s = g->SavedImages[k];
+    REQUIRE(s.ImageDesc.Width == d.width);
+    REQUIRE(s.ImageDesc.Height == d.height);
+    d.rasters.emplace_back(s.RasterBits, s.RasterBits + static_cast<size_t>(d.width) * d.height);
+  }
+  DGifCloseFile(g, &err);
+  return d;
+}
+
+}  // namespace
+
+TEST_CASE("render views: upright people, left limbs in the left colour, one scale that fits the panel") {
+  const Tensor clip = walking(12);
+  const Tensor views = walking_views(clip);
+  REQUIRE(views.shape() == Shape{4, 12, 22, 2});
+  // The views' image y is down (OpenCV cameras): the head (joint 15, point 14) above the feet
+  // (joints 10, 11: points 9, 10) means a smaller y.
+  CHECK(views.at({0, 0, 14, 1}) < 0);
+  CHECK(views.at({0, 0, 9, 1}) > 0);
+  ViewPanelOptions o;
+  o.frame = false;
+  o.label = false;
+  o.next_root_frames = 0;
+  const std::vector<double> scales = view_panel_scales(views, o);
+  REQUIRE(scales.size() == 4);
+  for (int v = 0; v < 4; ++v) {
+    INFO("view ", v);
+    const IndexedImage p = render_view_panel(views, v, 5, o);
+    REQUIRE(p.width == 160);
+    REQUIRE(p.height == 160);
+    const double s = scales[static_cast<size_t>(v)];
+    const auto head = view_panel_pixel(views.at({v, 5, 14, 0}), views.at({v, 5, 14, 1}), s, o);
+    const auto foot = view_panel_pixel(views.at({v, 5, 9, 0}), views.at({v, 5, 9, 1}), s, o);
+    CHECK(head[1] < 80);
+    CHECK(foot[1] > 80);
+    // The topmost drawn row is the head's, the lowest the feet's; the spine rises from the root
+    // at the centre; nothing touches the panel's edge, and the figure spans most of its height.
+    int top = 1000, bottom = -1, spine = 0, edge = 0;
+    double spine_y = 0;
+    for (int y = 0; y < p.height; ++y)
+      for (int x = 0; x < p.width; ++x)
+        if (drawn(p.at(x, y))) {
+          top = std::min(top, y), bottom = std::max(bottom, y);
+          edge += x == 0 || y == 0 || x == p.width - 1 || y == p.height - 1;
+          if (p.at(x, y) == kSpine) ++spine, spine_y += y;
+        }
+    CHECK(std::abs(top - head[1]) <= 3);
+    CHECK(bottom >= foot[1] - 1);
+    CHECK(spine > 30);
+    CHECK(spine_y / spine < 80);
+    CHECK(edge == 0);
+    CHECK(bottom - top > 120);
+    // The root is at the centre.
+    CHECK(p.at(80, 80) == kJoint);
+    if (v % 2 == 0) {  // front and back: the shins apart, each in its side's colour
+      const auto mid = [&](int64_t a, int64_t b) {  // a, b: local points
+        const auto pa = view_panel_pixel(views.at({v, 5, a, 0}), views.at({v, 5, a, 1}), s, o);
+        const auto pb = view_panel_pixel(views.at({v, 5, b, 0}), views.at({v, 5, b, 1}), s, o);
+        return p.at(static_cast<int>(std::lround((pa[0] + pb[0]) / 2)),
+                    static_cast<int>(std::lround((pa[1] + pb[1]) / 2)));
+      };
+      CHECK(mid(3, 6) == kLeft);    // left knee (4) - left ankle (7)
+      CHECK(mid(4, 7) == kRight);   // right knee (5) - right ankle (8)
+      CHECK(mid(8, 11) == kSpine);  // spine3 (9) - neck (12)
+    }
+  }
+  // Across all frames nothing reaches the edge, and the largest extent nearly does: the scale is
+  // fitted over every frame. The scale follows the data: 4x larger views draw the same pictures.
+  const Tensor big = views * 4.0f;
+  for (int v = 0; v < 4; ++v) {
+    int lo = 1000, hi = -1;
+    for (int64_t f = 0; f < 12; ++f) {
+      const IndexedImage p = render_view_panel(views, v, f, o);
+      CHECK(render_view_panel(big, v, f, o).pixels == p.pixels);
+      for (int y = 0; y < p.height; ++y)
+        for (int x = 0; x < p.width; ++x)
+          if (drawn(p.at(x, y))) lo = std::min({lo, x, y}), hi = std::max({hi, x, y});
+    }
+    CHECK(lo >= 1);
+    CHECK(hi <= 158);
+    CHECK(std::min(lo, 159 - hi) <= 4);
+  }
+  CHECK(view_panel_scales(big, o)[1] == doctest::Approx(scales[1] / 4));
+  // The next-root line (trajectory colour) starts at the root; the frame and label are drawn. The
+  // clip walks along +z: seen from the side (view 1), not from the front (view 0).
+  ViewPanelOptions full;
+  const IndexedImage q = render_view_panel(views, 1, 5, full);
+  int traj = 0, grid_edge = 0, label = 0;
+  for (int y = 0; y < q.height; ++y)
+    for (int x = 0; x < q.width; ++x) {
+      traj += q.at(x, y) == kTrajectory;
+      grid_edge += (x == 0 || y == 0 || x == 159 || y == 159) && q.at(x, y) == kGrid;
+      label += x < 20 && y < 16 && q.at(x, y) == kSpine;
+    }
+  CHECK(traj > 10);
+  int front_traj = 0;
+  for (uint8_t c : render_view_panel(views, 0, 5, full).pixels) front_traj += c == kTrajectory;
+  CHECK(front_traj < traj / 2);
+  CHECK(grid_edge == 4 * 159);
+  CHECK(label > 20);
+}
+
+TEST_CASE("render views: the preview layout for V = 2, 3, 4, 5, 10 and its frames") {
+  const PreviewOptions o;
+  struct Want {
+    int v, width, height, columns, rows;
+  };
+  for (const Want& w : {Want{2, 640, 320, 2, 1}, Want{3, 640, 320, 2, 2}, Want{4, 640, 320, 2, 2},
+                        Want{5, 800, 320, 3, 2}, Want{10, 960, 480, 4, 3}, Want{1, 480, 320, 1, 1}}) {
+    INFO("V = ", w.v);
+    const PreviewLayout L = preview_layout(w.v, o);
+    CHECK(L.width == w.width);
+    CHECK(L.height == w.height);
+    CHECK(L.columns == w.columns);
+    CHECK(L.rows == w.rows);
+    CHECK(L.scene_width == 320);
+    REQUIRE(L.panels.size() == static_cast<size_t>(w.v));
+    CHECK(L.panels[0] == std::array<int, 2>{320, 0});
+    const auto& last = L.panels.back();
+    CHECK(last[0] == 320 + ((w.v - 1) % w.columns) * 160);
+    CHECK(last[1] == ((w.v - 1) / w.columns) * 160);
+  }
+  // A frame of the preview: the 3D panel (its "3D" label aside) and each view's panel in place.
+  const Tensor clip = walking(12);
+  const Tensor views4 = walking_views(clip);
+  for (int64_t V : {int64_t{3}, int64_t{4}}) {
+    const Tensor views = views4.slice(0, 0, V).contiguous();
+    const IndexedImage img = render_preview_frame(clip, views, 7, o);
+    const PreviewLayout L = preview_layout(static_cast<int>(V), o);
+    REQUIRE(img.width == L.width);
+    REQUIRE(img.height == L.height);
+    const IndexedImage scene = render_frame(clip, 7, o.scene);
+    int scene_diff = 0;
+    for (int y = 0; y < 320; ++y)
+      for (int x = 0; x < 320; ++x) scene_diff += img.at(x, y) != scene.at(x, y) && !(x < 20 && y < 16);
+    CHECK(scene_diff == 0);
+    for (int v = 0; v < V; ++v) {
+      const IndexedImage p = render_view_panel(views, v, 7, o.panel);
+      int diff = 0;
+      for (int y = 0; y < 160; ++y)
+        for (int x = 0; x < 160; ++x) diff += img.at(L.panels[v][0] + x, L.panels[v][1] + y) != p.at(x, y);
+      CHECK(diff == 0);
+    }
+    if (V == 3)  // the empty fourth cell
+      for (int y = 160; y < 320; ++y)
+        for (int x = 480; x < 640; ++x) REQUIRE(img.at(x, y) == kBackground);
+  }
+}
+
+TEST_CASE("render views: the preview GIF and PNG decode (size, frame count, pixels); bad input") {
+  const Tensor clip = walking(12);
+  const Tensor views = walking_views(clip);
+  PreviewOptions o;
+  o.scene.fps = 30;
+  TempDir dir;
+  render_preview(clip, views, dir / "p.gif", o);
+  const DecodedGif g = decode_gif(dir / "p.gif");
+  CHECK(g.width == 640);
+  CHECK(g.height == 320);
+  CHECK(g.frames == 12);
+  for (int k : {0, 11})
+    CHECK(g.rasters[static_cast<size_t>(k)] == render_preview_frame(clip, views, k, o).pixels);
+  // The PNG contact sheet: 6 frames in 2 columns.
+  render_preview(clip, views, dir / "p.png", o);
+  std::ifstream f(dir / "p.png", std::ios::binary);
+  const std::vector<uint8_t> bytes((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  REQUIRE(bytes.size() > 24);
+  CHECK(std::memcmp(bytes.data() + 12, "IHDR", 4) == 0);
+  CHECK(bytes[16] * 16777216 + bytes[17] * 65536 + bytes[18] * 256 + bytes[19] == 1280);
+  CHECK(bytes[20] * 16777216 + bytes[21] * 65536 + bytes[22] * 256 + bytes[23] == 960);
+  CHECK(contact_sheet_frames(12, 6) == std::vector<int64_t>{0, 2, 4, 7, 9, 11});
+
+  CHECK_ERROR(render_preview(clip, views.slice(2, 0, 21).contiguous(), dir / "x.gif", o),
+              "render_preview_frames", "views must be (1 <= V <= 16, F >= 1, 22, 2), got (4, 12, 21, 2)");
+  CHECK_ERROR(render_view_panel(Tensor::zeros({12, 22, 2}), 0, 0, {}), "render_view_panel", "views must be");
+  CHECK_ERROR(render_preview_frame(clip, views.slice(1, 0, 11).contiguous(), 0, o), "render_preview_frame",
+              "the views have 11 frames, the joints 12");
+  Tensor bad = views.clone();
+  bad.set({1, 2, 5, 1}, NAN);
+  CHECK_ERROR(render_preview(clip, bad, dir / "x.gif", o), "render_preview_frames",
+              "point 5 of frame 2 of view 1 is not finite");
+  Tensor bad_joints = clip.clone();
+  bad_joints.set({3, 4, 0}, INFINITY);
+  CHECK_ERROR(render_preview(bad_joints, views, dir / "x.gif", o), "render_frames",
+              "joint 4 of frame 3 is not finite");
+  CHECK_ERROR(render_view_panel(views, 4, 0, {}), "render_view_panel", "view 4 outside 0..3");
+  CHECK_ERROR(render_preview_frame(clip, views, 12, o), "render_preview_frame", "frame 12 outside 0..11");
+  CHECK_ERROR(render_preview(clip, views, dir / "x.bmp", o), "x.bmp", "unknown image type '.bmp'");
+  CHECK_ERROR(preview_layout(17, o), "preview_layout", "views 17 must be 1..16");
+  PreviewOptions tiny = o;
+  tiny.panel.size = 8;
+  CHECK_ERROR(render_preview(clip, views, dir / "x.gif", tiny), "render_preview_frames",
+              "view panel size 8 must be 32..4096");
+  CHECK(!std::filesystem::exists(dir / "x.gif"));
+  CHECK(!std::filesystem::exists(dir / "x.bmp"));
 }
