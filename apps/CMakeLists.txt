@@ -40,7 +40,7 @@ target_link_libraries(m23-data PRIVATE m23_geometry m23_tensor m23_options CLI11
                                        fmt::fmt)
 
 # m23-train: the Motion-2-to-3 trainer (pipeline/trainer.h) on a HumanML3D-layout dataset.
-add_executable(m23-train m23_train.cpp train/loss_plot.cpp)
+add_executable(m23-train m23_train.cpp train/loss_plot.cpp train/run.cpp)
 target_link_libraries(m23-train PRIVATE m23_pipeline m23_geometry m23_options CLI11::CLI11 fmt::fmt)
 
 # m23-sample: text -> 3D motion with a trained checkpoint (pipeline/sample.h).

@@ -1,27 +1,27 @@
-// m23-train: trains the Motion-2-to-3 denoisers (../shared/SPEC.md §6) on a dataset in the
-// HumanML3D layout (real HumanML3D, or what `m23-data procedural` / `import-bandai` write).
+// m23-train: trains the Motion-2-to-3 denoisers (../shared/SPEC.md §6) on 3D datasets in the
+// HumanML3D layout (real HumanML3D, or what `m23-data procedural` / `import-bandai` write) and 2D
+// keypoint datasets (`m23-data import-penn`, `m23-data synth2d`).
 //   m23-train --data DIR --stage 2d --steps 2000 -o runs/2d
-//   m23-train --data DIR --stage mv --init runs/2d/checkpoint.safetensors --steps 1000 -o runs/mv
-//   m23-train --resume runs/2d/checkpoint.safetensors --data DIR --steps 4000 -o runs/2d
+//   m23-train --data2d VIDEO --stage 2d --init runs/2d/checkpoint.safetensors --steps 500 -o runs/video
+//   m23-train --data DIR --stage mv --init runs/video/checkpoint.safetensors --steps 1000 -o runs/mv
+//   m23-train --data DIR --data2d VIDEO --stage all -o runs/all      # the three stages in one
+//   m23-train --resume runs/2d/checkpoint.safetensors --steps 4000 -o runs/2d
 // Writes OUT/checkpoint.safetensors (every --save-every steps and at the end, atomically; also
 // OUT/checkpoint_STEP.safetensors with --keep), OUT/log.csv (step, loss, grad_norm, seconds) and
-// OUT/loss.png. A resumed run continues bit for bit (same data, same results).
+// OUT/loss.png; prints the final checkpoint's path on stdout. A resumed run continues bit for bit
+// (same data, same results). Every check of the flags and the data happens before anything is
+// written, so a bad command leaves an existing run directory as it was.
 #include <fmt/format.h>
 #include <CLI/CLI.hpp>
 
-#include <chrono>
-#include <cmath>
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
-#include <sstream>
 #include <string>
 #include <vector>
 
-#include "apps/progress.h"
 #include "apps/tool_main.h"
-#include "apps/train/loss_plot.h"
-#include "geometry/datasets/layout.h"
+#include "apps/train/run.h"
+#include "nn/checkpoint.h"
 #include "pipeline/trainer.h"
 #include "tensor/error.h"
 #include "tensor/threads.h"
@@ -31,92 +31,264 @@ namespace {
 using namespace m23;
 namespace fs = std::filesystem;
 
+constexpr double kLr = 1e-4, kVideoLr = 1e-5;  // SPEC §6: 2d and mv; the video fine-tune
+
 struct Args {
-  std::string data, split = "train", out, init, resume;
-  int64_t steps = 1000, save_every = 500;
+  std::string data, data2d, split = "train", out, init, resume, stage = "2d";
+  int64_t steps = 1000, steps_2d = 0, steps_video = 0, steps_mv = 0, save_every = 500;
+  double lr_video = kVideoLr;
   bool keep = false;
   int threads = 0;
   pipeline::TrainerConfig cfg;
 };
 
-struct LogRow {
-  int64_t step;
-  double loss, grad_norm, seconds;
+std::string absolute(const std::string& dir) {
+  return dir.empty() ? dir : fs::absolute(dir).lexically_normal().string();
+}
+
+void check_file(const std::string& path, const char* flag) {
+  M23_CHECK(fs::is_regular_file(path), "{} {}: no such file", flag, path);
+}
+
+// A resumed run keeps its settings: a flag given on the command line that says otherwise is an
+// error rather than silently ignored.
+void check_resume_flags(const CLI::App& app, const pipeline::TrainerConfig& want,
+                        const pipeline::TrainerConfig& have, const fs::path& ckpt, const char* lr_flag,
+                        bool check_stage) {
+  struct Item {
+    const char* flag;
+    std::string want, have;
+  };
+  std::vector<Item> items = {
+      {"--model", want.model, have.model},
+      {"--batch", fmt::format("{}", want.batch), fmt::format("{}", have.batch)},
+      {"--min-frames", fmt::format("{}", want.min_frames), fmt::format("{}", have.min_frames)},
+      {"--max-frames", fmt::format("{}", want.max_frames), fmt::format("{}", have.max_frames)},
+      {lr_flag, fmt::format("{}", want.lr), fmt::format("{}", have.lr)},
+      {"--dropout", fmt::format("{}", want.dropout), fmt::format("{}", have.dropout)},
+      {"--seed", fmt::format("{}", want.seed), fmt::format("{}", have.seed)},
+      {"--min-confidence", fmt::format("{}", want.min_confidence), fmt::format("{}", have.min_confidence)},
+      {"--word-vectors", want.word_vectors, have.word_vectors},
+      {"--max-words", fmt::format("{}", want.max_words), fmt::format("{}", have.max_words)}};
+  if (check_stage) items.push_back({"--stage", want.stage, have.stage});
+  if (have.stage == "mv")
+    items.push_back({"--views", fmt::format("{}", want.views), fmt::format("{}", have.views)});
+  if (have.clips3d > 0 && have.clips2d > 0)
+    items.push_back(
+        {"--video-fraction", fmt::format("{}", want.video_fraction), fmt::format("{}", have.video_fraction)});
+  for (const Item& i : items)
+    M23_CHECK(app.count(i.flag) == 0 || i.want == i.have,
+              "--resume {}: the checkpoint's run has {} {}, not {} (a resumed run keeps its settings)",
+              ckpt.string(), i.flag, i.have, i.want);
+}
+
+// One stage into a run directory: fresh (from `init` when given) or resumed from its checkpoint.
+struct StagePlan {
+  pipeline::TrainerConfig cfg;  // from the flags
+  pipeline::TrainData data;     // fresh runs; a resumed one reads the data again when empty
+  fs::path out, init, resume;   // resume: the checkpoint to continue ("" = fresh)
+  int64_t steps = 0;
+  const char* lr_flag = "--lr";
 };
 
-// The rows of an existing log up to `step` (a resumed run continues it).
-std::vector<LogRow> read_log(const fs::path& path, int64_t step) {
-  std::vector<LogRow> rows;
-  std::ifstream f(path);
-  std::string line;
-  std::getline(f, line);  // header
-  while (std::getline(f, line)) {
-    LogRow r{};
-    if (std::sscanf(line.c_str(), "%ld,%lf,%lf,%lf", &r.step, &r.loss, &r.grad_norm, &r.seconds) == 4 &&
-        r.step <= step)
-      rows.push_back(r);
+fs::path run_stage(const CLI::App& app, const Args& a, StagePlan p, bool check_stage) {
+  std::unique_ptr<pipeline::Trainer> t;
+  if (!p.resume.empty()) {
+    const pipeline::TrainerConfig rc = pipeline::read_trainer_config(p.resume);
+    check_resume_flags(app, p.cfg, rc, p.resume, p.lr_flag, check_stage);
+    if (p.data.clips3d.empty() && p.data.clips2d.empty()) {
+      M23_CHECK(!rc.data.empty() || !rc.data2d.empty(),
+                "--resume {}: the checkpoint records no data directory; give its --data / --data2d",
+                p.resume.string());
+      p.data = apps::read_train_data(rc.data, rc.data2d, app.count("--split") ? a.split : rc.split);
+    }
+    t = pipeline::Trainer::resume(p.resume, std::move(p.data));
+  } else {
+    t = std::make_unique<pipeline::Trainer>(p.cfg, std::move(p.data), p.init);
   }
-  return rows;
+  apps::RunOptions o;
+  o.out = p.out;
+  o.steps = p.steps;
+  o.save_every = a.save_every;
+  o.keep = a.keep;
+  o.resumed = !p.resume.empty();
+  o.label = t->config().stage;
+  return apps::run_training(*t, o);
 }
 
-void write_log(const fs::path& path, const std::vector<LogRow>& rows) {
-  const fs::path tmp = fs::path(path.string() + ".tmp");
-  {
-    std::ofstream f(tmp);
-    f << "step,loss,grad_norm,seconds\n";
-    for (const LogRow& r : rows)
-      f << fmt::format("{},{:.6g},{:.6g},{:.3f}\n", r.step, r.loss, r.grad_norm, r.seconds);
-    M23_CHECK(f.good(), "m23-train: could not write {}", tmp.string());
+fs::path run_one(const CLI::App& app, Args& a) {
+  StagePlan p;
+  p.cfg = a.cfg;
+  p.cfg.stage = a.stage;
+  if (!app.count("--lr")) p.cfg.lr = a.stage == "2d" && !a.init.empty() ? kVideoLr : kLr;
+  p.out = a.out;
+  p.steps = a.steps;
+  if (app.count("--resume")) {
+    M23_CHECK(a.init.empty(), "--init {} with --resume: a resumed run keeps the start it had", a.init);
+    p.resume = a.resume.empty() ? fs::path(a.out) / "checkpoint.safetensors" : fs::path(a.resume);
+    check_file(p.resume.string(), "--resume");
+    if (!a.data.empty() || !a.data2d.empty()) p.data = apps::read_train_data(a.data, a.data2d, a.split);
+    return run_stage(app, a, std::move(p), true);
   }
-  fs::rename(tmp, path);
+  M23_CHECK(!a.data.empty() || !a.data2d.empty(),
+            "give the training data: --data DIR (3D, HumanML3D layout) and/or --data2d DIR (2D keypoints)");
+  M23_CHECK(a.stage != "mv" || !a.init.empty(), "--stage mv starts from a 2d checkpoint: give --init");
+  M23_CHECK(a.stage != "mv" || a.data2d.empty(),
+            "--stage mv trains on 3D data only (--data); --data2d {} is for --stage 2d", a.data2d);
+  M23_CHECK(a.stage != "mv" || !a.data.empty(), "--stage mv needs 3D data: give --data");
+  if (!a.init.empty()) check_file(a.init, "--init");
+  p.cfg.data = absolute(a.data);
+  p.cfg.data2d = absolute(a.data2d);
+  p.cfg.split = a.split;
+  p.init = a.init;
+  p.data = apps::read_train_data(a.data, a.data2d, a.split);
+  return run_stage(app, a, std::move(p), true);
 }
 
-void save_all(const pipeline::Trainer& t, const Args& a, const std::vector<LogRow>& rows) {
-  const fs::path out(a.out);
-  t.save(out / "checkpoint.safetensors");
-  if (a.keep) t.save(out / fmt::format("checkpoint_{:07d}.safetensors", t.steps_done()));
-  write_log(out / "log.csv", rows);
-  std::vector<int64_t> steps;
-  std::vector<double> losses;
-  for (const LogRow& r : rows) steps.push_back(r.step), losses.push_back(r.loss);
-  if (!rows.empty()) apps::write_loss_plot(out / "loss.png", steps, losses);
+// SPEC §6 in one command: OUT/2d (2d on the 3D data), OUT/video (2d fine-tune on the video data,
+// when given), OUT/mv (from the last of those). With --resume a complete stage is skipped and a
+// partial one continued.
+fs::path run_all(const CLI::App& app, Args& a) {
+  M23_CHECK(!a.data.empty(), "--stage all needs 3D data for its 2d and mv stages: give --data");
+  M23_CHECK(a.init.empty(), "--stage all starts from scratch; --init {} is for --stage 2d or mv", a.init);
+  M23_CHECK(a.resume.empty(),
+            "--stage all: --resume takes no checkpoint (it continues {}/2d, video and mv); got {}", a.out,
+            a.resume);
+  const bool resume = app.count("--resume") > 0;
+  const pipeline::TrainData all = apps::read_train_data(a.data, a.data2d, a.split);
+  struct Sub {
+    const char* name;
+    const char* stage;
+    int64_t steps;
+    double lr;
+    const char* lr_flag;
+    bool video;
+  };
+  std::vector<Sub> subs = {{"2d", "2d", a.steps_2d ? a.steps_2d : a.steps, a.cfg.lr, "--lr", false}};
+  if (!a.data2d.empty())
+    subs.push_back({"video", "2d", a.steps_video ? a.steps_video : a.steps, a.lr_video, "--lr-video", true});
+  subs.push_back({"mv", "mv", a.steps_mv ? a.steps_mv : a.steps, a.cfg.lr, "--lr", false});
+  for (const Sub& s : subs) {
+    const fs::path ck = fs::path(a.out) / s.name / "checkpoint.safetensors";
+    M23_CHECK(resume || !fs::exists(ck),
+              "--stage all: {} exists; --resume continues the runs in {} (or choose another -o)", ck.string(),
+              a.out);
+  }
+  fs::path last;
+  for (const Sub& s : subs) {
+    StagePlan p;
+    p.cfg = a.cfg;
+    p.cfg.stage = s.stage;
+    p.cfg.lr = s.lr;
+    p.cfg.split = a.split;
+    p.out = fs::path(a.out) / s.name;
+    p.steps = s.steps;
+    p.lr_flag = s.lr_flag;
+    if (s.video) {
+      p.cfg.data2d = absolute(a.data2d);
+      p.data.clips2d = all.clips2d;
+    } else {
+      p.cfg.data = absolute(a.data);
+      p.data.clips3d = all.clips3d;
+    }
+    const fs::path ck = p.out / "checkpoint.safetensors";
+    if (resume && fs::exists(ck)) {
+      const int64_t done = nn::read_checkpoint_info(ck).step;
+      if (done >= s.steps) {
+        std::fprintf(stderr, "m23-train: %s: complete at step %lld, skipped\n", ck.string().c_str(),
+                     static_cast<long long>(done));
+        last = ck;
+        continue;
+      }
+      p.resume = ck;
+    } else {
+      p.init = last;  // empty for the first stage
+    }
+    last = run_stage(app, a, std::move(p), false);
+  }
+  return last;
 }
 
 int run(int argc, char** argv) {
   CLI::App app{
-      "m23-train: train the Motion-2-to-3 denoisers on a HumanML3D-layout dataset (stage 2d: one random "
-      "camera per "
-      "clip; stage mv: 4 cameras following the root, from a 2d checkpoint with its base frozen)"};
+      "m23-train: train the Motion-2-to-3 denoisers (SPEC §6). Stage 2d: MDM2D on 3D clips seen by one "
+      "random camera each and/or 2D video keypoints (one view, joints with confidence <= --min-confidence "
+      "masked out of the loss), from scratch or fine-tuned from --init. Stage mv: 4 cameras following the "
+      "root, from a 2d checkpoint with its base frozen. Stage all: the recipe 2d on 3D -> 2d on video "
+      "(lr 1e-5, when --data2d is given) -> mv, into OUT/2d, OUT/video, OUT/mv."};
+  app.failure_message(
+      [](const CLI::App*, const CLI::Error& e) { return fmt::format("m23-train: error: {}\n", e.what()); });
   Args a;
   app.add_option("--data", a.data,
-                 "dataset directory in the HumanML3D layout (m23-data procedural writes one)")
+                 "3D dataset directory in the HumanML3D layout (m23-data procedural writes one); stages 2d, "
+                 "mv and all");
+  app.add_option("--data2d", a.data2d,
+                 "2D keypoint dataset directory (meta.json layout: m23-data import-penn, synth2d); stage 2d "
+                 "(alone, or mixed with --data in every batch, see --video-fraction) and the video stage of "
+                 "--stage all");
+  app.add_option("--split", a.split, "split file of the datasets to train on")->capture_default_str();
+  app.add_option("-o,--output", a.out,
+                 "run directory: checkpoint.safetensors, log.csv, loss.png (--stage all: OUT/2d, OUT/video, "
+                 "OUT/mv, each such a directory)")
       ->required();
-  app.add_option("--split", a.split, "split file of the dataset to train on")->capture_default_str();
-  app.add_option("-o,--output", a.out, "run directory: checkpoint.safetensors, log.csv, loss.png")
-      ->required();
-  app.add_option("--stage", a.cfg.stage, "2d or mv")
+  app.add_option("--stage", a.stage, "2d, mv or all")
       ->capture_default_str()
-      ->check(CLI::IsMember({"2d", "mv"}));
-  app.add_option("--init", a.init, "mv stage: the 2d checkpoint to start from");
-  app.add_option("--resume", a.resume,
-                 "continue this checkpoint's run (its settings win over the flags below)");
-  app.add_option("--steps", a.steps, "train until this many steps in all")
+      ->check(CLI::IsMember({"2d", "mv", "all"}));
+  app.add_option(
+      "--init", a.init,
+      "a 2d checkpoint to start from: required for mv; for 2d a fine-tune (e.g. on --data2d video, "
+      "the SPEC's second stage) that keeps its vocabulary and channel statistics");
+  app.add_option(
+         "--resume", a.resume,
+         "continue a run, bit for bit: this checkpoint, or without a value OUT/checkpoint.safetensors "
+         "(--stage all: OUT/2d, OUT/video, OUT/mv, a complete stage skipped). The run keeps its "
+         "settings (a differing --stage, --model, --batch, ... is an error) and, without --data / "
+         "--data2d, reads the data directories it recorded")
+      ->expected(0, 1);
+  app.add_option("--steps", a.steps, "train until this many steps in all (--stage all: each stage's default)")
       ->capture_default_str()
-      ->check(CLI::Range(1, 100000000));
+      ->check(CLI::Range(int64_t{1}, int64_t{100000000}));
+  app.add_option("--steps-2d", a.steps_2d, "--stage all: steps of the 2d stage (default --steps)")
+      ->check(CLI::Range(int64_t{1}, int64_t{100000000}));
+  app.add_option("--steps-video", a.steps_video,
+                 "--stage all: steps of the video fine-tune (default --steps)")
+      ->check(CLI::Range(int64_t{1}, int64_t{100000000}));
+  app.add_option("--steps-mv", a.steps_mv, "--stage all: steps of the mv stage (default --steps)")
+      ->check(CLI::Range(int64_t{1}, int64_t{100000000}));
   app.add_option("--model", a.cfg.model, "denoiser size: small (4 x 128) or paper (8 x 512)")
       ->capture_default_str()
       ->check(CLI::IsMember({"small", "paper"}));
   app.add_option("--batch", a.cfg.batch, "clips per batch")
       ->capture_default_str()
-      ->check(CLI::Range(1, 4096));
-  app.add_option("--lr", a.cfg.lr, "AdamW learning rate")->capture_default_str()->check(CLI::PositiveNumber);
+      ->check(CLI::Range(int64_t{1}, int64_t{4096}));
+  app.add_option("--lr", a.cfg.lr,
+                 "AdamW learning rate (default 1e-4; 1e-5 for --stage 2d with --init, the SPEC's video "
+                 "fine-tune); --stage all: of its 2d and mv stages")
+      ->check(CLI::PositiveNumber);
+  app.add_option("--lr-video", a.lr_video, "--stage all: learning rate of the video fine-tune")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
+  app.add_option("--video-fraction", a.cfg.video_fraction,
+                 "stage 2d with both --data and --data2d: the share of every batch from the video clips "
+                 "(round(fraction x batch) samples, the rest 3D; each at least one)")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 1.0));
+  app.add_option("--min-confidence", a.cfg.min_confidence,
+                 "video joints with confidence at or below this do not count in the loss (SPEC §1)")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 0.999));
   app.add_option("--views", a.cfg.views, "mv stage: cameras per clip")
       ->capture_default_str()
       ->check(CLI::Range(2, 16));
-  app.add_option("--min-frames", a.cfg.min_frames, "shortest crop at 30 fps")->capture_default_str();
-  app.add_option("--max-frames", a.cfg.max_frames, "longest crop at 30 fps")->capture_default_str();
+  app.add_option("--min-frames", a.cfg.min_frames, "shortest crop at 30 fps")
+      ->capture_default_str()
+      ->check(CLI::Range(int64_t{2}, int64_t{100000}));
+  app.add_option("--max-frames", a.cfg.max_frames, "longest crop at 30 fps")
+      ->capture_default_str()
+      ->check(CLI::Range(int64_t{2}, int64_t{100000}));
   app.add_option("--dropout", a.cfg.dropout, "dropout of the denoiser and text encoder")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 0.99));
   app.add_option(
       "--word-vectors", a.cfg.word_vectors,
       "fixed word vectors under a learned projection instead of the learned token encoder: a GloVe "
@@ -129,7 +301,7 @@ int run(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--save-every", a.save_every, "checkpoint, log and plot every N steps")
       ->capture_default_str()
-      ->check(CLI::Range(1, 100000000));
+      ->check(CLI::Range(int64_t{1}, int64_t{100000000}));
   app.add_flag("--keep", a.keep, "also keep checkpoint_STEP.safetensors at every save");
   app.add_option("--threads", a.threads, "OpenMP threads (default: M23_THREADS or the cores)")
       ->check(CLI::Range(1, 1024));
@@ -139,42 +311,11 @@ int run(int argc, char** argv) {
     return app.exit(e);
   }
   if (a.threads > 0) set_num_threads(a.threads);
-
-  const auto clips = geometry::datasets::read_clips3d(a.data, a.split);
-  M23_CHECK(!clips.empty(), "m23-train: {}: the '{}' split has no clips", a.data, a.split);
-  std::unique_ptr<pipeline::Trainer> t;
-  if (!a.resume.empty()) {
-    t = pipeline::Trainer::resume(a.resume, clips);
-  } else {
-    t = std::make_unique<pipeline::Trainer>(a.cfg, clips, a.init);
-  }
-  fs::create_directories(a.out);
-  std::vector<LogRow> rows =
-      a.resume.empty() ? std::vector<LogRow>{} : read_log(fs::path(a.out) / "log.csv", t->steps_done());
-  const auto& c = t->config();
-  std::fprintf(stderr,
-               "m23-train: %zu clips from %s (%s), stage %s, %s, %lld trainable parameters, batch %lld, step "
-               "%lld -> %lld\n",
-               clips.size(), a.data.c_str(), a.split.c_str(), c.stage.c_str(),
-               t->model().config().str().c_str(),
-               static_cast<long long>(t->model().num_parameters(true) + t->text().num_parameters(true)),
-               static_cast<long long>(c.batch), static_cast<long long>(t->steps_done()),
-               static_cast<long long>(a.steps));
-  apps::Progress progress("train", a.steps, t->steps_done());
-  const auto t0 = std::chrono::steady_clock::now();
-  const double before = rows.empty() ? 0.0 : rows.back().seconds;
-  double smooth = NAN;
-  while (t->steps_done() < a.steps) {
-    const pipeline::StepStats s = t->step();
-    const double secs = before + std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    rows.push_back({t->steps_done(), s.loss, s.grad_norm, secs});
-    smooth = std::isnan(smooth) ? s.loss : 0.98 * smooth + 0.02 * s.loss;
-    progress.update(t->steps_done(), fmt::format("loss {:.4f} (avg {:.4f})", s.loss, smooth));
-    if (t->steps_done() % a.save_every == 0 || t->steps_done() == a.steps) save_all(*t, a, rows);
-  }
-  if (rows.empty() || rows.back().step != t->steps_done()) save_all(*t, a, rows);
-  std::fprintf(stderr, "m23-train: %s/checkpoint.safetensors at step %lld\n", a.out.c_str(),
-               static_cast<long long>(t->steps_done()));
+  M23_CHECK(a.cfg.max_frames >= a.cfg.min_frames, "--max-frames {} is below --min-frames {}",
+            a.cfg.max_frames, a.cfg.min_frames);
+  if (a.stage == "all" && !app.count("--lr")) a.cfg.lr = kLr;
+  const fs::path ckpt = a.stage == "all" ? run_all(app, a) : run_one(app, a);
+  std::printf("%s\n", ckpt.string().c_str());
   return 0;
 }
 

@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include <cmath>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -18,6 +19,9 @@ using json = nlohmann::json;
 namespace ds = geometry::datasets;
 
 constexpr const char* kFormat = "m23-trainer-1";
+// The video stream's seed is the run's plus this, so that its crops are not drawn with the same
+// Philox words as the 3D stream's.
+constexpr uint64_t kVideoSeedOffset = 0x2d;
 
 template <class T>
 T get(const json& j, const char* key, const std::string& where) {
@@ -62,6 +66,46 @@ Meta read_meta(const std::filesystem::path& path) {
   return m;
 }
 
+// The names and lengths of the clips, hashed (FNV-1a 64, hex).
+std::string data_fingerprint(const TrainData& d) {
+  uint64_t h = 0xcbf29ce484222325ULL;
+  auto add = [&](const std::string& s) {
+    for (char c : s) h = (h ^ static_cast<uint8_t>(c)) * 0x100000001b3ULL;
+    h = (h ^ 0xffu) * 0x100000001b3ULL;  // a separator no name has
+  };
+  add("3d");
+  for (const ds::Clip3D& c : d.clips3d) add(fmt::format("{}:{}", c.name, c.joints.frames));
+  add("2d");
+  for (const ds::Clip2D& c : d.clips2d)
+    add(fmt::format("{}:{}", c.name, c.keypoints.xy.defined() ? c.keypoints.xy.size(0) : 0));
+  return fmt::format("{:016x}", h);
+}
+
+Tensor pad_frames(const Tensor& x, int64_t F) {
+  if (x.size(3) == F) return x;
+  return concat({x, Tensor::zeros({x.size(0), x.size(1), x.size(2), F - x.size(3)})}, 3);
+}
+
+// A 3D batch and a video batch as one (3D samples first), padded to the longer. The result has no
+// cameras: only the multi-view stage's world noise needs them, and that stage has no video data.
+ViewBatch concat_views(const ViewBatch& a, const ViewBatch& b) {
+  M23_CHECK(a.x0.size(1) == b.x0.size(1), "trainer: mixing batches of {} and {} views", a.x0.size(1),
+            b.x0.size(1));
+  const int64_t F = std::max(a.x0.size(3), b.x0.size(3));
+  ViewBatch out;
+  out.x0 = concat({pad_frames(a.x0, F), pad_frames(b.x0, F)}, 0);
+  out.frame_mask = concat({pad_frames(a.frame_mask, F), pad_frames(b.frame_mask, F)}, 0);
+  out.loss_mask = concat({pad_frames(a.loss_mask, F), pad_frames(b.loss_mask, F)}, 0);
+  out.cam = concat({a.cam, b.cam}, 0);
+  for (const ViewBatch* v : {&a, &b}) {
+    out.box_sizes.insert(out.box_sizes.end(), v->box_sizes.begin(), v->box_sizes.end());
+    out.lengths.insert(out.lengths.end(), v->lengths.begin(), v->lengths.end());
+    out.captions.insert(out.captions.end(), v->captions.begin(), v->captions.end());
+  }
+  out.projection = a.projection;
+  return out;
+}
+
 ds::BatchOptions batch_options(const TrainerConfig& c) {
   ds::BatchOptions o;
   o.batch_size = c.batch;
@@ -81,6 +125,9 @@ void check_config(const TrainerConfig& c) {
                 c.dropout < 1,
             "trainer: lr {} weight decay {} EMA decay {} dropout {} are not valid", c.lr, c.weight_decay,
             c.ema_decay, c.dropout);
+  M23_CHECK(c.video_fraction >= 0 && c.video_fraction <= 1 && c.min_confidence >= 0 && c.min_confidence < 1,
+            "trainer: video fraction {} must be in [0, 1] and the minimum confidence {} in [0, 1)",
+            c.video_fraction, c.min_confidence);
   (void)nn::DenoiserConfig::preset(c.model, false);  // names the known presets
 }
 
@@ -100,7 +147,16 @@ std::string TrainerConfig::to_json() const {
               {"seed", seed},
               {"stats_batches", stats_batches},
               {"word_vectors", word_vectors},
-              {"max_words", max_words}}
+              {"max_words", max_words},
+              {"video_fraction", video_fraction},
+              {"min_confidence", min_confidence},
+              {"data", data},
+              {"data2d", data2d},
+              {"split", split},
+              {"init", init},
+              {"clips3d", clips3d},
+              {"clips2d", clips2d},
+              {"data_id", data_id}}
       .dump();
 }
 
@@ -122,6 +178,16 @@ TrainerConfig TrainerConfig::from_json(const std::string& text) {
   c.stats_batches = get<int64_t>(j, "stats_batches", w);
   c.word_vectors = j.value("word_vectors", std::string());
   c.max_words = j.value("max_words", int64_t{0});
+  // Absent from the checkpoints of the trainer before video data: 3D data only.
+  c.video_fraction = j.value("video_fraction", 0.0);
+  c.min_confidence = j.value("min_confidence", kMinConfidence);
+  c.data = j.value("data", std::string());
+  c.data2d = j.value("data2d", std::string());
+  c.split = j.value("split", std::string("train"));
+  c.init = j.value("init", std::string());
+  c.clips3d = j.value("clips3d", int64_t{0});
+  c.clips2d = j.value("clips2d", int64_t{0});
+  c.data_id = j.value("data_id", std::string());
   check_config(c);
   return c;
 }
@@ -148,7 +214,11 @@ nn::TextEncoderConfig text_config_for(const nn::DenoiserConfig& model, float dro
   return t;
 }
 
-Trainer::Trainer(const TrainerConfig& config, const std::vector<ds::Clip3D>& clips, text::Vocabulary vocab,
+TrainerConfig read_trainer_config(const std::filesystem::path& checkpoint) {
+  return read_meta(checkpoint).cfg;
+}
+
+Trainer::Trainer(const TrainerConfig& config, const TrainData& data, text::Vocabulary vocab,
                  ChannelStats stats)
     : cfg_(config),
       vocab_(std::move(vocab)),
@@ -158,9 +228,50 @@ Trainer::Trainer(const TrainerConfig& config, const std::vector<ds::Clip3D>& cli
       gen_(config.seed + 1),
       dropout_gen_(std::make_shared<Generator>(config.seed + 2)) {
   check_config(cfg_);
-  batcher_ = std::make_unique<ds::Batcher3D>(clips, batch_options(cfg_));
-  M23_CHECK(batcher_->clips() > 0, "trainer: no clip is at least {} frames long at 30 fps ({} dropped)",
-            cfg_.min_frames, batcher_->dropped_short());
+  const bool has3 = !data.clips3d.empty(), has2 = !data.clips2d.empty();
+  M23_CHECK(has3 || has2, "trainer: no training clips (3D clips, 2D video clips or both)");
+  M23_CHECK(cfg_.stage == "2d" || !has2,
+            "trainer: the mv stage trains on 3D clips only (video keypoints have no cameras for its views)");
+  const std::string id = data_fingerprint(data);
+  M23_CHECK(cfg_.data_id.empty() || cfg_.data_id == id,
+            "trainer: these clips ({} 3D, {} 2D) are not the ones the run was trained on ({} 3D, {} 2D; "
+            "fingerprint {} vs {}): it would not continue bit for bit",
+            data.clips3d.size(), data.clips2d.size(), cfg_.clips3d, cfg_.clips2d, id, cfg_.data_id);
+  cfg_.data_id = id;
+  cfg_.clips3d = static_cast<int64_t>(data.clips3d.size());
+  cfg_.clips2d = static_cast<int64_t>(data.clips2d.size());
+  if (!has2) cfg_.video_fraction = 0;
+  if (!has3) cfg_.video_fraction = 1;
+  const int64_t n2 = std::llround(cfg_.video_fraction * static_cast<double>(cfg_.batch)),
+                n3 = cfg_.batch - n2;
+  M23_CHECK((n3 >= 1 || !has3) && (n2 >= 1 || !has2),
+            "trainer: a batch of {} with video fraction {} has {} 3D and {} video samples; with both kinds "
+            "of data each needs at least one",
+            cfg_.batch, cfg_.video_fraction, n3, n2);
+  ds::BatchOptions o = batch_options(cfg_);
+  if (has3) {
+    o.batch_size = n3;
+    batcher3d_ = std::make_unique<ds::Batcher3D>(data.clips3d, o);
+    M23_CHECK(batcher3d_->clips() > 0,
+              "trainer: no 3D clip is at least {} frames long at 30 fps ({} dropped)", cfg_.min_frames,
+              batcher3d_->dropped_short());
+  }
+  if (has2) {
+    o.batch_size = n2;
+    o.seed = cfg_.seed + kVideoSeedOffset;
+    batcher2d_ = std::make_unique<ds::Batcher2D>(data.clips2d, o);
+    M23_CHECK(batcher2d_->clips() > 0,
+              "trainer: no 2D video clip is at least {} frames long at 30 fps ({} dropped)", cfg_.min_frames,
+              batcher2d_->dropped_short());
+  }
+}
+
+ViewBatch Trainer::batch_views(int64_t index, Generator& gen) const {
+  const int V = cfg_.stage == "mv" ? cfg_.views : 1;
+  if (!batcher2d_) return views_from_3d(batcher3d_->batch(index), V, gen);
+  ViewBatch video = views_from_2d(batcher2d_->batch(index), cfg_.min_confidence);
+  if (!batcher3d_) return video;
+  return concat_views(views_from_3d(batcher3d_->batch(index), V, gen), video);
 }
 
 Trainer::~Trainer() = default;
@@ -184,12 +295,22 @@ std::unique_ptr<nn::Module> Trainer::state_module() const {
 
 Trainer::Trainer(const TrainerConfig& config, const std::vector<ds::Clip3D>& clips,
                  const std::filesystem::path& init)
-    : Trainer(config, clips, text::Vocabulary(), ChannelStats()) {
-  if (cfg_.stage == "mv") {
-    M23_CHECK(!init.empty(), "trainer: the mv stage starts from a 2D checkpoint (--init)");
+    : Trainer(config, TrainData{clips, {}}, init) {}
+
+Trainer::Trainer(const TrainerConfig& config, TrainData data, const std::filesystem::path& init)
+    : Trainer(config, data, text::Vocabulary(), ChannelStats()) {
+  M23_CHECK(cfg_.stage != "mv" || !init.empty(),
+            "trainer: the mv stage starts from a 2D checkpoint (--init)");
+  if (!init.empty()) {
     Meta m = read_meta(init);
+    M23_CHECK(m.cfg.stage == "2d", "trainer: --init {} is a {} checkpoint; the {} stage starts from a 2d one",
+              init.string(), m.cfg.stage, cfg_.stage);
     M23_CHECK(m.cfg.model == cfg_.model, "trainer: {} is a '{}' model, this run is '{}'", init.string(),
               m.cfg.model, cfg_.model);
+    // The text encoder is the checkpoint's, so are its word vectors.
+    cfg_.word_vectors = m.cfg.word_vectors;
+    cfg_.max_words = m.cfg.max_words;
+    cfg_.init = std::filesystem::absolute(init).lexically_normal().string();
     vocab_ = std::move(m.vocab);
     stats_ = std::move(m.stats);
     build();
@@ -197,33 +318,60 @@ Trainer::Trainer(const TrainerConfig& config, const std::vector<ds::Clip3D>& cli
     nn::PartialLoadOptions po;
     po.ignore_unexpected = false;
     const nn::PartialLoadReport r = nn::load_checkpoint_partial(init, *state, po);
+    const bool mv = cfg_.stage == "mv";
     for (const std::string& k : r.missing)
-      M23_CHECK(k.find(".mv_") != std::string::npos || k.rfind("embed_cam.", 0) == 0 ||
-                    k.rfind("root_process.", 0) == 0,
+      M23_CHECK(mv && (k.find(".mv_") != std::string::npos || k.rfind("embed_cam.", 0) == 0 ||
+                       k.rfind("root_process.", 0) == 0),
                 "trainer: {} lacks '{}', which the 2D model has", init.string(), k);
-    model_->freeze_base();
-    text_->set_trainable(false);
+    if (mv) {
+      model_->freeze_base();
+      text_->set_trainable(false);
+    }
   } else {
-    M23_CHECK(init.empty(), "trainer: --init is for the mv stage");
     std::vector<std::string> captions;
-    for (const ds::Clip3D& c : clips)
+    for (const ds::Clip3D& c : data.clips3d)
+      for (const ds::Caption& cap : c.captions) captions.push_back(cap.text);
+    for (const ds::Clip2D& c : data.clips2d)
       for (const ds::Caption& cap : c.captions) captions.push_back(cap.text);
     vocab_ = text::Vocabulary::build(captions);
-    // Channel statistics from the first batches, seen through their own cameras.
+    // Channel statistics from the first batches as the run sees them (3D clips through their own
+    // cameras, video keypoints with their confidence mask).
     Generator g(cfg_.seed + 3);
-    std::vector<Tensor> xs, masks;
+    std::vector<Tensor> xs, masks, frames;
     for (int64_t i = 0; i < cfg_.stats_batches; ++i) {
-      const ViewBatch vb = views_from_3d(batcher_->batch(i), 1, g);
+      const ViewBatch vb = batch_views(i, g);
       xs.push_back(vb.x0);
       masks.push_back(vb.loss_mask);
+      frames.push_back(vb.frame_mask);
     }
     int64_t F = 0;
     for (const Tensor& x : xs) F = std::max(F, x.size(3));
-    for (Tensor& x : xs)
-      x = x.size(3) == F ? x : concat({x, Tensor::zeros({x.size(0), 1, kChannels, F - x.size(3)})}, 3);
-    for (Tensor& m : masks)
-      m = m.size(3) == F ? m : concat({m, Tensor::zeros({m.size(0), 1, kChannels, F - m.size(3)})}, 3);
-    stats_ = ChannelStats::estimate(concat(xs, 0), concat(masks, 0));
+    for (size_t i = 0; i < xs.size(); ++i) {
+      xs[i] = pad_frames(xs[i], F);
+      masks[i] = pad_frames(masks[i], F);
+      frames[i] = pad_frames(frames[i], F);
+    }
+    Tensor mask = concat(masks, 0).contiguous().clone();
+    const Tensor fm = concat(frames, 0).contiguous();
+    // A channel no sample has (a joint the video joint set lacks, with 2D data only) is estimated
+    // over the valid frames (where it holds the root's 0) and then set to mean 0, std 1.
+    const int64_t N = mask.size(0) * mask.size(1);
+    std::vector<int> absent;
+    for (int ch = 0; ch < kChannels; ++ch) {
+      int64_t n = 0;
+      for (int64_t r = 0; r < N; ++r)
+        for (int64_t f = 0; f < F; ++f) n += mask.data()[(r * kChannels + ch) * F + f] != 0;
+      if (n >= 2) continue;
+      absent.push_back(ch);
+      for (int64_t r = 0; r < N; ++r)
+        for (int64_t f = 0; f < F; ++f)
+          mask.data()[(r * kChannels + ch) * F + f] = fm.data()[(r / mask.size(1)) * F + f];
+    }
+    stats_ = ChannelStats::estimate(concat(xs, 0), mask);
+    for (int ch : absent) {
+      stats_.mean.data()[ch] = 0.f;
+      stats_.std.data()[ch] = 1.f;
+    }
     build();
   }
   optim_ = std::make_unique<nn::AdamW>(trainable_parameters(*model_, *text_),
@@ -233,8 +381,12 @@ Trainer::Trainer(const TrainerConfig& config, const std::vector<ds::Clip3D>& cli
 
 std::unique_ptr<Trainer> Trainer::resume(const std::filesystem::path& checkpoint,
                                          const std::vector<ds::Clip3D>& clips) {
+  return resume(checkpoint, TrainData{clips, {}});
+}
+
+std::unique_ptr<Trainer> Trainer::resume(const std::filesystem::path& checkpoint, TrainData data) {
   Meta m = read_meta(checkpoint);
-  std::unique_ptr<Trainer> t(new Trainer(m.cfg, clips, std::move(m.vocab), std::move(m.stats)));
+  std::unique_ptr<Trainer> t(new Trainer(m.cfg, data, std::move(m.vocab), std::move(m.stats)));
   t->build();
   if (t->cfg_.stage == "mv") {
     t->model_->freeze_base();
@@ -255,8 +407,7 @@ std::unique_ptr<Trainer> Trainer::resume(const std::filesystem::path& checkpoint
 }
 
 StepStats Trainer::step() {
-  const ds::Batch3D b = batcher_->batch(step_);
-  const ViewBatch vb = views_from_3d(b, cfg_.stage == "mv" ? cfg_.views : 1, gen_);
+  const ViewBatch vb = batch_views(step_, gen_);
   TrainContext ctx{*model_, *text_, schedule_, stats_, *optim_, gen_};
   const StepStats s = train_step(ctx, vb);
   // The EMA's warm-up: an average over about the last (step / 10) steps early in a run, so that a

@@ -1,10 +1,21 @@
 #pragma once
 // The Motion-2-to-3 trainer (SPEC §6) without its command line: a denoiser and its learned text
-// encoder trained on 3D clips seen through virtual cameras — stage "2d" (one random pretraining
-// camera per clip, MDM2D) or "mv" (V root-following cameras, MDM2DMV with the base frozen,
-// initialised from a 2D checkpoint). Batch k of the run is batch k of the data stream (a pure
-// function of the seed), and every random draw of a step comes from one generator that the
-// checkpoint stores, so a resumed run continues bit for bit.
+// encoder trained on 3D clips seen through virtual cameras and/or 2D video keypoints — stage "2d"
+// (MDM2D: 3D clips through one random pretraining camera each, video clips as one view with the
+// confidence mask; from scratch, or fine-tuned from a 2D checkpoint: the SPEC's video stage) or
+// "mv" (3D clips through V root-following cameras, MDM2DMV with the base frozen, initialised from a
+// 2D checkpoint). Batch k of the run is batch k of each data stream (a pure function of the seed),
+// and every random draw of a step comes from one generator that the checkpoint stores, so a
+// resumed run continues bit for bit.
+//
+// 3D and video data in one 2d run: every batch holds round(video_fraction * batch) video samples
+// after batch - that many 3D samples (both at least 1). A fixed mixture in every batch rather than
+// alternating steps: each step's gradient and logged loss then come from the same mixture (the
+// loss curve stays comparable step to step, one bad source cannot hide in every other step), both
+// sources advance at a known rate (video_fraction * batch samples per step), and each source's
+// stream stays a pure function of (seed, step), so resuming is exact. The SPEC's recipe itself is
+// sequential (2d on 3D, then 2d on video with lr 1e-5 from that checkpoint, then mv): two runs,
+// or m23-train --stage all.
 //
 // Checkpoint (nn/checkpoint.h, one safetensors file): the denoiser under its published names, the
 // text encoder under "text.", the AdamW and EMA state, the generator, and in the metadata the
@@ -42,23 +53,54 @@ struct TrainerConfig {
   // read again from this path when the checkpoint is loaded.
   std::string word_vectors;
   int64_t max_words = 0;  // of the word vectors (0 = all)
+  // Video data: the share of each batch from the 2D clips when both sources are given; the trainer
+  // sets it to 0 (3D data only) or 1 (2D data only) otherwise.
+  double video_fraction = 0.5;
+  double min_confidence = kMinConfidence;  // video joints at or below do not count (SPEC §1)
+  // Recorded in the checkpoint for the record and for resuming (m23-train reads these directories
+  // again when --resume is given without data): the data directories, the split, the checkpoint
+  // the run started from.
+  std::string data, data2d, split = "train", init;
+  // Set by the trainer from the clips it is given: their counts and a fingerprint of their names
+  // and lengths; resuming on other data is an error (the run would not continue bit for bit).
+  int64_t clips3d = 0, clips2d = 0;
+  std::string data_id;
 
   std::string to_json() const;
   static TrainerConfig from_json(const std::string& text);  // errors name the key
 };
 
+// The clips of a run (each the train split of its dataset): 3D clips seen through virtual cameras,
+// 2D video clips (one joint set; the 2d stage only).
+struct TrainData {
+  std::vector<geometry::datasets::Clip3D> clips3d;
+  std::vector<geometry::datasets::Clip2D> clips2d;
+};
+
+// The trainer config recorded in a trainer checkpoint (errors name the file).
+TrainerConfig read_trainer_config(const std::filesystem::path& checkpoint);
+
 class Trainer {
  public:
-  // A fresh run on `clips` (the train split). For stage "mv", `init` is a 2D checkpoint whose
-  // denoiser base, text encoder, vocabulary and statistics are taken over (required).
+  // A fresh run. `init`: a 2D checkpoint whose denoiser, text encoder, vocabulary and statistics
+  // are taken over — required for stage "mv" (its base, frozen), optional for "2d" (a fine-tune,
+  // e.g. on video keypoints; the statistics stay the checkpoint's). From scratch the vocabulary
+  // comes from all captions and the statistics from the first stats_batches batches (3D, video or
+  // mixed as the run's batches; a channel no clip has — a joint the 2D joint set lacks — gets
+  // mean 0, std 1).
+  Trainer(const TrainerConfig& config, TrainData data, const std::filesystem::path& init = {});
   Trainer(const TrainerConfig& config, const std::vector<geometry::datasets::Clip3D>& clips,
           const std::filesystem::path& init = {});
   // Continues the run saved in `checkpoint` on the same clips.
+  static std::unique_ptr<Trainer> resume(const std::filesystem::path& checkpoint, TrainData data);
   static std::unique_ptr<Trainer> resume(const std::filesystem::path& checkpoint,
                                          const std::vector<geometry::datasets::Clip3D>& clips);
   ~Trainer();
 
   StepStats step();  // one optimisation step on the next batch
+  // The views of batch `index` (3D, video, or both concatenated: 3D samples first), drawing the
+  // 3D clips' cameras from `gen`.
+  ViewBatch batch_views(int64_t index, Generator& gen) const;
   int64_t steps_done() const { return step_; }
   void save(const std::filesystem::path& path) const;  // atomic
 
@@ -70,8 +112,7 @@ class Trainer {
   const nn::EMA& ema() const { return *ema_; }
 
  private:
-  Trainer(const TrainerConfig& config, const std::vector<geometry::datasets::Clip3D>& clips,
-          text::Vocabulary vocab, ChannelStats stats);
+  Trainer(const TrainerConfig& config, const TrainData& data, text::Vocabulary vocab, ChannelStats stats);
   void build();
   std::unique_ptr<nn::Module> state_module() const;  // denoiser children + "text"
 
@@ -85,7 +126,8 @@ class Trainer {
   std::shared_ptr<nn::TextEncoder> text_;
   std::unique_ptr<nn::AdamW> optim_;
   std::unique_ptr<nn::EMA> ema_;
-  std::unique_ptr<geometry::datasets::Batcher3D> batcher_;
+  std::unique_ptr<geometry::datasets::Batcher3D> batcher3d_;
+  std::unique_ptr<geometry::datasets::Batcher2D> batcher2d_;
   int64_t step_ = 0;
 };
 

@@ -30,7 +30,7 @@ m23_add_test(test_geometry_core test_geometry_skeleton.cpp test_geometry_humanml
 m23_add_test(test_geometry_cameras test_geometry_camera.cpp test_geometry_triangulation.cpp test_geometry_camera_files.cpp)
 m23_add_test(test_diffusion test_diffusion.cpp)
 m23_add_test(test_denoiser test_denoiser.cpp)
-m23_add_test(test_pipeline test_pipeline.cpp test_train_step.cpp test_sample.cpp test_trainer.cpp)
+m23_add_test(test_pipeline test_pipeline.cpp test_train_step.cpp test_sample.cpp test_trainer.cpp test_pipeline_train2d.cpp)
 # The command-line tools as people run them (only when they are built; the asan preset leaves them out).
 if(TARGET m23-data)
   m23_add_test(test_cli_data test_cli_data.cpp)

@@ -1,0 +1,124 @@
+#include "apps/train/run.h"
+
+#include <fmt/format.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <vector>
+
+#include "apps/progress.h"
+#include "apps/train/loss_plot.h"
+#include "geometry/datasets/layout.h"
+#include "tensor/error.h"
+
+namespace m23::apps {
+namespace {
+
+namespace fs = std::filesystem;
+namespace ds = geometry::datasets;
+
+struct LogRow {
+  int64_t step;
+  double loss, grad_norm, seconds;
+};
+
+// The rows of an existing log up to `step` (a resumed run continues it).
+std::vector<LogRow> read_log(const fs::path& path, int64_t step) {
+  std::vector<LogRow> rows;
+  std::ifstream f(path);
+  std::string line;
+  std::getline(f, line);  // header
+  while (std::getline(f, line)) {
+    LogRow r{};
+    if (std::sscanf(line.c_str(), "%ld,%lf,%lf,%lf", &r.step, &r.loss, &r.grad_norm, &r.seconds) == 4 &&
+        r.step <= step)
+      rows.push_back(r);
+  }
+  return rows;
+}
+
+void write_log(const fs::path& path, const std::vector<LogRow>& rows) {
+  const fs::path tmp = fs::path(path.string() + ".tmp");
+  {
+    std::ofstream f(tmp);
+    f << "step,loss,grad_norm,seconds\n";
+    for (const LogRow& r : rows)
+      f << fmt::format("{},{:.6g},{:.6g},{:.3f}\n", r.step, r.loss, r.grad_norm, r.seconds);
+    M23_CHECK(f.good(), "m23-train: could not write {}", tmp.string());
+  }
+  fs::rename(tmp, path);
+}
+
+void save_all(const pipeline::Trainer& t, const RunOptions& o, const std::vector<LogRow>& rows) {
+  t.save(o.out / "checkpoint.safetensors");
+  if (o.keep) t.save(o.out / fmt::format("checkpoint_{:07d}.safetensors", t.steps_done()));
+  write_log(o.out / "log.csv", rows);
+  std::vector<int64_t> steps;
+  std::vector<double> losses;
+  for (const LogRow& r : rows) steps.push_back(r.step), losses.push_back(r.loss);
+  if (!rows.empty()) write_loss_plot(o.out / "loss.png", steps, losses);
+}
+
+void check_dir(const std::string& dir, const char* flag) {
+  M23_CHECK(fs::is_directory(dir), "{} {}: no such directory", flag, dir);
+}
+
+}  // namespace
+
+pipeline::TrainData read_train_data(const std::string& data, const std::string& data2d,
+                                    const std::string& split) {
+  pipeline::TrainData d;
+  if (!data.empty()) {
+    check_dir(data, "--data");
+    M23_CHECK(
+        fs::is_directory(fs::path(data) / "new_joints") || !fs::is_regular_file(fs::path(data) / "meta.json"),
+        "--data {}: a 2D keypoint dataset (meta.json, keypoints2d/); give it as --data2d", data);
+    d.clips3d = ds::read_clips3d(data, split);
+    M23_CHECK(!d.clips3d.empty(), "--data {}: the '{}' split has no clips", data, split);
+  }
+  if (!data2d.empty()) {
+    check_dir(data2d, "--data2d");
+    M23_CHECK(fs::is_regular_file(fs::path(data2d) / "meta.json") ||
+                  !fs::is_directory(fs::path(data2d) / "new_joints"),
+              "--data2d {}: a 3D dataset (HumanML3D layout, new_joints/); give it as --data", data2d);
+    d.clips2d = ds::read_clips2d(data2d, split);
+    M23_CHECK(!d.clips2d.empty(), "--data2d {}: the '{}' split has no clips", data2d, split);
+  }
+  return d;
+}
+
+fs::path run_training(pipeline::Trainer& t, const RunOptions& o) {
+  fs::create_directories(o.out);
+  std::vector<LogRow> rows = o.resumed ? read_log(o.out / "log.csv", t.steps_done()) : std::vector<LogRow>{};
+  const auto& c = t.config();
+  std::fprintf(stderr,
+               "m23-train: %s: %lld 3D clips%s%s, %lld video clips%s%s (%s), stage %s, %s, %lld trainable "
+               "parameters, batch %lld, lr %g, step %lld -> %lld\n",
+               o.out.string().c_str(), static_cast<long long>(c.clips3d), c.data.empty() ? "" : " from ",
+               c.data.c_str(), static_cast<long long>(c.clips2d), c.data2d.empty() ? "" : " from ",
+               c.data2d.c_str(), c.split.c_str(), c.stage.c_str(), t.model().config().str().c_str(),
+               static_cast<long long>(t.model().num_parameters(true) + t.text().num_parameters(true)),
+               static_cast<long long>(c.batch), c.lr, static_cast<long long>(t.steps_done()),
+               static_cast<long long>(o.steps));
+  Progress progress(o.label, o.steps, t.steps_done());
+  const auto t0 = std::chrono::steady_clock::now();
+  const double before = rows.empty() ? 0.0 : rows.back().seconds;
+  double smooth = NAN;
+  while (t.steps_done() < o.steps) {
+    const pipeline::StepStats s = t.step();
+    const double secs = before + std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    rows.push_back({t.steps_done(), s.loss, s.grad_norm, secs});
+    smooth = std::isnan(smooth) ? s.loss : 0.98 * smooth + 0.02 * s.loss;
+    progress.update(t.steps_done(), fmt::format("loss {:.4f} (avg {:.4f})", s.loss, smooth));
+    if (t.steps_done() % o.save_every == 0 || t.steps_done() == o.steps) save_all(t, o, rows);
+  }
+  const fs::path ckpt = o.out / "checkpoint.safetensors";
+  if (!fs::is_regular_file(ckpt) || rows.empty() || rows.back().step != t.steps_done()) save_all(t, o, rows);
+  std::fprintf(stderr, "m23-train: %s at step %lld\n", ckpt.string().c_str(),
+               static_cast<long long>(t.steps_done()));
+  return ckpt;
+}
+
+}  // namespace m23::apps
