@@ -12,6 +12,8 @@
 
 #include "geometry/datasets/layout.h"
 #include "geometry/datasets/procedural.h"
+#include "geometry/datasets/synth2d.h"
+#include "pipeline/trainer.h"
 #include "tensor/io_npy.h"
 #include "tensor/io_safetensors.h"
 #include "tests/pipeline_test_util.h"
@@ -48,6 +50,25 @@ void write_data(const fs::path& dir) {
   ds::Splits s;
   for (const auto& c : clips) s.train.push_back(c.name);
   ds::write_dataset3d(dir, clips, s);
+}
+
+// The same kind of clips filmed by synth2d's hand-held camera (SMPL-22 keypoints with detector
+// errors and confidences): a small 2D-layout dataset.
+void write_data2d(const fs::path& dir) {
+  ds::ProceduralOptions o;
+  o.clips = 5;
+  o.seed = 9;
+  o.min_seconds = 2;
+  o.max_seconds = 3;
+  ds::Synth2DOptions so;
+  so.seed = 1;
+  std::vector<ds::Clip2D> clips;
+  ds::Splits s;
+  for (const auto& c : ds::generate_procedural(o)) {
+    clips.push_back(ds::synth2d_view(c, 0, so).clip);
+    s.train.push_back(c.name);
+  }
+  ds::write_dataset2d(dir, clips, s);
 }
 
 std::string common(const fs::path& data) {
@@ -145,4 +166,252 @@ TEST_CASE("m23-train: bad input") {
               &err) == 1);
   CHECK(err.find("--init") != std::string::npos);
   CHECK(train(dir, "--help") == 0);
+}
+
+namespace {
+
+std::string common2d(const fs::path& data2d) {
+  return fmt::format("--data2d '{}' --batch 3 --min-frames 30 --max-frames 48 --seed 3 --save-every 2",
+                     data2d.string());
+}
+
+void check_same_tensors(const fs::path& a_path, const fs::path& b_path) {
+  const auto a = m23::read_safetensors(a_path);
+  const auto b = m23::read_safetensors(b_path);
+  REQUIRE(a.tensors.size() == b.tensors.size());
+  for (size_t i = 0; i < a.tensors.size(); ++i) {
+    INFO(a.tensors[i].first);
+    CHECK(a.tensors[i].first == b.tensors[i].first);
+    CHECK(a.tensors[i].second.bytes == b.tensors[i].second.bytes);
+  }
+  CHECK(a.metadata.at("step") == b.metadata.at("step"));
+}
+
+}  // namespace
+
+TEST_CASE("m23-train: stage 2d on video keypoints and on both; fine-tune from --init; resumed bit for bit") {
+  TempDir dir;
+  write_data(dir / "data");
+  write_data2d(dir / "video");
+  std::string err;
+  // Video only, straight and stopped + resumed (the data directory read again from the checkpoint).
+  REQUIRE(train(dir, common2d(dir / "video") + fmt::format(" --steps 4 -o '{}'", (dir / "v1").string()),
+                &err) == 0);
+  INFO("stderr: ", err);
+  REQUIRE(train(dir, common2d(dir / "video") + fmt::format(" --steps 2 -o '{}'", (dir / "v2").string()),
+                &err) == 0);
+  REQUIRE(train(dir, fmt::format("--resume --steps 4 -o '{}'", (dir / "v2").string()), &err) == 0);
+  check_same_tensors(dir / "v1" / "checkpoint.safetensors", dir / "v2" / "checkpoint.safetensors");
+  CHECK(slurp(dir / "out.txt") == (dir / "v2" / "checkpoint.safetensors").string() + "\n");
+  const m23::pipeline::TrainerConfig vc =
+      m23::pipeline::read_trainer_config(dir / "v1" / "checkpoint.safetensors");
+  CHECK(vc.data2d == fs::absolute(dir / "video").lexically_normal().string());
+  CHECK(vc.data.empty());
+  CHECK(vc.clips2d == 5);
+  // Both sources in every batch.
+  REQUIRE(train(dir,
+                common(dir / "data") + fmt::format(" --data2d '{}' --video-fraction 0.34 --steps 2 -o '{}'",
+                                                   (dir / "video").string(), (dir / "mix").string()),
+                &err) == 0);
+  const m23::pipeline::TrainerConfig mc =
+      m23::pipeline::read_trainer_config(dir / "mix" / "checkpoint.safetensors");
+  CHECK(mc.clips3d == 6);
+  CHECK(mc.clips2d == 5);
+  CHECK(mc.video_fraction == doctest::Approx(0.34));
+  // The SPEC's recipe in steps: 2d on 3D, then 2d on video from it (lr 1e-5 by default).
+  REQUIRE(train(dir, common(dir / "data") + fmt::format(" --steps 2 -o '{}'", (dir / "pre").string())) == 0);
+  REQUIRE(train(dir,
+                common2d(dir / "video") + fmt::format(" --init '{}' --steps 2 -o '{}'",
+                                                      (dir / "pre" / "checkpoint.safetensors").string(),
+                                                      (dir / "ft").string()),
+                &err) == 0);
+  const m23::pipeline::TrainerConfig fc =
+      m23::pipeline::read_trainer_config(dir / "ft" / "checkpoint.safetensors");
+  CHECK(fc.lr == doctest::Approx(1e-5));
+  CHECK(fc.init == fs::absolute(dir / "pre" / "checkpoint.safetensors").lexically_normal().string());
+  const auto pre = m23::pipeline::load_trained(dir / "pre" / "checkpoint.safetensors");
+  const auto ft = m23::pipeline::load_trained(dir / "ft" / "checkpoint.safetensors");
+  CHECK(ft.stats.mean.to_vector() == pre.stats.mean.to_vector());
+  CHECK(ft.stats.std.to_vector() == pre.stats.std.to_vector());
+}
+
+TEST_CASE("m23-train --stage all: 2d, video, mv; the mv checkpoint samples; --resume skips or continues") {
+  TempDir dir;
+  write_data(dir / "data");
+  write_data2d(dir / "video");
+  const fs::path out = dir / "all";
+  auto all_args = [&](int steps_mv) {
+    return fmt::format(
+        "--data '{}' --data2d '{}' --stage all --batch 3 --min-frames 30 --max-frames 48 --seed 3 --views 3 "
+        "--steps-2d 3 --steps-video 2 --steps-mv {} -o '{}'",
+        (dir / "data").string(), (dir / "video").string(), steps_mv, out.string());
+  };
+  const std::string args = all_args(2);
+  std::string err;
+  REQUIRE(train(dir, args, &err) == 0);
+  INFO("stderr: ", err);
+  CHECK(slurp(dir / "out.txt") == (out / "mv" / "checkpoint.safetensors").string() + "\n");
+  const char* stages[] = {"2d", "video", "mv"};
+  const int64_t steps[] = {3, 2, 2};
+  for (int i = 0; i < 3; ++i) {
+    INFO(stages[i]);
+    const fs::path run = out / stages[i];
+    const m23::pipeline::TrainerConfig c = m23::pipeline::read_trainer_config(run / "checkpoint.safetensors");
+    CHECK(c.stage == (i == 2 ? "mv" : "2d"));
+    CHECK(m23::read_safetensors(run / "checkpoint.safetensors").metadata.at("step") ==
+          std::to_string(steps[i]));
+    const std::string log = slurp(run / "log.csv");
+    CHECK(std::count(log.begin(), log.end(), '\n') == steps[i] + 1);
+    CHECK(slurp(run / "loss.png").rfind("\x89PNG", 0) == 0);
+  }
+  const auto video = m23::pipeline::read_trainer_config(out / "video" / "checkpoint.safetensors");
+  CHECK(video.lr == doctest::Approx(1e-5));
+  CHECK(video.clips2d == 5);
+  CHECK(video.clips3d == 0);
+  CHECK(video.init == fs::absolute(out / "2d" / "checkpoint.safetensors").lexically_normal().string());
+  const auto mvc = m23::pipeline::read_trainer_config(out / "mv" / "checkpoint.safetensors");
+  CHECK(mvc.init == fs::absolute(out / "video" / "checkpoint.safetensors").lexically_normal().string());
+  CHECK(mvc.lr == doctest::Approx(1e-4));
+  // The mv checkpoint is a model to sample with.
+  const auto tm = m23::pipeline::load_trained(out / "mv" / "checkpoint.safetensors");
+  CHECK(tm.config.stage == "mv");
+  CHECK(tm.model->config().multiview);
+  CHECK(tm.step == 2);
+  const std::string cmd = fmt::format(
+      "'{}' --threads 2 --checkpoint '{}' --text 'a person walks forward' --frames 30 --views 3 --sampler "
+      "ddim "
+      "--steps 3 --seed 7 -o '{}' >'{}' 2>'{}'",
+      M23_SAMPLE_EXE, (out / "mv" / "checkpoint.safetensors").string(), (dir / "samples").string(),
+      (dir / "so.txt").string(), (dir / "se.txt").string());
+  const int status = std::system(cmd.c_str());
+  INFO("m23-sample: ", slurp(dir / "se.txt"));
+  REQUIRE(WEXITSTATUS(status) == 0);
+  const m23::Tensor j = m23::load_npy(dir / "samples" / "00_00_a_person_walks_forward.npy");
+  CHECK(j.shape() == m23::Shape{30, 22, 3});
+  // Re-running without --resume is refused; with it, complete stages are skipped (byte-identical),
+  // and a longer mv stage continues from its checkpoint.
+  const std::string before2d = slurp(out / "2d" / "checkpoint.safetensors");
+  const std::string beforemv = slurp(out / "mv" / "checkpoint.safetensors");
+  CHECK(train(dir, args, &err) == 1);
+  CHECK(err.find("--resume") != std::string::npos);
+  CHECK(slurp(out / "mv" / "checkpoint.safetensors") == beforemv);
+  REQUIRE(train(dir, args + " --resume", &err) == 0);
+  CHECK(err.find("skipped") != std::string::npos);
+  CHECK(slurp(out / "2d" / "checkpoint.safetensors") == before2d);
+  CHECK(slurp(out / "mv" / "checkpoint.safetensors") == beforemv);
+  REQUIRE(train(dir, all_args(3) + " --resume", &err) == 0);
+  CHECK(slurp(out / "2d" / "checkpoint.safetensors") == before2d);
+  CHECK(m23::read_safetensors(out / "mv" / "checkpoint.safetensors").metadata.at("step") == "3");
+  const std::string log = slurp(out / "mv" / "log.csv");
+  CHECK(std::count(log.begin(), log.end(), '\n') == 4);
+  // A partial stage (stopped at step 1 of 2) continues bit for bit.
+  const fs::path out2 = dir / "all2";
+  const std::string args2 = fmt::format(
+      "--data '{}' --stage all --batch 3 --min-frames 30 --max-frames 48 --seed 3 --views 3 --steps-2d 3 "
+      "--steps-mv 2 --save-every 1 -o '{}'",
+      (dir / "data").string(), out2.string());
+  REQUIRE(train(dir, args2, &err) == 0);
+  CHECK(!fs::exists(out2 / "video"));  // no video data: 2d -> mv
+  CHECK(m23::pipeline::read_trainer_config(out2 / "mv" / "checkpoint.safetensors").init ==
+        fs::absolute(out2 / "2d" / "checkpoint.safetensors").lexically_normal().string());
+  const fs::path out3 = dir / "all3";
+  fs::create_directories(out3 / "2d");
+  REQUIRE(train(dir, fmt::format("--data '{}' --batch 3 --min-frames 30 --max-frames 48 --seed 3 --steps 1 "
+                                 "--save-every 1 -o '{}'",
+                                 (dir / "data").string(), (out3 / "2d").string())) == 0);
+  REQUIRE(train(dir,
+                fmt::format("--data '{}' --stage all --batch 3 --min-frames 30 --max-frames 48 --seed 3 "
+                            "--views 3 --steps-2d 3 --steps-mv 2 --save-every 1 --resume -o '{}'",
+                            (dir / "data").string(), out3.string()),
+                &err) == 0);
+  check_same_tensors(out2 / "2d" / "checkpoint.safetensors", out3 / "2d" / "checkpoint.safetensors");
+  check_same_tensors(out2 / "mv" / "checkpoint.safetensors", out3 / "mv" / "checkpoint.safetensors");
+}
+
+TEST_CASE(
+    "m23-train: a bad config or bad data is one line, exit code non-zero, the run directory untouched") {
+  TempDir dir;
+  write_data(dir / "data");
+  write_data2d(dir / "video");
+  const fs::path run = dir / "run", ckpt = run / "checkpoint.safetensors";
+  REQUIRE(train(dir, common(dir / "data") + fmt::format(" --steps 2 -o '{}'", run.string())) == 0);
+  REQUIRE(train(dir, common(dir / "data") + fmt::format(" --stage mv --views 2 --init '{}' --steps 1 -o '{}'",
+                                                        ckpt.string(), (dir / "mvrun").string())) == 0);
+  const std::string kept = slurp(ckpt), kept_log = slurp(run / "log.csv");
+  // Bad data: NaN in a 3D clip and in a 2D clip, an empty split.
+  fs::copy(dir / "data", dir / "nan3d", fs::copy_options::recursive);
+  {
+    const std::string name = ds::read_split(dir / "data", "train").at(1);
+    m23::Tensor j = m23::load_npy(dir / "nan3d" / "new_joints" / (name + ".npy"));
+    j.data()[40] = NAN;
+    m23::save_npy(dir / "nan3d" / "new_joints" / (name + ".npy"), j);
+  }
+  fs::copy(dir / "video", dir / "nan2d", fs::copy_options::recursive);
+  {
+    const std::string name = ds::read_split(dir / "video", "train").at(0);
+    m23::Tensor k = m23::load_npy(dir / "nan2d" / "keypoints2d" / (name + ".npy"));
+    k.data()[7] = NAN;
+    m23::save_npy(dir / "nan2d" / "keypoints2d" / (name + ".npy"), k);
+  }
+  std::ofstream(dir / "data" / "empty.txt") << "\n";
+  std::ofstream(dir / "video" / "empty.txt") << "";
+  std::ofstream(dir / "notackpt.safetensors") << "this is not a checkpoint";
+  {
+    const std::string k = slurp(ckpt);
+    std::ofstream(dir / "truncated.safetensors", std::ios::binary) << k.substr(0, k.size() / 2);
+  }
+  const std::string o = fmt::format(" -o '{}'", run.string());
+  const std::string d3 = common(dir / "data"), d2 = common2d(dir / "video");
+  struct Case {
+    std::string args, what;
+  };
+  const std::vector<Case> cases = {
+      {d3 + " --stage 3d --steps 3", "--stage"},
+      {d3 + " --stage mv --steps 3", "--init"},
+      {d3 + fmt::format(" --stage mv --init '{}' --steps 3",
+                        (dir / "mvrun" / "checkpoint.safetensors").string()),
+       "is a mv checkpoint"},
+      {d3 + fmt::format(" --stage mv --init '{}' --steps 3", (dir / "notackpt.safetensors").string()),
+       "notackpt.safetensors"},
+      {d3 + fmt::format(" --stage mv --init '{}' --steps 3", (dir / "absent.safetensors").string()),
+       "absent.safetensors: no such file"},
+      {d2 + fmt::format(" --init '{}' --steps 3", (dir / "mvrun" / "checkpoint.safetensors").string()),
+       "is a mv checkpoint"},
+      {fmt::format("--resume '{}' --steps 3", (dir / "truncated.safetensors").string()),
+       "truncated.safetensors"},
+      {fmt::format("--resume '{}' --stage mv --steps 3", ckpt.string()), "--stage 2d, not mv"},
+      {fmt::format("--resume '{}' --model paper --steps 3", ckpt.string()), "--model small, not paper"},
+      {fmt::format("--resume '{}' --batch 5 --steps 3", ckpt.string()), "--batch 3, not 5"},
+      {fmt::format("--resume --data '{}' --steps 3", (dir / "nan3d").string()), "nan3d"},
+      {fmt::format("--data '{}' --steps 3", (dir / "absent").string()), "absent: no such directory"},
+      {fmt::format("--data2d '{}' --steps 3", (dir / "absent").string()), "absent: no such directory"},
+      {d3 + " --split empty --steps 3", "'empty' split has no clips"},
+      {d2 + " --split empty --steps 3", "'empty' split has no clips"},
+      {fmt::format("--data '{}' --steps 3", (dir / "video").string()), "give it as --data2d"},
+      {fmt::format("--data2d '{}' --steps 3", (dir / "data").string()), "give it as --data"},
+      {fmt::format("--data '{}' --batch 0 --steps 3", (dir / "data").string()),
+       "--batch: Value 0 not in range"},
+      {fmt::format("--data '{}' --min-frames 40 --max-frames 30 --steps 3", (dir / "data").string()),
+       "--max-frames 30 is below --min-frames 40"},
+      {fmt::format("--data '{}' --steps 3", (dir / "nan3d").string()), "is not finite"},
+      {fmt::format("--data2d '{}' --steps 3", (dir / "nan2d").string()), "is not finite"},
+      {d3 + fmt::format(" --data2d '{}' --stage mv --init '{}' --steps 3", (dir / "video").string(),
+                        ckpt.string()),
+       "3D data only"},
+      {fmt::format("--data '{}' --data2d '{}' --batch 1 --steps 3", (dir / "data").string(),
+                   (dir / "video").string()),
+       "at least one"},
+      {d2 + " --stage all --steps 3", "--stage all needs 3D data"},
+  };
+  for (const Case& c : cases) {
+    std::string err;
+    const int code = train(dir, c.args + o, &err);
+    INFO(c.args);
+    INFO("stderr: ", err);
+    CHECK(code != 0);
+    CHECK(err.find(c.what) != std::string::npos);
+    CHECK(std::count(err.begin(), err.end(), '\n') == 1);
+    CHECK(slurp(ckpt) == kept);
+    CHECK(slurp(run / "log.csv") == kept_log);
+  }
 }

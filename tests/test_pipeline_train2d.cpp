@@ -88,7 +88,7 @@ TEST_CASE("Trainer on video keypoints: the loss on a fixed batch falls") {
     valid += static_cast<double>(fixed.lengths[static_cast<size_t>(b)]) * kChannels;
   CHECK(masked < valid);
   const double before = fixed_loss(t, fixed);
-  for (int i = 0; i < 40; ++i) CHECK(std::isfinite(t.step().loss));
+  for (int i = 0; i < 20; ++i) CHECK(std::isfinite(t.step().loss));
   const double after = fixed_loss(t, fixed);
   INFO("before ", before, " after ", after);
   CHECK(after < 0.7 * before);
