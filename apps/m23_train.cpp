@@ -194,6 +194,8 @@ fs::path run_all(const CLI::App& app, Args& a) {
     const fs::path ck = p.out / "checkpoint.safetensors";
     if (resume && fs::exists(ck)) {
       const int64_t done = nn::read_checkpoint_info(ck).step;
+      // A stage that is not run again still has to be the one the flags describe.
+      check_resume_flags(app, p.cfg, pipeline::read_trainer_config(ck), ck, s.lr_flag, false);
       if (done >= s.steps) {
         std::fprintf(stderr, "m23-train: %s: complete at step %lld, skipped\n", ck.string().c_str(),
                      static_cast<long long>(done));

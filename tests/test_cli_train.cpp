@@ -299,6 +299,9 @@ TEST_CASE("m23-train --stage all: 2d, video, mv; the mv checkpoint samples; --re
   CHECK(err.find("skipped") != std::string::npos);
   CHECK(slurp(out / "2d" / "checkpoint.safetensors") == before2d);
   CHECK(slurp(out / "mv" / "checkpoint.safetensors") == beforemv);
+  CHECK(train(dir, all_args(2) + " --resume --model paper", &err) == 1);  // stage 2d is small
+  CHECK(err.find("--model small, not paper") != std::string::npos);
+  CHECK(slurp(out / "mv" / "checkpoint.safetensors") == beforemv);
   REQUIRE(train(dir, all_args(3) + " --resume", &err) == 0);
   CHECK(slurp(out / "2d" / "checkpoint.safetensors") == before2d);
   CHECK(m23::read_safetensors(out / "mv" / "checkpoint.safetensors").metadata.at("step") == "3");
