@@ -131,6 +131,13 @@ ViewBatch views_from_2d(const geometry::datasets::Batch2D& batch, double min_con
       for (int a = 0; a < 2; ++a) p[(f * 23 + 22) * 2 + a] = next_ok ? k[(b * F + fn) * 44 + a] : root[a];
       valid.data()[f * kP + kP - 1] = next_ok ? 1.f : 0.f;
     }
+    // A crop where every point is on its root (none counts, e.g. the pelvis never confident, or
+    // only points that do not move off it) has no box: it stays all zeros with a zero loss mask.
+    bool off_root = false;
+    for (int64_t f = 0; f < L && !off_root; ++f)
+      for (int64_t j = 1; j < 23 && !off_root; ++j)
+        off_root = p[(f * 23 + j) * 2] != p[f * 23 * 2] || p[(f * 23 + j) * 2 + 1] != p[f * 23 * 2 + 1];
+    if (!off_root) continue;
     geometry::NormalizedKeypoints n;
     try {
       n = geometry::normalize_kp_2d(pts, 0);

@@ -44,7 +44,8 @@ ViewBatch views_from_3d(const geometry::datasets::Batch3D& batch, int views, Gen
 // 2D video keypoints (pixels, SMPL-22 order) as one view: root = pelvis, the same local motion with
 // next root and box normalisation as the 3D data; a point's loss mask is 1 where its joint (and for
 // the next-root point, the next frame's pelvis) has confidence > min_confidence and the joint set
-// has it.
+// has it. A sample whose points are all on the root (none counts) is all zeros with a zero loss
+// mask (box size 0).
 ViewBatch views_from_2d(const geometry::datasets::Batch2D& batch, double min_confidence = kMinConfidence);
 
 // View-consistent noise of the multi-view stage (SPEC §4): per sample n ~ N(0, I) of shape

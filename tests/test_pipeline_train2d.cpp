@@ -258,3 +258,34 @@ TEST_CASE("Trainer: a checkpoint without the video-data keys (the earlier traine
   CHECK(params(r->model()) == params(t.model()));
   CHECK(load_trained(dir / "old.safetensors").step == 1);
 }
+
+TEST_CASE("views_from_2d: a crop with no confident pelvis is all zeros with a zero loss mask") {
+  // Penn Action has such crops (hips hidden for a stretch): they must not stop a run.
+  const std::vector<ds::Clip2D> cs = clips2d();
+  ds::BatchOptions o;
+  o.batch_size = 2;
+  o.min_frames = 30;
+  o.max_frames = 30;
+  o.mirror_probability = 0;
+  ds::Batch2D b = ds::Batcher2D(cs, o).batch(0);
+  const int64_t F = b.keypoints.size(1);
+  for (int64_t f = 0; f < F; ++f) b.confidence.data()[f * 22] = 0.f;  // sample 0's pelvis
+  const ViewBatch vb = views_from_2d(b);
+  double mask0 = 0, mask1 = 0, x0 = 0;
+  for (int64_t i = 0; i < kChannels * F; ++i) {
+    mask0 += vb.loss_mask.data()[i];
+    mask1 += vb.loss_mask.data()[kChannels * F + i];
+    x0 += std::abs(vb.x0.data()[i]);
+  }
+  CHECK(mask0 == 0);
+  CHECK(x0 == 0);
+  CHECK(vb.box_sizes[0] == 0);
+  CHECK(mask1 > 0);
+  CHECK(vb.box_sizes[1] > 0);
+  // A batch of nothing but such crops: an all-zero mask (masked_mse gives loss 0), no error.
+  for (int64_t f = 0; f < F; ++f) b.confidence.data()[(F + f) * 22] = 0.f;
+  double all = 0;
+  const ViewBatch none = views_from_2d(b);
+  for (int64_t i = 0; i < none.loss_mask.numel(); ++i) all += none.loss_mask.data()[i];
+  CHECK(all == 0);
+}
