@@ -236,16 +236,23 @@ Tensor multihead_attention(const Tensor& query_in, const Tensor& kv_in, const Te
   kernels::gemm(false, true, Rq, D, D, 1.0f, attn.data(), D, w_out.data(), D, 1.0f, out.data(), D);
 
   if (node) {
+    // Only what backward will read: the inputs of the projections for their weights' gradients
+    // (none when the weights are frozen), the heads' outputs for dW_out; self-attention's key rows
+    // are re-gathered from xq in backward rather than kept twice.
+    const size_t o = d.self ? 0 : 1;
+    const bool need_win = node->needs_grad(1 + o), need_wout = node->needs_grad(3 + o);
     node->d = d;
     node->plan = std::move(plan);
-    node->xq = x;
-    if (!d.packed) node->xkv = mem;
+    if (need_win) {
+      node->xq = x;
+      if (!d.packed && !d.self) node->xkv = mem;
+    }
     node->w_in = w_in;
     node->w_out = w_out;
     node->qkv = std::move(qkv);
     node->kv = std::move(kv);
     node->p = std::move(p);
-    node->attn = std::move(attn);
+    if (need_wout) node->attn = std::move(attn);
     attach(out, node);
   }
   return out;

@@ -97,6 +97,8 @@ void MhaNode::backward(const Tensor& g_in) {
   const bool need_win = needs_grad(1 + o), need_bin = needs_grad(2 + o), need_wout = needs_grad(3 + o),
              need_bout = needs_grad(4 + o);
   const char* nm = name();
+  M23_CHECK(!released_ && p.defined(),
+            "{} backward: the saved state was already freed (second backward without retain_graph?)", nm);
 
   if (need_bout) {
     Tensor db = Tensor::empty({D});
@@ -104,6 +106,7 @@ void MhaNode::backward(const Tensor& g_in) {
     accumulate(4 + o, std::move(db));
   }
   if (need_wout) {
+    M23_CHECK(attn.defined(), "{} backward: the saved heads' outputs were already freed", nm);
     Tensor dw = Tensor::empty({D, D});
     kernels::gemm(true, false, D, D, Rq, 1.0f, g.data(), D, attn.data(), D, 0.0f, dw.data(), D);
     accumulate(3 + o, std::move(dw));
@@ -127,14 +130,22 @@ void MhaNode::backward(const Tensor& g_in) {
     colsum_acc(partial.data(), N, 3 * D, 3 * D, db.data());
     accumulate(2 + o, std::move(db));
   }
-  const Tensor& x = xq.get(nm);
   if (need_win) {
+    const Tensor& x = xq.get(nm);
     Tensor dw = Tensor::empty({3 * D, D});
     if (d.packed) {
       kernels::gemm(true, false, 3 * D, D, Rq, 1.0f, dqkv.data(), 3 * D, x.data(), D, 0.0f, dw.data(), D);
     } else {
       kernels::gemm(true, false, D, D, Rq, 1.0f, dqkv.data(), D, x.data(), D, 0.0f, dw.data(), D);
-      const Tensor& rows = xkv.get(nm);
+      Tensor rows;
+      if (!d.self) {
+        rows = xkv.get(nm);
+      } else if (plan.full) {
+        rows = x;
+      } else {  // self-attention's unmasked key rows, gathered from the query input again
+        rows = Tensor::empty({std::max<int64_t>(Kc, 1), D});
+        gather_key_rows(plan, x.data(), d.Lk, D, rows.data());
+      }
       kernels::gemm(true, false, 2 * D, D, Kc, 1.0f, dkv.data(), 2 * D, rows.data(), D, 0.0f,
                     dw.data() + D * D, D);
     }

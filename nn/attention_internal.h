@@ -90,12 +90,14 @@ void gather_key_rows(const KeyPlan& plan, const float* src, int64_t Lk, int64_t 
 struct MhaNode final : Node {
   MhaDims d;
   KeyPlan plan;
-  Saved xq;           // (N*Lq, D) query input, contiguous
-  Saved xkv;          // cross: (Kc, D) unmasked memory rows (the memory itself if nothing is masked)
+  // xq, xkv and attn are kept only when the weight whose gradient reads them requires grad.
+  Saved xq;           // (N*Lq, D) query input, contiguous (for dW_in)
+  Saved xkv;          // cross: (Kc, D) unmasked memory rows (the memory itself if nothing is masked);
+                      // self-attention gathers its key rows from xq again in backward
   Saved w_in, w_out;  // (3D, D), (D, D) contiguous
   Tensor qkv, kv;     // see the file comment
   Tensor p;           // probabilities
-  Tensor attn;        // (N*Lq, D) the heads' outputs, input of the out-projection
+  Tensor attn;        // (N*Lq, D) the heads' outputs, input of the out-projection (for dW_out)
   const char* name() const override { return "multihead_attention"; }
   void backward(const Tensor& g) override;  // nn/attention_backward.cpp
   void release() override {

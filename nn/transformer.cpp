@@ -120,7 +120,12 @@ Tensor TransformerDecoderLayer::forward(const Tensor& x, const Tensor& memory, c
   check_mask(mem_pad, memory.size(0), memory.size(1), layer, "mem_pad");
   Tensor h = norm1_->forward(x + dropout1_->forward(self_attn_->forward(x, x, tgt_pad)));
   h = norm2_->forward(h + dropout2_->forward(multihead_attn_->forward(h, memory, mem_pad)));
-  Tensor ff = linear2_->forward(dropout_->forward(gelu(linear1_->forward(h))));
+  Tensor ff;
+  if (dropout_->is_training() && dropout_->p() > 0.0f) {
+    ff = linear2_->forward(dropout_->forward(gelu(linear1_->forward(h))));
+  } else {  // no dropout between them: one fused op that keeps only linear1's output for backward
+    ff = gelu_linear(linear1_->forward(h), linear2_->weight(), linear2_->bias());
+  }
   return norm3_->forward(h + dropout3_->forward(ff));
 }
 

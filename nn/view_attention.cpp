@@ -212,10 +212,10 @@ BackwardFn backward_for(int64_t V) {
 // Inputs {x, w_in, b_in, w_out, b_out}.
 struct ViewAttentionNode final : Node {
   ViewDims d;
-  Saved x, w_in, b_in, w_out;  // contiguous; b_in may be undefined
+  Saved x, w_in, b_in, w_out;  // contiguous; b_in may be undefined; x only if w_in requires grad
   Tensor qkv;                  // (R, 3D) without bias
   Tensor p;                    // (T, H, V, V)
-  Tensor attn;                 // (R, D)
+  Tensor attn;                 // (R, D), only if w_out requires grad
   const char* name() const override { return "view_attention"; }
   void release() override {
     x.reset();
@@ -317,13 +317,13 @@ Tensor view_attention(const Tensor& x_in, const Tensor& in_proj_weight, const Te
   kernels::gemm(false, true, R, D, D, 1.0f, attn.data(), D, w_out.data(), D, 1.0f, out.data(), D);
   if (node) {
     node->d = d;
-    node->x = x;
+    if (node->needs_grad(1)) node->x = x;  // only dW_in reads the input
     node->w_in = w_in;
     if (b_in.defined()) node->b_in = b_in;
     node->w_out = w_out;
     node->qkv = std::move(qkv);
     node->p = std::move(p);
-    node->attn = std::move(attn);
+    if (node->needs_grad(3)) node->attn = std::move(attn);  // only dW_out reads it
     attach(out, node);
   }
   return out;

@@ -5,7 +5,10 @@
 // blocks back to the kernel on free, so a framework that allocates per step page-faults millions
 // of times. m23 keeps freed blocks in size-binned free lists and reuses them: after the first
 // training or sampling step, a step allocates nothing from the OS. Blocks of >= 1 MiB are mapped
-// 2 MiB-aligned with MADV_HUGEPAGE so that the first touch faults a huge page, not 512 small ones.
+// 2 MiB-aligned with MADV_HUGEPAGE so that the first touch faults a huge page, not 512 small ones;
+// they are sized in 64 KiB steps (a tail under 2 MiB stays in small pages, so an activation of
+// 12.3 MiB is resident as 12.3 MiB, not as 14), and a request takes the smallest cached block that
+// fits it within 1/8 (or 2 MiB) of slack, so that slightly varying shapes still reuse blocks.
 //
 // All blocks are 64-byte aligned. Thread-safe. M23_ALLOC_CACHE=0 (or a sanitizer build) turns the
 // cache off so that AddressSanitizer sees every use-after-free.
@@ -22,7 +25,7 @@ void* allocate(size_t nbytes);
 void deallocate(void* p, size_t nbytes);
 
 struct Stats {
-  size_t in_use = 0;       // bytes handed out and not yet returned (rounded to bin sizes)
+  size_t in_use = 0;       // bytes handed out and not yet returned (whole blocks)
   size_t peak_in_use = 0;  // high-water mark of in_use since the last reset_peak()
   size_t cached = 0;       // bytes held in free lists
   uint64_t os_allocs = 0;  // blocks obtained from the OS (cache misses)

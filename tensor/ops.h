@@ -78,6 +78,9 @@ Tensor sum_to(const Tensor& g, const Shape& shape);
 Tensor matmul(const Tensor& a, const Tensor& b);
 // x (..., K) @ w^T + b: w (N, K) as in torch.nn.Linear, b (N) or undefined.
 Tensor linear(const Tensor& x, const Tensor& w, const Tensor& b = Tensor());
+// linear(gelu(h), w, b), the same numbers, but backward keeps only h (not GELU's output as well):
+// the output of the GELU is recomputed for dW. A Transformer FFN without dropout between the two.
+Tensor gelu_linear(const Tensor& h, const Tensor& w, const Tensor& b = Tensor());
 
 // ---- normalisation and softmax (ops_nn.cpp) ----
 Tensor softmax(const Tensor& x, int dim = -1);

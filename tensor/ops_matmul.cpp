@@ -3,7 +3,9 @@
 #include <omp.h>
 
 #include "tensor/autograd.h"
+#include "tensor/iter.h"
 #include "tensor/kernels/gemm.h"
+#include "tensor/kernels/vmath.h"
 #include "tensor/ops.h"
 #include "tensor/threads.h"
 
@@ -159,7 +161,54 @@ struct LinearNode final : Node {
   }
 };
 
+// linear(gelu(h), w, b) keeping only h: GELU's output (the linear's input) is recomputed in
+// backward for dW. Gradients are those of the two ops in turn, computed the same way.
+struct GeluLinearNode final : Node {
+  Saved h, w;  // h (R, K) rows of the GELU's input; w (N, K)
+  Shape h_shape;
+  const char* name() const override { return "gelu_linear"; }
+  void backward(const Tensor& g) override {  // g (..., N)
+    const int64_t N = g.size(-1);
+    const Tensor g2 = g.reshape({-1, N});
+    if (needs_grad(2)) accumulate(2, sum(g2, {0}));
+    const Tensor& hh = h.get("gelu_linear");
+    if (needs_grad(1)) {
+      const Tensor a = iter::map_unary(hh, [](float v) { return vmath::vgelu(v); });
+      accumulate(1, matmul(g2.t(), a));
+    }
+    if (needs_grad(0)) {
+      // d(gelu output) = g w, then times GELU' as gelu's own backward computes it.
+      const Tensor da = matmul(g2, w.get("gelu_linear"));  // (R, K)
+      accumulate(0, iter::map_binary(da, hh, da.shape(), "gelu_linear", [](float gv, float hv) {
+                      return gv * vmath::vgelu_grad(hv);
+                    }).reshape(h_shape));
+    }
+  }
+  void release() override {
+    h.reset();
+    w.reset();
+  }
+};
+
 }  // namespace
+
+Tensor gelu_linear(const Tensor& h, const Tensor& w, const Tensor& b) {
+  M23_CHECK(h.defined() && w.defined(), "gelu_linear: undefined operand");
+  auto node = make_node<GeluLinearNode>({&h, &w, &b});
+  Tensor y;
+  {
+    NoGradGuard ng;
+    y = linear(gelu(h), w, b);  // checks the shapes
+  }
+  if (node) {
+    const int64_t K = h.size(-1);
+    if (node->needs_grad(0) || node->needs_grad(1)) node->h = h.detach().contiguous().reshape({-1, K});
+    if (node->needs_grad(0)) node->w = w;
+    node->h_shape = h.shape();
+    attach(y, node);
+  }
+  return y;
+}
 
 Tensor matmul(const Tensor& a, const Tensor& b) {
   M23_CHECK(a.defined() && b.defined(), "matmul: undefined operand");

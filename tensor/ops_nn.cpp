@@ -2,6 +2,8 @@
 // Rows are the last dim of a contiguous (R, D) view; threads split rows; per-column sums (layer
 // norm's dweight/dbias) are taken over fixed blocks of rows and the blocks added in order, so the
 // result does not depend on the thread count.
+#include <omp.h>
+
 #include <cmath>
 #include <limits>
 
@@ -103,20 +105,46 @@ Tensor softmax_impl(const Tensor& x, int dim, bool log_out) {
 
 // ---- layer_norm over the last dim ----
 
+// Saves either its input x with the rows' mean and rstd, or (from_output) its output y with rstd,
+// the weight and the bias: xhat = (y - b) / w. The output is what the next op keeps anyway in a
+// post-norm Transformer (the next layer's input), so the second form keeps no buffer of its own.
+// It is used when every |w_i| > 0 and |b_i| <= kMaxBiasRatio |w_i| (then y's rounding error,
+// relative to xhat, stays within kMaxBiasRatio ulps).
+constexpr float kMaxBiasRatio = 64.0f;
+
 struct LayerNormNode final : Node {
-  Saved x, w;         // x (R, D) input rows; w (D) or undefined
-  Tensor mean, rstd;  // (R)
+  Saved x, w;         // x (R, D) input rows (unless from_output); w (D) or undefined
+  Saved y, b;         // from_output: y (R, D) output rows; b (D) or undefined
+  Tensor mean, rstd;  // (R); mean unless from_output
+  bool from_output = false;
   const char* name() const override { return "layer_norm"; }
   void backward(const Tensor& g_in) override {
-    const Tensor& xx = x.get("layer_norm");
+    const Tensor& src = from_output ? y.get("layer_norm") : x.get("layer_norm");
     const Tensor g = g_in.contiguous();
-    const int64_t D = xx.size(-1), R = xx.numel() / std::max<int64_t>(D, 1);
+    const int64_t D = src.size(-1), R = src.numel() / std::max<int64_t>(D, 1);
     const bool has_w = w.defined();
     const Tensor wc = has_w ? w.get("layer_norm").contiguous() : Tensor();
-    const float *xp = xx.data(), *gp = g.data(), *mp = mean.data(), *rp = rstd.data();
+    const Tensor bc = from_output && b.defined() ? b.get("layer_norm").contiguous() : Tensor();
+    const float *sp = src.data(), *gp = g.data(), *rp = rstd.data();
+    const float* mp = from_output ? nullptr : mean.data();
     const float* wp = has_w ? wc.data() : nullptr;
+    const float* bp = bc.defined() ? bc.data() : nullptr;
+    // xhat = a_i * src + c_i (per column) from the output, or (src - mean) * rstd (per row).
+    Tensor inv_w = from_output && has_w ? Tensor::empty({D}) : Tensor();
+    float* iw = inv_w.defined() ? inv_w.data() : nullptr;
+    for (int64_t i = 0; iw && i < D; ++i) iw[i] = 1.0f / wp[i];
+    const bool out_mode = from_output;
+    auto xhat = [sp, mp, rp, iw, bp, D, out_mode](int64_t r, float* out) {
+      const float* sr = sp + r * D;
+      if (out_mode) {
+        for (int64_t i = 0; i < D; ++i) out[i] = (sr[i] - (bp ? bp[i] : 0.0f)) * (iw ? iw[i] : 1.0f);
+      } else {
+        const float mu = mp[r], rs = rp[r];
+        for (int64_t i = 0; i < D; ++i) out[i] = (sr[i] - mu) * rs;
+      }
+    };
     const bool need_x = needs_grad(0), need_wb = needs_grad(1) || needs_grad(2);
-    Tensor gx = need_x ? Tensor::empty(xx.shape()) : Tensor();
+    Tensor gx = need_x ? Tensor::empty(src.shape()) : Tensor();
     float* gxp = need_x ? gx.data() : nullptr;
     const int64_t nblk = (R + kRowBlock - 1) / kRowBlock;
     // Per-block partial sums of g * xhat (dweight) and g (dbias).
@@ -125,17 +153,20 @@ struct LayerNormNode final : Node {
     Tensor pw_t = need_wb ? Tensor::zeros({nblk, D}) : Tensor(),
            pb_t = need_wb ? Tensor::zeros({nblk, D}) : Tensor();
     float *pw = need_wb ? pw_t.data() : nullptr, *pb = need_wb ? pb_t.data() : nullptr;
-#pragma omp parallel for schedule(static) if (parallel_rows(R, D)) num_threads(num_threads())
+    const int threads = num_threads();
+    Tensor scratch = Tensor::empty({threads * D});
+#pragma omp parallel for schedule(static) if (parallel_rows(R, D)) num_threads(threads)
     for (int64_t blk = 0; blk < nblk; ++blk) {
+      float* xh = scratch.data() + omp_get_thread_num() * D;
       float* pwb = need_wb ? pw + blk * D : nullptr;
       float* pbb = need_wb ? pb + blk * D : nullptr;
       for (int64_t r = blk * kRowBlock; r < std::min(R, (blk + 1) * kRowBlock); ++r) {
-        const float *xr = xp + r * D, *gr = gp + r * D;
-        const float mu = mp[r], rs = rp[r];
+        const float* gr = gp + r * D;
+        const float rs = rp[r];
+        xhat(r, xh);
         if (need_wb)
           for (int64_t i = 0; i < D; ++i) {
-            const float xh = (xr[i] - mu) * rs;
-            pwb[i] += gr[i] * xh;
+            pwb[i] += gr[i] * xh[i];
             pbb[i] += gr[i];
           }
         if (need_x) {
@@ -144,15 +175,12 @@ struct LayerNormNode final : Node {
           for (int64_t i = 0; i < D; ++i) {
             const float dxh = gr[i] * (wp ? wp[i] : 1.0f);
             s1 += dxh;
-            s2 += dxh * (xr[i] - mu) * rs;
+            s2 += dxh * xh[i];
           }
           s1 /= static_cast<float>(D);
           s2 /= static_cast<float>(D);
           float* o = gxp + r * D;
-          for (int64_t i = 0; i < D; ++i) {
-            const float xh = (xr[i] - mu) * rs;
-            o[i] = rs * (gr[i] * (wp ? wp[i] : 1.0f) - s1 - xh * s2);
-          }
+          for (int64_t i = 0; i < D; ++i) o[i] = rs * (gr[i] * (wp ? wp[i] : 1.0f) - s1 - xh[i] * s2);
         }
       }
     }
@@ -172,9 +200,22 @@ struct LayerNormNode final : Node {
   void release() override {
     x.reset();
     w.reset();
+    y.reset();
+    b.reset();
     mean = rstd = Tensor();
   }
 };
+
+// Whether layer_norm can save its output instead of its input (see LayerNormNode).
+bool layer_norm_invertible(const float* w, const float* b, int64_t D) {
+  if (!w) return true;
+  for (int64_t i = 0; i < D; ++i) {
+    const float aw = std::fabs(w[i]);
+    if (!(aw > 0.0f) || !std::isfinite(aw)) return false;
+    if (b && !(std::fabs(b[i]) <= kMaxBiasRatio * aw)) return false;
+  }
+  return true;
+}
 
 // ---- dropout ----
 
@@ -262,9 +303,15 @@ Tensor layer_norm(const Tensor& x, const Tensor& weight, const Tensor& bias, flo
     }
   }
   if (node) {
-    node->x = xc;
+    node->from_output = layer_norm_invertible(wp, bp, D);
+    if (node->from_output) {
+      node->y = y;
+      if (bias.defined()) node->b = bias;
+    } else {
+      node->x = xc;
+      node->mean = mean;
+    }
     if (weight.defined()) node->w = weight;
-    node->mean = mean;
     node->rstd = rstd;
     attach(y, node);
   }

@@ -489,3 +489,44 @@ TEST_CASE("attention dropout: bad settings are clear errors") {
       nn::multihead_attention(x, x, p.w_in, p.b_in, p.w_out, p.b_out, 2, Tensor(), {1.0f, &g}),
       doctest::Contains("not in [0, 1)"), Error);
 }
+
+TEST_CASE("attention with frozen weights: bitwise the same input gradients, nothing for the weights") {
+  const int64_t N = 3, L = 7, M = 5, D = 16, H = 2;
+  const Tensor x = randn_leaf({N, L, D}, 400), mem = randn_leaf({N, M, D}, 401);
+  const Tensor xv = randn_leaf({2, 3, L, D}, 402);
+  const Params p = make_params(D, 403);
+  Generator g(404);
+  const Tensor R = randn({N, L, D}, g), Rv = randn({2, 3, L, D}, g);
+  const Tensor tmask = length_mask({7, 5, 3}, L), mmask = length_mask({5, 2, 4}, M);
+  // which: 0 all trainable, 1 in-projection frozen, 2 out-projection frozen, 3 all frozen.
+  auto grads = [&](int kind, int which) {
+    Tensor xi = fresh_leaf(kind == 3 ? xv : x), mi = fresh_leaf(mem);
+    TV w = {fresh_leaf(p.w_in), fresh_leaf(p.b_in), fresh_leaf(p.w_out), fresh_leaf(p.b_out)};
+    if (which == 1 || which == 3) w[0].requires_grad_(false), w[1].requires_grad_(false);
+    if (which == 2 || which == 3) w[2].requires_grad_(false), w[3].requires_grad_(false);
+    Tensor out;
+    if (kind == 0) out = nn::multihead_attention(xi, xi, w[0], w[1], w[2], w[3], H, tmask);  // split
+    if (kind == 1) out = nn::multihead_attention(xi, xi, w[0], w[1], w[2], w[3], H);         // packed
+    if (kind == 2) out = nn::multihead_attention(xi, mi, w[0], w[1], w[2], w[3], H, mmask);  // cross
+    if (kind == 3) out = nn::view_attention(xi, w[0], w[1], w[2], w[3], H);
+    sum(mul(out, kind == 3 ? Rv : R)).backward();
+    TV gs = {xi.grad(), kind == 2 ? mi.grad() : Tensor()};
+    for (const Tensor& t : w) gs.push_back(t.grad());
+    return gs;
+  };
+  for (int kind = 0; kind < 4; ++kind) {
+    CAPTURE(kind);
+    const TV all = grads(kind, 0);
+    for (int which = 1; which < 4; ++which) {
+      CAPTURE(which);
+      const TV fz = grads(kind, which);
+      CHECK(bitwise_equal(fz[0], all[0]));
+      if (kind == 2) CHECK(bitwise_equal(fz[1], all[1]));
+      const bool in_frozen = which != 2, out_frozen = which != 1;
+      CHECK(fz[2].defined() == !in_frozen);
+      CHECK(fz[4].defined() == !out_frozen);
+      if (!in_frozen) CHECK(bitwise_equal(fz[2], all[2]));
+      if (!out_frozen) CHECK(bitwise_equal(fz[4], all[4]));
+    }
+  }
+}

@@ -2,7 +2,10 @@
 // view inputs, and a check that the harness catches a wrong backward.
 #include <doctest/doctest.h>
 
+#include <functional>
+
 #include "tensor/autograd.h"
+#include "tensor/memory.h"
 #include "tensor/ops.h"
 #include "tensor/rng.h"
 #include "tests/gradcheck.h"
@@ -234,4 +237,145 @@ TEST_CASE("gradcheck: views (reshape, permute, slice, select, expand, squeeze, c
               return softmax(v[0].t().slice(0, 1, 4), 0) * v[1].expand({3, 2});
             },
             {randn_leaf({2, 4}, 92), randn_leaf({1, 2}, 93)});
+}
+
+// ---- backwards that keep less for backward (tensor/ops_nn.cpp, tensor/ops_matmul.cpp) ----
+
+namespace {
+
+// Bytes the graph of f keeps alive: the allocator's in-use bytes with f's output alive, minus
+// before, minus the output itself.
+size_t kept_bytes(const std::function<Tensor()>& f) {
+  const size_t before = memory::stats().in_use;
+  const Tensor y = f();
+  return memory::stats().in_use - before - y.numel() * sizeof(float);
+}
+
+}  // namespace
+
+TEST_CASE("gradcheck: layer_norm from its output (invertible weights) and from its input") {
+  const Tensor x = randn_leaf({3, 4, 6}, 90, 2.0f);
+  Generator g(91);
+  Tensor w = add(rand({6}, g), 0.5f), b = mul(randn({6}, g), 0.5f);  // |b| < 64 |w|: from the output
+  w.requires_grad_(true);
+  b.requires_grad_(true);
+  expect_ok("layer_norm_from_output", [](const V& v) { return layer_norm(v[0], v[1], v[2]); }, {x, w, b});
+  const Tensor xbig = randn_leaf({130, 6}, 92);
+  expect_ok("layer_norm_from_output_many_rows", [](const V& v) { return layer_norm(v[0], v[1], v[2]); },
+            {xbig, w, b});
+  expect_ok("layer_norm_from_output_weight_only", [](const V& v) { return layer_norm(v[0], v[1], Tensor()); },
+            {x, w});
+  // A zero weight (not invertible) and a bias 100x its weight: both keep the input instead.
+  Tensor w0 = w.detach().clone(), b0 = b.detach().clone();
+  w0.data()[2] = 0.0f;
+  b0.data()[4] = 100.0f * w0.data()[4];
+  w0.requires_grad_(true);
+  b0.requires_grad_(true);
+  expect_ok("layer_norm_zero_weight", [](const V& v) { return layer_norm(v[0], v[1], v[2]); }, {x, w0, b0});
+
+  // Both forms give the same gradients (to rounding): the bias shifts the output but no gradient,
+  // so the same weights with one bias entry 100x its weight (the input form) must agree.
+  auto grads = [&](const Tensor& bb) {
+    Tensor xi = x.detach().clone(), wi = w.detach().clone(), bi = bb.detach().clone();
+    xi.requires_grad_(true);
+    wi.requires_grad_(true);
+    bi.requires_grad_(true);
+    Generator gr(93);
+    const Tensor r = randn({3, 4, 6}, gr);
+    sum(mul(layer_norm(xi, wi, bi), r)).backward();
+    return V{xi.grad(), wi.grad(), bi.grad()};
+  };
+  Tensor b_big = b.detach().clone();
+  b_big.data()[0] = 100.0f * w.detach().data()[0];
+  const V from_out = grads(b), from_in = grads(b_big);
+  for (size_t k = 0; k < 3; ++k) {
+    const std::vector<float> o = from_out[k].to_vector(), i = from_in[k].to_vector();
+    REQUIRE(o.size() == i.size());
+    for (size_t e = 0; e < o.size(); ++e) CHECK(o[e] == doctest::Approx(i[e]).epsilon(1e-4));
+  }
+
+  // The output form keeps no buffer of its own when the next op keeps the output anyway.
+  const Tensor xa = randn_leaf({64, 256}, 94);
+  Tensor wa = Tensor::ones({256}), ba = Tensor::zeros({256});
+  wa.requires_grad_(true);
+  const size_t kept = kept_bytes([&] { return layer_norm(add(xa, xa), wa, ba); });
+  CHECK(kept < 64 * 256 * sizeof(float));  // the sum x + x is not kept (only mean/rstd, 256 B each)
+}
+
+TEST_CASE("gradcheck: gelu_linear is linear(gelu(h)) and keeps only h") {
+  const Tensor h = randn_leaf({2, 5, 6}, 100), w = randn_leaf({4, 6}, 101), b = randn_leaf({4}, 102);
+  expect_ok("gelu_linear", [](const V& v) { return gelu_linear(v[0], v[1], v[2]); }, {h, w, b});
+  expect_ok("gelu_linear_nobias", [](const V& v) { return gelu_linear(v[0], v[1]); }, {h, w});
+  const Tensor ht = randn_leaf({6, 7}, 103);
+  expect_ok("gelu_linear_transposed_input", [](const V& v) { return gelu_linear(v[0].t(), v[1], v[2]); },
+            {ht, w, b});
+
+  // The same numbers as the two ops, forward and backward, bit for bit.
+  auto run = [&](bool fused) {
+    V in;
+    for (const Tensor& t : {h, w, b}) {
+      Tensor c = t.detach().clone();
+      c.requires_grad_(true);
+      in.push_back(c);
+    }
+    Generator gr(104);
+    const Tensor r = randn({2, 5, 4}, gr);
+    const Tensor y = fused ? gelu_linear(in[0], in[1], in[2]) : linear(gelu(in[0]), in[1], in[2]);
+    sum(mul(y, r)).backward();
+    return V{y.detach(), in[0].grad(), in[1].grad(), in[2].grad()};
+  };
+  const V a = run(true), u = run(false);
+  for (size_t k = 0; k < a.size(); ++k) {
+    REQUIRE(a[k].shape() == u[k].shape());
+    CHECK(a[k].to_vector() == u[k].to_vector());
+  }
+
+  // A frozen weight: the same input gradient, no weight gradient.
+  Tensor hf = h.detach().clone(), wf = w.detach().clone(), bf = b.detach().clone();
+  hf.requires_grad_(true);
+  Generator gr(104);
+  const Tensor r = randn({2, 5, 4}, gr);
+  sum(mul(gelu_linear(hf, wf, bf), r)).backward();
+  CHECK(hf.grad().to_vector() == u[1].to_vector());
+  CHECK_FALSE(wf.grad().defined());
+
+  // Kept for backward: h only (the GELU output is not), against both ops' h and GELU(h).
+  const Tensor hb = randn_leaf({256, 64}, 105), wb = randn_leaf({32, 64}, 106);
+  const size_t one = 256 * 64 * sizeof(float);
+  {  // the GEMM's first call at a shape may keep packing buffers: not the graph's
+    NoGradGuard ng;
+    static_cast<void>(gelu_linear(hb, wb));
+  }
+  const size_t fused = kept_bytes([&] { return gelu_linear(add(hb, hb), wb); });
+  const size_t plain = kept_bytes([&] { return linear(gelu(add(hb, hb)), wb); });
+  CHECK(fused <= one + 4096);
+  CHECK(plain >= 2 * one);
+}
+
+TEST_CASE("linear with a frozen weight: the same input gradient, no weight gradient, input not kept") {
+  const Tensor x = randn_leaf({3, 5, 8}, 110), w = randn_leaf({6, 8}, 111), b = randn_leaf({6}, 112);
+  Generator gr(113);
+  const Tensor r = randn({3, 5, 6}, gr);
+  auto input_grad = [&](bool frozen) {
+    Tensor xi = x.detach().clone(), wi = w.detach().clone(), bi = b.detach().clone();
+    xi.requires_grad_(true);
+    wi.requires_grad_(!frozen);
+    bi.requires_grad_(!frozen);
+    sum(mul(linear(xi, wi, bi), r)).backward();
+    CHECK(wi.grad().defined() == !frozen);
+    CHECK(bi.grad().defined() == !frozen);
+    return xi.grad().to_vector();
+  };
+  CHECK(input_grad(true) == input_grad(false));
+  expect_ok("linear_frozen_weight", [&](const V& v) { return linear(v[0], w.detach(), b.detach()); }, {x});
+
+  const Tensor xb = randn_leaf({256, 64}, 114);
+  const Tensor wt = randn_leaf({32, 64}, 115), wfz = wt.detach();
+  const size_t one = 256 * 64 * sizeof(float);
+  {  // the GEMM's first call at a shape may keep packing buffers: not the graph's
+    NoGradGuard ng;
+    static_cast<void>(linear(xb, wfz));
+  }
+  CHECK(kept_bytes([&] { return linear(add(xb, xb), wfz); }) < one);  // x + x is freed
+  CHECK(kept_bytes([&] { return linear(add(xb, xb), wt); }) >= one);  // kept for dW
 }

@@ -231,6 +231,34 @@ TEST_CASE("the caching allocator reuses freed blocks") {
   CHECK(after.in_use == before.in_use);
 }
 
+TEST_CASE("the caching allocator: large blocks in 64 KiB steps, best fit within 1/8") {
+  if (!memory::caching_enabled()) {
+    MESSAGE("skipped: allocator cache disabled in this build (sanitizer) or by M23_ALLOC_CACHE=0");
+    return;
+  }
+  memory::empty_cache();
+  const size_t act = size_t{6304} * 512 * sizeof(float);  // one (6304, 512) activation, 12.3 MiB
+  const size_t base = memory::stats().in_use;
+  {
+    Tensor a = Tensor::empty({6304, 512});
+    const size_t block = memory::stats().in_use - base;
+    CHECK(block >= act);
+    CHECK(block < act + 65536);  // not rounded up to whole 2 MiB pages (14 MiB)
+  }
+  const auto before = memory::stats();
+  {
+    Tensor b = Tensor::empty({6000, 512});  // 5% smaller: served by the cached block
+    CHECK(memory::stats().os_allocs == before.os_allocs);
+    CHECK(memory::stats().in_use - base >= act);  // counted as the whole block it took
+  }
+  CHECK(memory::stats().in_use == base);
+  {
+    Tensor c = Tensor::empty({3000, 512});  // half the size: a block of its own
+    CHECK(memory::stats().os_allocs == before.os_allocs + 1);
+  }
+  CHECK(memory::stats().in_use == base);
+}
+
 TEST_CASE("philox matches the Random123 known-answer vectors") {
   CHECK(philox4x32({0, 0, 0, 0}, 0) ==
         std::array<uint32_t, 4>{0x6627e8d5u, 0xe169c58du, 0xbc57ac4cu, 0x9b00dbd8u});
