@@ -31,9 +31,11 @@ size_t bin_size(size_t n) {
   return (n + step - 1) / step * step;
 }
 
-// A cached large block may serve a request up to this much smaller than itself (best fit), so that
-// shapes that vary a little from step to step (masked key counts, clip lengths) still hit.
-size_t large_fit_limit(size_t bin) { return bin + std::max(bin / 8, kHuge); }
+// A cached large block may serve a request up to 1/8 smaller than itself (best fit), so that
+// shapes that vary a little from step to step (masked key counts, clip lengths) still hit. Not
+// more: a 1 MiB gradient taking a cached 3 MiB block leaves the next 3 MiB request to the OS, and
+// the cache grows step after step.
+size_t large_fit_limit(size_t bin) { return bin + bin / 8; }
 
 void* os_alloc(size_t bin) {
   if (bin < kLargeBlock) return std::aligned_alloc(kAlignment, bin);

@@ -8,7 +8,7 @@
 // 2 MiB-aligned with MADV_HUGEPAGE so that the first touch faults a huge page, not 512 small ones;
 // they are sized in 64 KiB steps (a tail under 2 MiB stays in small pages, so an activation of
 // 12.3 MiB is resident as 12.3 MiB, not as 14), and a request takes the smallest cached block that
-// fits it within 1/8 (or 2 MiB) of slack, so that slightly varying shapes still reuse blocks.
+// fits it within 1/8 of slack, so that slightly varying shapes still reuse blocks.
 //
 // All blocks are 64-byte aligned. Thread-safe. M23_ALLOC_CACHE=0 (or a sanitizer build) turns the
 // cache off so that AddressSanitizer sees every use-after-free.
