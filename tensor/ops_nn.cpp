@@ -172,6 +172,7 @@ struct LayerNormNode final : Node {
         if (need_x) {
           // dxhat = g * w; dx = rstd * (dxhat - mean(dxhat) - xhat * mean(dxhat * xhat))
           float s1 = 0.0f, s2 = 0.0f;
+#pragma omp simd reduction(+ : s1, s2)
           for (int64_t i = 0; i < D; ++i) {
             const float dxh = gr[i] * (wp ? wp[i] : 1.0f);
             s1 += dxh;
@@ -205,6 +206,35 @@ struct LayerNormNode final : Node {
     mean = rstd = Tensor();
   }
 };
+
+// Mean and 1/sqrt(var + eps) of one row x (D): two passes (no cancellation for rows with a large
+// mean), each a plain left-to-right float sum.
+void row_stats(const float* xr, int64_t D, float eps, float* mu_out, float* rs_out) {
+  float s = 0.0f;
+  for (int64_t i = 0; i < D; ++i) s += xr[i];
+  const float mu = s / static_cast<float>(D);
+  float v = 0.0f;
+  for (int64_t i = 0; i < D; ++i) v += (xr[i] - mu) * (xr[i] - mu);
+  *mu_out = mu;
+  *rs_out = 1.0f / std::sqrt(v / static_cast<float>(D) + eps);
+}
+
+constexpr int64_t kStatRows = 8;
+
+// row_stats of kStatRows consecutive rows (row stride D), the same numbers: every row's sums in
+// the same order, the rows' chains interleaved.
+void row_stats_group(const float* x, int64_t D, float eps, float* mu_out, float* rs_out) {
+  float s[kStatRows] = {}, mu[kStatRows], v[kStatRows] = {};
+  for (int64_t i = 0; i < D; ++i)
+    for (int64_t k = 0; k < kStatRows; ++k) s[k] += x[k * D + i];
+  for (int64_t k = 0; k < kStatRows; ++k) mu[k] = s[k] / static_cast<float>(D);
+  for (int64_t i = 0; i < D; ++i)
+    for (int64_t k = 0; k < kStatRows; ++k) v[k] += (x[k * D + i] - mu[k]) * (x[k * D + i] - mu[k]);
+  for (int64_t k = 0; k < kStatRows; ++k) {
+    mu_out[k] = mu[k];
+    rs_out[k] = 1.0f / std::sqrt(v[k] / static_cast<float>(D) + eps);
+  }
+}
 
 // Whether layer_norm can save its output instead of its input (see LayerNormNode).
 bool layer_norm_invertible(const float* w, const float* b, int64_t D) {
@@ -285,21 +315,23 @@ Tensor layer_norm(const Tensor& x, const Tensor& weight, const Tensor& bias, flo
   const float *xp = xc.data(), *wp = wc.defined() ? wc.data() : nullptr,
               *bp = bc.defined() ? bc.data() : nullptr;
   float *yp = y.data(), *mp = mean.data(), *rp = rstd.data();
+  // Rows in groups of kStatRows: the sums of a group run as independent chains side by side (one
+  // float add chain per row is latency-bound), each in the order of the plain loop.
+  const int64_t groups = (R + kStatRows - 1) / kStatRows;
 #pragma omp parallel for schedule(static) if (parallel_rows(R, D)) num_threads(num_threads())
-  for (int64_t r = 0; r < R; ++r) {
-    const float* xr = xp + r * D;
-    float s = 0.0f;
-    for (int64_t i = 0; i < D; ++i) s += xr[i];
-    const float mu = s / static_cast<float>(D);
-    float v = 0.0f;  // two-pass variance: no cancellation for rows with a large mean
-    for (int64_t i = 0; i < D; ++i) v += (xr[i] - mu) * (xr[i] - mu);
-    const float rs = 1.0f / std::sqrt(v / static_cast<float>(D) + eps);
-    mp[r] = mu;
-    rp[r] = rs;
-    float* yr = yp + r * D;
-    for (int64_t i = 0; i < D; ++i) {
-      const float xh = (xr[i] - mu) * rs;
-      yr[i] = xh * (wp ? wp[i] : 1.0f) + (bp ? bp[i] : 0.0f);
+  for (int64_t gi = 0; gi < groups; ++gi) {
+    const int64_t r0 = gi * kStatRows, nr = std::min(kStatRows, R - r0);
+    if (nr == kStatRows)
+      row_stats_group(xp + r0 * D, D, eps, mp + r0, rp + r0);
+    else
+      for (int64_t r = r0; r < r0 + nr; ++r) row_stats(xp + r * D, D, eps, mp + r, rp + r);
+    for (int64_t r = r0; r < r0 + nr; ++r) {
+      const float *xr = xp + r * D, mu = mp[r], rs = rp[r];
+      float* yr = yp + r * D;
+      for (int64_t i = 0; i < D; ++i) {
+        const float xh = (xr[i] - mu) * rs;
+        yr[i] = xh * (wp ? wp[i] : 1.0f) + (bp ? bp[i] : 0.0f);
+      }
     }
   }
   if (node) {

@@ -379,3 +379,15 @@ TEST_CASE("linear with a frozen weight: the same input gradient, no weight gradi
   CHECK(kept_bytes([&] { return linear(add(xb, xb), wfz); }) < one);  // x + x is freed
   CHECK(kept_bytes([&] { return linear(add(xb, xb), wt); }) >= one);  // kept for dW
 }
+
+TEST_CASE("layer_norm: rows in groups give bitwise the numbers of one row at a time") {
+  Generator g(120);
+  const Tensor x = add(mul(randn({19, 512}, g), 3.0f), 5.0f);  // 2 groups of 8 and 3 rows alone
+  const Tensor w = randn({512}, g), b = randn({512}, g);
+  NoGradGuard ng;
+  const Tensor all = layer_norm(x, w, b);
+  for (int64_t r = 0; r < 19; ++r) {
+    const Tensor one = layer_norm(x.slice(0, r, r + 1), w, b);
+    CHECK(one.to_vector() == all.slice(0, r, r + 1).contiguous().to_vector());
+  }
+}
