@@ -7,6 +7,7 @@
 #
 #   benchmarks/compare_peer.sh [--cases gemm,fma_peak] [--reps 7] [--warmup 2] [--threads 2]
 #                              [--build build/release] [--raw DIR] [--wait-idle] [--peer-rss]
+#                              [--m23-per-case] [--omp-wait active|passive]
 #
 # --cases goes to both; tokens the peer does not know (m23-only groups such as gemm_t, fma_peak)
 # go to m23-bench only. --raw DIR keeps both JSON outputs (peer.jsonl, m23.jsonl). --wait-idle
@@ -15,9 +16,14 @@
 # more under each setting through benchmarks/peer_rss.py, which adds the process's peak RSS to
 # every line (the peer prints it only for training), and shows for each case the peak of the
 # setting that won it: run one group per invocation (e.g. --cases layer) for that group's peak.
+# --m23-per-case runs every m23 case in a process of its own, so that its peak RSS is that case's
+# (the peer runs a group in one process: its train_step_mv figure is max(2d, mv)). --omp-wait
+# POLICY sets OMP_WAIT_POLICY (active or passive) for both sides: libgomp's threads spin while
+# they wait by default, which on an oversubscribed machine burns the time slices the other thread
+# needs (both m23 and torch run their loops on libgomp).
 set -euo pipefail
 repo=$(cd "$(dirname "$0")/.." && pwd)
-cases=gemm reps=7 warmup=2 threads=2 build=build/release raw="" wait_idle=0 peer_rss=0
+cases=gemm reps=7 warmup=2 threads=2 build=build/release raw="" wait_idle=0 peer_rss=0 per_case=0
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --cases) cases=$2; shift 2 ;;
@@ -28,6 +34,10 @@ while [[ $# -gt 0 ]]; do
     --raw) raw=$2; shift 2 ;;
     --wait-idle) wait_idle=1; shift ;;
     --peer-rss) peer_rss=1; shift ;;
+    --m23-per-case) per_case=1; shift ;;
+    --omp-wait)
+      [[ "$2" == active || "$2" == passive ]] || { echo "compare_peer: --omp-wait takes active or passive, got '$2'" >&2; exit 2; }
+      export OMP_WAIT_POLICY=$2; shift 2 ;;
     -h|--help) awk 'NR > 1 && /^#/ { sub(/^# ?/, ""); print; next } NR > 1 { exit }' "$0"; exit 0 ;;
     *) echo "compare_peer: unknown argument '$1' (--help lists them)" >&2; exit 2 ;;
   esac
@@ -131,7 +141,21 @@ PY
 fi
 echo "compare_peer: m23-bench --cases $cases --reps $reps --warmup $warmup --threads $threads" >&2
 wait_idle
-"$bench" --cases "$cases" --reps "$reps" --warmup "$warmup" --threads "$threads" > "$tmp/m23.jsonl"
+if [[ $per_case -eq 1 ]]; then
+  # The case names of the requested groups/cases, in m23-bench's order, one process each.
+  : > "$tmp/m23.jsonl"
+  IFS=',' read -r -a want <<< "$cases"
+  while IFS=$'\t' read -r name group; do
+    for w in "${want[@]}"; do
+      if [[ "$w" == "$name" || "$w" == "$group" ]]; then
+        "$bench" --cases "$name" --reps "$reps" --warmup "$warmup" --threads "$threads" >> "$tmp/m23.jsonl"
+        break
+      fi
+    done
+  done < <("$bench" --list)
+else
+  "$bench" --cases "$cases" --reps "$reps" --warmup "$warmup" --threads "$threads" > "$tmp/m23.jsonl"
+fi
 if [[ -n "$raw" ]]; then
   mkdir -p "$raw"
   cp "$tmp/peer.jsonl" "$tmp/m23.jsonl" "$raw/"
@@ -141,7 +165,7 @@ fi
 py=/usr/bin/python3
 [[ -x "$py" ]] || py=python3
 "$py" - "$tmp/peer.jsonl" "$tmp/m23.jsonl" <<'PY'
-import json, sys
+import json, os, sys
 
 def load(path):
     out = {}
@@ -159,7 +183,8 @@ def fmt(v, spec):
 
 impls = sorted({r["impl"] for r in list(peer.values()) + list(m23.values())})
 threads = sorted({r["threads"] for r in list(peer.values()) + list(m23.values())})
-print(f"threads {','.join(map(str, threads))}; impls {', '.join(impls)}")
+print(f"threads {','.join(map(str, threads))}; impls {', '.join(impls)};"
+      f" OMP_WAIT_POLICY {os.environ.get('OMP_WAIT_POLICY', 'unset')}")
 hdr = (f"{'case':<26} {'peer ms':>9} {'m23 ms':>9} {'peer/m23':>9} {'peer GF/s':>10} {'m23 GF/s':>9}"
        f" {'peer flt/rep':>12} {'m23 flt/rep':>11} {'peer MiB':>8} {'m23 MiB':>8}  peer config")
 print(hdr)
