@@ -151,10 +151,11 @@ Result run_sample(const Options& opt) {
     NoGradGuard ng;
     const std::vector<int64_t> steps = {t, t};
     const Tensor out = model.forward(concat({x, x}, 0), steps, text, text_len, length, cam);
-    return diffusion::guided(out.slice(0, 0, 1).contiguous(), out.slice(0, 1, 2).contiguous(), 2.5);
+    return diffusion::guided(out.slice(0, 0, 1).contiguous(), out.slice(0, 1, 2).contiguous(),
+                             2.5);  // any scale != 1
   };
   Options o = opt;
-  o.reps = std::min(opt.reps, 2);  // ~25 s each
+  o.reps = std::min(opt.reps, 2);  // a sample is 100 forwards: one or two reps
   o.warmup = 0;
   Generator noise(1);
   Result r = time_reps(o, [&] {
