@@ -48,6 +48,10 @@ if(M23_SANITIZE)
 endif()
 target_include_directories(m23_options INTERFACE ${PROJECT_SOURCE_DIR})
 
+# The small checkpoint trained on the built-in procedural data that ships with the sources:
+# m23-sample's default --checkpoint, checked by tests/test_shipped_model.cpp.
+set(M23_SHIPPED_CHECKPOINT "${PROJECT_SOURCE_DIR}/models/m23-small-procedural.safetensors")
+
 add_subdirectory(tensor)
 add_subdirectory(text)
 add_subdirectory(nn)

@@ -67,7 +67,12 @@ int run(int argc, char** argv) {
   uint64_t seed = 0;
   std::string sampler = "ddpm";
   bool cb = false, no_ema = false, no_gif = false;
-  app.add_option("--checkpoint", checkpoint, "checkpoint.safetensors written by m23-train")->required();
+  checkpoint = M23_SHIPPED_CHECKPOINT;
+  app.add_option(
+         "--checkpoint", checkpoint,
+         "checkpoint.safetensors written by m23-train (default: the small model trained on the built-in "
+         "procedural data that ships in models/)")
+      ->capture_default_str();
   app.add_option("--text", texts, "a prompt (repeatable)");
   app.add_option("--text-file", text_file, "prompts, one per line");
   app.add_option("--seconds", seconds, "length in seconds at 30 fps")
@@ -98,6 +103,8 @@ int run(int argc, char** argv) {
     return app.exit(e);
   }
   if (threads > 0) set_num_threads(threads);
+  M23_CHECK(fs::exists(checkpoint), "m23-sample: checkpoint {} does not exist{}", checkpoint,
+            checkpoint == M23_SHIPPED_CHECKPOINT ? " (the shipped default: pass --checkpoint FILE)" : "");
   if (!text_file.empty()) {
     std::ifstream f(text_file);
     M23_CHECK(f.good(), "m23-sample: cannot read {}", text_file);

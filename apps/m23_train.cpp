@@ -307,12 +307,30 @@ int run(int argc, char** argv) {
   app.add_flag("--keep", a.keep, "also keep checkpoint_STEP.safetensors at every save");
   app.add_option("--threads", a.threads, "OpenMP threads (default: M23_THREADS or the cores)")
       ->check(CLI::Range(1, 1024));
+  std::string export_from;
+  bool export_raw = false;
+  app.add_option(
+      "--export", export_from,
+      "instead of training: write the weights of this checkpoint (its EMA average) with its settings "
+      "and no optimizer state to the file -o, a quarter of the size, for m23-sample (it cannot be "
+      "resumed)");
+  app.add_flag("--export-raw", export_raw, "--export the raw weights instead of the EMA average");
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     return app.exit(e);
   }
   if (a.threads > 0) set_num_threads(a.threads);
+  if (!export_from.empty()) {
+    M23_CHECK(fs::path(a.out).extension() == ".safetensors" && !fs::is_directory(a.out),
+              "m23-train --export: -o must name a .safetensors file, got '{}'", a.out);
+    pipeline::export_trained(export_from, a.out, !export_raw);
+    std::fprintf(stderr, "m23-train: exported the %s weights of %s to %s (%.1f MB)\n",
+                 export_raw ? "raw" : "EMA", export_from.c_str(), a.out.c_str(),
+                 static_cast<double>(fs::file_size(a.out)) / 1e6);
+    std::printf("%s\n", a.out.c_str());
+    return 0;
+  }
   M23_CHECK(a.cfg.max_frames >= a.cfg.min_frames, "--max-frames {} is below --min-frames {}",
             a.cfg.max_frames, a.cfg.min_frames);
   if (a.stage == "all" && !app.count("--lr")) a.cfg.lr = kLr;

@@ -6,3 +6,8 @@ target_sources(m23_tensor PRIVATE
   ${CMAKE_CURRENT_SOURCE_DIR}/gemm_avx512.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/gemm_avx2.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/gemm_reference.cpp)
+# They share helper names in their anonymous namespaces and each selects its ISA per file: never
+# merged into one translation unit by a unity build (CMAKE_UNITY_BUILD, used by the asan preset).
+set_source_files_properties(
+  ${CMAKE_CURRENT_SOURCE_DIR}/gemm_avx512.cpp ${CMAKE_CURRENT_SOURCE_DIR}/gemm_avx2.cpp
+  TARGET_DIRECTORY m23_tensor PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)
