@@ -1,11 +1,14 @@
 #!/usr/bin/env bash
-# The README's main job on the built-in default: the procedural dataset (m23-data procedural,
-# synthetic hand-modelled motion, no files needed), a short training run of the small 2D model
-# (m23-train), and a few motions sampled from it (m23-sample: .npy, .bvh, .gif, .json each).
+# The README's main job on the built-in default:
+#   1. motions from the shipped checkpoint (models/m23-small-procedural.safetensors, m23-sample's
+#      default; trained by m23-train on the procedural data, see models/README.md): a few seconds;
+#   2. the training pipeline end to end in miniature: the procedural dataset (m23-data procedural,
+#      synthetic hand-modelled motion, no files needed), a short run of the small 2D model
+#      (m23-train) and two motions sampled from it (m23-sample: .npy, .bvh, .gif, .json each).
 #   scripts/quickstart.sh [BUILD_DIR] [OUT_DIR]     (defaults: build/release, quickstart/)
 # Re-running it keeps the dataset and starts the run and the samples afresh (its own OUT_DIR only).
-# QUICKSTART_STEPS (default 600) sets the training length; the model is tiny and briefly trained,
-# so its motions are rough: the point is the whole pipeline, end to end, in a few minutes on 2 cores.
+# QUICKSTART_STEPS (default 600; 0 skips part 2) sets the training length; that model is tiny and
+# briefly trained, so its motions are rough: the point is the pipeline, in a few minutes on 2 cores.
 set -euo pipefail
 build="${1:-build/release}"
 out="${2:-quickstart}"
@@ -15,6 +18,11 @@ for tool in m23-data m23-train m23-sample; do
   [ -x "$bin/$tool" ] || { echo "quickstart: $bin/$tool is missing (build first)" >&2; exit 1; }
 done
 mkdir -p "$out"
+rm -rf "$out/shipped"
+"$bin/m23-sample" --text "a person walks forward" --text "a person waves" --text "a person jumps" \
+  --seconds 4 --sampler ddim --steps 25 --guidance 2.5 --seed 1 -o "$out/shipped"
+echo "quickstart: motions of the shipped model in $out/shipped"
+[ "$steps" -gt 0 ] || exit 0
 if [ ! -f "$out/data/train.txt" ]; then
   rm -rf "$out/data"
   "$bin/m23-data" procedural --clips 400 --seed 1 -o "$out/data"

@@ -32,6 +32,12 @@ m23_add_test(test_diffusion test_diffusion.cpp)
 m23_add_test(test_denoiser test_denoiser.cpp)
 m23_add_test(test_pipeline test_pipeline.cpp test_train_step.cpp test_sample.cpp test_trainer.cpp test_export.cpp
              test_pipeline_train2d.cpp)
+# The shipped checkpoint's motions do what their prompts say (a model check, not a code check: left out
+# of the sanitizer build, whose sampling paths test_pipeline covers).
+if(NOT M23_SANITIZE)
+  m23_add_test(test_shipped_model test_shipped_model.cpp)
+  target_compile_definitions(test_shipped_model PRIVATE M23_SHIPPED_CHECKPOINT="${M23_SHIPPED_CHECKPOINT}")
+endif()
 # The command-line tools as people run them (only when they are built; the asan preset leaves them out).
 if(TARGET m23-data)
   m23_add_test(test_cli_data test_cli_data.cpp)

@@ -434,3 +434,45 @@ TEST_CASE(
     CHECK(slurp(run / "log.csv") == kept_log);
   }
 }
+
+TEST_CASE("m23-train --export: a weights-only file that m23-sample samples exactly as the checkpoint") {
+  TempDir dir;
+  write_data(dir / "data");
+  REQUIRE(train(dir, common(dir / "data") + fmt::format(" --steps 2 -o '{}'", (dir / "run").string())) == 0);
+  const fs::path ckpt = dir / "run" / "checkpoint.safetensors", model = dir / "model.safetensors";
+  std::string err;
+  REQUIRE(train(dir, fmt::format("--export '{}' -o '{}'", ckpt.string(), model.string()), &err) == 0);
+  INFO("stderr: ", err);
+  CHECK(fs::file_size(model) * 3 < fs::file_size(ckpt));
+  auto sample = [&](const fs::path& from, const std::string& out) {
+    const std::string cmd = fmt::format(
+        "'{}' --threads 2 --checkpoint '{}' --text 'a person walks forward' --frames 24 --views 2 --sampler "
+        "ddim "
+        "--steps 3 --seed 5 --no-gif -o '{}' >/dev/null 2>'{}'",
+        M23_SAMPLE_EXE, from.string(), (dir / out).string(), (dir / "se.txt").string());
+    const int status = std::system(cmd.c_str());
+    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  };
+  REQUIRE(sample(ckpt, "a") == 0);
+  REQUIRE(sample(model, "b") == 0);
+  const std::string name = "00_00_a_person_walks_forward.npy";
+  CHECK(slurp(dir / "a" / name) == slurp(dir / "b" / name));
+  // An exported file cannot be resumed, or exported again; -o must be a .safetensors file. Each is one
+  // line, exit 1, and an existing output stays as it was.
+  const std::string before = slurp(model);
+  CHECK(train(dir,
+              fmt::format("--data '{}' --resume '{}' --steps 4 -o '{}'", (dir / "data").string(),
+                          model.string(), (dir / "run2").string()),
+              &err) == 1);
+  CHECK(err.find("cannot be resumed") != std::string::npos);
+  CHECK(train(dir, fmt::format("--export '{}' -o '{}'", model.string(), (dir / "again.safetensors").string()),
+              &err) == 1);
+  CHECK(err.find("already an exported model") != std::string::npos);
+  CHECK_FALSE(fs::exists(dir / "again.safetensors"));
+  CHECK(train(dir, fmt::format("--export '{}' -o '{}'", ckpt.string(), (dir / "run").string()), &err) == 1);
+  CHECK(err.find("must name a .safetensors file") != std::string::npos);
+  CHECK(train(dir,
+              fmt::format("--export '{}' -o '{}'", (dir / "missing.safetensors").string(), model.string()),
+              &err) == 1);
+  CHECK(slurp(model) == before);
+}
