@@ -5,9 +5,13 @@
 #include <string>
 #include <vector>
 
+#include <map>
+
 #include "geometry/datasets/batching.h"
+#include "geometry/datasets/procedural.h"
 #include "nn/denoiser.h"
 #include "nn/text_encoder.h"
+#include "pipeline/trainer.h"
 #include "tests/test_geometry_cameras_util.h"
 
 namespace m23::pipeline::test {
@@ -54,6 +58,35 @@ inline geometry::datasets::Batch3D synthetic_batch(const std::vector<int64_t>& l
   b.lengths = lengths;
   b.captions = captions;
   return b;
+}
+
+// The built-in default data for trainer tests: `clips` procedural clips of 2-3 s.
+inline std::vector<geometry::datasets::Clip3D> procedural_clips(int64_t clips, uint64_t seed) {
+  geometry::datasets::ProceduralOptions o;
+  o.clips = clips;
+  o.seed = seed;
+  o.min_seconds = 2;
+  o.max_seconds = 3;
+  return geometry::datasets::generate_procedural(o);
+}
+
+// A small, quick trainer run: the small model on batches of 3 crops of 30-48 frames.
+inline TrainerConfig tiny_trainer_config() {
+  TrainerConfig c;
+  c.model = "small";
+  c.batch = 3;
+  c.min_frames = 30;
+  c.max_frames = 48;
+  c.stats_batches = 2;
+  c.seed = 5;
+  return c;
+}
+
+// Every parameter's values by name (to compare two models exactly).
+inline std::map<std::string, std::vector<float>> parameter_values(const nn::Module& m) {
+  std::map<std::string, std::vector<float>> out;
+  for (const auto& [n, p] : m.named_parameters()) out[n] = p.to_vector();
+  return out;
 }
 
 }  // namespace m23::pipeline::test

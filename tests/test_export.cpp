@@ -11,6 +11,7 @@
 #include "tensor/autograd.h"
 #include "tensor/ops.h"
 #include "tensor/rng.h"
+#include "tests/pipeline_test_util.h"
 #include "tests/test_io_util.h"
 
 using namespace m23;
@@ -19,22 +20,13 @@ namespace ds = m23::geometry::datasets;
 
 namespace {
 
-std::vector<ds::Clip3D> export_clips() {
-  ds::ProceduralOptions o;
-  o.clips = 4;
-  o.seed = 9;
-  o.min_seconds = 2;
-  o.max_seconds = 3;
-  return ds::generate_procedural(o);
-}
+std::vector<ds::Clip3D> export_clips() { return test::procedural_clips(4, 9); }
 
 TrainerConfig export_config(const std::string& stage) {
-  TrainerConfig c;
+  TrainerConfig c = test::tiny_trainer_config();
   c.stage = stage;
-  c.model = "small";
   c.views = 3;
   c.batch = 2;
-  c.min_frames = 30;
   c.max_frames = 40;
   c.stats_batches = 1;
   c.seed = 11;

@@ -21,14 +21,7 @@ namespace ds = m23::geometry::datasets;
 
 namespace {
 
-std::vector<ds::Clip3D> clips3d(uint64_t seed = 4) {
-  ds::ProceduralOptions o;
-  o.clips = 6;
-  o.seed = seed;
-  o.min_seconds = 2;
-  o.max_seconds = 3;
-  return ds::generate_procedural(o);
-}
+std::vector<ds::Clip3D> clips3d(uint64_t seed = 4) { return test::procedural_clips(6, seed); }
 
 // The 3D clips filmed by synth2d's hand-held camera with its detector errors (SMPL-22).
 std::vector<ds::Clip2D> clips2d(uint64_t seed = 7) {
@@ -40,21 +33,9 @@ std::vector<ds::Clip2D> clips2d(uint64_t seed = 7) {
 }
 
 TrainerConfig config() {
-  TrainerConfig c;
-  c.model = "small";
-  c.batch = 3;
-  c.min_frames = 30;
-  c.max_frames = 48;
-  c.stats_batches = 2;
-  c.seed = 5;
+  TrainerConfig c = test::tiny_trainer_config();
   c.dropout = 0;
   return c;
-}
-
-std::map<std::string, std::vector<float>> params(const nn::Module& m) {
-  std::map<std::string, std::vector<float>> out;
-  for (const auto& [n, p] : m.named_parameters()) out[n] = p.to_vector();
-  return out;
 }
 
 // The masked x0 loss of the trainer's model on `vb` at fixed steps and noise (no dropout, no
@@ -116,7 +97,7 @@ TEST_CASE("Trainer on video keypoints: a joint with confidence 0 has no part in 
     Trainer t(config(), TrainData{{}, data(joint, shift, true)});
     std::vector<double> out;
     for (int i = 0; i < 3; ++i) out.push_back(t.step().loss);
-    return std::make_pair(out, params(t.model()));
+    return std::make_pair(out, test::parameter_values(t.model()));
   };
   const auto base = losses(20, 0);
   const auto hidden = losses(20, 37.5f);
@@ -173,7 +154,7 @@ TEST_CASE("Trainer: video-only and mixed runs resume bit for bit; the config rec
     CHECK(rc.data_id == straight.config().data_id);
     const auto resumed = Trainer::resume(path, d);
     for (int i = 2; i < 4; ++i) CHECK(resumed->step().loss == losses[static_cast<size_t>(i)]);
-    CHECK(params(resumed->model()) == params(straight.model()));
+    CHECK(test::parameter_values(resumed->model()) == test::parameter_values(straight.model()));
     for (const auto& [n, t] : straight.ema().shadow())
       CHECK(resumed->ema().shadow().at(n).to_vector() == t.to_vector());
     // Other clips are refused: the run would not continue as it was.
@@ -195,7 +176,7 @@ TEST_CASE("Trainer: statistics from the 2D data from scratch, from the checkpoin
   CHECK(ft.stats().mean.to_vector() == pre.stats().mean.to_vector());
   CHECK(ft.stats().std.to_vector() == pre.stats().std.to_vector());
   CHECK(ft.vocabulary() == pre.vocabulary());
-  CHECK(params(ft.model()) == params(pre.model()));
+  CHECK(test::parameter_values(ft.model()) == test::parameter_values(pre.model()));
   CHECK(ft.config().init.find("2d.safetensors") != std::string::npos);
   (void)ft.step();
   ft.save(dir / "video.safetensors");
@@ -255,7 +236,7 @@ TEST_CASE("Trainer: a checkpoint without the video-data keys (the earlier traine
   CHECK(rc.video_fraction == 0);
   const auto r = Trainer::resume(dir / "old.safetensors", data);
   CHECK(r->steps_done() == 1);
-  CHECK(params(r->model()) == params(t.model()));
+  CHECK(test::parameter_values(r->model()) == test::parameter_values(t.model()));
   CHECK(load_trained(dir / "old.safetensors").step == 1);
 }
 

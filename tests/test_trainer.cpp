@@ -14,32 +14,9 @@ namespace ds = m23::geometry::datasets;
 
 namespace {
 
-// The built-in default data: 6 procedural clips of 2-3 s.
-std::vector<ds::Clip3D> clips() {
-  ds::ProceduralOptions o;
-  o.clips = 6;
-  o.seed = 4;
-  o.min_seconds = 2;
-  o.max_seconds = 3;
-  return ds::generate_procedural(o);
-}
+std::vector<ds::Clip3D> clips() { return test::procedural_clips(6, 4); }
 
-TrainerConfig config() {
-  TrainerConfig c;
-  c.model = "small";
-  c.batch = 3;
-  c.min_frames = 30;
-  c.max_frames = 48;
-  c.stats_batches = 2;
-  c.seed = 5;
-  return c;
-}
-
-std::map<std::string, std::vector<float>> params(const nn::Module& m) {
-  std::map<std::string, std::vector<float>> out;
-  for (const auto& [n, p] : m.named_parameters()) out[n] = p.to_vector();
-  return out;
-}
+TrainerConfig config() { return test::tiny_trainer_config(); }
 
 }  // namespace
 
@@ -57,8 +34,8 @@ TEST_CASE("Trainer: resuming from a checkpoint continues bit for bit") {
   CHECK(resumed->vocabulary() == straight.vocabulary());
   CHECK(resumed->stats().std.to_vector() == straight.stats().std.to_vector());
   for (int i = 2; i < 4; ++i) CHECK(resumed->step().loss == losses[static_cast<size_t>(i)]);
-  CHECK(params(resumed->model()) == params(straight.model()));
-  CHECK(params(resumed->text()) == params(straight.text()));
+  CHECK(test::parameter_values(resumed->model()) == test::parameter_values(straight.model()));
+  CHECK(test::parameter_values(resumed->text()) == test::parameter_values(straight.text()));
   for (const auto& [n, t] : straight.ema().shadow()) {
     INFO(n);
     CHECK(resumed->ema().shadow().at(n).to_vector() == t.to_vector());
@@ -76,12 +53,12 @@ TEST_CASE(
   mc.stage = "mv";
   mc.views = 3;
   Trainer mv(mc, data, dir / "2d.safetensors");
-  const auto before = params(mv.model());
-  const auto base_params = params(base.model());
+  const auto before = test::parameter_values(mv.model());
+  const auto base_params = test::parameter_values(base.model());
   for (const auto& [n, v] : before)
     if (base_params.count(n)) CHECK(v == base_params.at(n));  // taken over from the 2D model
   for (int i = 0; i < 2; ++i) (void)mv.step();
-  for (const auto& [n, v] : params(mv.model())) {
+  for (const auto& [n, v] : test::parameter_values(mv.model())) {
     const bool trains = n.find(".mv_") != std::string::npos || n.rfind("embed_cam.", 0) == 0 ||
                         n.rfind("root_process.", 0) == 0;
     INFO(n);
@@ -103,7 +80,7 @@ TEST_CASE("Trainer: fixed word vectors under a learned projection; resumed and l
   t.save(dir / "g.safetensors");
   const auto r = Trainer::resume(dir / "g.safetensors", data);
   CHECK(r->config().word_vectors == c.word_vectors);
-  CHECK(params(r->text()) == params(t.text()));
+  CHECK(test::parameter_values(r->text()) == test::parameter_values(t.text()));
   const TrainedModel tm = load_trained(dir / "g.safetensors");
   CHECK(tm.text->type_name() == "GloveTextEncoder");
   c.word_vectors = (dir / "absent.txt").string();
