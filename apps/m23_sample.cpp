@@ -6,7 +6,10 @@
 // HumanML3D conventions (metres, y up, floor 0, facing +z) at 30 fps, NAME.bvh, NAME.gif (a preview:
 // the 3D skeleton over its ground grid and trajectory beside the V generated 2D views, see
 // geometry/render_views.h; --no-gif leaves it out) and NAME.json (the settings). A 2D checkpoint samples its
-// views MAS-style: the consistency block is then always on.
+// views MAS-style: the consistency block is then always on. An mdm3d checkpoint (the MDM-3D baseline,
+// SPEC §7) draws HumanML3D features directly (guidance 2.5 by default, MDM's) and turns them into
+// joints by recover_from_ric: its motions are at 20 fps (--seconds, --frames, the BVH, the GIF and
+// the JSON's fps say so), its GIF is the 3D panel only, and it has no views.
 #include <fmt/format.h>
 #include <CLI/CLI.hpp>
 
@@ -21,7 +24,10 @@
 #include "apps/tool_main.h"
 #include "geometry/bvh.h"
 #include "geometry/bvh_smpl.h"
+#include "geometry/humanml3d.h"
+#include "geometry/render.h"
 #include "geometry/render_views.h"
+#include "pipeline/generate.h"
 #include "pipeline/sample.h"
 #include "pipeline/trainer.h"
 #include "tensor/error.h"
@@ -75,12 +81,15 @@ int run(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--text", texts, "a prompt (repeatable)");
   app.add_option("--text-file", text_file, "prompts, one per line");
-  app.add_option("--seconds", seconds, "length in seconds at 30 fps")
+  app.add_option("--seconds", seconds, "length in seconds")
       ->capture_default_str()
       ->check(CLI::Range(0.1, 60.0));
-  app.add_option("--frames", frames, "length in frames at 30 fps (instead of --seconds)")
+  app.add_option("--frames", frames,
+                 "length in frames at the model's rate, 30 fps (mdm3d: 20 fps), instead of --seconds")
       ->check(CLI::Range(2, 5000));
-  app.add_option("--views", views, "views drawn jointly")->capture_default_str()->check(CLI::Range(2, 16));
+  app.add_option("--views", views, "views drawn jointly (not mdm3d)")
+      ->capture_default_str()
+      ->check(CLI::Range(2, 16));
   app.add_option("--sampler", sampler, "ddpm (every step) or ddim")
       ->capture_default_str()
       ->check(CLI::IsMember({"ddpm", "ddim"}));
@@ -88,8 +97,9 @@ int run(int argc, char** argv) {
       ->capture_default_str()
       ->check(CLI::Range(0, 100000));
   app.add_option("--eta", eta, "DDIM eta")->capture_default_str()->check(CLI::Range(0.0, 1.0));
-  app.add_option("--guidance", guidance, "classifier-free guidance scale (1: none, the released run)")
-      ->capture_default_str();
+  app.add_option("--guidance", guidance,
+                 "classifier-free guidance scale (1: none; default 1, the released run, and 2.5 for an "
+                 "mdm3d checkpoint, MDM's)");
   app.add_option("--seed", seed, "seed of the noise and cameras")->capture_default_str();
   app.add_option("--num", num, "samples per prompt")->capture_default_str()->check(CLI::Range(1, 1000));
   app.add_flag("--consistency-block", cb, "triangulate and re-project every x0 prediction (\"w/ CB\", MAS)");
@@ -112,11 +122,20 @@ int run(int argc, char** argv) {
       if (line.find_first_not_of(" \t\r") != std::string::npos) texts.push_back(line);
   }
   M23_CHECK(!texts.empty(), "m23-sample: no prompt (--text or --text-file)");
-  if (frames == 0) frames = static_cast<int64_t>(std::lround(seconds * 30));
 
   const pipeline::TrainedModel tm = pipeline::load_trained(checkpoint, !no_ema);
+  const bool mdm3d = tm.config.stage == "mdm3d";
+  const double fps = pipeline::model_fps(tm);
+  if (frames == 0) frames = static_cast<int64_t>(std::lround(seconds * fps));
+  M23_CHECK(frames >= 2, "m23-sample: --seconds {} is {} frames at {} fps; need at least 2", seconds, frames,
+            fps);
+  if (!app.count("--guidance")) guidance = pipeline::default_guidance(tm);
+  M23_CHECK(!mdm3d || (!cb && !app.count("--views")),
+            "m23-sample: {} is an mdm3d checkpoint (HumanML3D features, no views): --views and "
+            "--consistency-block do not apply",
+            checkpoint);
   const bool mv = tm.model->config().multiview;
-  if (!mv) cb = true;  // a 2D model's views agree only through the consistency block
+  if (!mv && !mdm3d) cb = true;  // a 2D model's views agree only through the consistency block
   pipeline::SampleOptions so;
   so.views = views;
   so.frames = frames;
@@ -125,37 +144,57 @@ int run(int argc, char** argv) {
   const diffusion::NoiseSchedule schedule = diffusion::make_schedule();
   fs::create_directories(out);
   std::fprintf(stderr,
-               "m23-sample: %s (%s, step %lld, %s), %zu prompt(s) x %d, %lld frames, %d views, %s%s\n",
-               checkpoint.c_str(), tm.model->config().str().c_str(), static_cast<long long>(tm.step),
-               no_ema ? "raw weights" : "EMA weights", texts.size(), num, static_cast<long long>(frames),
-               views, sampler.c_str(), cb ? ", consistency block" : "");
+               "m23-sample: %s (stage %s, %s, step %lld, %s), %zu prompt(s) x %d, %lld frames at %g fps, %s, "
+               "%s, guidance %g%s\n",
+               checkpoint.c_str(), tm.config.stage.c_str(), tm.model->config().str().c_str(),
+               static_cast<long long>(tm.step), no_ema ? "raw weights" : "EMA weights", texts.size(), num,
+               static_cast<long long>(frames), fps,
+               mdm3d ? "HumanML3D features" : fmt::format("{} views", views).c_str(), sampler.c_str(),
+               guidance, cb ? ", consistency block" : "");
   const bool gif = !no_gif;
   Generator gen(seed);
   for (size_t p = 0; p < texts.size(); ++p)
     for (int k = 0; k < num; ++k) {
-      const auto cams = pipeline::sample_cameras(1, views, gen);
-      const Tensor cam = pipeline::camera_embeddings(cams);
-      const diffusion::Model model = pipeline::denoiser_model(*tm.model, *tm.text, {texts[p]}, cam, guidance);
       const std::string name = fmt::format("{:02d}_{:02d}_{}", p, k, slug(texts[p]));
       apps::Progress progress(name, so.sampler.steps == 0 ? schedule.steps : so.sampler.steps, 0, 25);
-      const auto s = pipeline::sample_motions(model, cams, tm.stats, schedule, so, gen,
-                                              [&](int done, int) { progress.update(done); });
+      const diffusion::ProgressFn on_step = [&](int done, int) { progress.update(done); };
       const fs::path base = fs::path(out) / name;
-      save_npy(base.string() + ".npy", s[0].joints);
-      geometry::write_bvh(base.string() + ".bvh", geometry::smpl22_to_bvh(s[0].joints, {.fps = 30}));
-      if (gif) {  // the 3D motion beside the V views the model generated
-        geometry::PreviewOptions po;
-        po.scene.fps = 30;
-        geometry::render_preview(s[0].joints, s[0].views, base.string() + ".gif", po);
+      Tensor joints;
+      geometry::PreviewOptions po;
+      po.scene.fps = fps;
+      if (mdm3d) {  // features -> joints; the preview is the 3D panel alone
+        const std::vector<Tensor> f =
+            pipeline::sample_features(tm, {texts[p]}, {frames}, so.sampler, guidance, gen, on_step);
+        joints = geometry::recover_from_ric(f[0]);
+        if (gif) geometry::render_motion(joints, base.string() + ".gif", po.scene);
+      } else {
+        const auto cams = pipeline::sample_cameras(1, views, gen);
+        const Tensor cam = pipeline::camera_embeddings(cams);
+        const diffusion::Model model =
+            pipeline::denoiser_model(*tm.model, *tm.text, {texts[p]}, cam, guidance);
+        const auto s = pipeline::sample_motions(model, cams, tm.stats, schedule, so, gen, on_step);
+        joints = s[0].joints;
+        // the 3D motion beside the V views the model generated
+        if (gif) geometry::render_preview(joints, s[0].views, base.string() + ".gif", po);
       }
-      const nlohmann::ordered_json settings = {{"text", texts[p]},     {"checkpoint", checkpoint},
-                                               {"step", tm.step},      {"model", tm.model->config().str()},
-                                               {"frames", frames},     {"fps", 30},
-                                               {"views", views},       {"sampler", sampler},
-                                               {"steps", steps},       {"eta", eta},
-                                               {"guidance", guidance}, {"consistency_block", cb},
-                                               {"ema", !no_ema},       {"seed", seed},
-                                               {"sample", k}};
+      save_npy(base.string() + ".npy", joints);
+      geometry::write_bvh(base.string() + ".bvh", geometry::smpl22_to_bvh(joints, {.fps = fps}));
+      nlohmann::ordered_json settings = {{"text", texts[p]},
+                                         {"checkpoint", checkpoint},
+                                         {"stage", tm.config.stage},
+                                         {"step", tm.step},
+                                         {"model", tm.model->config().str()},
+                                         {"frames", frames},
+                                         {"fps", static_cast<int>(fps)}};
+      if (!mdm3d) settings["views"] = views;
+      settings["sampler"] = sampler;
+      settings["steps"] = steps;
+      settings["eta"] = eta;
+      settings["guidance"] = guidance;
+      if (!mdm3d) settings["consistency_block"] = cb;
+      settings["ema"] = !no_ema;
+      settings["seed"] = seed;
+      settings["sample"] = k;
       write_text_atomic(base.string() + ".json", settings.dump(2) + "\n");
       std::fprintf(stderr, "m23-sample: %s.{npy,bvh,%sjson}\n", base.c_str(), gif ? "gif," : "");
     }

@@ -5,6 +5,7 @@
 //   m23-train --data2d VIDEO --stage 2d --init runs/2d/checkpoint.safetensors --steps 500 -o runs/video
 //   m23-train --data DIR --stage mv --init runs/video/checkpoint.safetensors --steps 1000 -o runs/mv
 //   m23-train --data DIR --data2d VIDEO --stage all -o runs/all      # the three stages in one
+//   m23-train --data DIR --stage mdm3d --steps 2000 -o runs/mdm3d    # the MDM-3D baseline (SPEC §7)
 //   m23-train --resume runs/2d/checkpoint.safetensors --steps 4000 -o runs/2d
 // Writes OUT/checkpoint.safetensors (every --save-every steps and at the end, atomically; also
 // OUT/checkpoint_STEP.safetensors with --keep), OUT/log.csv (step, loss, grad_norm, seconds) and
@@ -136,6 +137,12 @@ fs::path run_one(const CLI::App& app, Args& a) {
   M23_CHECK(a.stage != "mv" || a.data2d.empty(),
             "--stage mv trains on 3D data only (--data); --data2d {} is for --stage 2d", a.data2d);
   M23_CHECK(a.stage != "mv" || !a.data.empty(), "--stage mv needs 3D data: give --data");
+  M23_CHECK(a.stage != "mdm3d" || a.init.empty(),
+            "--stage mdm3d (the MDM-3D baseline) trains from scratch: --init {} does not apply", a.init);
+  M23_CHECK(a.stage != "mdm3d" || a.data2d.empty(),
+            "--stage mdm3d trains on the HumanML3D features of 3D data (--data); --data2d {} has none",
+            a.data2d);
+  M23_CHECK(a.stage != "mdm3d" || !a.data.empty(), "--stage mdm3d needs 3D data: give --data");
   if (!a.init.empty()) check_file(a.init, "--init");
   p.cfg.data = absolute(a.data);
   p.cfg.data2d = absolute(a.data2d);
@@ -217,7 +224,9 @@ int run(int argc, char** argv) {
       "random camera each and/or 2D video keypoints (one view, joints with confidence <= --min-confidence "
       "masked out of the loss), from scratch or fine-tuned from --init. Stage mv: 4 cameras following the "
       "root, from a 2d checkpoint with its base frozen. Stage all: the recipe 2d on 3D -> 2d on video "
-      "(lr 1e-5, when --data2d is given) -> mv, into OUT/2d, OUT/video, OUT/mv."};
+      "(lr 1e-5, when --data2d is given) -> mv, into OUT/2d, OUT/video, OUT/mv. Stage mdm3d: the MDM-3D "
+      "baseline (SPEC §7), the same transformer (no cameras) on the HumanML3D 263-dim features of --data "
+      "at 20 fps (crops of --min-frames..--max-frames feature rows), from scratch."};
   app.failure_message(
       [](const CLI::App*, const CLI::Error& e) { return fmt::format("m23-train: error: {}\n", e.what()); });
   Args a;
@@ -233,9 +242,9 @@ int run(int argc, char** argv) {
                  "run directory: checkpoint.safetensors, log.csv, loss.png (--stage all: OUT/2d, OUT/video, "
                  "OUT/mv, each such a directory)")
       ->required();
-  app.add_option("--stage", a.stage, "2d, mv or all")
+  app.add_option("--stage", a.stage, "2d, mv, all or mdm3d (the MDM-3D baseline on HumanML3D features)")
       ->capture_default_str()
-      ->check(CLI::IsMember({"2d", "mv", "all"}));
+      ->check(CLI::IsMember({"2d", "mv", "all", "mdm3d"}));
   app.add_option(
       "--init", a.init,
       "a 2d checkpoint to start from: required for mv; for 2d a fine-tune (e.g. on --data2d video, "
@@ -282,10 +291,11 @@ int run(int argc, char** argv) {
   app.add_option("--views", a.cfg.views, "mv stage: cameras per clip")
       ->capture_default_str()
       ->check(CLI::Range(2, 16));
-  app.add_option("--min-frames", a.cfg.min_frames, "shortest crop at 30 fps")
+  app.add_option("--min-frames", a.cfg.min_frames, "shortest crop at 30 fps (mdm3d: feature rows at 20 fps)")
       ->capture_default_str()
       ->check(CLI::Range(int64_t{2}, int64_t{100000}));
-  app.add_option("--max-frames", a.cfg.max_frames, "longest crop at 30 fps")
+  app.add_option("--max-frames", a.cfg.max_frames,
+                 "longest crop at 30 fps (mdm3d: feature rows at 20 fps, MDM's 196)")
       ->capture_default_str()
       ->check(CLI::Range(int64_t{2}, int64_t{100000}));
   app.add_option("--dropout", a.cfg.dropout, "dropout of the denoiser and text encoder")

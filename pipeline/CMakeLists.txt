@@ -6,6 +6,8 @@ add_library(m23_pipeline STATIC
   train_step.cpp
   sample.cpp
   trainer.cpp
+  features3d.cpp
+  generate.cpp
 )
 target_link_libraries(m23_pipeline PUBLIC m23_diffusion m23_geometry m23_nn)
 target_link_libraries(m23_pipeline PRIVATE nlohmann_json::nlohmann_json)  # checkpoint metadata

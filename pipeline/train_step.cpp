@@ -17,8 +17,9 @@ std::vector<std::pair<std::string, Tensor>> trainable_parameters(const nn::Denoi
 
 StepStats train_step(TrainContext& ctx, const ViewBatch& batch, const TrainStepOptions& options) {
   const Tensor& x = batch.x0;
-  M23_CHECK(x.defined() && x.ndim() == 4 && x.size(2) == kChannels,
-            "train_step: x0 must be (B, V, 44, F), got {}", x.defined() ? x.shape().str() : "undefined");
+  const int64_t C = ctx.model.config().channels;  // 44; 263 for the MDM-3D baseline's features
+  M23_CHECK(x.defined() && x.ndim() == 4 && x.size(2) == C, "train_step: x0 must be (B, V, {}, F), got {}", C,
+            x.defined() ? x.shape().str() : "undefined");
   const int64_t B = x.size(0), V = x.size(1), F = x.size(3);
   const bool mv = ctx.model.config().multiview;
   M23_CHECK(

@@ -9,6 +9,7 @@
 
 #include "nn/checkpoint.h"
 #include "nn/word_vectors.h"
+#include "pipeline/features3d.h"
 #include "tensor/error.h"
 #include "tensor/ops.h"
 
@@ -35,10 +36,10 @@ T get(const json& j, const char* key, const std::string& where) {
 
 std::vector<float> floats(const Tensor& t) { return t.contiguous().to_vector(); }
 
-Tensor tensor44(const std::vector<float>& v, const std::string& where) {
-  M23_CHECK(v.size() == static_cast<size_t>(kChannels), "{}: expected {} values, got {}", where, kChannels,
+Tensor channel_tensor(const std::vector<float>& v, int64_t channels, const std::string& where) {
+  M23_CHECK(v.size() == static_cast<size_t>(channels), "{}: expected {} values, got {}", where, channels,
             v.size());
-  return Tensor::from_data({kChannels}, v.data());
+  return Tensor::from_data({channels}, v.data());
 }
 
 struct Meta {
@@ -63,8 +64,10 @@ Meta read_meta(const std::filesystem::path& path) {
   Meta m;
   m.cfg = TrainerConfig::from_json(get<json>(j, "trainer", where).dump());
   m.vocab = text::Vocabulary::from_text(get<std::string>(j, "vocabulary", where), where + " vocabulary");
-  m.stats.mean = tensor44(get<std::vector<float>>(j, "channel_mean", where), where + ": channel_mean");
-  m.stats.std = tensor44(get<std::vector<float>>(j, "channel_std", where), where + ": channel_std");
+  const int64_t C = stage_channels(m.cfg.stage);
+  m.stats.mean =
+      channel_tensor(get<std::vector<float>>(j, "channel_mean", where), C, where + ": channel_mean");
+  m.stats.std = channel_tensor(get<std::vector<float>>(j, "channel_std", where), C, where + ": channel_std");
   m.exported = j.value("exported", false);
   m.raw = j;
   return m;
@@ -121,7 +124,8 @@ ds::BatchOptions batch_options(const TrainerConfig& c) {
 }
 
 void check_config(const TrainerConfig& c) {
-  M23_CHECK(c.stage == "2d" || c.stage == "mv", "trainer: stage must be 2d or mv, got '{}'", c.stage);
+  M23_CHECK(c.stage == "2d" || c.stage == "mv" || c.stage == "mdm3d",
+            "trainer: stage must be 2d, mv or mdm3d, got '{}'", c.stage);
   M23_CHECK(c.views >= 2 && c.views <= 16, "trainer: views must be in [2, 16], got {}", c.views);
   M23_CHECK(c.batch >= 1 && c.min_frames >= 2 && c.max_frames >= c.min_frames,
             "trainer: batch {} and frames {}..{} are not valid", c.batch, c.min_frames, c.max_frames);
@@ -136,6 +140,18 @@ void check_config(const TrainerConfig& c) {
 }
 
 }  // namespace
+
+int64_t stage_channels(const std::string& stage) { return stage == "mdm3d" ? kFeatureChannels : kChannels; }
+
+double stage_fps(const std::string& stage) { return stage == "mdm3d" ? kFeatureFps : ds::kBatchFps; }
+
+nn::DenoiserConfig model_config(const TrainerConfig& config, float dropout) {
+  nn::DenoiserConfig mc = nn::DenoiserConfig::preset(config.model, config.stage == "mv");
+  mc.channels = stage_channels(config.stage);
+  mc.dropout = dropout;
+  if (mc.dim < 512) mc.text_dim = mc.dim;  // the small model's text encoder is as wide as it
+  return mc;
+}
 
 std::string TrainerConfig::to_json() const {
   return json{{"stage", stage},
@@ -234,8 +250,9 @@ Trainer::Trainer(const TrainerConfig& config, const TrainData& data, text::Vocab
   check_config(cfg_);
   const bool has3 = !data.clips3d.empty(), has2 = !data.clips2d.empty();
   M23_CHECK(has3 || has2, "trainer: no training clips (3D clips, 2D video clips or both)");
-  M23_CHECK(cfg_.stage == "2d" || !has2,
-            "trainer: the mv stage trains on 3D clips only (video keypoints have no cameras for its views)");
+  M23_CHECK(cfg_.stage == "2d" || !has2, "trainer: the {} stage trains on 3D clips only ({})", cfg_.stage,
+            cfg_.stage == "mv" ? "video keypoints have no cameras for its views"
+                               : "video keypoints have no HumanML3D features");
   const std::string id = data_fingerprint(data);
   M23_CHECK(cfg_.data_id.empty() || cfg_.data_id == id,
             "trainer: these clips ({} 3D, {} 2D) are not the ones the run was trained on ({} 3D, {} 2D; "
@@ -253,7 +270,12 @@ Trainer::Trainer(const TrainerConfig& config, const TrainData& data, text::Vocab
             "of data each needs at least one",
             cfg_.batch, cfg_.video_fraction, n3, n2);
   ds::BatchOptions o = batch_options(cfg_);
-  if (has3) {
+  if (cfg_.stage == "mdm3d") {
+    features_ = std::make_unique<FeatureBatcher>(data.clips3d, o);
+    M23_CHECK(features_->clips() > 0,
+              "trainer: no 3D clip has at least {} feature rows at 20 fps ({} dropped)", cfg_.min_frames,
+              features_->dropped_short());
+  } else if (has3) {
     o.batch_size = n3;
     batcher3d_ = std::make_unique<ds::Batcher3D>(data.clips3d, o);
     M23_CHECK(batcher3d_->clips() > 0,
@@ -271,6 +293,7 @@ Trainer::Trainer(const TrainerConfig& config, const TrainData& data, text::Vocab
 }
 
 ViewBatch Trainer::batch_views(int64_t index, Generator& gen) const {
+  if (features_) return features_->batch(index);
   const int V = cfg_.stage == "mv" ? cfg_.views : 1;
   if (!batcher2d_) return views_from_3d(batcher3d_->batch(index), V, gen);
   ViewBatch video = views_from_2d(batcher2d_->batch(index), cfg_.min_confidence);
@@ -281,9 +304,7 @@ ViewBatch Trainer::batch_views(int64_t index, Generator& gen) const {
 Trainer::~Trainer() = default;
 
 void Trainer::build() {
-  nn::DenoiserConfig mc = nn::DenoiserConfig::preset(cfg_.model, cfg_.stage == "mv");
-  mc.dropout = cfg_.dropout;
-  if (mc.dim < 512) mc.text_dim = mc.dim;  // the small model's text encoder is as wide as it
+  const nn::DenoiserConfig mc = model_config(cfg_, cfg_.dropout);
   model_ = std::make_shared<nn::Denoiser>(mc, init_gen_, dropout_gen_);
   text_ = make_text_encoder(cfg_, vocab_, mc, cfg_.dropout, init_gen_, dropout_gen_);
   model_->train();
@@ -305,6 +326,8 @@ Trainer::Trainer(const TrainerConfig& config, TrainData data, const std::filesys
     : Trainer(config, data, text::Vocabulary(), ChannelStats()) {
   M23_CHECK(cfg_.stage != "mv" || !init.empty(),
             "trainer: the mv stage starts from a 2D checkpoint (--init)");
+  M23_CHECK(cfg_.stage != "mdm3d" || init.empty(),
+            "trainer: the mdm3d stage trains from scratch; it takes no --init ({})", init.string());
   if (!init.empty()) {
     Meta m = read_meta(init);
     M23_CHECK(m.cfg.stage == "2d", "trainer: --init {} is a {} checkpoint; the {} stage starts from a 2d one",
@@ -338,6 +361,11 @@ Trainer::Trainer(const TrainerConfig& config, TrainData data, const std::filesys
     for (const ds::Clip2D& c : data.clips2d)
       for (const ds::Caption& cap : c.captions) captions.push_back(cap.text);
     vocab_ = text::Vocabulary::build(captions);
+  }
+  if (init.empty() && features_) {
+    stats_ = features_->stats();  // HumanML3D's Mean/Std of the clips' feature rows
+    build();
+  } else if (init.empty()) {
     // Channel statistics from the first batches as the run sees them (3D clips through their own
     // cameras, video keypoints with their confidence mask).
     Generator g(cfg_.seed + 3);
@@ -434,9 +462,7 @@ TrainedModel build_trained(const Meta& m, nn::Module& state) {
   TrainedModel out;
   out.config = m.cfg;
   out.stats = m.stats;
-  nn::DenoiserConfig mc = nn::DenoiserConfig::preset(m.cfg.model, m.cfg.stage == "mv");
-  mc.dropout = 0;
-  if (mc.dim < 512) mc.text_dim = mc.dim;
+  const nn::DenoiserConfig mc = model_config(m.cfg, 0);
   Generator g(0);
   out.model = std::make_shared<nn::Denoiser>(mc, g);
   out.text = make_text_encoder(m.cfg, m.vocab, mc, 0, g);

@@ -172,15 +172,16 @@ Tensor world_noise(const std::vector<std::vector<Camera>>& cameras, int64_t fram
 }
 
 ChannelStats ChannelStats::estimate(const Tensor& x, const Tensor& mask) {
-  M23_CHECK(x.defined() && x.ndim() == 4 && x.size(2) == kChannels,
-            "ChannelStats: x must be (B, V, 44, F), got {}", x.defined() ? x.shape().str() : "undefined");
+  M23_CHECK(x.defined() && x.ndim() == 4 && x.size(2) >= 1, "ChannelStats: x must be (B, V, C, F), got {}",
+            x.defined() ? x.shape().str() : "undefined");
   const Tensor xc = x.contiguous(), mc = mask.expand(x.shape()).contiguous();
-  const int64_t BV = x.size(0) * x.size(1), F = x.size(3);
-  std::vector<double> s(kChannels, 0), q(kChannels, 0), n(kChannels, 0);
+  const int64_t BV = x.size(0) * x.size(1), C = x.size(2), F = x.size(3);
+  std::vector<double> s(static_cast<size_t>(C), 0), q(static_cast<size_t>(C), 0),
+      n(static_cast<size_t>(C), 0);
   for (int64_t r = 0; r < BV; ++r)
-    for (int64_t ch = 0; ch < kChannels; ++ch)
+    for (int64_t ch = 0; ch < C; ++ch)
       for (int64_t f = 0; f < F; ++f) {
-        const int64_t i = (r * kChannels + ch) * F + f;
+        const int64_t i = (r * C + ch) * F + f;
         if (mc.data()[i] == 0) continue;
         const double v = xc.data()[i];
         s[static_cast<size_t>(ch)] += v;
@@ -188,9 +189,9 @@ ChannelStats ChannelStats::estimate(const Tensor& x, const Tensor& mask) {
         n[static_cast<size_t>(ch)] += 1;
       }
   ChannelStats st;
-  st.mean = Tensor::zeros({kChannels});
-  st.std = Tensor::ones({kChannels});
-  for (int ch = 0; ch < kChannels; ++ch) {
+  st.mean = Tensor::zeros({C});
+  st.std = Tensor::ones({C});
+  for (int64_t ch = 0; ch < C; ++ch) {
     M23_CHECK(n[static_cast<size_t>(ch)] >= 2, "ChannelStats: channel {} has {} valid values", ch,
               n[static_cast<size_t>(ch)]);
     const double m = s[static_cast<size_t>(ch)] / n[static_cast<size_t>(ch)];
@@ -201,16 +202,20 @@ ChannelStats ChannelStats::estimate(const Tensor& x, const Tensor& mask) {
   return st;
 }
 
+int64_t ChannelStats::channels() const { return mean.defined() ? mean.numel() : 0; }
+
 Tensor ChannelStats::normalize(const Tensor& x) const {
-  M23_CHECK(x.ndim() == 4 && x.size(2) == kChannels,
-            "ChannelStats::normalize: x must be (B, V, 44, F), got {}", x.shape());
-  return (x - mean.reshape({1, 1, kChannels, 1})) / std.reshape({1, 1, kChannels, 1});
+  const int64_t C = channels();
+  M23_CHECK(x.ndim() == 4 && x.size(2) == C, "ChannelStats::normalize: x must be (B, V, {}, F), got {}", C,
+            x.shape());
+  return (x - mean.reshape({1, 1, C, 1})) / std.reshape({1, 1, C, 1});
 }
 
 Tensor ChannelStats::denormalize(const Tensor& x) const {
-  M23_CHECK(x.ndim() == 4 && x.size(2) == kChannels,
-            "ChannelStats::denormalize: x must be (B, V, 44, F), got {}", x.shape());
-  return x * std.reshape({1, 1, kChannels, 1}) + mean.reshape({1, 1, kChannels, 1});
+  const int64_t C = channels();
+  M23_CHECK(x.ndim() == 4 && x.size(2) == C, "ChannelStats::denormalize: x must be (B, V, {}, F), got {}", C,
+            x.shape());
+  return x * std.reshape({1, 1, C, 1}) + mean.reshape({1, 1, C, 1});
 }
 
 void ChannelStats::save(const std::filesystem::path& path) const { save_npy(path, stack({mean, std}, 0)); }

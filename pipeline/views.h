@@ -53,14 +53,17 @@ ViewBatch views_from_2d(const geometry::datasets::Batch2D& batch, double min_con
 // standard normal, and all views see the same 3D noise.
 Tensor world_noise(const std::vector<std::vector<geometry::Camera>>& cameras, int64_t frames, Generator& gen);
 
-// The fixed per-channel normalisation of the 44 channels: x_model = (x - mean) / std.
+// The fixed per-channel normalisation of the model's channels: x_model = (x - mean) / std. C = 44
+// for the Motion-2-to-3 models; the MDM-3D baseline (pipeline/features3d.h) uses the same with
+// C = 263 HumanML3D feature channels (its mean/std from HumanML3D's Mean/Std convention).
 struct ChannelStats {
-  Tensor mean, std;  // (44)
+  Tensor mean, std;  // (C)
 
-  // Masked mean and standard deviation of x (B, V, 44, F) over (B, V, F) where mask (broadcast to
+  // Masked mean and standard deviation of x (B, V, C, F) over (B, V, F) where mask (broadcast to
   // x) is nonzero; a std below 1e-4 is set to 1 (a constant channel stays as it is).
   static ChannelStats estimate(const Tensor& x, const Tensor& mask);
-  Tensor normalize(const Tensor& x) const;             // (B, V, 44, F)
+  int64_t channels() const;                            // C (0 when empty)
+  Tensor normalize(const Tensor& x) const;             // (B, V, C, F)
   Tensor denormalize(const Tensor& x) const;           // its inverse
   void save(const std::filesystem::path& path) const;  // (2, 44) .npy: mean, std (atomic)
   static ChannelStats load(const std::filesystem::path& path);
