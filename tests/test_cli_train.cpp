@@ -7,9 +7,11 @@
 #include <gif_lib.h>
 #include <sys/wait.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <sstream>
 
 #include "geometry/datasets/layout.h"
@@ -475,4 +477,94 @@ TEST_CASE("m23-train --export: a weights-only file that m23-sample samples exact
               fmt::format("--export '{}' -o '{}'", (dir / "missing.safetensors").string(), model.string()),
               &err) == 1);
   CHECK(slurp(model) == before);
+}
+
+TEST_CASE("m23-train --stage mdm3d: trains and resumes bit for bit; m23-sample draws its 20 fps motions") {
+  TempDir dir;
+  write_data(dir / "data");
+  const std::string args = common(dir / "data") + " --stage mdm3d";
+  REQUIRE(train(dir, args + fmt::format(" --steps 4 -o '{}'", (dir / "straight").string())) == 0);
+  const fs::path ckpt = dir / "straight" / "checkpoint.safetensors";
+  CHECK(m23::pipeline::read_trainer_config(ckpt).stage == "mdm3d");
+  CHECK(fs::exists(dir / "straight" / "log.csv"));
+  REQUIRE(train(dir, args + fmt::format(" --steps 2 -o '{}'", (dir / "half").string())) == 0);
+  REQUIRE(train(dir, fmt::format("--resume --steps 4 -o '{}'", (dir / "half").string())) == 0);
+  check_same_tensors(ckpt, dir / "half" / "checkpoint.safetensors");
+
+  auto sample = [&](const std::string& out, const std::string& extra, std::string* err) {
+    const std::string cmd = fmt::format(
+        "'{}' --threads 2 --checkpoint '{}' --text 'a person walks forward' --sampler ddim --steps 4 --seed "
+        "7 "
+        "{} -o '{}' >'{}' 2>'{}'",
+        M23_SAMPLE_EXE, ckpt.string(), extra, (dir / out).string(), (dir / "so.txt").string(),
+        (dir / "se.txt").string());
+    const int status = std::system(cmd.c_str());
+    *err = slurp(dir / "se.txt");
+    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  };
+  std::string err;
+  REQUIRE(sample("a", "--frames 30", &err) == 0);
+  INFO("stderr: ", err);
+  const fs::path base = dir / "a" / "00_00_a_person_walks_forward";
+  const m23::Tensor j = m23::load_npy(base.string() + ".npy");
+  CHECK(j.shape() == m23::Shape{30, 22, 3});
+  for (float v : j.to_vector()) CHECK(std::isfinite(v));
+  const std::string bvh = slurp(base.string() + ".bvh");
+  CHECK(bvh.rfind("HIERARCHY", 0) == 0);
+  CHECK(bvh.find("Frame Time: 0.05\n") != std::string::npos);
+  // The preview is the 3D panel alone (no views), a frame per frame of the motion.
+  int gerr = 0;
+  GifFileType* g = DGifOpenFileName((base.string() + ".gif").c_str(), &gerr);
+  REQUIRE(g != nullptr);
+  REQUIRE(DGifSlurp(g) == GIF_OK);
+  CHECK(g->SWidth == 320);
+  CHECK(g->SHeight == 320);
+  CHECK(g->ImageCount == 30);
+  DGifCloseFile(g, &gerr);
+  const auto js = nlohmann::json::parse(slurp(base.string() + ".json"));
+  CHECK(js.at("stage") == "mdm3d");
+  CHECK(js.at("fps") == 20);
+  CHECK(js.at("guidance") == 2.5);  // MDM's default for the baseline
+  CHECK(!js.contains("views"));
+  // Deterministic for the seed; --seconds counts at 20 fps; --guidance is kept.
+  REQUIRE(sample("b", "--seconds 1.5 --no-gif", &err) == 0);
+  CHECK(slurp(base.string() + ".npy") == slurp(dir / "b" / "00_00_a_person_walks_forward.npy"));
+  REQUIRE(sample("c", "--frames 30 --guidance 1 --no-gif", &err) == 0);
+  CHECK(nlohmann::json::parse(slurp(dir / "c" / "00_00_a_person_walks_forward.json")).at("guidance") == 1.0);
+  CHECK(slurp(base.string() + ".npy") != slurp(dir / "c" / "00_00_a_person_walks_forward.npy"));
+  // No views for a features model.
+  CHECK(sample("d", "--views 3", &err) == 1);
+  CHECK(err.find("mdm3d") != std::string::npos);
+  CHECK(!fs::exists(dir / "d"));
+}
+
+TEST_CASE("m23-train --stage mdm3d: bad commands are one line, exit 1, nothing written") {
+  TempDir dir;
+  write_data(dir / "data");
+  write_data2d(dir / "video");
+  REQUIRE(train(dir, common(dir / "data") + fmt::format(" --steps 1 -o '{}'", (dir / "2d").string())) == 0);
+  const std::string out = fmt::format(" --stage mdm3d --steps 2 -o '{}'", (dir / "o").string());
+  struct Case {
+    std::string args, needle;
+  };
+  const std::vector<Case> cases = {
+      {common(dir / "data") + out +
+           fmt::format(" --init '{}'", (dir / "2d" / "checkpoint.safetensors").string()),
+       "--init"},
+      {common(dir / "data") + out + fmt::format(" --data2d '{}'", (dir / "video").string()), "--data2d"},
+      {common2d(dir / "video") + out, "--data2d"},
+  };
+  for (const Case& c : cases) {
+    INFO(c.args);
+    std::string err;
+    CHECK(train(dir, c.args, &err) == 1);
+    CHECK(err.find(c.needle) != std::string::npos);
+    CHECK(std::count(err.begin(), err.end(), '\n') == 1);
+    CHECK(!fs::exists(dir / "o"));
+  }
+  // A resumed mdm3d run keeps its stage.
+  REQUIRE(train(dir, common(dir / "data") + out) == 0);
+  std::string err;
+  CHECK(train(dir, fmt::format("--resume --stage 2d --steps 3 -o '{}'", (dir / "o").string()), &err) == 1);
+  CHECK(err.find("--stage") != std::string::npos);
 }
