@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cstring>
 
+#include "geometry/datasets/import_common.h"
 #include "geometry/resample.h"
 #include "tensor/error.h"
 
@@ -33,9 +34,11 @@ FeatureBatcher::FeatureBatcher(const std::vector<ds::Clip3D>& clips, const ds::B
       "FeatureBatcher: batch {} and crop lengths [{}, {}] are not valid", options_.batch_size,
       options_.min_frames, options_.max_frames);
   options_.mirror_probability = 0;
-  std::vector<int64_t> frames, ncap;
+  // The kept clips first (a clip too short for a crop is skipped before its features are computed:
+  // F - 1 rows), then their features on the OpenMP threads (each clip's alone, so the result does
+  // not depend on the thread count; an error names the first failing clip).
+  std::vector<const ds::Clip3D*> kept;
   for (const ds::Clip3D& c : clips) {
-    // A clip too short for a crop is skipped before its features are computed (F - 1 rows).
     const int64_t rows =
         (c.fps == kFeatureFps ? c.joints.frames
                               : geometry::resampled_length(c.joints.frames, c.fps, kFeatureFps)) -
@@ -44,11 +47,18 @@ FeatureBatcher::FeatureBatcher(const std::vector<ds::Clip3D>& clips, const ds::B
       ++dropped_short_;
       continue;
     }
-    features_.push_back(clip_features(c));
+    kept.push_back(&c);
+  }
+  features_.resize(kept.size());
+  ds::for_each_clip(static_cast<int64_t>(kept.size()), [&](int64_t i) {
+    features_[static_cast<size_t>(i)] = clip_features(*kept[static_cast<size_t>(i)]);
+  });
+  std::vector<int64_t> frames, ncap;
+  for (size_t i = 0; i < kept.size(); ++i) {
     std::vector<std::string> caps;
-    for (const ds::Caption& cap : c.captions)
+    for (const ds::Caption& cap : kept[i]->captions)
       if (cap.start == 0 && cap.end == 0) caps.push_back(cap.text);
-    frames.push_back(features_.back().size(0));
+    frames.push_back(features_[i].size(0));
     ncap.push_back(static_cast<int64_t>(caps.size()));
     captions_.push_back(std::move(caps));
   }

@@ -226,6 +226,12 @@ TEST_CASE("mdm3d: errors") {
   both.clips2d.push_back(ds::synth2d_view(data[0], 0, so).clip);
   CHECK(geometry::test::error_of([&] { Trainer t(mdm3d_config(), both); }).find("3D clips only") !=
         std::string::npos);
+  // A clip whose features cannot be computed is named (the first such, whatever the threads).
+  auto broken = data;
+  broken[2].joints(5, 3)[1] = std::nan("");
+  broken[4].joints(1, 0)[0] = std::nan("");
+  CHECK(geometry::test::error_of([&] { Trainer t(mdm3d_config(), broken); }).find(broken[2].name) !=
+        std::string::npos);
   TrainerConfig c = mdm3d_config();
   c.min_frames = 100;
   c.max_frames = 196;
