@@ -21,3 +21,5 @@ target_link_libraries(m23_nn PUBLIC m23_tensor m23_text)
 add_library(m23::nn ALIAS m23_nn)
 # text encoders (captions -> token memory; the tokenizer and vocabulary are in text/)
 target_sources(m23_nn PRIVATE text_encoder.cpp word_vectors.cpp)
+# sequence layers (Conv1d, GRU) and the T2M evaluator networks of Guo et al. 2022
+target_sources(m23_nn PRIVATE recurrent.cpp t2m_evaluator.cpp)

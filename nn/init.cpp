@@ -4,6 +4,7 @@
 
 #include "tensor/autograd.h"
 #include "tensor/error.h"
+#include "tensor/ops.h"
 
 namespace m23::nn::init {
 
@@ -21,6 +22,19 @@ void xavier_uniform_(Tensor& t, Generator& gen, float gain) {
   const double fan_out = static_cast<double>(t.size(0)), fan_in = static_cast<double>(t.size(1));
   const float b = static_cast<float>(gain * std::sqrt(6.0 / (fan_in + fan_out)));
   uniform_(t, -b, b, gen);
+}
+
+void xavier_normal_(Tensor& t, Generator& gen, float gain) {
+  M23_CHECK(t.defined() && t.ndim() >= 2,
+            "init::xavier_normal_: expected a (fan_out, fan_in, ...) tensor of at least 2 dims, got {}",
+            t.defined() ? t.shape().str() : std::string("undefined"));
+  double receptive = 1.0;
+  for (int d = 2; d < t.ndim(); ++d) receptive *= static_cast<double>(t.size(d));
+  const double fan_out = static_cast<double>(t.size(0)) * receptive;
+  const double fan_in = static_cast<double>(t.size(1)) * receptive;
+  const float sd = static_cast<float>(gain * std::sqrt(2.0 / (fan_in + fan_out)));
+  NoGradGuard ng;
+  t.copy_(mul(randn(t.shape(), gen), sd));
 }
 
 void linear_default_(Tensor& weight, Tensor& bias, Generator& gen) {

@@ -86,6 +86,11 @@ Tensor SiLU::forward(const Tensor& x) {
   return silu(x);
 }
 
+Tensor LeakyReLU::forward(const Tensor& x) {
+  M23_CHECK(x.defined(), "LeakyReLU({}): undefined input", slope_);
+  return leaky_relu(x, slope_);
+}
+
 // ---- MLP ----
 
 MLP::MLP(int64_t in, int64_t hidden, int64_t out, Generator& gen, Activation act) : Sequential("MLP") {

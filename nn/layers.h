@@ -85,6 +85,17 @@ class SiLU : public UnaryModule {
   Tensor forward(const Tensor& x) override;  // any shape
 };
 
+// x > 0 ? x : negative_slope * x (torch.nn.LeakyReLU).
+class LeakyReLU : public UnaryModule {
+ public:
+  explicit LeakyReLU(float negative_slope = 0.01f) : UnaryModule("LeakyReLU"), slope_(negative_slope) {}
+  Tensor forward(const Tensor& x) override;  // any shape
+  float negative_slope() const { return slope_; }
+
+ private:
+  float slope_;
+};
+
 enum class Activation { GELU, SiLU };
 
 // Linear(in -> hidden), activation, Linear(hidden -> out), registered as torch.nn.Sequential

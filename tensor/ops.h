@@ -41,6 +41,8 @@ Tensor cos(const Tensor& x);
 Tensor tanh(const Tensor& x);
 Tensor sigmoid(const Tensor& x);
 Tensor relu(const Tensor& x);
+// x > 0 ? x : negative_slope * x (torch.nn.functional.leaky_relu; the gradient at 0 is the slope).
+Tensor leaky_relu(const Tensor& x, float negative_slope = 0.01f);
 Tensor gelu(const Tensor& x);  // exact erf form, PyTorch's default: x * Phi(x)
 Tensor silu(const Tensor& x);  // x * sigmoid(x)
 

@@ -89,6 +89,9 @@ struct DSigmoid {
 struct DRelu {
   [[gnu::always_inline]] static float d(float x, float) { return x > 0 ? 1.0f : 0.0f; }
 };
+struct DLeakyRelu {  // p = negative slope; saves x
+  [[gnu::always_inline]] static float d(float x, float p) { return x > 0 ? 1.0f : p; }
+};
 struct DGelu {
   [[gnu::always_inline]] static float d(float x, float) { return vmath::vgelu_grad(x); }
 };  // Phi(x) + x phi(x)
@@ -280,6 +283,10 @@ Tensor sigmoid(const Tensor& x) {
 }
 Tensor relu(const Tensor& x) {
   return pointwise<DRelu>(x, "relu", false, 0, [](float v) { return v > 0 ? v : 0.0f; });
+}
+Tensor leaky_relu(const Tensor& x, float negative_slope) {
+  return pointwise<DLeakyRelu>(x, "leaky_relu", false, negative_slope,
+                               [negative_slope](float v) { return v > 0 ? v : v * negative_slope; });
 }
 Tensor gelu(const Tensor& x) {
   return pointwise<DGelu>(x, "gelu", false, 0, [](float v) { return vmath::vgelu(v); });
