@@ -4,8 +4,10 @@
 //   Conv1d "weight" (Cout, Cin, K), "bias" (Cout);
 //   GRU "weight_ih_l0" (3H, I), "weight_hh_l0" (3H, H), "bias_ih_l0", "bias_hh_l0" (3H), and the same
 //   with the suffix "_reverse" for the backward direction of a bidirectional GRU (gate rows r, z, n).
-// Both are composed of differentiable ops (im2col by index_select + one GEMM; one GEMM per GRU step),
-// so their gradients come from the ops' backwards.
+// Conv1d is composed of differentiable ops (im2col by index_select + one GEMM). The GRU precomputes
+// x W_ih^T + b_ih for all steps in one GEMM and runs each direction's recurrence as one fused op
+// (detail::gru_direction: one GEMM with W_hh per step, hand-written backward with one GEMM for dW_hh);
+// detail::gru_direction_composed is the same recurrence from autograd ops, the reference of the tests.
 #include <cstdint>
 #include <span>
 #include <string>
@@ -74,13 +76,23 @@ class GRU : public Module {
   struct Direction {
     Tensor w_ih, w_hh, b_ih, b_hh;
   };
-  // The states of one direction: output (B, T, H) and the final state (B, H).
-  std::pair<Tensor, Tensor> run(const Direction& d, bool reverse, const Tensor& gx, const Tensor& h_init,
-                                std::span<const int64_t> lengths, int64_t T);
-
   int64_t in_, hidden_;
   bool bidir_;
   Direction dir_[2];
 };
+
+namespace detail {
+
+// One direction of a GRU layer over a batch of unequal lengths. gx (B, T, 3H) = x W_ih^T + b_ih,
+// h_init (B, H), w_hh (3H, H), b_hh (3H); lengths (B) in [1, T]. The forward direction takes steps
+// t = 0 .. length-1, the reverse one t = length-1 .. 0. -> (B, T + 1, H): [:, :T] the state after
+// step t (0 where t >= length), [:, T] the final state. Differentiable in all four tensors.
+Tensor gru_direction(const Tensor& gx, const Tensor& h_init, const Tensor& w_hh, const Tensor& b_hh,
+                     std::span<const int64_t> lengths, bool reverse);
+// The same from autograd ops (masking with `where`), for tests.
+Tensor gru_direction_composed(const Tensor& gx, const Tensor& h_init, const Tensor& w_hh, const Tensor& b_hh,
+                              std::span<const int64_t> lengths, bool reverse);
+
+}  // namespace detail
 
 }  // namespace m23::nn

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <filesystem>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include "gradcheck.h"
@@ -190,6 +191,39 @@ TEST_CASE("GRU: finite differences (uni and bi, lengths incl. 1, h0)") {
         "gru(parameters)", [&](const V&) { return both(gru.forward(x.detach(), lengths, h0.detach())); },
         params);
   }
+}
+
+TEST_CASE("gru_direction (fused) matches gru_direction_composed: forward and every gradient") {
+  // Small, and wide enough (B * H >= 16384) for the threaded gate loops.
+  for (const auto& [B, T, H] : {std::tuple<int64_t, int64_t, int64_t>{3, 5, 5}, {17, 4, 1024}}) {
+    for (const bool reverse : {false, true}) {
+      CAPTURE(B);
+      CAPTURE(reverse);
+      std::vector<int64_t> lengths(static_cast<size_t>(B));
+      for (int64_t b = 0; b < B; ++b) lengths[static_cast<size_t>(b)] = 1 + (b * 3 + 1) % T;
+      const Tensor gx = randn_leaf({B, T, 3 * H}, 21), h0 = randn_leaf({B, H}, 22, 0.5f);
+      const Tensor w = randn_leaf({3 * H, H}, 23, 1.0f / std::sqrt(static_cast<float>(H))),
+                   bias = randn_leaf({3 * H}, 24, 0.3f);
+      const Tensor R = randn_leaf({B, T + 1, H}, 25).detach();
+      V grads[2];
+      Tensor outs[2];
+      for (int k = 0; k < 2; ++k) {
+        for (Tensor t : {gx, h0, w, bias}) t.zero_grad();
+        outs[k] = k == 0 ? nn::detail::gru_direction(gx, h0, w, bias, lengths, reverse)
+                         : nn::detail::gru_direction_composed(gx, h0, w, bias, lengths, reverse);
+        sum(mul(outs[k], R)).backward();
+        grads[k] = {gx.grad(), h0.grad(), w.grad(), bias.grad()};
+      }
+      close(outs[0], outs[1], "states", 1e-6, 1e-5);
+      const char* names[] = {"grad gx", "grad h_init", "grad w_hh", "grad b_hh"};
+      for (int i = 0; i < 4; ++i) close(grads[0][i], grads[1][i], names[i], 1e-5, 1e-4);
+    }
+  }
+  const std::string e = error_of([] {
+    nn::detail::gru_direction(Tensor::zeros({2, 3, 6}), Tensor::zeros({2, 2}), Tensor::zeros({6, 2}),
+                              Tensor::zeros({6}), std::vector<int64_t>{3, 4}, false);
+  });
+  CHECK(e.find("gru_direction: length 4 of sample 1 is outside [1, T = 3]") != std::string::npos);
 }
 
 TEST_CASE("GRU: semantics — padding is ignored, output zero past each length, h_n per sample") {
