@@ -64,7 +64,7 @@ Tensor MovementConvEncoder::forward(const Tensor& x) { return out_net_->forward(
 
 MotionEncoderBiGRUCo::MotionEncoderBiGRUCo(int64_t input_size, int64_t hidden_size, int64_t output_size,
                                            Generator& gen)
-    : Module("MotionEncoderBiGRUCo"), hidden_size_(hidden_size) {
+    : Module("MotionEncoderBiGRUCo") {
   input_emb_ =
       register_module("input_emb", xavier(std::make_shared<Linear>(input_size, hidden_size, gen), gen));
   gru_ = register_module("gru", std::make_shared<GRU>(hidden_size, hidden_size, gen, true));
@@ -82,7 +82,7 @@ Tensor MotionEncoderBiGRUCo::forward(const Tensor& inputs, std::span<const int64
 
 TextEncoderBiGRUCo::TextEncoderBiGRUCo(int64_t word_size, int64_t pos_size, int64_t hidden_size,
                                        int64_t output_size, Generator& gen)
-    : Module("TextEncoderBiGRUCo"), hidden_size_(hidden_size) {
+    : Module("TextEncoderBiGRUCo") {
   pos_emb_ = register_module("pos_emb", xavier(std::make_shared<Linear>(pos_size, word_size, gen), gen));
   input_emb_ =
       register_module("input_emb", xavier(std::make_shared<Linear>(word_size, hidden_size, gen), gen));

@@ -45,7 +45,6 @@ class MotionEncoderBiGRUCo : public Module {
   GRU& gru() const { return *gru_; }
 
  private:
-  int64_t hidden_size_;
   std::shared_ptr<Linear> input_emb_;
   std::shared_ptr<GRU> gru_;
   std::shared_ptr<Sequential> output_net_;
@@ -64,7 +63,6 @@ class TextEncoderBiGRUCo : public Module {
   GRU& gru() const { return *gru_; }
 
  private:
-  int64_t hidden_size_;
   std::shared_ptr<Linear> pos_emb_, input_emb_;
   std::shared_ptr<GRU> gru_;
   std::shared_ptr<Sequential> output_net_;

@@ -1,7 +1,8 @@
 // Sequence layers and the T2M evaluator (nn/recurrent.h, nn/t2m_evaluator.h): leaky_relu, Conv1d, GRU
-// (uni- and bidirectional, unsorted unequal lengths, h0) and the evaluator's three encoders and
-// contrastive loss against PyTorch (forward and every gradient, fixtures from
-// tests/fixtures/gen_t2m_fixtures.py), finite-difference checks, parameter names, init, errors.
+// (uni- and bidirectional, unsorted unequal lengths, h0; the fused recurrence against the composed
+// one) and the evaluator's three encoders and contrastive loss against PyTorch (forward and every
+// gradient, fixtures from tests/fixtures/gen_t2m_fixtures.py), finite-difference checks, parameter
+// names, init, errors.
 #include <doctest/doctest.h>
 
 #include <cmath>
