@@ -61,3 +61,6 @@ m23_add_test(test_text_encoder test_text_encoder.cpp)
 m23_add_test(test_datasets_layout test_datasets_layout.cpp test_datasets_batching.cpp)
 m23_add_test(test_datasets_import test_datasets_import.cpp)
 m23_add_test(test_datasets_procedural test_datasets_procedural.cpp)
+# eval/: the HumanML3D metrics and the results table.
+m23_add_test(test_eval_metrics test_eval_metrics.cpp test_eval_report.cpp)
+target_link_libraries(test_eval_metrics PRIVATE m23_eval)
