@@ -1,6 +1,7 @@
 // eval/metrics: the Fréchet distance against closed forms (diagonal, commuting, a non-commuting
 // 2×2 case via tr√M = √(tr M + 2√det M), singular covariances), FID of samples from known
 // Gaussians, R-Precision / MM Dist on constructed rankings and on independent embeddings (k/32),
+// FID / R-Precision / MM Dist against a numpy implementation (tests/fixtures/gen_eval_fixtures.py),
 // Diversity and MultiModality on point sets with known pairwise distances, the replication summary,
 // and the errors.
 // Eigen with -march=native under GCC 12 trips -Wmaybe-uninitialized (GCC PR 105593; see
@@ -10,12 +11,14 @@
 #include <doctest/doctest.h>
 
 #include <cmath>
+#include <filesystem>
 #include <set>
 #include <string>
 #include <vector>
 
 #include "eval/metrics.h"
 #include "tensor/error.h"
+#include "tensor/io_npy.h"
 #include "tensor/rng.h"
 
 using namespace m23;
@@ -348,4 +351,18 @@ TEST_CASE("summarize: mean, population std, 1.96 std / sqrt(reps)") {
   CHECK(summarize(one).std == 0.0);
   CHECK(summarize(one).interval == 0.0);
   CHECK(error_of([] { summarize(std::vector<double>{}); }).find("no replications") != std::string::npos);
+}
+
+TEST_CASE("parity: FID, R-Precision and MM Dist against an independent numpy implementation") {
+  // tests/fixtures/gen_eval_fixtures.py: 106 paired rows (3 whole batches, 10 dropped), D = 16.
+  const auto dir = std::filesystem::path(M23_FIXTURES_DIR) / "eval";
+  const Tensor text = load_npy(dir / "parity__text.npy"), motion = load_npy(dir / "parity__motion.npy");
+  const Tensor gen = load_npy(dir / "parity__gen.npy");
+  const auto expected = load_npy(dir / "parity__expected.npy").to_vector();
+  REQUIRE(expected.size() == 5);
+  CHECK(fid(motion, gen) == doctest::Approx(expected[0]).epsilon(1e-5));
+  const MatchingScores s = matching_scores(text, motion);
+  CHECK(s.rows == 96);
+  for (size_t k = 0; k < 3; ++k) CHECK(s.r_precision[k] == doctest::Approx(expected[1 + k]).epsilon(1e-6));
+  CHECK(s.mm_dist == doctest::Approx(expected[4]).epsilon(1e-5));
 }
