@@ -60,10 +60,10 @@ nlohmann::json to_json(const ResultsTable& table) {
     jm["note"] = m.note;
     jm["metadata"] = m.metadata;
     jm["metrics"] = nlohmann::json::object();
-    for (const auto& info : kMetrics) {  // paper order; check_metric_key keeps `values` within it
+    for (const auto& [key, v] : m.values) check_metric_key(key);  // nothing is left out silently
+    for (const auto& info : kMetrics) {
       const auto it = m.values.find(std::string(info.key));
       if (it == m.values.end()) continue;
-      check_metric_key(it->first);
       const Summary s = summarize(it->second);
       jm["metrics"][it->first] = {{"values", it->second},
                                   {"mean", s.mean},
@@ -71,7 +71,6 @@ nlohmann::json to_json(const ResultsTable& table) {
                                   {"interval", s.interval},
                                   {"reps", s.reps}};
     }
-    for (const auto& [key, v] : m.values) check_metric_key(key);
     j["methods"].push_back(std::move(jm));
   }
   return j;

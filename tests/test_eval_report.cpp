@@ -107,6 +107,10 @@ TEST_CASE("report: errors on malformed input") {
           m.add("fid", NAN);
         }).find("non-finite") != std::string::npos);
 
+  ResultsTable direct = small_table();
+  direct.methods[0].values["recall"] = {0.1};  // bypassing add(): to_json still refuses it
+  CHECK(report_error([&] { to_json(direct); }).find("unknown metric 'recall'") != std::string::npos);
+
   nlohmann::json good = to_json(small_table());
   auto bad = good;
   bad["format"] = "something";
