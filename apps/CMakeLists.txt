@@ -40,7 +40,7 @@ target_link_libraries(m23-data PRIVATE m23_geometry m23_tensor m23_options CLI11
                                        fmt::fmt)
 
 # m23-train: the Motion-2-to-3 trainer (pipeline/trainer.h) on a HumanML3D-layout dataset.
-add_executable(m23-train m23_train.cpp train/loss_plot.cpp train/run.cpp)
+add_executable(m23-train m23_train.cpp train/loss_plot.cpp train/run.cpp train/evaluator_run.cpp)
 target_link_libraries(m23-train PRIVATE m23_pipeline m23_geometry m23_options CLI11::CLI11 fmt::fmt)
 
 # m23-sample: text -> 3D motion with a trained checkpoint (pipeline/sample.h).
@@ -49,3 +49,8 @@ target_link_libraries(m23-sample PRIVATE m23_pipeline m23_geometry m23_options C
                                          fmt::fmt)
 # Its default --checkpoint: the small model shipped in models/ (models/README.md says how it was trained).
 target_compile_definitions(m23-sample PRIVATE M23_SHIPPED_CHECKPOINT="${M23_SHIPPED_CHECKPOINT}")
+
+# m23-eval: the HumanML3D metrics of a model or the real motions (pipeline/evaluation.h), results as JSON and Markdown.
+add_executable(m23-eval m23_eval.cpp)
+target_link_libraries(m23-eval PRIVATE m23_pipeline m23_eval m23_geometry m23_options CLI11::CLI11 nlohmann_json::nlohmann_json
+                                       fmt::fmt)

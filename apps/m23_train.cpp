@@ -6,6 +6,7 @@
 //   m23-train --data DIR --stage mv --init runs/video/checkpoint.safetensors --steps 1000 -o runs/mv
 //   m23-train --data DIR --data2d VIDEO --stage all -o runs/all      # the three stages in one
 //   m23-train --data DIR --stage mdm3d --steps 2000 -o runs/mdm3d    # the MDM-3D baseline (SPEC §7)
+//   m23-train --data DIR --stage evaluator --steps 2000 -o runs/eval  # the T2M evaluator (SPEC §8)
 //   m23-train --resume runs/2d/checkpoint.safetensors --steps 4000 -o runs/2d
 // Writes OUT/checkpoint.safetensors (every --save-every steps and at the end, atomically; also
 // OUT/checkpoint_STEP.safetensors with --keep), OUT/log.csv (step, loss, grad_norm, seconds) and
@@ -21,6 +22,7 @@
 #include <vector>
 
 #include "apps/tool_main.h"
+#include "apps/train/evaluator_run.h"
 #include "apps/train/run.h"
 #include "nn/checkpoint.h"
 #include "pipeline/trainer.h"
@@ -242,9 +244,11 @@ int run(int argc, char** argv) {
                  "run directory: checkpoint.safetensors, log.csv, loss.png (--stage all: OUT/2d, OUT/video, "
                  "OUT/mv, each such a directory)")
       ->required();
-  app.add_option("--stage", a.stage, "2d, mv, all or mdm3d (the MDM-3D baseline on HumanML3D features)")
+  app.add_option("--stage", a.stage,
+                 "2d, mv, all, mdm3d (the MDM-3D baseline on HumanML3D features) or evaluator (the T2M "
+                 "evaluator for m23-eval: OUT/evaluator.safetensors)")
       ->capture_default_str()
-      ->check(CLI::IsMember({"2d", "mv", "all", "mdm3d"}));
+      ->check(CLI::IsMember({"2d", "mv", "all", "mdm3d", "evaluator"}));
   app.add_option(
       "--init", a.init,
       "a 2d checkpoint to start from: required for mv; for 2d a fine-tune (e.g. on --data2d video, "
@@ -317,6 +321,12 @@ int run(int argc, char** argv) {
   app.add_flag("--keep", a.keep, "also keep checkpoint_STEP.safetensors at every save");
   app.add_option("--threads", a.threads, "OpenMP threads (default: M23_THREADS or the cores)")
       ->check(CLI::Range(1, 1024));
+  std::string eval_size = "small";
+  app.add_option("--evaluator-size", eval_size,
+                 "--stage evaluator: original (the published evaluator's sizes), small (movement 256, motion "
+                 "GRU 512: ~4x cheaper) or tiny")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"original", "small", "tiny"}));
   std::string export_from;
   bool export_raw = false;
   app.add_option(
@@ -343,6 +353,30 @@ int run(int argc, char** argv) {
   }
   M23_CHECK(a.cfg.max_frames >= a.cfg.min_frames, "--max-frames {} is below --min-frames {}",
             a.cfg.max_frames, a.cfg.min_frames);
+  M23_CHECK(a.stage == "evaluator" || !app.count("--evaluator-size"),
+            "--evaluator-size is for --stage evaluator");
+  if (a.stage == "evaluator") {
+    // The evaluator's own trainer: 3D data only, from scratch, no resume.
+    for (const char* flag : {"--data2d", "--init", "--resume", "--views", "--video-fraction",
+                             "--word-vectors", "--model", "--dropout", "--keep"})
+      M23_CHECK(!app.count(flag), "{} does not apply to --stage evaluator", flag);
+    apps::EvaluatorRunOptions o;
+    o.data = a.data;
+    o.split = a.split;
+    o.out = a.out;
+    o.steps = a.steps;
+    o.save_every = a.save_every;
+    o.cfg.size = eval_size;
+    o.cfg.batch = a.cfg.batch;
+    o.cfg.seed = a.cfg.seed;
+    if (app.count("--lr")) o.cfg.lr = a.cfg.lr;
+    // Frames count feature rows at 20 fps here (the evaluation loaders' 40..196).
+    if (app.count("--min-frames")) o.cfg.min_frames = a.cfg.min_frames;
+    if (app.count("--max-frames")) o.cfg.max_frames = a.cfg.max_frames;
+    const fs::path ckpt = apps::run_evaluator_training(o);
+    std::printf("%s\n", ckpt.string().c_str());
+    return 0;
+  }
   if (a.stage == "all" && !app.count("--lr")) a.cfg.lr = kLr;
   const fs::path ckpt = a.stage == "all" ? run_all(app, a) : run_one(app, a);
   std::printf("%s\n", ckpt.string().c_str());

@@ -8,7 +8,9 @@ add_library(m23_pipeline STATIC
   trainer.cpp
   features3d.cpp
   generate.cpp
+  evaluator.cpp
+  evaluation.cpp
 )
-target_link_libraries(m23_pipeline PUBLIC m23_diffusion m23_geometry m23_nn)
+target_link_libraries(m23_pipeline PUBLIC m23_diffusion m23_geometry m23_nn m23_eval)
 target_link_libraries(m23_pipeline PRIVATE nlohmann_json::nlohmann_json)  # checkpoint metadata
 add_library(m23::pipeline ALIAS m23_pipeline)

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "tensor/error.h"
+#include "text/t2m_tokens.h"
 #include "text/tokenize.h"
 #include "text/vocabulary.h"
 
@@ -207,4 +208,40 @@ TEST_CASE("Vocabulary: save and load round trip, errors name file:line") {
   std::filesystem::create_directories(dir / "isdir");
   CHECK_THROWS_AS(v.save(dir / "isdir"), m23::Error);
   std::filesystem::remove_all(dir);
+}
+
+TEST_CASE("t2m_tokens: sos/eos, VIP categories, padding and cropping as the evaluator loaders") {
+  using m23::text::kT2MOther;
+  namespace text = m23::text;
+  auto t = text::t2m_tokens("a/DET man/NOUN walk/VERB forward/ADV slowly/ADV with/ADP his/DET hand/NOUN");
+  CHECK(t.length == 10);
+  REQUIRE(t.words.size() == 22);
+  CHECK(t.words[0] == "sos");
+  CHECK(t.words[9] == "eos");
+  CHECK(t.words[10] == "unk");
+  CHECK(t.words[21] == "unk");
+  // a DET, man NOUN, walk Act_VIP, forward Loc_VIP, slowly Desc_VIP, with ADP, his DET, hand Body_VIP
+  const std::vector<int> want = {kT2MOther, 2, 1, 12, 9, 13, 3, 2, 10, kT2MOther};
+  for (size_t i = 0; i < want.size(); ++i) CHECK(t.pos[i] == want[i]);
+  for (size_t i = 10; i < 22; ++i) CHECK(t.pos[i] == kT2MOther);
+  CHECK(text::t2m_category("ball", "NOUN") == 11);  // Obj_VIP
+  CHECK(text::t2m_category("quickly", "ADV") == 13);
+  CHECK(text::t2m_category("then", "CCONJ") == kT2MOther);  // not in POS_enumerator
+  CHECK(text::t2m_category("man", "NOUN", /*known=*/false) == kT2MOther);
+  CHECK(text::t2m_category("x", "Loc_VIP") == kT2MOther);
+
+  // 25 words: cropped to 20 between sos and eos, no padding.
+  std::string many;
+  for (int i = 0; i < 25; ++i) {
+    if (i) many += ' ';
+    many += "step/VERB";
+  }
+  auto c = text::t2m_tokens(many);
+  CHECK(c.length == 22);
+  CHECK(c.words.size() == 22);
+  CHECK(c.words[21] == "eos");
+  auto e = text::t2m_tokens("");
+  CHECK(e.length == 2);
+  CHECK(e.words[1] == "eos");
+  CHECK_THROWS_WITH_AS(text::t2m_tokens("a/DET man"), doctest::Contains("'man' is not word/POS"), m23::Error);
 }

@@ -8,6 +8,7 @@ set(M23_TEXT_SOURCES
   pos.cpp
   pos_lexicon.cpp
   vocabulary.cpp
+  t2m_tokens.cpp
 )
 if(M23_TEXT_SOURCES)
   add_library(m23_text STATIC ${M23_TEXT_SOURCES})

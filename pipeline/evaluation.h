@@ -1,0 +1,70 @@
+#pragma once
+// The HumanML3D evaluation protocol (SPEC §8; Guo et al. 2022's eval_t2m, MDM's eval_humanml) on a
+// 3D dataset's split, with our evaluator (pipeline/evaluator.h) and metrics (eval/metrics.h).
+//
+// One replication r (seed + r):
+//   1. the items (one per clip with a caption chosen at random, or one per (clip, caption) with
+//      all_captions) in a random order — the evaluation loader's shuffle;
+//   2. each item's ground-truth features cropped as the loader crops (Text2MotionDatasetV2: at most
+//      196 rows, rounded down to a multiple of 4, one unit less with probability 1/3, random start);
+//   3. the method draws one motion per item with the item's caption and the crop's length (the
+//      generated motion's features get the same number of rows; the real "method" is the crop);
+//   4. embeddings of the captions, the generated motions and the ground-truth crops; then
+//      R-Precision top-1..3 and MM Dist (batches of 32 in that order, the last partial batch
+//      dropped), FID (generated vs ground-truth embeddings), Diversity (diversity_times random
+//      pairs of generated motions) and, with mm_texts > 0, MultiModality (mm_texts items x mm_gens
+//      generations, mm_times pairs each).
+// The result is one MethodResult with a value per replication of every metric (eval/report.h).
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "diffusion/sampler.h"
+#include "eval/report.h"
+#include "geometry/datasets/layout.h"
+#include "pipeline/evaluator.h"
+#include "pipeline/generate.h"
+#include "pipeline/trainer.h"
+
+namespace m23::pipeline {
+
+struct EvalItem {
+  std::string name;                   // the clip
+  Tensor features;                    // (L, 263) raw ground-truth features at 20 fps
+  std::vector<std::string> tokens;    // its captions' token fields
+  std::vector<std::string> captions;  // and texts (what a model is conditioned on)
+};
+
+// The clips of a split as evaluation items: clips without captions or with fewer than
+// min_rows feature rows are left out (the original loaders skip clips under 40 frames).
+std::vector<EvalItem> evaluation_items(const std::vector<geometry::datasets::Clip3D>& clips,
+                                       int64_t min_rows = 40);
+
+struct ProtocolOptions {
+  int replications = 3;
+  bool all_captions = false;  // one item per (clip, caption) instead of one random caption per clip
+  int64_t batch = 32;         // R-Precision / MM Dist batch
+  int64_t max_rows = 196;     // the loaders' max_motion_length
+  int64_t diversity_times = 300;
+  int64_t mm_texts = 0, mm_gens = 10, mm_times = 5;  // MultiModality (off when mm_texts = 0)
+  uint64_t seed = 0;
+};
+
+// A method: captions (N) and feature-row counts (N, at 20 fps) -> raw features of N motions (each
+// with at least unit_length rows; more rows than asked are cropped), drawn with `seed`.
+using MotionSource = std::function<std::vector<Tensor>(const std::vector<std::string>& captions,
+                                                       const std::vector<int64_t>& rows, uint64_t seed)>;
+
+// The motions of a trained model (any stage: pipeline/generate.h), turned into features: a model at
+// 30 fps draws ceil(1.5 (rows + 1)) frames, resampled to 20 fps.
+MotionSource model_source(const TrainedModel& model, const GenerateOptions& options,
+                          const diffusion::ProgressFn& progress = {});
+
+// `source` null: the real motions (the ground-truth crops of another draw of the loader, so that
+// the real row's FID measures the crop randomness, as the original's).
+eval::MethodResult evaluate(Evaluator& evaluator, const std::vector<EvalItem>& items,
+                            const MotionSource* source, const ProtocolOptions& options,
+                            const std::string& name, const std::function<void(const std::string&)>& log = {});
+
+}  // namespace m23::pipeline

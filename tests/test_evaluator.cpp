@@ -1,0 +1,203 @@
+// pipeline/evaluator.h and pipeline/evaluation.h: the T2M evaluator's inputs, training, checkpoint,
+// and the evaluation protocol on constructed cases (real vs real, mismatched and frozen motions).
+#include <doctest/doctest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <set>
+
+#include "eval/metrics.h"
+#include "pipeline/evaluation.h"
+#include "pipeline/evaluator.h"
+#include "tensor/error.h"
+#include "tensor/ops.h"
+#include "tests/pipeline_test_util.h"
+
+using namespace m23;
+using namespace m23::pipeline;
+namespace fs = std::filesystem;
+
+namespace {
+
+EvaluatorConfig tiny_evaluator(int64_t batch) {
+  EvaluatorConfig c;
+  c.size = "tiny";
+  c.batch = batch;
+  c.min_frames = 24;
+  c.max_frames = 60;
+  c.lr = 3e-3;
+  c.seed = 3;
+  return c;
+}
+
+fs::path temp_dir(const std::string& name) {
+  const fs::path d = fs::temp_directory_path() / ("m23_test_evaluator_" + name);
+  fs::remove_all(d);
+  fs::create_directories(d);
+  return d;
+}
+
+// One tiny evaluator trained on procedural clips, shared by the protocol tests.
+struct Trained {
+  std::vector<geometry::datasets::Clip3D> clips = test::procedural_clips(48, 5);
+  std::unique_ptr<EvaluatorTrainer> trainer;
+  std::vector<double> losses;
+  Trained() {
+    trainer = std::make_unique<EvaluatorTrainer>(tiny_evaluator(16), clips);
+    for (int i = 0; i < 300; ++i) losses.push_back(trainer->step().loss);
+    trainer->evaluator().train(false);
+  }
+};
+
+Trained& trained() {
+  static Trained t;
+  return t;
+}
+
+double mean_of(const std::vector<double>& v, size_t first, size_t n) {
+  double s = 0;
+  for (size_t i = first; i < first + n; ++i) s += v[i];
+  return s / static_cast<double>(n);
+}
+
+}  // namespace
+
+TEST_CASE("crop_features: the evaluation loader's lengths and starts") {
+  Tensor f = Tensor::arange(0.0f, 50.0f * 263.0f).reshape({50, 263});
+  Tensor a = crop_features(f, 196, 4, false, 0.0);
+  CHECK(a.size(0) == 48);
+  CHECK(a.data()[0] == 0.0f);
+  Tensor b = crop_features(f, 196, 4, true, 0.999);
+  CHECK(b.size(0) == 44);
+  CHECK(b.contiguous().data()[0] == doctest::Approx(6.0 * 263));  // start L - len = 6
+  Tensor c = crop_features(f, 20, 4, false, 0.5);
+  CHECK(c.size(0) == 20);
+  CHECK_THROWS_AS(crop_features(f.slice(0, 0, 3), 196, 4, false, 0.0), Error);
+}
+
+TEST_CASE("evaluator: features of 30 fps joints are those of the 20 fps resampling; bad input is an error") {
+  const auto clips = test::procedural_clips(1, 2);
+  const Tensor j = geometry::to_tensor(clips[0].joints);
+  const Tensor f = evaluator_features(j, 20.0);
+  CHECK(f.size(0) == j.size(0) - 1);
+  CHECK(f.size(1) == 263);
+  CHECK_THROWS_WITH_AS(evaluator_features(Tensor::zeros({5, 21, 3}), 20.0), doctest::Contains("(F, 22, 3)"),
+                       Error);
+  CHECK_THROWS_AS(evaluator_features(j.slice(0, 0, 1), 30.0), Error);
+}
+
+TEST_CASE("evaluator training: the contrastive loss falls and matching beats chance") {
+  Trained& t = trained();
+  const double first = mean_of(t.losses, 0, 20), last = mean_of(t.losses, t.losses.size() - 20, 20);
+  MESSAGE("evaluator loss first 20 steps " << first << ", last 20 " << last);
+  CHECK(last < 0.7 * first);
+  CHECK(t.trainer->clips_used() == 48);
+  CHECK(t.trainer->evaluator().vocabulary().size() > 10);
+}
+
+TEST_CASE("evaluator checkpoint: save, load, identical embeddings; errors on a truncated file") {
+  Trained& t = trained();
+  Evaluator& ev = t.trainer->evaluator();
+  const fs::path d = temp_dir("ckpt");
+  t.trainer->save(d / "e.safetensors");
+  auto back = Evaluator::load(d / "e.safetensors");
+  const auto items = evaluation_items(t.clips, 4);
+  std::vector<std::string> tokens;
+  std::vector<Tensor> feats;
+  for (size_t i = 0; i < 5; ++i) tokens.push_back(items[i].tokens[0]), feats.push_back(items[i].features);
+  const Tensor a = ev.embed_texts(tokens), b = back->embed_texts(tokens);
+  const Tensor c = ev.embed_features(feats), e = back->embed_features(feats);
+  for (int64_t i = 0; i < a.numel(); ++i) CHECK(a.data()[i] == b.data()[i]);
+  for (int64_t i = 0; i < c.numel(); ++i) CHECK(c.data()[i] == e.data()[i]);
+  CHECK(back->config().size == "tiny");
+  // An unknown word is encoded as <unk>: finite, and the same as another unknown word.
+  const Tensor u1 = back->embed_texts({"a/DET zzzq/NOUN"}), u2 = back->embed_texts({"a/DET qqqz/NOUN"});
+  for (int64_t i = 0; i < u1.numel(); ++i) CHECK(u1.data()[i] == u2.data()[i]);
+  // Truncated: an error naming the file, nothing loaded.
+  const auto size = fs::file_size(d / "e.safetensors");
+  fs::copy_file(d / "e.safetensors", d / "t.safetensors");
+  fs::resize_file(d / "t.safetensors", size / 2);
+  CHECK_THROWS_WITH_AS(Evaluator::load(d / "t.safetensors"), doctest::Contains("t.safetensors"), Error);
+  CHECK_THROWS_WITH_AS(Evaluator::load(d / "none.safetensors"), doctest::Contains("no such file"), Error);
+  // Not finite features: an error naming the motion.
+  Tensor bad = feats[0].clone();
+  bad.data()[10] = std::nanf("");
+  CHECK_THROWS_WITH_AS(back->embed_features({feats[1], bad}), doctest::Contains("motion 1"), Error);
+  fs::remove_all(d);
+}
+
+TEST_CASE("evaluation protocol: real vs real, mismatched motions, frozen motions") {
+  Trained& t = trained();
+  Evaluator& ev = t.trainer->evaluator();
+  const auto items = evaluation_items(t.clips, 4);
+  REQUIRE(items.size() == 48);
+  ProtocolOptions o;
+  o.replications = 3;
+  o.batch = 16;
+  o.max_rows = 60;
+  o.diversity_times = 40;
+  o.mm_texts = 8;
+  o.mm_gens = 4;
+  o.mm_times = 3;
+  o.seed = 1;
+  const eval::MethodResult real = evaluate(ev, items, nullptr, o, "Real");
+  REQUIRE(real.values.at("top3").size() == 3);
+
+  // Mismatched: every caption gets another clip's (real) motion.
+  MotionSource mismatched = [&](const std::vector<std::string>& captions, const std::vector<int64_t>& rows,
+                                uint64_t) {
+    std::vector<Tensor> out;
+    for (size_t i = 0; i < captions.size(); ++i) {
+      // The clip whose captions do not include this one, at a fixed offset.
+      size_t k = 0;
+      for (size_t j = 0; j < items.size(); ++j)
+        for (const auto& c : items[j].captions)
+          if (c == captions[i]) k = j;
+      const Tensor& f = items[(k + items.size() / 2) % items.size()].features;
+      out.push_back(f.slice(0, 0, std::min(rows[i], f.size(0))));
+    }
+    return out;
+  };
+  // Frozen: the first frame's features repeated (no motion at all).
+  MotionSource frozen = [&](const std::vector<std::string>& captions, const std::vector<int64_t>& rows,
+                            uint64_t) {
+    std::vector<Tensor> out;
+    for (size_t i = 0; i < captions.size(); ++i) {
+      Tensor f = items[0].features.slice(0, 0, 1).contiguous();
+      std::vector<Tensor> reps(static_cast<size_t>(rows[i]), f);
+      out.push_back(concat(reps, 0));
+    }
+    return out;
+  };
+  const eval::MethodResult mis = evaluate(ev, items, &mismatched, o, "mismatched");
+  const eval::MethodResult fro = evaluate(ev, items, &frozen, o, "frozen");
+  auto m = [](const eval::MethodResult& r, const char* k) {
+    const auto& v = r.values.at(k);
+    double s = 0;
+    for (double x : v) s += x;
+    return s / static_cast<double>(v.size());
+  };
+  MESSAGE("real top1 " << m(real, "top1") << " top3 " << m(real, "top3") << " fid " << m(real, "fid")
+                       << " mm " << m(real, "mm_dist") << " div " << m(real, "diversity") << " mmod "
+                       << m(real, "multimodality"));
+  MESSAGE("mismatched top3 " << m(mis, "top3") << " fid " << m(mis, "fid") << " mm " << m(mis, "mm_dist"));
+  MESSAGE("frozen top3 " << m(fro, "top3") << " fid " << m(fro, "fid") << " div " << m(fro, "diversity"));
+  const double chance3 = 3.0 / 16.0;
+  CHECK(m(real, "top3") > 2.5 * chance3);  // far above chance
+  CHECK(m(real, "top3") > m(mis, "top3") + 0.2);
+  CHECK(m(real, "mm_dist") < m(mis, "mm_dist"));
+  CHECK(m(real, "fid") < 0.2 * m(fro, "fid"));  // real vs real: FID near 0 on this scale
+  // One pose held: its embeddings differ only by the motion lengths.
+  CHECK(m(fro, "diversity") < 0.02 * m(real, "diversity"));
+  CHECK(m(fro, "multimodality") < 1e-3);
+  CHECK(m(real, "diversity") > 0.1);
+  // Deterministic under the seed.
+  const eval::MethodResult again = evaluate(ev, items, nullptr, o, "Real");
+  CHECK(again.values.at("fid") == real.values.at("fid"));
+  CHECK(again.values.at("top1") == real.values.at("top1"));
+  // Too few items for a batch: a clear error.
+  ProtocolOptions big = o;
+  big.batch = 64;
+  CHECK_THROWS_WITH_AS(evaluate(ev, items, nullptr, big, "Real"),
+                       doctest::Contains("fewer than one R-Precision batch"), Error);
+}
