@@ -40,7 +40,7 @@ struct Args {
   std::string data, data2d, split = "train", out, init, resume, stage = "2d";
   int64_t steps = 1000, steps_2d = 0, steps_video = 0, steps_mv = 0, save_every = 500;
   double lr_video = kVideoLr;
-  bool keep = false;
+  bool keep = false, from_scratch = false;
   int threads = 0;
   pipeline::TrainerConfig cfg;
 };
@@ -135,7 +135,10 @@ fs::path run_one(const CLI::App& app, Args& a) {
   }
   M23_CHECK(!a.data.empty() || !a.data2d.empty(),
             "give the training data: --data DIR (3D, HumanML3D layout) and/or --data2d DIR (2D keypoints)");
-  M23_CHECK(a.stage != "mv" || !a.init.empty(), "--stage mv starts from a 2d checkpoint: give --init");
+  M23_CHECK(a.stage != "mv" || !a.init.empty() || a.from_scratch,
+            "--stage mv starts from a 2d checkpoint: give --init (or --from-scratch)");
+  M23_CHECK(!a.from_scratch || (a.stage == "mv" && a.init.empty()),
+            "--from-scratch is for --stage mv without --init");
   M23_CHECK(a.stage != "mv" || a.data2d.empty(),
             "--stage mv trains on 3D data only (--data); --data2d {} is for --stage 2d", a.data2d);
   M23_CHECK(a.stage != "mv" || !a.data.empty(), "--stage mv needs 3D data: give --data");
@@ -292,6 +295,9 @@ int run(int argc, char** argv) {
                  "video joints with confidence at or below this do not count in the loss (SPEC §1)")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 0.999));
+  app.add_flag("--from-scratch", a.from_scratch,
+               "--stage mv without --init: the whole multi-view model trains from random weights (the "
+               "paper's 'w/o pretrain' ablation) instead of the mv layers on a frozen 2d base");
   app.add_option("--views", a.cfg.views, "mv stage: cameras per clip")
       ->capture_default_str()
       ->check(CLI::Range(2, 16));

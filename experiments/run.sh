@@ -3,7 +3,7 @@
 #   experiments/run.sh [BUILD_DIR] [OUT_DIR]          (defaults: build/release, experiments/out)
 # Steps that are done (runs/NAME.done, a method already in its results table) are skipped, so an
 # interrupted run continues where it stopped; a training that did not finish starts afresh. Sizes (environment; the defaults are what REPORT.md reports):
-#   STEPS_2D (1500) STEPS_MV (800) STEPS_MDM (1500) STEPS_EVAL (1500) REPS (3) THREADS (1 per job)
+#   STEPS_2D (1500) STEPS_MV (1500) STEPS_MDM (1000) STEPS_EVAL (1500) REPS (3) THREADS (1 per job)
 #   JOBS (2: trainings run two at a time, each on THREADS threads) SAMPLER_STEPS (20)
 # Needs: m23-data, m23-train, m23-eval built in BUILD_DIR; SHARED (default ../shared).
 set -euo pipefail
@@ -11,8 +11,8 @@ build="${1:-build/release}"
 out="${2:-experiments/out}"
 bin="$build/apps"
 steps_2d="${STEPS_2D:-1500}"
-steps_mv="${STEPS_MV:-800}"
-steps_mdm="${STEPS_MDM:-1500}"
+steps_mv="${STEPS_MV:-1500}"
+steps_mdm="${STEPS_MDM:-1000}"
 steps_eval="${STEPS_EVAL:-1500}"
 reps="${REPS:-3}"
 threads="${THREADS:-1}"
@@ -51,10 +51,10 @@ train 2d_full --data "$d" --stage 2d --steps "$steps_2d" "${common[@]}" &
 train 2d_ho --data "$d" --data2d "$h2" --split train_seen --video-fraction 0.2 --stage 2d --steps "$steps_2d" \
   "${common[@]}" &
 wait
-train mdm_full --data "$d" --stage mdm3d --steps "$steps_mdm" --model small --batch 32 --max-frames 196 --lr 5e-4 \
+train mdm_full --data "$d" --stage mdm3d --steps "$steps_mdm" --model small --batch 32 --max-frames 100 --lr 5e-4 \
   --seed 1 --threads "$threads" --save-every 250 &
 train mdm_ho --data "$d" --split train_seen --stage mdm3d --steps "$steps_mdm" --model small --batch 32 \
-  --max-frames 196 --lr 5e-4 --seed 1 --threads "$threads" --save-every 250 &
+  --max-frames 100 --lr 5e-4 --seed 1 --threads "$threads" --save-every 250 &
 wait
 # 2. The multi-view stages on the 2D bases (frozen), and the evaluator on the full training split.
 mv=(--stage mv --batch 8 --max-frames 150 --lr 1e-3 --seed 1 --threads "$threads" --save-every 200 --steps "$steps_mv")

@@ -324,8 +324,6 @@ Trainer::Trainer(const TrainerConfig& config, const std::vector<ds::Clip3D>& cli
 
 Trainer::Trainer(const TrainerConfig& config, TrainData data, const std::filesystem::path& init)
     : Trainer(config, data, text::Vocabulary(), ChannelStats()) {
-  M23_CHECK(cfg_.stage != "mv" || !init.empty(),
-            "trainer: the mv stage starts from a 2D checkpoint (--init)");
   M23_CHECK(cfg_.stage != "mdm3d" || init.empty(),
             "trainer: the mdm3d stage trains from scratch; it takes no --init ({})", init.string());
   if (!init.empty()) {
@@ -424,7 +422,7 @@ std::unique_ptr<Trainer> Trainer::resume(const std::filesystem::path& checkpoint
             checkpoint.string());
   std::unique_ptr<Trainer> t(new Trainer(m.cfg, data, std::move(m.vocab), std::move(m.stats)));
   t->build();
-  if (t->cfg_.stage == "mv") {
+  if (t->cfg_.stage == "mv" && !t->cfg_.init.empty()) {  // from a 2D base: frozen (from scratch: not)
     t->model_->freeze_base();
     t->text_->set_trainable(false);
   }

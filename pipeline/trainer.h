@@ -99,7 +99,8 @@ double stage_fps(const std::string& stage);
 class Trainer {
  public:
   // A fresh run. `init`: a 2D checkpoint whose denoiser, text encoder, vocabulary and statistics
-  // are taken over — required for stage "mv" (its base, frozen), optional for "2d" (a fine-tune,
+  // are taken over — for stage "mv" its base, frozen (without `init` the whole multi-view model
+  // trains from random weights: the paper's "w/o pretrain" ablation), optional for "2d" (a fine-tune,
   // e.g. on video keypoints; the statistics stay the checkpoint's). From scratch the vocabulary
   // comes from all captions and the statistics from the first stats_batches batches (3D, video or
   // mixed as the run's batches; a channel no clip has — a joint the 2D joint set lacks — gets

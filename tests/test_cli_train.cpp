@@ -389,6 +389,7 @@ TEST_CASE(
   const std::vector<Case> cases = {
       {d3 + " --stage 3d --steps 3", "--stage"},
       {d3 + " --stage mv --steps 3", "--init"},
+      {d3 + " --stage 2d --from-scratch --steps 3", "--from-scratch is for --stage mv without --init"},
       {d3 + fmt::format(" --stage mv --init '{}' --steps 3",
                         (dir / "mvrun" / "checkpoint.safetensors").string()),
        "is a mv checkpoint"},

@@ -1,5 +1,6 @@
 // pipeline/trainer: a run resumed from its checkpoint continues bit for bit (parameters, EMA,
-// losses); the multi-view stage starts from a 2D checkpoint and trains only its new parts; bad
+// losses); the multi-view stage starts from a 2D checkpoint and trains only its new parts (or, from
+// scratch, everything); bad
 // configurations and checkpoints are refused.
 #include <doctest/doctest.h>
 
@@ -68,6 +69,27 @@ TEST_CASE(
   CHECK(Trainer::resume(dir / "mv.safetensors", data)->steps_done() == 2);
 }
 
+TEST_CASE("Trainer: the mv stage from scratch (w/o pretrain) trains every parameter, also after a resume") {
+  const auto data = clips();
+  m23_test::TempDir dir;
+  TrainerConfig mc = config();
+  mc.stage = "mv";
+  mc.views = 3;
+  Trainer mv(mc, data);
+  CHECK(mv.model().num_parameters(true) == mv.model().num_parameters());
+  CHECK(mv.text().num_parameters(true) == mv.text().num_parameters());
+  const auto before = test::parameter_values(mv.model());
+  for (int i = 0; i < 2; ++i) (void)mv.step();
+  mv.save(dir / "mv.safetensors");
+  int64_t changed = 0;
+  for (const auto& [n, v] : test::parameter_values(mv.model())) changed += v != before.at(n);
+  // Every parameter moves (AdamW with weight decay moves even those whose gradient is zero).
+  CHECK(changed == static_cast<int64_t>(before.size()));
+  const auto r = Trainer::resume(dir / "mv.safetensors", data);
+  CHECK(r->model().num_parameters(true) == r->model().num_parameters());
+  CHECK(r->step().loss == mv.step().loss);
+}
+
 TEST_CASE("Trainer: fixed word vectors under a learned projection; resumed and loaded for sampling") {
   const auto data = clips();
   m23_test::TempDir dir;
@@ -90,9 +112,6 @@ TEST_CASE("Trainer: fixed word vectors under a learned projection; resumed and l
 TEST_CASE("Trainer: errors") {
   const auto data = clips();
   TrainerConfig c = config();
-  c.stage = "mv";
-  CHECK(geometry::test::error_of([&] { Trainer t(c, data); }).find("--init") != std::string::npos);
-  c = config();
   c.model = "huge";
   CHECK(geometry::test::error_of([&] { Trainer t(c, data); }).find("huge") != std::string::npos);
   c = config();

@@ -1,0 +1,181 @@
+// m23-train --stage evaluator and m23-eval as people run them (M23_TRAIN_EXE, M23_EVAL_EXE) on a
+// small procedural dataset: the evaluator trains and validates; m23-eval collects methods into one
+// results table (JSON + Markdown), replaces a method of the same name, merges files; bad commands are
+// one line, exit code 1, and leave an existing results file as it was.
+#include <doctest/doctest.h>
+#include <fmt/format.h>
+#include <sys/wait.h>
+
+#include <algorithm>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "geometry/datasets/layout.h"
+#include "geometry/datasets/procedural.h"
+#include "tests/test_io_util.h"
+
+using m23_test::TempDir;
+namespace ds = m23::geometry::datasets;
+
+namespace {
+
+std::string slurp(const fs::path& p) {
+  std::ifstream f(p, std::ios::binary);
+  std::stringstream s;
+  s << f.rdbuf();
+  return s.str();
+}
+
+int run(const char* exe, const TempDir& dir, const std::string& args, std::string* err = nullptr,
+        std::string* out = nullptr) {
+  const std::string cmd = fmt::format("'{}' --threads 2 {} >'{}' 2>'{}'", exe, args,
+                                      (dir / "out.txt").string(), (dir / "err.txt").string());
+  const int status = std::system(cmd.c_str());
+  if (err) *err = slurp(dir / "err.txt");
+  if (out) *out = slurp(dir / "out.txt");
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+// 40 procedural clips of 2-3 s: 30 train, 10 test (one caption each is drawn per replication).
+void write_data(const fs::path& dir) {
+  ds::ProceduralOptions o;
+  o.clips = 40;
+  o.seed = 4;
+  o.min_seconds = 2;
+  o.max_seconds = 3;
+  const std::vector<ds::Clip3D> clips = ds::generate_procedural(o);
+  ds::Splits s;
+  for (size_t i = 0; i < clips.size(); ++i) (i < 30 ? s.train : s.test).push_back(clips[i].name);
+  ds::write_dataset3d(dir, clips, s);
+}
+
+}  // namespace
+
+TEST_CASE(
+    "m23-eval: the evaluator stage, real and model rows in one table, errors leave files as they were") {
+  TempDir dir;
+  const fs::path data = dir / "data";
+  write_data(data);
+  std::string err, out;
+  // --help of both tools.
+  CHECK(run(M23_EVAL_EXE, dir, "--help", &err, &out) == 0);
+  CHECK(out.find("--evaluator") != std::string::npos);
+  CHECK(out.find("--replications") != std::string::npos);
+
+  // The evaluator: tiny, 40 steps, batch 8.
+  const fs::path ev = dir / "ev";
+  REQUIRE(run(M23_TRAIN_EXE, dir,
+              fmt::format("--data '{}' --stage evaluator --evaluator-size tiny --batch 8 --min-frames 24 "
+                          "--max-frames 60 --lr 3e-3 --steps 40 --save-every 20 --seed 1 -o '{}'",
+                          data.string(), ev.string()),
+              &err) == 0);
+  REQUIRE(fs::is_regular_file(ev / "evaluator.safetensors"));
+  CHECK(fs::is_regular_file(ev / "loss.png"));
+  const std::string log = slurp(ev / "log.csv");
+  CHECK(log.rfind("step,loss,loss_pos,loss_neg,batch_top1", 0) == 0);
+  CHECK(std::count(log.begin(), log.end(), '\n') == 41);
+  // It does not resume: a second run into the same directory is refused, the file unchanged.
+  const std::string ckpt = slurp(ev / "evaluator.safetensors");
+  CHECK(run(M23_TRAIN_EXE, dir,
+            fmt::format("--data '{}' --stage evaluator --evaluator-size tiny --steps 2 -o '{}'",
+                        data.string(), ev.string()),
+            &err) == 1);
+  CHECK(err.find("does not resume") != std::string::npos);
+  CHECK(slurp(ev / "evaluator.safetensors") == ckpt);
+  CHECK(run(M23_TRAIN_EXE, dir,
+            fmt::format("--data '{}' --stage evaluator --init x --steps 2 -o '{}'", data.string(),
+                        (dir / "ev2").string()),
+            &err) == 1);
+  CHECK(err.find("--init does not apply to --stage evaluator") != std::string::npos);
+
+  // A tiny 2d model to evaluate (MAS: 2 views with the consistency block).
+  const fs::path run2d = dir / "run2d";
+  REQUIRE(run(M23_TRAIN_EXE, dir,
+              fmt::format("--data '{}' --stage 2d --batch 3 --min-frames 30 --max-frames 48 --steps 2 "
+                          "--save-every 2 --seed 3 -o '{}'",
+                          data.string(), run2d.string()),
+              &err) == 0);
+
+  const fs::path table = dir / "table.json", md = dir / "table.md";
+  const std::string base = fmt::format(
+      "--evaluator '{}' --data '{}' --split test --replications 2 --diversity-times 5 --seed 1 -o '{}' "
+      "--markdown '{}'",
+      (ev / "evaluator.safetensors").string(), data.string(), table.string(), md.string());
+  // 10 test items: batches of 32 are too many, so --all-captions (several captions per clip) is needed.
+  CHECK(run(M23_EVAL_EXE, dir, base + " --real", &err) == 1);
+  CHECK(err.find("fewer than one R-Precision batch") != std::string::npos);
+  CHECK(!fs::exists(table));
+  REQUIRE(run(M23_EVAL_EXE, dir, base + " --real --all-captions", &err, &out) == 0);
+  REQUIRE(run(M23_EVAL_EXE, dir,
+              base + fmt::format(" --all-captions --checkpoint '{}' --views 2 --steps 3 --name MAS",
+                                 (run2d / "checkpoint.safetensors").string()),
+              &err, &out) == 0);
+  auto j = nlohmann::json::parse(slurp(table));
+  REQUIRE(j["methods"].size() == 2);
+  CHECK(j["methods"][0]["name"] == "Real");
+  CHECK(j["methods"][1]["name"] == "MAS");
+  CHECK(j["methods"][1]["metadata"]["consistency_block"] == true);
+  for (const char* k : {"top1", "top2", "top3", "fid", "mm_dist", "diversity"})
+    CHECK(j["methods"][1]["metrics"][k]["values"].size() == 2);
+  CHECK(j["methods"][0]["metrics"]["fid"]["mean"].get<double>() <
+        j["methods"][1]["metrics"]["fid"]["mean"].get<double>());
+  const std::string mdtext = slurp(md);
+  CHECK(mdtext.find("| Real |") != std::string::npos);
+  CHECK(mdtext.find("| MAS |") != std::string::npos);
+  CHECK(out == mdtext);  // the table on stdout too
+  // The same name again replaces the row (deterministic: the same values).
+  const std::string before = slurp(table);
+  REQUIRE(run(M23_EVAL_EXE, dir, base + " --real --all-captions", &err) == 0);
+  auto j2 = nlohmann::json::parse(slurp(table));
+  CHECK(j2["methods"].size() == 2);
+  CHECK(j2["methods"][1]["name"] == "Real");
+  CHECK(j2["methods"][1]["metrics"]["fid"]["values"] == j["methods"][0]["metrics"]["fid"]["values"]);
+
+  // Bad commands: one line, exit 1, the table untouched.
+  const std::string kept = slurp(table);
+  struct Bad {
+    std::string args, says;
+  };
+  const std::vector<Bad> bad = {
+      {base + " --all-captions", "exactly one of --checkpoint and --real"},
+      {base + " --all-captions --real --checkpoint x.safetensors", "exactly one of --checkpoint and --real"},
+      {base + " --all-captions --checkpoint nothere.safetensors", "nothere.safetensors: no such file"},
+      {fmt::format("--evaluator '{}' --data '{}' --real -o '{}'", (dir / "none.safetensors").string(),
+                   data.string(), table.string()),
+       "no such file"},
+      {fmt::format("--evaluator '{}' --data '{}' --split nosplit --real --all-captions -o '{}'",
+                   (ev / "evaluator.safetensors").string(), data.string(), table.string()),
+       "nosplit"},
+      {fmt::format("--evaluator '{}' --data '{}' --real --all-captions -o '{}'",
+                   (run2d / "checkpoint.safetensors").string(), data.string(), table.string()),
+       "not an m23 evaluator checkpoint"},
+      {base + " --real --all-captions --mm-texts 2 --mm-gens 2 --mm-times 3",
+       "--mm-gens 2 must be >= --mm-times 3"},
+  };
+  for (const auto& b : bad) {
+    CAPTURE(b.args);
+    CHECK(run(M23_EVAL_EXE, dir, b.args, &err) == 1);
+    CHECK(err.find(b.says) != std::string::npos);
+    CHECK(std::count(err.begin(), err.end(), '\n') == 1);
+    CHECK(slurp(table) == kept);
+  }
+  // A malformed results file given with -o: an error before any work, the file as it was.
+  {
+    std::ofstream f(dir / "bad.json");
+    f << "{\"format\": 3";
+  }
+  CHECK(run(M23_EVAL_EXE, dir,
+            fmt::format("--evaluator '{}' --data '{}' --split test --real --all-captions -o '{}'",
+                        (ev / "evaluator.safetensors").string(), data.string(), (dir / "bad.json").string()),
+            &err) == 1);
+  CHECK(slurp(dir / "bad.json") == "{\"format\": 3");
+  // --merge joins files.
+  REQUIRE(
+      run(M23_EVAL_EXE, dir,
+          fmt::format("--merge '{}' '{}' -o '{}'", table.string(), table.string(), (dir / "m.json").string()),
+          &err) == 0);
+  auto jm = nlohmann::json::parse(slurp(dir / "m.json"));
+  CHECK(jm["methods"][0]["metrics"]["fid"]["values"].size() == 4);
+  (void)before;
+}
