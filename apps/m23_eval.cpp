@@ -35,7 +35,8 @@ namespace fs = std::filesystem;
 struct Args {
   std::string evaluator, data, split = "test", checkpoint, name, note, out, markdown;
   std::vector<std::string> merge;
-  bool real = false, consistency_block = false, raw = false;
+  bool real = false, consistency_block = false, raw = false, no_height_norm = false;
+  int through_views = 0;
   int views = 4;
   std::optional<double> guidance;
   std::string sampler = "ddim";
@@ -80,6 +81,12 @@ int run(int argc, char** argv) {
   app.add_option("--split", a.split, "split to evaluate on")->capture_default_str();
   app.add_option("--checkpoint", a.checkpoint, "the model to evaluate (m23-train checkpoint or export)");
   app.add_flag("--real", a.real, "evaluate the dataset's own motions (the 'Real' row)");
+  app.add_option("--through-views", a.through_views,
+                 "with --real: each real motion seen by the multi-view stage's V cameras and recovered in 3D "
+                 "as a sample is (no model): what the 2D representation and the recovery cost")
+      ->check(CLI::Range(2, 16));
+  app.add_flag("--no-height-normalization", a.no_height_norm,
+               "with --through-views: recover without the per-frame height normalisation (SPEC §5)");
   app.add_option("--name", a.name, "method name in the table (default: Real, or the checkpoint's stage)");
   app.add_option("--note", a.note, "a note shown after the name");
   app.add_option("--views", a.views, "2d / mv: views drawn jointly")
@@ -138,6 +145,8 @@ int run(int argc, char** argv) {
   M23_CHECK(!a.evaluator.empty(), "--evaluator is required (m23-train --stage evaluator writes one)");
   M23_CHECK(!a.data.empty(), "--data is required");
   M23_CHECK(a.real != !a.checkpoint.empty(), "give exactly one of --checkpoint and --real");
+  M23_CHECK(a.through_views == 0 || a.real, "--through-views is for --real");
+  M23_CHECK(!a.no_height_norm || a.through_views > 0, "--no-height-normalization is for --through-views");
   M23_CHECK(fs::is_directory(a.data), "--data {}: no such directory", a.data);
   M23_CHECK(a.checkpoint.empty() || fs::is_regular_file(a.checkpoint), "--checkpoint {}: no such file",
             a.checkpoint);
@@ -176,12 +185,22 @@ int run(int argc, char** argv) {
     if (model->config.stage != "mdm3d") meta["views"] = a.views;
     meta["consistency_block"] = model->config.stage == "2d" || a.consistency_block;
   } else if (name.empty()) {
-    name = "Real";
+    name = a.through_views ? fmt::format("Real through {} views", a.through_views) : "Real";
+  }
+  pipeline::RealTransform transform;
+  if (a.through_views) {
+    const int v = a.through_views;
+    const bool hn = !a.no_height_norm;
+    transform = [v, hn](const Tensor& f, uint64_t seed) {
+      return pipeline::views_round_trip(f, v, seed, hn);
+    };
+    meta["through_views"] = v;
+    meta["height_normalization"] = hn;
   }
   const auto t0 = std::chrono::steady_clock::now();
   eval::MethodResult res = pipeline::evaluate(
       *ev, items, a.real ? nullptr : &source, a.protocol, name,
-      [](const std::string& line) { std::fprintf(stderr, "m23-eval: %s\n", line.c_str()); });
+      [](const std::string& line) { std::fprintf(stderr, "m23-eval: %s\n", line.c_str()); }, transform);
   res.note = a.note;
   for (auto& [k, v] : meta.items()) res.metadata[k] = v;
   res.metadata["seconds"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

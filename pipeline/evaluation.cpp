@@ -8,6 +8,11 @@
 #include <random>
 
 #include "eval/metrics.h"
+#include "geometry/humanml3d.h"
+#include "geometry/resample.h"
+#include "geometry/retarget.h"
+#include "geometry/triangulation.h"
+#include "pipeline/views.h"
 #include "tensor/error.h"
 #include "tensor/ops.h"
 #include "text/tokenize.h"
@@ -44,6 +49,30 @@ std::vector<Draw> draw_replication(const std::vector<EvalItem>& items, const Pro
 }
 
 }  // namespace
+
+Tensor views_round_trip(const Tensor& features, int views, uint64_t seed, bool height_normalization) {
+  M23_CHECK(views >= 2, "views_round_trip: {} views (at least 2)", views);
+  const Tensor j20 = geometry::recover_from_ric(features.contiguous());
+  const Tensor j30 = geometry::resample_fps(j20, 20.0, 30.0).contiguous();
+  const int64_t F = j30.size(0);
+  geometry::datasets::Batch3D b;
+  b.joints = j30.reshape({1, F, 22, 3});
+  b.lengths = {F};
+  b.mask = Tensor::ones({1, F});
+  b.captions = {""};
+  b.names = {"real"};
+  b.starts = {0};
+  b.mirrored = {0};
+  Generator gen(seed);
+  const ViewBatch vb = views_from_3d(b, views, gen);
+  // (1, V, 44, F) -> (V, F, 22, 2), as sample_motions hands the views to the recovery.
+  const Tensor v = vb.x0.select(0, 0).reshape({views, 22, 2, F}).permute({0, 3, 1, 2}).contiguous();
+  geometry::RecoverOptions ro;
+  ro.height_normalization = height_normalization;
+  const Tensor j = geometry::to_humanml3d_convention(
+      geometry::recover_joints(v, vb.cameras[0], geometry::Projection::Orthographic, ro));
+  return evaluator_features(j, 30.0);
+}
 
 std::vector<EvalItem> evaluation_items(const std::vector<geometry::datasets::Clip3D>& clips,
                                        int64_t min_rows) {
@@ -89,7 +118,8 @@ MotionSource model_source(const TrainedModel& model, const GenerateOptions& opti
 
 eval::MethodResult evaluate(Evaluator& evaluator, const std::vector<EvalItem>& items,
                             const MotionSource* source, const ProtocolOptions& o, const std::string& name,
-                            const std::function<void(const std::string&)>& log) {
+                            const std::function<void(const std::string&)>& log,
+                            const RealTransform& real_transform) {
   M23_CHECK(o.replications >= 1, "evaluate: replications {} must be >= 1", o.replications);
   M23_CHECK(!items.empty(), "evaluate: no evaluation items");
   const int64_t unit = evaluator.net().config().unit_length;
@@ -123,7 +153,15 @@ eval::MethodResult evaluate(Evaluator& evaluator, const std::vector<EvalItem>& i
       const std::vector<Draw> other = draw_replication(items, o, unit, seed ^ 0x5DEECE66DULL);
       std::vector<Tensor> by_item(items.size());
       for (const auto& d : other) by_item[d.item] = d.crop;
-      for (const auto& d : draws) motions.push_back(by_item[d.item]);
+      for (size_t i = 0; i < draws.size(); ++i) {
+        const Tensor& m = by_item[draws[i].item];
+        if (!real_transform) {
+          motions.push_back(m);
+          continue;
+        }
+        Tensor t = real_transform(m, seed * 7919 + i);
+        motions.push_back(t.size(0) > m.size(0) ? t.slice(0, 0, m.size(0)) : t);
+      }
     }
     gen_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     const Tensor te = evaluator.embed_texts(tokens);

@@ -61,10 +61,20 @@ using MotionSource = std::function<std::vector<Tensor>(const std::vector<std::st
 MotionSource model_source(const TrainedModel& model, const GenerateOptions& options,
                           const diffusion::ProgressFn& progress = {});
 
+// A real motion's features (rows, 263) seen by the multi-view stage's V cameras and recovered in 3D
+// as a sample is (pipeline/sample.h: triangulation, next-root integration, optionally the per-frame
+// height normalisation, HumanML3D conventions), at 30 fps and back to 20: what the representation
+// and the recovery alone cost, without a model. -> (rows', 263).
+Tensor views_round_trip(const Tensor& features, int views, uint64_t seed, bool height_normalization = true);
+
+using RealTransform = std::function<Tensor(const Tensor& features, uint64_t seed)>;
+
 // `source` null: the real motions (the ground-truth crops of another draw of the loader, so that
-// the real row's FID measures the crop randomness, as the original's).
+// the real row's FID measures the crop randomness, as the original's), each passed through
+// `real_transform` when given (e.g. views_round_trip).
 eval::MethodResult evaluate(Evaluator& evaluator, const std::vector<EvalItem>& items,
                             const MotionSource* source, const ProtocolOptions& options,
-                            const std::string& name, const std::function<void(const std::string&)>& log = {});
+                            const std::string& name, const std::function<void(const std::string&)>& log = {},
+                            const RealTransform& real_transform = {});
 
 }  // namespace m23::pipeline

@@ -7,6 +7,7 @@
 #include <set>
 
 #include "eval/metrics.h"
+#include "geometry/humanml3d.h"
 #include "pipeline/evaluation.h"
 #include "pipeline/evaluator.h"
 #include "tensor/error.h"
@@ -200,4 +201,36 @@ TEST_CASE("evaluation protocol: real vs real, mismatched motions, frozen motions
   big.batch = 64;
   CHECK_THROWS_WITH_AS(evaluate(ev, items, nullptr, big, "Real"),
                        doctest::Contains("fewer than one R-Precision batch"), Error);
+}
+
+TEST_CASE("views_round_trip: a real motion seen by 4 cameras and recovered keeps its features") {
+  const auto clips = test::procedural_clips(2, 9);
+  for (const auto& c : clips) {
+    const Tensor f = evaluator_features(c.joints, c.fps);
+    for (bool hn : {false, true}) {
+      const Tensor r = views_round_trip(f, 4, 3, hn);
+      CAPTURE(hn);
+      // rows + 1 frames at 20 fps -> 30 fps (the views lose the last frame, which has no next root)
+      // -> 20 fps: at most 2 rows fewer.
+      CHECK(r.size(0) >= f.size(0) - 2);
+      CHECK(r.size(0) <= f.size(0));
+      // The root-relative joint positions (ric, cm-level) and the root height survive the round trip;
+      // the 20 -> 30 -> 20 fps resampling smooths odd frames a little.
+      const int64_t n = std::min(r.size(0), f.size(0));
+      double ric = 0, height = 0;
+      for (int64_t t = 0; t < n; ++t) {
+        for (int k = geometry::hml::kRic; k < geometry::hml::kRot; ++k)
+          ric += std::abs(r.data()[t * 263 + k] - f.data()[t * 263 + k]);
+        height +=
+            std::abs(r.data()[t * 263 + geometry::hml::kRootY] - f.data()[t * 263 + geometry::hml::kRootY]);
+      }
+      ric /= static_cast<double>(n * (geometry::hml::kRot - geometry::hml::kRic));
+      height /= static_cast<double>(n);
+      MESSAGE(c.name << " height norm " << hn << ": mean |d ric| " << ric << " m, |d root y| " << height
+                     << " m");
+      CHECK(ric < 0.01);
+      CHECK(height < (hn ? 0.05 : 0.01));
+    }
+  }
+  CHECK_THROWS_AS(views_round_trip(Tensor::zeros({10, 263}), 1, 0), Error);
 }
