@@ -61,7 +61,11 @@ mv=(--stage mv --batch 8 --max-frames 150 --lr 1e-3 --seed 1 --threads "$threads
 train mv_full --data "$d" --init "$runs/2d_full/checkpoint.safetensors" "${mv[@]}" &
 train mv_ho --data "$d" --split train_seen --init "$runs/2d_ho/checkpoint.safetensors" "${mv[@]}" &
 wait
-train evaluator --data "$d" --stage evaluator --steps "$steps_eval" --seed 1 --threads 2 --save-every 250
+# w/o pretrain: the whole multi-view model from random weights (as many steps as the mv stage).
+train mv_scratch --data "$d" --stage mv --from-scratch --model small --batch 8 --max-frames 150 --lr 5e-4 --seed 1 \
+  --threads "$threads" --save-every 250 --steps "$steps_mv" &
+train evaluator --data "$d" --stage evaluator --steps "$steps_eval" --seed 1 --threads "$threads" --save-every 250 &
+wait
 
 # 3. Evaluation. Table 1 analogue on the test split (all contents); the held-out contents' test clips
 #    (every caption: the split is small).
@@ -83,14 +87,21 @@ evaluate table1 Real --real "${t1[@]}"
 evaluate table1 "MDM (3D)" --checkpoint "$runs/mdm_full/checkpoint.safetensors" "${t1[@]}"
 evaluate table1 "MAS (2D + CB)" --checkpoint "$runs/2d_full/checkpoint.safetensors" --views 4 "${t1[@]}"
 evaluate table1 "Motion-2-to-3" --checkpoint "$runs/mv_full/checkpoint.safetensors" --views 4 "${t1[@]}"
+evaluate table1 "Motion-2-to-3, guidance 2.5" --guidance 2.5 --checkpoint "$runs/mv_full/checkpoint.safetensors" \
+  --views 4 "${t1[@]}"
+evaluate table1 "w/o pretrain" --checkpoint "$runs/mv_scratch/checkpoint.safetensors" --views 4 "${t1[@]}"
 evaluate table1 "w/ CB" --checkpoint "$runs/mv_full/checkpoint.safetensors" --views 4 --consistency-block "${t1[@]}"
 evaluate table1 "V = 3" --checkpoint "$runs/mv_full/checkpoint.safetensors" --views 3 "${t1[@]}"
 evaluate table1 "V = 5" --checkpoint "$runs/mv_full/checkpoint.safetensors" --views 5 "${t1[@]}"
+evaluate table1 "Real through 4 views" --real --through-views 4 --split test
 ho=(--split heldout_test --all-captions)
 evaluate heldout Real --real "${ho[@]}"
 evaluate heldout "MDM (3D, held out)" --checkpoint "$runs/mdm_ho/checkpoint.safetensors" "${ho[@]}"
 evaluate heldout "MAS (2D + CB, held out in 3D)" --checkpoint "$runs/2d_ho/checkpoint.safetensors" "${ho[@]}"
 evaluate heldout "Motion-2-to-3 (held out in 3D)" --checkpoint "$runs/mv_ho/checkpoint.safetensors" "${ho[@]}"
+evaluate heldout "Motion-2-to-3 (held out in 3D), guidance 2.5" --guidance 2.5 \
+  --checkpoint "$runs/mv_ho/checkpoint.safetensors" "${ho[@]}"
 evaluate heldout "MDM (3D, all contents)" --checkpoint "$runs/mdm_full/checkpoint.safetensors" "${ho[@]}"
 evaluate heldout "Motion-2-to-3 (all contents)" --checkpoint "$runs/mv_full/checkpoint.safetensors" "${ho[@]}"
+evaluate heldout "Real through 4 views" --real --through-views 4 "${ho[@]}"
 echo "run: tables in $res (table1.md, heldout.md), training times in $out/times.txt"
