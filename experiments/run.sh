@@ -105,3 +105,38 @@ evaluate heldout "MDM (3D, all contents)" --checkpoint "$runs/mdm_full/checkpoin
 evaluate heldout "Motion-2-to-3 (all contents)" --checkpoint "$runs/mv_full/checkpoint.safetensors" "${ho[@]}"
 evaluate heldout "Real through 4 views" --real --through-views 4 "${ho[@]}"
 echo "run: tables in $res (table1.md, heldout.md), training times in $out/times.txt"
+
+# 4. The content check of the held-out experiment: the share of frames with both wrists above the
+#    head, for the held-out test clips' first captions (2 samples each) and, as a control, one-hand
+#    prompts of seen contents (experiments/heldout_pose.py; needs python3 with numpy).
+for n in $(cat "$d/heldout_test.txt"); do head -1 "$d/texts/$n.txt" | cut -d'#' -f1; done > "$res/heldout_prompts.txt"
+grep -E "raise-up-(left|right)-hand|wave-(left|right)-hand" "$d/test_seen.txt" | head -29 > "$res/control_clips.txt"
+for n in $(cat "$res/control_clips.txt"); do head -1 "$d/texts/$n.txt" | cut -d'#' -f1; done > "$res/control_prompts.txt"
+pose() {  # OUTDIR PROMPTS CHECKPOINT ARGS...
+  local o="$1" p="$2" c="$3"
+  shift 3
+  [ -d "$o" ] || "$bin/m23-sample" --checkpoint "$c" --text-file "$p" --num 2 --seconds 4 --sampler ddim \
+    --steps "$sampler_steps" --seed 1 --threads 2 --no-gif "$@" -o "$o" > "$o.log" 2>&1
+}
+for set in heldout control; do
+  pose "$res/pose_$set/mv_ho" "$res/${set}_prompts.txt" "$runs/mv_ho/checkpoint.safetensors"
+  pose "$res/pose_$set/mv_ho_g25" "$res/${set}_prompts.txt" "$runs/mv_ho/checkpoint.safetensors" --guidance 2.5
+  pose "$res/pose_$set/2d_ho" "$res/${set}_prompts.txt" "$runs/2d_ho/checkpoint.safetensors" --consistency-block
+  pose "$res/pose_$set/mdm_ho" "$res/${set}_prompts.txt" "$runs/mdm_ho/checkpoint.safetensors"
+  pose "$res/pose_$set/mv_full" "$res/${set}_prompts.txt" "$runs/mv_full/checkpoint.safetensors"
+  pose "$res/pose_$set/mdm_full" "$res/${set}_prompts.txt" "$runs/mdm_full/checkpoint.safetensors"
+done
+if python3 -c "import numpy" 2>/dev/null; then
+  for set in heldout control; do
+    list="$d/heldout_test.txt"
+    [ "$set" = control ] && list="$res/control_clips.txt"
+    p="$res/pose_$set"
+    python3 "$here/heldout_pose.py" --list "$list" "Real=$d" "Motion-2-to-3, held out in 3D=$p/mv_ho" \
+      "Motion-2-to-3, held out in 3D, guidance 2.5=$p/mv_ho_g25" "MAS (2D + CB), held out in 3D=$p/2d_ho" \
+      "MDM, held out=$p/mdm_ho" "Motion-2-to-3, all contents=$p/mv_full" "MDM, all contents=$p/mdm_full" \
+      > "$res/pose_$set.md"
+  done
+  echo "run: the content check in $res/pose_heldout.md and pose_control.md"
+else
+  echo "run: python3 with numpy not found: the content check's samples are in $res/pose_*, not summarised"
+fi
