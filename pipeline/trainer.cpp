@@ -481,7 +481,7 @@ TrainedModel load_trained(const std::filesystem::path& checkpoint, bool ema) {
   } else {
     // The EMA covers the trainable parameters of the run (frozen as in training); the rest are the
     // model's own.
-    if (m.cfg.stage == "mv") {
+    if (m.cfg.stage == "mv" && !m.cfg.init.empty()) {  // from scratch (w/o pretrain) nothing was frozen
       out.model->freeze_base();
       out.text->set_trainable(false);
     }

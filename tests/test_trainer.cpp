@@ -88,6 +88,11 @@ TEST_CASE("Trainer: the mv stage from scratch (w/o pretrain) trains every parame
   const auto r = Trainer::resume(dir / "mv.safetensors", data);
   CHECK(r->model().num_parameters(true) == r->model().num_parameters());
   CHECK(r->step().loss == mv.step().loss);
+  // Loaded for sampling with its EMA (which covers every parameter) and exported.
+  const TrainedModel tm = load_trained(dir / "mv.safetensors");
+  CHECK(tm.model->config().multiview);
+  export_trained(dir / "mv.safetensors", dir / "mv_export.safetensors");
+  CHECK(load_trained(dir / "mv_export.safetensors").step == 2);
 }
 
 TEST_CASE("Trainer: fixed word vectors under a learned projection; resumed and loaded for sampling") {
