@@ -4,7 +4,8 @@
 # Steps that are done (runs/NAME.done, a method already in its results table) are skipped, so an
 # interrupted run continues where it stopped; a training that did not finish starts afresh. Sizes (environment; the defaults are what REPORT.md reports):
 #   STEPS_2D (1500) STEPS_MV (1500) STEPS_MDM (1000) STEPS_EVAL (1500) REPS (3) THREADS (1 per job)
-#   JOBS (2: trainings run two at a time, each on THREADS threads) SAMPLER_STEPS (20)
+#   SAMPLER_STEPS (20); trainings run two at a time, each on THREADS threads. PYTHON (python3): a
+#   Python with numpy for the content check's summary (experiments/heldout_pose.py), optional.
 # Needs: m23-data, m23-train, m23-eval built in BUILD_DIR; SHARED (default ../shared).
 set -euo pipefail
 build="${1:-build/release}"
@@ -115,6 +116,7 @@ for n in $(cat "$res/control_clips.txt"); do head -1 "$d/texts/$n.txt" | cut -d'
 pose() {  # OUTDIR PROMPTS CHECKPOINT ARGS...
   local o="$1" p="$2" c="$3"
   shift 3
+  mkdir -p "$(dirname "$o")"
   [ -d "$o" ] || "$bin/m23-sample" --checkpoint "$c" --text-file "$p" --num 2 --seconds 4 --sampler ddim \
     --steps "$sampler_steps" --seed 1 --threads 2 --no-gif "$@" -o "$o" > "$o.log" 2>&1
 }
@@ -126,17 +128,18 @@ for set in heldout control; do
   pose "$res/pose_$set/mv_full" "$res/${set}_prompts.txt" "$runs/mv_full/checkpoint.safetensors"
   pose "$res/pose_$set/mdm_full" "$res/${set}_prompts.txt" "$runs/mdm_full/checkpoint.safetensors"
 done
-if python3 -c "import numpy" 2>/dev/null; then
+py="${PYTHON:-python3}"
+if "$py" -c "import numpy" 2>/dev/null; then
   for set in heldout control; do
     list="$d/heldout_test.txt"
     [ "$set" = control ] && list="$res/control_clips.txt"
     p="$res/pose_$set"
-    python3 "$here/heldout_pose.py" --list "$list" "Real=$d" "Motion-2-to-3, held out in 3D=$p/mv_ho" \
+    "$py" "$here/heldout_pose.py" --list "$list" "Real=$d" "Motion-2-to-3, held out in 3D=$p/mv_ho" \
       "Motion-2-to-3, held out in 3D, guidance 2.5=$p/mv_ho_g25" "MAS (2D + CB), held out in 3D=$p/2d_ho" \
       "MDM, held out=$p/mdm_ho" "Motion-2-to-3, all contents=$p/mv_full" "MDM, all contents=$p/mdm_full" \
       > "$res/pose_$set.md"
   done
   echo "run: the content check in $res/pose_heldout.md and pose_control.md"
 else
-  echo "run: python3 with numpy not found: the content check's samples are in $res/pose_*, not summarised"
+  echo "run: $py with numpy not found (set PYTHON): the content check's samples are in $res/pose_*, not summarised"
 fi
