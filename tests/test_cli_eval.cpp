@@ -9,7 +9,6 @@
 #include <algorithm>
 #include <fstream>
 #include <nlohmann/json.hpp>
-#include <sstream>
 
 #include "geometry/datasets/layout.h"
 #include "geometry/datasets/procedural.h"
@@ -20,12 +19,8 @@ namespace ds = m23::geometry::datasets;
 
 namespace {
 
-std::string slurp(const fs::path& p) {
-  std::ifstream f(p, std::ios::binary);
-  std::stringstream s;
-  s << f.rdbuf();
-  return s.str();
-}
+// A file's bytes (test_io_util.h).
+std::string slurp(const fs::path& p) { return m23_test::read_raw(p); }
 
 int run(const char* exe, const TempDir& dir, const std::string& args, std::string* err = nullptr,
         std::string* out = nullptr) {

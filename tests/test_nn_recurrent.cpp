@@ -20,11 +20,13 @@
 #include "tensor/io_npy.h"
 #include "tensor/ops.h"
 #include "tests/check_close.h"
+#include "tests/nn_test_util.h"
 
 using namespace m23;
 using m23::testing::check_gradients;
 using m23::testing::GradCheckOptions;
 using m23::testing::randn_leaf;
+using m23_nn_test::error_of;
 using V = std::vector<Tensor>;
 
 namespace {
@@ -80,16 +82,6 @@ void expect_ok(const std::string& name, const m23::testing::Fn& f, const V& in, 
   const auto r = check_gradients(name, f, in, opt);
   CHECK_MESSAGE(r.ok, r.message);
   CHECK(r.checked > 0);
-}
-
-template <class F>
-std::string error_of(F&& f) {
-  try {
-    f();
-  } catch (const m23::Error& e) {
-    return e.what();
-  }
-  return "<no m23::Error thrown>";
 }
 
 // The evaluator of the fixture: MovementConvEncoder(6, 8, 7), MotionEncoderBiGRUCo(7, 6, 4),
