@@ -3,6 +3,7 @@
 // Bandai-Namco clip: constant bone lengths in human ranges, feet on the floor, walking forward.
 #include <doctest/doctest.h>
 
+#include <filesystem>
 #include <fstream>
 #include <numbers>
 
@@ -137,7 +138,10 @@ TEST_CASE("retarget: all Bandai-Namco clips import with constant, plausible bone
   std::getline(tsv, line);  // header
   int clips = 0, walks = 0;
   double worst_std = 0;
+  int64_t rows = 0;
   while (std::getline(tsv, line)) {
+    if (line.empty()) continue;
+    ++rows;
     const std::string file = line.substr(0, line.find('\t'));
     const Bvh b = read_bvh(dir / file);
     CHECK(detect_joint_map(b.joint_names(), file).name == "bandai");
@@ -174,7 +178,15 @@ TEST_CASE("retarget: all Bandai-Namco clips import with constant, plausible bone
     }
     ++clips;
   }
-  CHECK(clips == 639);
+  // Every row was read, and the table lists every BVH in the folder (the count is the data's, not
+  // the test's: shared/ grows).
+  int64_t files = 0;
+  for (const char* sub : {"d1", "d2"})
+    if (std::filesystem::is_directory(dir / sub))
+      for (const auto& e : std::filesystem::directory_iterator(dir / sub)) files += e.path().extension() == ".bvh";
+  CHECK(clips == rows);
+  CHECK(files == rows);
+  CHECK(rows > 0);
   CHECK(walks > 40);
   MESSAGE("Bandai: " << clips << " clips, " << walks << " walks, largest bone-length std " << worst_std
                      << " m");
