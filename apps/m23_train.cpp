@@ -72,7 +72,13 @@ void check_resume_flags(const CLI::App& app, const pipeline::TrainerConfig& want
       {"--seed", fmt::format("{}", want.seed), fmt::format("{}", have.seed)},
       {"--min-confidence", fmt::format("{}", want.min_confidence), fmt::format("{}", have.min_confidence)},
       {"--word-vectors", want.word_vectors, have.word_vectors},
-      {"--max-words", fmt::format("{}", want.max_words), fmt::format("{}", have.max_words)}};
+      {"--max-words", fmt::format("{}", want.max_words), fmt::format("{}", have.max_words)},
+      {"--crop", want.whole_clips ? "whole" : "random", have.whole_clips ? "whole" : "random"},
+      {"--warmup", fmt::format("{}", want.warmup_steps), fmt::format("{}", have.warmup_steps)},
+      {"--view-dropout", fmt::format("{}", want.view_dropout), fmt::format("{}", have.view_dropout)},
+      {"--init-weights", want.init_ema ? "ema" : "raw", have.init_ema ? "ema" : "raw"},
+      {"--train-text", want.train_text ? "on" : "off", have.train_text ? "on" : "off"},
+      {"--root-init", want.root_from_2d ? "2d" : "random", have.root_from_2d ? "2d" : "random"}};
   if (check_stage) items.push_back({"--stage", want.stage, have.stage});
   if (have.stage == "mv")
     items.push_back({"--views", fmt::format("{}", want.views), fmt::format("{}", have.views)});
@@ -311,6 +317,36 @@ int run(int argc, char** argv) {
   app.add_option("--dropout", a.cfg.dropout, "dropout of the denoiser and text encoder")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 0.99));
+  std::string crop = "random", init_weights = "ema", root_init = "2d";
+  app.add_option("--crop", crop,
+                 "random: crops of --min-frames..--max-frames frames; whole: whole clips, cropped only "
+                 "beyond --max-frames (the published recipe: whole clips up to 300 frames)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"random", "whole"}))
+      ->each([&](const std::string& v) { a.cfg.whole_clips = v == "whole"; });
+  app.add_option("--warmup", a.cfg.warmup_steps,
+                 "linear learning-rate warm-up over the first N steps (0: none)")
+      ->capture_default_str()
+      ->check(CLI::Range(int64_t{0}, int64_t{100000000}));
+  app.add_option("--view-dropout", a.cfg.view_dropout,
+                 "mv stage: dropout of the view attention's probabilities (published 0.1)")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 0.99));
+  app.add_option("--init-weights", init_weights,
+                 "mv stage with --init: the 2D checkpoint's ema weights (what it samples with) or its raw "
+                 "last-step weights for the frozen base and text encoder")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"ema", "raw"}))
+      ->each([&](const std::string& v) { a.cfg.init_ema = v == "ema"; });
+  app.add_flag("--train-text", a.cfg.train_text,
+               "mv stage with --init: also train the text path (text encoder, embed_text, every "
+               "cross-attention) instead of freezing it with the base");
+  app.add_option("--root-init", root_init,
+                 "mv stage with --init: the root head starts as the 2D output's next-root rows (2d) or "
+                 "at random")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"2d", "random"}))
+      ->each([&](const std::string& v) { a.cfg.root_from_2d = v == "2d"; });
   app.add_option(
       "--word-vectors", a.cfg.word_vectors,
       "fixed word vectors under a learned projection instead of the learned token encoder: a GloVe "

@@ -2,7 +2,9 @@
 # Data of the experiments (experiments/README.md): Bandai-Namco imported once, with split files for
 # the held-out-content experiment, and the 2D "videos" of the held-out contents' training clips.
 #   experiments/prepare.sh [BUILD_DIR] [OUT_DIR]     (defaults: build/release, experiments/out)
-# Environment: SHARED (default ../shared), HELDOUT (contents kept out of the 3D training, comma
+# Environment: SHARED (default ../shared), D2_STYLES (dataset-2 styles imported, comma separated;
+# default "normal": with all of dataset-1 the 639 takes of the REPORT of 2026-12-17; "all" imports
+# every clip of clips.tsv, 1,537 takes), HELDOUT (contents kept out of the 3D training, comma
 # separated; default raise-up-both-hands,wave-both-hands), SEED (split seed, default 0).
 # Writes OUT/bandai (3D layout: train/val/test.txt plus train_seen.txt = train without the held-out
 # contents, heldout_train.txt, heldout_test.txt = test clips of the held-out contents) and
@@ -17,10 +19,26 @@ bin="$build/apps"
 [ -d "$shared/data/bandai" ] || { echo "prepare: $shared/data/bandai not found (set SHARED)" >&2; exit 1; }
 mkdir -p "$out"
 d="$out/bandai"
+styles="${D2_STYLES:-normal}"
+src="$shared/data/bandai"
+if [ "$styles" != all ]; then
+  # A view of the Bandai folder with dataset-1 and the chosen dataset-2 styles (links, a filtered clips.tsv).
+  src="$out/bandai_src"
+  if [ ! -f "$src/clips.tsv" ]; then
+    rm -rf "$src"
+    mkdir -p "$src/d1" "$src/d2"
+    pat=$(echo "$styles" | sed 's/,/|/g')
+    awk -F'\t' -v pat="^($pat)\$" 'NR == 1 || $2 == "dataset-1" || $4 ~ pat' "$shared/data/bandai/clips.tsv" \
+      > "$src/clips.tsv.tmp"
+    tail -n +2 "$src/clips.tsv.tmp" | cut -f1 | while read -r f; do
+      ln -s "$(realpath "$shared/data/bandai/$f")" "$src/$f"
+    done
+    mv "$src/clips.tsv.tmp" "$src/clips.tsv"
+  fi
+fi
 if [ ! -f "$d/train.txt" ]; then
   rm -rf "$d"
-  "$bin/m23-data" import-bandai "$shared/data/bandai" -o "$d" --val-fraction 0.1 --test-fraction 0.25 \
-    --seed "$seed" -q
+  "$bin/m23-data" import-bandai "$src" -o "$d" --val-fraction 0.1 --test-fraction 0.25 --seed "$seed" -q
 fi
 # The clip name carries its content: dataset-N_CONTENT_STYLE_TAKE[_SEGMENT].
 pattern=$(echo "$heldout" | sed 's/,/|/g')

@@ -10,7 +10,6 @@
 set -euo pipefail
 build="${1:-build/release}"
 out="${2:-experiments/out}"
-bin="$build/apps"
 steps_2d="${STEPS_2D:-1500}"
 steps_mv="${STEPS_MV:-1500}"
 steps_mdm="${STEPS_MDM:-1000}"
@@ -18,33 +17,11 @@ steps_eval="${STEPS_EVAL:-1500}"
 reps="${REPS:-3}"
 threads="${THREADS:-1}"
 sampler_steps="${SAMPLER_STEPS:-20}"
-export OMP_WAIT_POLICY="${OMP_WAIT_POLICY:-passive}"  # several jobs share the cores
-for tool in m23-data m23-train m23-eval; do
-  [ -x "$bin/$tool" ] || { echo "run: $bin/$tool is missing (build first)" >&2; exit 1; }
-done
-here="$(dirname "$0")"
+. "$(dirname "$0")/common.sh"
 "$here/prepare.sh" "$build" "$out"
 d="$out/bandai"
 h2="$out/heldout2d"
-runs="$out/runs"
-res="$out/results"
-mkdir -p "$runs" "$res"
 common=(--model small --batch 32 --max-frames 150 --lr 5e-4 --seed 1 --threads "$threads" --save-every 250)
-
-train() {  # NAME ARGS...: m23-train into runs/NAME unless its checkpoint exists
-  local name="$1"
-  shift
-  if [ -f "$runs/$name.done" ]; then
-    echo "run: $name done"
-    return
-  fi
-  echo "run: training $name"
-  rm -rf "${runs:?}/$name"
-  local t0=$SECONDS
-  "$bin/m23-train" "$@" -o "$runs/$name" > "$runs/$name.log" 2>&1
-  echo "$name $((SECONDS - t0)) s" >> "$out/times.txt"
-  touch "$runs/$name.done"
-}
 
 # 1. The 2D models (all contents in 3D; and the held-out contents only as 2D "videos") and the
 #    MDM-3D baselines, two at a time.
@@ -72,17 +49,6 @@ wait
 #    (every caption: the split is small).
 ev=(--evaluator "$runs/evaluator/evaluator.safetensors" --data "$d" --replications "$reps" --seed 1
   --steps "$sampler_steps" --threads 2)
-evaluate() {  # TABLE NAME ARGS...
-  local table="$1" name="$2"
-  shift 2
-  if [ -f "$res/$table.json" ] && grep -q "\"name\": \"$name\"" "$res/$table.json"; then
-    echo "run: $table / $name done"
-    return
-  fi
-  echo "run: evaluating $table / $name"
-  "$bin/m23-eval" "${ev[@]}" --name "$name" "$@" -o "$res/$table.json" --markdown "$res/$table.md" \
-    >> "$res/$table.log" 2>&1
-}
 t1=(--split test --mm-texts 16 --mm-gens 6 --mm-times 5)
 evaluate table1 Real --real "${t1[@]}"
 evaluate table1 "MDM (3D)" --checkpoint "$runs/mdm_full/checkpoint.safetensors" "${t1[@]}"

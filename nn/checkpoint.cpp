@@ -224,10 +224,24 @@ PartialLoadReport load_checkpoint_partial(const std::filesystem::path& path, Mod
   const FileContent f = read_file(path, options.allow_foreign);
   const auto params = model.named_parameters();
   PartialLoadReport rep;
+  if (options.ema) {
+    bool any = false;
+    for (const auto& [k, t] : f.tensors) any = any || k.rfind("ema.", 0) == 0;
+    M23_CHECK(any, "checkpoint {}: no EMA weights to load (an exported model or a run without EMA)",
+              path.string());
+  }
+  // The file's tensor for parameter n: its EMA entry when asked for and present.
+  auto source = [&](const std::string& n) {
+    if (options.ema) {
+      auto e = f.tensors.find("ema." + n);
+      if (e != f.tensors.end()) return e;
+    }
+    return f.tensors.find(n);
+  };
   std::set<std::string> model_names;
   for (const auto& [n, p] : params) {
     model_names.insert(n);
-    auto it = f.tensors.find(n);
+    auto it = source(n);
     if (it == f.tensors.end()) {
       rep.missing.push_back(n);
       continue;
@@ -244,7 +258,7 @@ PartialLoadReport load_checkpoint_partial(const std::filesystem::path& path, Mod
   {
     NoGradGuard ng;
     for (const auto& [n, p] : params) {
-      auto it = f.tensors.find(n);
+      auto it = source(n);
       if (it == f.tensors.end()) continue;
       Tensor dst = p;
       dst.copy_(it->second);

@@ -64,6 +64,11 @@ struct PartialLoadOptions {
   // Accept a safetensors file without the m23 metadata (e.g. a PyTorch state dict converted with
   // safetensors.torch.save_file); its step is 0 and its config empty.
   bool allow_foreign = false;
+  // Load each parameter from the file's EMA weights ("ema.<name>") instead of "<name>" (a trainer
+  // checkpoint's averaged weights, what it samples with). A parameter the file has without an EMA
+  // entry (frozen in the run that wrote it) is read from "<name>"; a file with no EMA state at all
+  // is an error.
+  bool ema = false;
 };
 
 struct PartialLoadReport {

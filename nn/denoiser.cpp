@@ -5,6 +5,7 @@
 #include <numeric>
 
 #include "nn/init.h"
+#include "tensor/autograd.h"
 #include "tensor/error.h"
 #include "tensor/ops.h"
 
@@ -25,8 +26,10 @@ DenoiserConfig DenoiserConfig::preset(const std::string& name, bool multiview) {
 }
 
 std::string DenoiserConfig::str() const {
-  return fmt::format("{} {}x{} h{} ff{} dropout {:g}", multiview ? "mv" : "2d", layers, dim, heads, ff,
-                     dropout);
+  std::string s =
+      fmt::format("{} {}x{} h{} ff{} dropout {:g}", multiview ? "mv" : "2d", layers, dim, heads, ff, dropout);
+  if (multiview && view_dropout > 0) s += fmt::format(" view-dropout {:g}", view_dropout);
+  return s;
 }
 
 namespace {
@@ -45,8 +48,11 @@ Denoiser::Denoiser(const DenoiserConfig& cfg, Generator& gen, std::shared_ptr<Ge
             cfg.text_dim, cfg.cam_dim);
   M23_CHECK(cfg.dropout >= 0 && cfg.dropout < 1, "{}: dropout must be in [0, 1), got {}", type_name(),
             cfg.dropout);
-  M23_CHECK(cfg.dropout == 0 || dropout_gen_ != nullptr, "{}: dropout {} needs a dropout generator",
-            type_name(), cfg.dropout);
+  M23_CHECK(cfg.view_dropout >= 0 && cfg.view_dropout < 1, "{}: view dropout must be in [0, 1), got {}",
+            type_name(), cfg.view_dropout);
+  M23_CHECK((cfg.dropout == 0 && cfg.view_dropout == 0) || dropout_gen_ != nullptr,
+            "{}: dropout {} / view dropout {} needs a dropout generator", type_name(), cfg.dropout,
+            cfg.view_dropout);
   // The published registration order: input_process, embed_text, embed_cam, (sequence_pos_encoder,)
   // embed_timestep, seqTransDecoder, output_process, root_process.
   auto in = register_module("input_process", holder("InputProcess"));
@@ -63,7 +69,8 @@ Denoiser::Denoiser(const DenoiserConfig& cfg, Generator& gen, std::shared_ptr<Ge
   embed_timestep_ = register_module("embed_timestep", std::make_shared<TimestepEmbedder>(cfg.dim, pe_, gen));
   auto dec = register_module("seqTransDecoder", holder("TransformerDecoder"));
   auto list = dec->register_module("layers", holder("ModuleList"));
-  const DecoderLayerConfig lc{cfg.dim, cfg.heads, cfg.ff, cfg.dropout};
+  const DecoderLayerConfig lc{cfg.dim, cfg.heads, cfg.ff, cfg.dropout,
+                              cfg.multiview ? cfg.view_dropout : 0.0f};
   for (int64_t i = 0; i < cfg.layers; ++i) {
     if (cfg.multiview)
       mv_layers_.push_back(list->register_module(
@@ -144,13 +151,25 @@ Tensor Denoiser::forward(const Tensor& x, std::span<const int64_t> t, const Tens
   return out.permute({0, 1, 3, 2}).contiguous();
 }
 
-void Denoiser::freeze_base() {
+void Denoiser::freeze_base(bool text_path) {
   M23_CHECK(cfg_.multiview, "{}: only the multi-view model has a frozen base", type_name());
   set_trainable(false);
-  for (auto& layer : mv_layers_)
+  for (auto& layer : mv_layers_) {
     for (const char* part : {"mv_norm", "mv_attn", "mv_linear"}) layer->submodule(part).set_trainable(true);
+    if (text_path) layer->submodule("multihead_attn").set_trainable(true);
+  }
   embed_cam_->set_trainable(true);
   root_->set_trainable(true);
+  if (text_path) embed_text_->set_trainable(true);
+}
+
+void Denoiser::init_root_from_output() {
+  M23_CHECK(cfg_.multiview, "{}: only the multi-view model has a root head", type_name());
+  const int64_t C = cfg_.channels, D = cfg_.dim;
+  NoGradGuard g;
+  Tensor w = root_->weight(), b = root_->bias();
+  w.copy_(output_->weight().slice(0, C - 2, C).contiguous().reshape({2, D}));
+  b.copy_(output_->bias().slice(0, C - 2, C).contiguous());
 }
 
 }  // namespace m23::nn

@@ -41,8 +41,9 @@ struct DenoiserConfig {
   int64_t heads = 4;
   int64_t ff = 1024;
   float dropout = 0.1f;
-  int64_t max_len = 5000;  // rows of the sinusoidal table
-  bool multiview = false;  // MDM2DMV (view attention, camera embedding, root head) or MDM2D
+  float view_dropout = 0.0f;  // multi-view: the view attention's probability dropout (published 0.1)
+  int64_t max_len = 5000;     // rows of the sinusoidal table
+  bool multiview = false;     // MDM2DMV (view attention, camera embedding, root head) or MDM2D
 
   // "paper": 8 layers x 512, 4 heads, ff 1024 (SPEC §3); "small": 4 layers x 128, 4 heads, ff 256,
   // for training in minutes on 2 cores. Unknown names are an error listing both.
@@ -62,8 +63,13 @@ class Denoiser : public Module {
 
   const DenoiserConfig& config() const { return cfg_; }
   // The multi-view stage's split (SPEC §3): freezes everything, then unfreezes the mv_* blocks, the
-  // camera embedding and the root head. A 2D model refuses.
-  void freeze_base();
+  // camera embedding and the root head; with `text_path` also embed_text and every layer's
+  // cross-attention (multihead_attn), so that the text conditioning adapts too. A 2D model refuses.
+  void freeze_base(bool text_path = false);
+  // Multi-view: the root head (root_process.poseFinal, D -> 2) set to the output rows of the
+  // next-root channels (output_process.poseFinal rows C-2, C-1), so that a model initialised from
+  // a 2D checkpoint starts by predicting the next root as the 2D model does.
+  void init_root_from_output();
 
  private:
   DenoiserConfig cfg_;

@@ -63,12 +63,23 @@ Tensor MultiheadAttention::forward(const Tensor& query_in, const Tensor& kv_in,
 
 // ---- ViewAttention ----
 
-ViewAttention::ViewAttention(int64_t dim, int64_t heads, Generator& gen)
-    : Module("ViewAttention"), dim_(dim), heads_(heads) {
+ViewAttention::ViewAttention(int64_t dim, int64_t heads, Generator& gen, float dropout,
+                             std::shared_ptr<Generator> dropout_gen)
+    : Module("ViewAttention"),
+      dim_(dim),
+      heads_(heads),
+      dropout_(dropout),
+      dropout_gen_(std::move(dropout_gen)) {
+  M23_CHECK(dropout_ >= 0.0f && dropout_ < 1.0f, "ViewAttention: dropout must be in [0, 1), got {}",
+            dropout_);
+  M23_CHECK(dropout_ == 0.0f || dropout_gen_, "ViewAttention: dropout {} needs a Generator", dropout_);
   init_attention(*this, dim, heads, gen, "ViewAttention", in_proj_weight_, in_proj_bias_, out_proj_);
 }
 
 Tensor ViewAttention::forward(const Tensor& x) {
+  if (is_training() && dropout_ > 0.0f)
+    return view_attention_dropout(x, in_proj_weight_, in_proj_bias_, out_proj_->weight(), out_proj_->bias(),
+                                  heads_, {dropout_, dropout_gen_.get()});
   return view_attention(x, in_proj_weight_, in_proj_bias_, out_proj_->weight(), out_proj_->bias(), heads_);
 }
 
@@ -136,7 +147,8 @@ MVTransformerDecoderLayer::MVTransformerDecoderLayer(const DecoderLayerConfig& c
     : TransformerDecoderLayer(cfg, std::move(dropout_gen), "MVTransformerDecoderLayer") {
   // The peer's order: mv_norm, mv_attn, mv_linear, then the decoder layer's modules.
   mv_norm_ = register_module("mv_norm", std::make_shared<LayerNorm>(cfg_.dim));
-  mv_attn_ = register_module("mv_attn", std::make_shared<ViewAttention>(cfg_.dim, cfg_.heads, gen));
+  mv_attn_ = register_module(
+      "mv_attn", std::make_shared<ViewAttention>(cfg_.dim, cfg_.heads, gen, cfg_.view_dropout, dropout_gen_));
   mv_linear_ = register_module("mv_linear", std::make_shared<Linear>(cfg_.dim, cfg_.dim, gen));
   Tensor w = mv_linear_->weight(), b = mv_linear_->bias();
   init::zeros_(w);

@@ -16,8 +16,9 @@
 //
 // Dropout: where torch's layers apply it — after each block (dropout1..3), inside the FFN, and on
 // the attention probabilities of self_attn and multihead_attn (torch's MultiheadAttention(dropout)).
-// The view attention has none inside (the peer's mv_attn is built with dropout 0); its block's
-// output goes through mv_dropout. All masks of a layer come from its dropout Generator.
+// The view attention drops its attention probabilities with view_dropout in training (the published
+// mv_attn is nn.MultiheadAttention(dropout=0.1); 0 = none, the fused kernel), and its block's output
+// goes through mv_dropout. All masks of a layer come from its dropout Generator.
 #include <cstdint>
 #include <memory>
 
@@ -57,9 +58,12 @@ class MultiheadAttention : public Module {
 
 // Attention across the V views: for every (b, l), the V rows x[b, :, l, :] attend to each other
 // (no mask). Parameters and initialisation as MultiheadAttention.
+// In training mode with dropout > 0 the probabilities are dropped (view_attention_dropout); in
+// eval mode, or with dropout 0, the fused kernel runs.
 class ViewAttention : public Module {
  public:
-  ViewAttention(int64_t dim, int64_t heads, Generator& gen);
+  ViewAttention(int64_t dim, int64_t heads, Generator& gen, float dropout = 0.0f,
+                std::shared_ptr<Generator> dropout_gen = nullptr);
   // x (B, V, L, D) -> (B, V, L, D)
   Tensor forward(const Tensor& x);
 
@@ -68,9 +72,12 @@ class ViewAttention : public Module {
   const Tensor& in_proj_weight() const { return in_proj_weight_; }
   const Tensor& in_proj_bias() const { return in_proj_bias_; }
   Linear& out_proj() const { return *out_proj_; }
+  float dropout() const { return dropout_; }
 
  private:
   int64_t dim_, heads_;
+  float dropout_;
+  std::shared_ptr<Generator> dropout_gen_;
   Tensor in_proj_weight_, in_proj_bias_;
   std::shared_ptr<Linear> out_proj_;
 };
@@ -80,6 +87,7 @@ struct DecoderLayerConfig {
   int64_t heads = 4;
   int64_t ff = 1024;
   float dropout = 0.1f;
+  float view_dropout = 0.0f;  // multi-view layers: the view attention's probability dropout
 };
 
 // Post-norm decoder layer (torch.nn.TransformerDecoderLayer, GELU):

@@ -329,4 +329,17 @@ Tensor view_attention(const Tensor& x_in, const Tensor& in_proj_weight, const Te
   return out;
 }
 
+Tensor view_attention_dropout(const Tensor& x, const Tensor& in_proj_weight, const Tensor& in_proj_bias,
+                              const Tensor& out_proj_weight, const Tensor& out_proj_bias, int64_t heads,
+                              const AttentionDropout& dropout) {
+  M23_CHECK(x.defined() && x.ndim() == 4, "view_attention_dropout: x must be (B, V, L, D), got {}",
+            x.defined() ? x.shape().str() : "undefined");
+  const int64_t B = x.size(0), V = x.size(1), L = x.size(2), D = x.size(3);
+  // (B, V, L, D) -> (B, L, V, D) -> (B*L, V, D): one sequence of V views per (sample, token).
+  const Tensor seq = x.permute({0, 2, 1, 3}).contiguous().reshape({B * L, V, D});
+  const Tensor out = multihead_attention(seq, seq, in_proj_weight, in_proj_bias, out_proj_weight,
+                                         out_proj_bias, heads, Tensor(), dropout);
+  return out.reshape({B, L, V, D}).permute({0, 2, 1, 3}).contiguous();
+}
+
 }  // namespace m23::nn

@@ -9,6 +9,7 @@
 // Letters: B samples, V views, L tokens, D width, H heads, dh = D / H.
 #include <cstdint>
 
+#include "nn/attention.h"
 #include "tensor/tensor.h"
 
 namespace m23::nn {
@@ -20,5 +21,14 @@ namespace m23::nn {
 // Threads: the result is bitwise the same for any thread count.
 Tensor view_attention(const Tensor& x, const Tensor& in_proj_weight, const Tensor& in_proj_bias,
                       const Tensor& out_proj_weight, const Tensor& out_proj_bias, int64_t heads);
+
+// The same attention with dropout on the V x V attention probabilities (torch's
+// MultiheadAttention(dropout=p) in training, as the published mv_attn): computed as
+// multihead_attention (nn/attention.h) on the (B*L, V, D) rearrangement of x, so the masks and the
+// scaling are exactly that kernel's. With dropout.p = 0 it equals view_attention (up to rounding);
+// the training path of ViewAttention when its dropout is on.
+Tensor view_attention_dropout(const Tensor& x, const Tensor& in_proj_weight, const Tensor& in_proj_bias,
+                              const Tensor& out_proj_weight, const Tensor& out_proj_bias, int64_t heads,
+                              const AttentionDropout& dropout);
 
 }  // namespace m23::nn

@@ -118,6 +118,7 @@ ds::BatchOptions batch_options(const TrainerConfig& c) {
   o.batch_size = c.batch;
   o.min_frames = c.min_frames;
   o.max_frames = c.max_frames;
+  o.whole_clips = c.whole_clips;
   o.seed = c.seed;
   o.prefetch = 0;  // batches by index (Batcher3D::batch), so a resumed run sees the same stream
   return o;
@@ -133,6 +134,9 @@ void check_config(const TrainerConfig& c) {
                 c.dropout < 1,
             "trainer: lr {} weight decay {} EMA decay {} dropout {} are not valid", c.lr, c.weight_decay,
             c.ema_decay, c.dropout);
+  M23_CHECK(c.view_dropout >= 0 && c.view_dropout < 1 && c.warmup_steps >= 0,
+            "trainer: view dropout {} must be in [0, 1) and warm-up steps {} >= 0", c.view_dropout,
+            c.warmup_steps);
   M23_CHECK(c.video_fraction >= 0 && c.video_fraction <= 1 && c.min_confidence >= 0 && c.min_confidence < 1,
             "trainer: video fraction {} must be in [0, 1] and the minimum confidence {} in [0, 1)",
             c.video_fraction, c.min_confidence);
@@ -149,6 +153,7 @@ nn::DenoiserConfig model_config(const TrainerConfig& config, float dropout) {
   nn::DenoiserConfig mc = nn::DenoiserConfig::preset(config.model, config.stage == "mv");
   mc.channels = stage_channels(config.stage);
   mc.dropout = dropout;
+  mc.view_dropout = dropout > 0 ? config.view_dropout : 0.0f;  // training only, as the other dropouts
   if (mc.dim < 512) mc.text_dim = mc.dim;  // the small model's text encoder is as wide as it
   return mc;
 }
@@ -160,10 +165,16 @@ std::string TrainerConfig::to_json() const {
               {"batch", batch},
               {"min_frames", min_frames},
               {"max_frames", max_frames},
+              {"whole_clips", whole_clips},
               {"lr", lr},
+              {"warmup_steps", warmup_steps},
               {"weight_decay", weight_decay},
               {"ema_decay", ema_decay},
               {"dropout", dropout},
+              {"view_dropout", view_dropout},
+              {"init_ema", init_ema},
+              {"train_text", train_text},
+              {"root_from_2d", root_from_2d},
               {"seed", seed},
               {"stats_batches", stats_batches},
               {"word_vectors", word_vectors},
@@ -194,6 +205,13 @@ TrainerConfig TrainerConfig::from_json(const std::string& text) {
   c.weight_decay = get<double>(j, "weight_decay", w);
   c.ema_decay = get<double>(j, "ema_decay", w);
   c.dropout = get<float>(j, "dropout", w);
+  // Absent from the checkpoints before issue 13's switches: the behaviour they were trained with.
+  c.whole_clips = j.value("whole_clips", false);
+  c.warmup_steps = j.value("warmup_steps", int64_t{0});
+  c.view_dropout = j.value("view_dropout", 0.0f);
+  c.init_ema = j.value("init_ema", false);
+  c.train_text = j.value("train_text", false);
+  c.root_from_2d = j.value("root_from_2d", false);
   c.seed = get<uint64_t>(j, "seed", w);
   c.stats_batches = get<int64_t>(j, "stats_batches", w);
   c.word_vectors = j.value("word_vectors", std::string());
@@ -232,6 +250,14 @@ nn::TextEncoderConfig text_config_for(const nn::DenoiserConfig& model, float dro
     t.layers = 1;
   }
   return t;
+}
+
+void apply_trainable(const TrainerConfig& config, nn::Denoiser& model, nn::TextEncoder& text) {
+  model.set_trainable(true);
+  text.set_trainable(true);
+  if (config.stage != "mv" || config.init.empty()) return;  // from scratch (w/o pretrain): everything
+  model.freeze_base(config.train_text);
+  text.set_trainable(config.train_text);
 }
 
 TrainerConfig read_trainer_config(const std::filesystem::path& checkpoint) {
@@ -342,16 +368,18 @@ Trainer::Trainer(const TrainerConfig& config, TrainData data, const std::filesys
     const auto state = state_module();
     nn::PartialLoadOptions po;
     po.ignore_unexpected = false;
-    const nn::PartialLoadReport r = nn::load_checkpoint_partial(init, *state, po);
+    // The mv stage's frozen base: the EMA weights are what the 2D model samples with (and what the
+    // MAS row measures); an exported 2D model holds one set of weights, which are then taken as
+    // they are. A 2d fine-tune continues from the raw weights, as a resumed run would.
     const bool mv = cfg_.stage == "mv";
+    po.ema = mv && cfg_.init_ema && !m.exported;
+    const nn::PartialLoadReport r = nn::load_checkpoint_partial(init, *state, po);
     for (const std::string& k : r.missing)
       M23_CHECK(mv && (k.find(".mv_") != std::string::npos || k.rfind("embed_cam.", 0) == 0 ||
                        k.rfind("root_process.", 0) == 0),
                 "trainer: {} lacks '{}', which the 2D model has", init.string(), k);
-    if (mv) {
-      model_->freeze_base();
-      text_->set_trainable(false);
-    }
+    if (mv && cfg_.root_from_2d) model_->init_root_from_output();
+    apply_trainable(cfg_, *model_, *text_);
   } else {
     std::vector<std::string> captions;
     for (const ds::Clip3D& c : data.clips3d)
@@ -422,10 +450,7 @@ std::unique_ptr<Trainer> Trainer::resume(const std::filesystem::path& checkpoint
             checkpoint.string());
   std::unique_ptr<Trainer> t(new Trainer(m.cfg, data, std::move(m.vocab), std::move(m.stats)));
   t->build();
-  if (t->cfg_.stage == "mv" && !t->cfg_.init.empty()) {  // from a 2D base: frozen (from scratch: not)
-    t->model_->freeze_base();
-    t->text_->set_trainable(false);
-  }
+  apply_trainable(t->cfg_, *t->model_, *t->text_);
   t->optim_ =
       std::make_unique<nn::AdamW>(trainable_parameters(*t->model_, *t->text_),
                                   nn::AdamWOptions{.lr = t->cfg_.lr, .weight_decay = t->cfg_.weight_decay});
@@ -441,6 +466,7 @@ std::unique_ptr<Trainer> Trainer::resume(const std::filesystem::path& checkpoint
 }
 
 StepStats Trainer::step() {
+  optim_->set_lr(nn::warmup_lr(step_, cfg_.lr, cfg_.warmup_steps));
   const ViewBatch vb = batch_views(step_, gen_);
   TrainContext ctx{*model_, *text_, schedule_, stats_, *optim_, gen_};
   const StepStats s = train_step(ctx, vb);
@@ -481,10 +507,7 @@ TrainedModel load_trained(const std::filesystem::path& checkpoint, bool ema) {
   } else {
     // The EMA covers the trainable parameters of the run (frozen as in training); the rest are the
     // model's own.
-    if (m.cfg.stage == "mv" && !m.cfg.init.empty()) {  // from scratch (w/o pretrain) nothing was frozen
-      out.model->freeze_base();
-      out.text->set_trainable(false);
-    }
+    apply_trainable(m.cfg, *out.model, *out.text);
     nn::EMA averaged(state, 0.5);
     nn::CheckpointExtras ex;
     if (ema) ex.ema = &averaged;

@@ -50,9 +50,21 @@ struct TrainerConfig {
   int views = 4;                // the mv stage's cameras
   int64_t batch = 32;
   int64_t min_frames = 40, max_frames = 196;  // crop lengths at 30 fps (mdm3d: feature rows at 20 fps)
-  double lr = 1e-4, weight_decay = 1e-2;      // SPEC §6
-  double ema_decay = 0.999;                   // with a warm-up: min(decay, (1 + step) / (10 + step))
-  float dropout = 0.1f;                       // the denoiser's and the text encoder's (SPEC §3)
+  // Whole clips up to max_frames (the published recipe trains on whole clips padded to 300 frames)
+  // instead of random-length crops of min_frames..max_frames (ds::BatchOptions::whole_clips).
+  bool whole_clips = false;
+  double lr = 1e-4, weight_decay = 1e-2;  // SPEC §6
+  int64_t warmup_steps = 0;               // linear warm-up of the lr over the first steps (0: none)
+  double ema_decay = 0.999;               // with a warm-up: min(decay, (1 + step) / (10 + step))
+  float dropout = 0.1f;                   // the denoiser's and the text encoder's (SPEC §3)
+  // The mv stage (issue 13's switches; the JSON of older checkpoints lacks them and means the
+  // values in brackets):
+  float view_dropout = 0.1f;  // the view attention's probability dropout (published 0.1) [0]
+  bool init_ema = true;       // mv: the 2D base (and text encoder) from the --init checkpoint's EMA weights,
+                              // what the 2D model samples with, instead of its last-step weights [false]
+  bool train_text = false;    // on the frozen base: also train the text path (text encoder, embed_text,
+                              // every cross-attention) [false]
+  bool root_from_2d = true;   // the root head starts as the 2D output's next-root rows [false]
   uint64_t seed = 0;
   int64_t stats_batches = 8;  // batches the channel statistics are estimated from (not mdm3d: all rows)
   // Empty: the learned token encoder (the default). Otherwise fixed word vectors under a learned
@@ -173,6 +185,11 @@ std::shared_ptr<nn::TextEncoder> make_text_encoder(const TrainerConfig& config, 
                                                    const nn::DenoiserConfig& model, float dropout,
                                                    Generator& gen,
                                                    std::shared_ptr<Generator> dropout_gen = nullptr);
+
+// What the run trains (SPEC §3): everything, except in the mv stage on a 2D base (config.init), where
+// the base and the text encoder are frozen but for the multi-view parts (and the text path with
+// config.train_text). Sets the trainable flags of both modules.
+void apply_trainable(const TrainerConfig& config, nn::Denoiser& model, nn::TextEncoder& text);
 
 // The text encoder that goes with a denoiser preset: "paper" 2 layers x 512 (8 heads, ff 2048),
 // "small" 1 layer of the model's text width (4 heads, ff 2 x width).

@@ -32,7 +32,7 @@ m23_add_test(test_geometry_cameras test_geometry_camera.cpp test_geometry_triang
 m23_add_test(test_diffusion test_diffusion.cpp)
 m23_add_test(test_denoiser test_denoiser.cpp)
 m23_add_test(test_pipeline test_pipeline.cpp test_train_step.cpp test_sample.cpp test_trainer.cpp test_export.cpp
-             test_pipeline_train2d.cpp test_mdm3d.cpp)
+             test_pipeline_train2d.cpp test_mdm3d.cpp test_trainer_switches.cpp)
 # The shipped checkpoint's motions do what their prompts say (a model check, not a code check: left out
 # of the sanitizer build, whose sampling paths test_pipeline covers).
 if(NOT M23_SANITIZE)

@@ -53,6 +53,7 @@ TEST_CASE(
   TrainerConfig mc = config();
   mc.stage = "mv";
   mc.views = 3;
+  mc.init_ema = false;  // the raw weights, compared below (the EMA start: test_trainer_switches)
   Trainer mv(mc, data, dir / "2d.safetensors");
   const auto before = test::parameter_values(mv.model());
   const auto base_params = test::parameter_values(base.model());

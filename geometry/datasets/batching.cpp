@@ -101,7 +101,8 @@ SamplePlan Sampler::plan(int64_t sample) const {
   const auto w = philox4x32({lo32(sample), hi32(sample), kTagSample, 0}, options_.seed);
   const int64_t frames = frames_[static_cast<size_t>(p.clip)];
   const int64_t longest = std::min(options_.max_frames, frames);
-  p.length = options_.min_frames + below(w[0], longest - options_.min_frames + 1);
+  p.length =
+      options_.whole_clips ? longest : options_.min_frames + below(w[0], longest - options_.min_frames + 1);
   p.start = below(w[1], frames - p.length + 1);
   p.mirror = static_cast<double>(w[2]) * 0x1p-32 < options_.mirror_probability;
   const int64_t nc = captions_[static_cast<size_t>(p.clip)];

@@ -7,10 +7,10 @@
 //   - the clips form an endless stream of epochs; epoch e visits every clip once in a random order
 //     (Fisher-Yates driven by Philox(seed, e)); batch b holds stream samples b·B … b·B + B − 1;
 //   - sample k draws four Philox words from (seed, k): the crop length L uniform in
-//     [min_frames, min(max_frames, F)] (F = the clip's frames at 30 fps), the start uniform in
-//     [0, F − L], mirroring with probability mirror_probability, and one of the clip's whole-clip
-//     captions (start = end = 0; captions with a start/end are ignored — run expand_subclips first);
-//     a clip without one gets the caption "".
+//     [min_frames, min(max_frames, F)] (whole_clips: L = min(max_frames, F)) (F = the clip's frames at 30
+//     fps), the start uniform in [0, F − L], mirroring with probability mirror_probability, and one of the
+//     clip's whole-clip captions (start = end = 0; captions with a start/end are ignored — run
+//     expand_subclips first); a clip without one gets the caption "".
 // 3D clips are linearly resampled from their fps to 30 fps with F' = int(F · 30 / fps)
 // (geometry/resample.h; 20 fps -> int(1.5 F), SPEC §1) before cropping; 2D clips likewise from
 // their fps. Clips shorter than min_frames at 30 fps are left out (counted in dropped_short()).
@@ -36,6 +36,10 @@ class Prefetcher;
 struct BatchOptions {
   int64_t batch_size = 32;
   int64_t min_frames = 40, max_frames = 300;  // crop lengths at 30 fps
+  // Whole clips instead of random-length crops (the published recipe: whole clips padded to 300
+  // frames): the length is min(max_frames, F) and only a clip longer than max_frames is cropped,
+  // at a random start. The Philox words drawn per sample are the same either way.
+  bool whole_clips = false;
   double mirror_probability = 0.5;
   uint64_t seed = 0;
   // next(): `threads` background workers keep up to `prefetch` batches ready; prefetch 0 makes

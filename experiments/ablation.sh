@@ -1,0 +1,117 @@
+#!/usr/bin/env bash
+# Issue 13's ablation (experiments/REPORT.md, "Motion quality I"): on the Bandai-Namco test split,
+# today's recipe, then each change added one at a time, then all together, for Motion-2-to-3, MAS
+# and w/o pretrain, with MDM-3D at guidance 1.0 and 2.5 and the real motions on top; every row the
+# HumanML3D metrics and the physics metrics (m23-eval), 3 replications.
+#   experiments/ablation.sh [BUILD_DIR] [OUT_DIR]        (defaults: build/release, experiments/out)
+# The changes (issue 13, 1-7) and what each costs:
+#   sampling only (no training): 2 the published sampler (DDPM, 100 steps, fresh world noise every
+#     step) against today's DDIM 20 "leading"; 6a the unconditional branch without the camera;
+#     7 one height scale per clip and the floor constraint;
+#   the mv stage retrained: 1 the base from the 2D EMA; 3 the text path trainable; 4 lr 1e-4 with
+#     a warm-up (at today's batch 8); 6b view-attention dropout 0.1 and the root head from the 2D rows;
+#   the 2D base retrained: 5 whole clips up to 300 frames.
+# ONLY (environment, comma separated: sampling,mv,whole,scratch) limits what runs; by default all,
+# in the order of the list above, so that an interrupted run has the cheap rows first.
+# Sizes as experiments/run.sh (STEPS_2D 1500, STEPS_MV 1500, STEPS_MDM 1000, STEPS_EVAL 1500,
+# REPS 3, THREADS 1); trainings run two at a time.
+set -euo pipefail
+build="${1:-build/release}"
+out="${2:-experiments/out}"
+steps_2d="${STEPS_2D:-1500}"
+steps_mv="${STEPS_MV:-1500}"
+steps_mdm="${STEPS_MDM:-1000}"
+steps_eval="${STEPS_EVAL:-1500}"
+reps="${REPS:-3}"
+threads="${THREADS:-1}"
+only="${ONLY:-sampling,mv,whole,scratch}"
+. "$(dirname "$0")/common.sh"
+"$here/prepare.sh" "$build" "$out"
+d="$out/bandai"
+wants() { [[ ",$only," == *",$1,"* ]]; }
+
+# Today's recipe (the REPORT of 2026-12-17), written out so that changed defaults do not change it.
+common=(--model small --batch 32 --lr 5e-4 --seed 1 --threads "$threads" --save-every 250)
+crops=(--crop random --min-frames 40 --max-frames 150)
+mv_base=(--stage mv --batch 8 --seed 1 --threads "$threads" --save-every 250 --steps "$steps_mv")
+sw() {  # LR WARMUP INIT_WEIGHTS VIEW_DROPOUT ROOT_INIT [--train-text]: the mv switches of one run
+  sw_args=(--lr "$1" --warmup "$2" --init-weights "$3" --view-dropout "$4" --root-init "$5" "${@:6}")
+}
+sw 1e-3 0 raw 0 random
+mv_today=("${mv_base[@]}" "${crops[@]}" "${sw_args[@]}")
+# Sampling: today's DDIM 20 "leading", the camera kept in the unconditional branch, per-frame height
+# normalisation, no floor constraint; and the published sampler with this issue's recovery.
+s_today=(--sampler ddim --steps 20 --spacing leading --uncond-camera keep --height-norm frame --floor none)
+s_ddpm=(--sampler ddpm --uncond-camera keep --height-norm frame --floor none)
+s_cam=(--sampler ddim --steps 20 --spacing leading --uncond-camera zero --height-norm frame --floor none)
+s_rec=(--sampler ddim --steps 20 --spacing leading --uncond-camera keep --height-norm clip --floor envelope)
+s_all=(--sampler ddpm --uncond-camera zero --height-norm clip --floor envelope)
+
+train evaluator --data "$d" --stage evaluator --steps "$steps_eval" --seed 1 --threads "$threads" --save-every 250 &
+train 2d_full --data "$d" --stage 2d --steps "$steps_2d" "${common[@]}" "${crops[@]}" &
+wait
+train mdm_full --data "$d" --stage mdm3d --steps "$steps_mdm" --model small --batch 32 --max-frames 100 --lr 5e-4 \
+  --seed 1 --threads "$threads" --save-every 250 &
+train mv_today --data "$d" --init "$runs/2d_full/checkpoint.safetensors" "${mv_today[@]}" &
+wait
+
+ev=(--evaluator "$runs/evaluator/evaluator.safetensors" --data "$d" --replications "$reps" --seed 1 --threads 2
+  --split test --mm-texts 16 --mm-gens 6 --mm-times 5)
+t=ablation
+m2d="$runs/2d_full/checkpoint.safetensors"
+mvt="$runs/mv_today/checkpoint.safetensors"
+evaluate $t "Real" --real
+evaluate $t "MDM-3D, guidance 2.5" --checkpoint "$runs/mdm_full/checkpoint.safetensors" --guidance 2.5
+evaluate $t "MDM-3D, guidance 1.0" --checkpoint "$runs/mdm_full/checkpoint.safetensors" --guidance 1.0
+evaluate $t "M2-3 today" --checkpoint "$mvt" --views 4 "${s_today[@]}"
+if wants sampling; then
+  evaluate $t "M2-3 +2 DDPM 100" --checkpoint "$mvt" --views 4 "${s_ddpm[@]}"
+  evaluate $t "M2-3 +6a uncond. camera 0 (guidance 2.5)" --checkpoint "$mvt" --views 4 --guidance 2.5 "${s_cam[@]}"
+  evaluate $t "M2-3 today (guidance 2.5)" --checkpoint "$mvt" --views 4 --guidance 2.5 "${s_today[@]}"
+  evaluate $t "M2-3 +7 clip scale, floor" --checkpoint "$mvt" --views 4 "${s_rec[@]}"
+  evaluate $t "M2-3 +2+6a+7" --checkpoint "$mvt" --views 4 "${s_all[@]}"
+  evaluate $t "MAS today" --checkpoint "$m2d" --views 4 "${s_today[@]}"
+  evaluate $t "MAS +2+6a+7" --checkpoint "$m2d" --views 4 "${s_all[@]}"
+fi
+if wants mv; then
+  mv_run() {  # NAME: the mv stage on the 2D base with the switches of sw_args
+    train "$1" --data "$d" --init "$m2d" "${mv_base[@]}" "${crops[@]}" "${sw_args[@]}"
+  }
+  sw 1e-3 0 ema 0 random && mv_run mv_ema &
+  sw 1e-4 100 raw 0 random && mv_run mv_lr &
+  wait
+  sw 1e-3 0 raw 0 random --train-text && mv_run mv_text &
+  sw 1e-3 0 raw 0.1 2d && mv_run mv_drop_root &
+  wait
+  sw 1e-4 100 ema 0.1 2d && mv_run mv_all &
+  sw 1e-4 100 ema 0.1 2d --train-text && mv_run mv_all_text &
+  wait
+  evaluate $t "M2-3 +1 EMA base" --checkpoint "$runs/mv_ema/checkpoint.safetensors" --views 4 "${s_today[@]}"
+  evaluate $t "M2-3 +4 lr 1e-4, warm-up" --checkpoint "$runs/mv_lr/checkpoint.safetensors" --views 4 "${s_today[@]}"
+  evaluate $t "M2-3 +3 text trainable" --checkpoint "$runs/mv_text/checkpoint.safetensors" --views 4 "${s_today[@]}"
+  evaluate $t "M2-3 +6b view dropout, root from 2D" --checkpoint "$runs/mv_drop_root/checkpoint.safetensors" \
+    --views 4 "${s_today[@]}"
+  evaluate $t "M2-3 all but 3, 5" --checkpoint "$runs/mv_all/checkpoint.safetensors" --views 4 "${s_all[@]}"
+  evaluate $t "M2-3 all but 5" --checkpoint "$runs/mv_all_text/checkpoint.safetensors" --views 4 "${s_all[@]}"
+fi
+if wants whole; then
+  train 2d_whole --data "$d" --stage 2d --steps "$steps_2d" "${common[@]}" --crop whole --min-frames 40 \
+    --max-frames 300 &
+  wait
+  sw 1e-4 100 ema 0.1 2d
+  train mv_whole_all --data "$d" --init "$runs/2d_whole/checkpoint.safetensors" "${mv_base[@]}" --crop whole \
+    --max-frames 300 "${sw_args[@]}" &
+  wait
+  evaluate $t "MAS +5 whole clips, +2+6a+7" --checkpoint "$runs/2d_whole/checkpoint.safetensors" --views 4 \
+    "${s_all[@]}"
+  evaluate $t "M2-3 all (+5 whole clips)" --checkpoint "$runs/mv_whole_all/checkpoint.safetensors" --views 4 \
+    "${s_all[@]}"
+fi
+if wants scratch; then
+  train mv_scratch --data "$d" --stage mv --from-scratch --model small --batch 8 --crop random --min-frames 40 \
+    --max-frames 150 --lr 5e-4 --seed 1 --threads "$threads" --save-every 250 --steps "$steps_mv" --view-dropout 0 &
+  wait
+  evaluate $t "w/o pretrain today" --checkpoint "$runs/mv_scratch/checkpoint.safetensors" --views 4 "${s_today[@]}"
+  evaluate $t "w/o pretrain +2+6a+7" --checkpoint "$runs/mv_scratch/checkpoint.safetensors" --views 4 "${s_all[@]}"
+fi
+echo "ablation: $res/$t.md; times in $out/times.txt"
