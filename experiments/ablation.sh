@@ -11,7 +11,9 @@
 #   the mv stage retrained: 1 the base from the 2D EMA; 3 the text path trainable; 4 lr 1e-4 with
 #     a warm-up (at today's batch 8); 6b view-attention dropout 0.1 and the root head from the 2D rows;
 #   the 2D base retrained: 5 whole clips up to 300 frames.
-# ONLY (environment, comma separated: sampling,mv,whole,scratch) limits what runs; by default all,
+# Also results/steps.md: quality against the sampler's steps (DDIM 10-100 trailing, leading, eta 1,
+# DDPM 100) on today's model.
+# ONLY (environment, comma separated: sampling,mv,steps,whole,scratch) limits what runs; by default all,
 # in the order of the list above, so that an interrupted run has the cheap rows first.
 # Sizes as experiments/run.sh (STEPS_2D 1500, STEPS_MV 1500, STEPS_MDM 1000, STEPS_EVAL 1500,
 # REPS 3, THREADS 1); trainings run two at a time.
@@ -24,7 +26,7 @@ steps_mdm="${STEPS_MDM:-1000}"
 steps_eval="${STEPS_EVAL:-1500}"
 reps="${REPS:-3}"
 threads="${THREADS:-1}"
-only="${ONLY:-sampling,mv,whole,scratch}"
+only="${ONLY:-sampling,mv,steps,whole,scratch}"
 . "$(dirname "$0")/common.sh"
 "$here/prepare.sh" "$build" "$out"
 d="$out/bandai"
@@ -72,6 +74,17 @@ if wants sampling; then
   evaluate $t "M2-3 +2+6a+7" --checkpoint "$mvt" --views 4 "${s_all[@]}"
   evaluate $t "MAS today" --checkpoint "$m2d" --views 4 "${s_today[@]}"
   evaluate $t "MAS +2+6a+7" --checkpoint "$m2d" --views 4 "${s_all[@]}"
+fi
+if wants steps; then  # quality against sampler steps (today's model, today's recovery)
+  rec=(--uncond-camera keep --height-norm frame --floor none)
+  for n in 10 20 50 100; do
+    evaluate steps "DDIM $n trailing" --checkpoint "$mvt" --views 4 --sampler ddim --steps $n --spacing trailing \
+      "${rec[@]}"
+  done
+  evaluate steps "DDIM 20 leading" --checkpoint "$mvt" --views 4 --sampler ddim --steps 20 --spacing leading "${rec[@]}"
+  evaluate steps "DDIM 20 trailing, eta 1" --checkpoint "$mvt" --views 4 --sampler ddim --steps 20 \
+    --spacing trailing --eta 1 "${rec[@]}"
+  evaluate steps "DDPM 100" --checkpoint "$mvt" --views 4 --sampler ddpm "${rec[@]}"
 fi
 if wants mv; then
   mv_run() {  # NAME: the mv stage on the 2D base with the switches of sw_args
