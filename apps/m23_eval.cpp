@@ -39,8 +39,12 @@ struct Args {
   int through_views = 0;
   int views = 4;
   std::optional<double> guidance;
-  std::string sampler = "ddim";
-  int steps = 25;
+  std::string sampler = "ddpm";  // the published sampler (SPEC §4)
+  int steps = 0;                 // 0: all of the model's 100
+  double eta = 0;
+  std::string spacing = "trailing", uncond_camera = "zero";
+  std::string height_norm = geometry::height_norm_name(pipeline::SampleOptions{}.height_norm);
+  std::string floor = geometry::floor_mode_name(pipeline::SampleOptions{}.floor);
   int64_t batch = 32;
   int threads = 0;
   pipeline::ProtocolOptions protocol;
@@ -85,8 +89,17 @@ int run(int argc, char** argv) {
                  "with --real: each real motion seen by the multi-view stage's V cameras and recovered in 3D "
                  "as a sample is (no model): what the 2D representation and the recovery cost")
       ->check(CLI::Range(2, 16));
-  app.add_flag("--no-height-normalization", a.no_height_norm,
-               "with --through-views: recover without the per-frame height normalisation (SPEC §5)");
+  app.add_flag("--no-height-normalization", a.no_height_norm, "the same as --height-norm none");
+  app.add_option("--height-norm", a.height_norm,
+                 "mv / 2d / --through-views: the 3D recovery's height normalisation: per frame (the published, "
+                 "SPEC §5), one median scale per clip, or none")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"frame", "clip", "none"}));
+  app.add_option("--floor", a.floor,
+                 "mv / 2d / --through-views: none (the published) or envelope (the lowest joint's lower "
+                 "envelope put on the floor, geometry/triangulation.h)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"none", "envelope"}));
   app.add_option("--name", a.name, "method name in the table (default: Real, or the checkpoint's stage)");
   app.add_option("--note", a.note, "a note shown after the name");
   app.add_option("--views", a.views, "2d / mv: views drawn jointly")
@@ -96,12 +109,20 @@ int run(int argc, char** argv) {
                "mv: triangulate and re-project x0 at every step (w/ CB); always on for a 2d model (MAS)");
   app.add_option("--guidance", a.guidance,
                  "classifier-free guidance (default: 2.5 for mdm3d, 1.0 otherwise)");
-  app.add_option("--sampler", a.sampler, "ddim or ddpm")
+  app.add_option("--sampler", a.sampler, "ddpm (the published, every step) or ddim")
       ->capture_default_str()
       ->check(CLI::IsMember({"ddim", "ddpm"}));
-  app.add_option("--steps", a.steps, "sampler steps (ddpm: the model's 100)")
+  app.add_option("--steps", a.steps, "DDIM steps (0: all of the model's 100; ddpm: always all)")
       ->capture_default_str()
-      ->check(CLI::Range(1, 1000));
+      ->check(CLI::Range(0, 1000));
+  app.add_option("--eta", a.eta, "DDIM eta")->capture_default_str()->check(CLI::Range(0.0, 1.0));
+  app.add_option("--spacing", a.spacing, "DDIM timestep spacing (diffusers'): trailing, linspace or leading")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"leading", "linspace", "trailing"}));
+  app.add_option("--uncond-camera", a.uncond_camera,
+                 "guidance != 1: the unconditional rows' cameras, zero (the published) or keep")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"zero", "keep"}));
   app.add_option("--batch", a.batch, "samples per denoiser batch")
       ->capture_default_str()
       ->check(CLI::Range(1, 1024));
@@ -146,7 +167,9 @@ int run(int argc, char** argv) {
   M23_CHECK(!a.data.empty(), "--data is required");
   M23_CHECK(a.real != !a.checkpoint.empty(), "give exactly one of --checkpoint and --real");
   M23_CHECK(a.through_views == 0 || a.real, "--through-views is for --real");
-  M23_CHECK(!a.no_height_norm || a.through_views > 0, "--no-height-normalization is for --through-views");
+  M23_CHECK(!a.no_height_norm || !app.count("--height-norm") || a.height_norm == "none",
+            "--no-height-normalization contradicts --height-norm {}", a.height_norm);
+  if (a.no_height_norm) a.height_norm = "none";
   M23_CHECK(fs::is_directory(a.data), "--data {}: no such directory", a.data);
   M23_CHECK(a.checkpoint.empty() || fs::is_regular_file(a.checkpoint), "--checkpoint {}: no such file",
             a.checkpoint);
@@ -168,8 +191,13 @@ int run(int argc, char** argv) {
   if (!a.real) {
     model = pipeline::load_trained(a.checkpoint, !a.raw);
     pipeline::GenerateOptions g;
-    g.sampler.kind = a.sampler == "ddpm" ? diffusion::SamplerKind::Ddpm : diffusion::SamplerKind::Ddim;
+    g.sampler.kind = diffusion::sampler_kind(a.sampler);
     g.sampler.steps = a.sampler == "ddpm" ? 0 : a.steps;
+    g.sampler.eta = a.eta;
+    g.sampler.spacing = diffusion::timestep_spacing(a.spacing);
+    g.uncond_camera = pipeline::uncond_camera(a.uncond_camera);
+    g.height_norm = geometry::height_norm(a.height_norm);
+    g.floor = geometry::floor_mode(a.floor);
     g.guidance = a.guidance;
     g.views = a.views;
     g.consistency_block = a.consistency_block;
@@ -180,7 +208,14 @@ int run(int argc, char** argv) {
     meta["stage"] = model->config.stage;
     meta["model"] = model->config.model;
     meta["train_step"] = model->step;
-    meta["sampler"] = fmt::format("{} {}", a.sampler, a.steps);
+    const int visited = a.sampler == "ddpm" || a.steps == 0 ? 100 : a.steps;
+    meta["sampler"] = a.sampler == "ddpm" ? fmt::format("ddpm {}", visited)
+                                          : fmt::format("ddim {} {} eta {}", visited, a.spacing, a.eta);
+    meta["uncond_camera"] = a.uncond_camera;
+    if (model->config.stage != "mdm3d") {
+      meta["height_norm"] = a.height_norm;
+      meta["floor"] = a.floor;
+    }
     meta["guidance"] = a.guidance ? *a.guidance : pipeline::default_guidance(*model);
     if (model->config.stage != "mdm3d") meta["views"] = a.views;
     meta["consistency_block"] = model->config.stage == "2d" || a.consistency_block;
@@ -190,12 +225,15 @@ int run(int argc, char** argv) {
   pipeline::RealTransform transform;
   if (a.through_views) {
     const int v = a.through_views;
-    const bool hn = !a.no_height_norm;
-    transform = [v, hn](const Tensor& f, uint64_t seed) {
-      return pipeline::views_round_trip(f, v, seed, hn);
+    const geometry::HeightNorm hn = geometry::height_norm(a.height_norm);
+    const geometry::FloorMode fl = geometry::floor_mode(a.floor);
+    transform = [v, hn, fl](const Tensor& f, uint64_t seed) {
+      return pipeline::views_round_trip(f, v, seed, hn, fl);
     };
     meta["through_views"] = v;
-    meta["height_normalization"] = hn;
+    meta["height_normalization"] = hn != geometry::HeightNorm::None;  // the old key, kept
+    meta["height_norm"] = a.height_norm;
+    meta["floor"] = a.floor;
   }
   const auto t0 = std::chrono::steady_clock::now();
   eval::MethodResult res = pipeline::evaluate(

@@ -2,6 +2,9 @@
 // drawn jointly (world noise, guidance), triangulated, the root integrated, heights normalised.
 //   m23-sample --checkpoint runs/mv/checkpoint.safetensors --text "a person walks forward" -o out
 //   m23-sample --checkpoint C --text-file prompts.txt --seconds 4 --num 3 --sampler ddim --steps 25 -o out
+// Defaults: the published sampler (DDPM, all 100 steps, fresh world noise at every step), the
+// published guidance branch (--uncond-camera zero) and the recovery's --height-norm / --floor of
+// pipeline/sample.h SampleOptions (see geometry/triangulation.h for the rules and the measurements).
 // For each sample NAME (prompt index, sample index, the first words): NAME.npy joints (F, 22, 3) in
 // HumanML3D conventions (metres, y up, floor 0, facing +z) at 30 fps, NAME.bvh, NAME.gif (a preview:
 // the 3D skeleton over its ground grid and trajectory beside the V generated 2D views, see
@@ -71,7 +74,9 @@ int run(int argc, char** argv) {
   int64_t frames = 0;
   int views = 4, steps = 0, num = 1, threads = 0;
   uint64_t seed = 0;
-  std::string sampler = "ddpm";
+  std::string sampler = "ddpm", spacing = "trailing", uncond_cam = "zero";
+  std::string height_norm = geometry::height_norm_name(pipeline::SampleOptions{}.height_norm);
+  std::string floor_rule = geometry::floor_mode_name(pipeline::SampleOptions{}.floor);
   bool cb = false, no_ema = false, no_gif = false;
   checkpoint = M23_SHIPPED_CHECKPOINT;
   app.add_option(
@@ -97,6 +102,25 @@ int run(int argc, char** argv) {
       ->capture_default_str()
       ->check(CLI::Range(0, 100000));
   app.add_option("--eta", eta, "DDIM eta")->capture_default_str()->check(CLI::Range(0.0, 1.0));
+  app.add_option("--spacing", spacing,
+                 "DDIM timestep spacing (diffusers'): trailing and linspace start at t = 99, leading at "
+                 "100 - 100 / steps")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"leading", "linspace", "trailing"}));
+  app.add_option("--uncond-camera", uncond_cam,
+                 "guidance != 1: the unconditional rows' cameras, zero (the published) or keep")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"zero", "keep"}));
+  app.add_option("--height-norm", height_norm,
+                 "3D recovery: height normalisation per frame (the published), one median scale per clip, or "
+                 "none")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"frame", "clip", "none"}));
+  app.add_option("--floor", floor_rule,
+                 "3D recovery: none (the published: the integrated root height as is) or envelope (the "
+                 "lowest joint's slowly varying lower envelope put on the floor)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"none", "envelope"}));
   app.add_option("--guidance", guidance,
                  "classifier-free guidance scale (1: none; default 1, the released run, and 2.5 for an "
                  "mdm3d checkpoint, MDM's)");
@@ -140,7 +164,10 @@ int run(int argc, char** argv) {
   so.views = views;
   so.frames = frames;
   so.consistency_block = cb;
-  so.sampler = {diffusion::sampler_kind(sampler), steps, eta};
+  so.sampler = {diffusion::sampler_kind(sampler), steps, eta, diffusion::timestep_spacing(spacing)};
+  so.height_norm = geometry::height_norm(height_norm);
+  so.floor = geometry::floor_mode(floor_rule);
+  const pipeline::UncondCamera ucam = pipeline::uncond_camera(uncond_cam);
   const diffusion::NoiseSchedule schedule = diffusion::make_schedule();
   fs::create_directories(out);
   std::fprintf(stderr,
@@ -171,7 +198,7 @@ int run(int argc, char** argv) {
         const auto cams = pipeline::sample_cameras(1, views, gen);
         const Tensor cam = pipeline::camera_embeddings(cams);
         const diffusion::Model model =
-            pipeline::denoiser_model(*tm.model, *tm.text, {texts[p]}, cam, guidance);
+            pipeline::denoiser_model(*tm.model, *tm.text, {texts[p]}, cam, guidance, ucam);
         const auto s = pipeline::sample_motions(model, cams, tm.stats, schedule, so, gen, on_step);
         joints = s[0].joints;
         // the 3D motion beside the V views the model generated
@@ -190,8 +217,14 @@ int run(int argc, char** argv) {
       settings["sampler"] = sampler;
       settings["steps"] = steps;
       settings["eta"] = eta;
+      settings["spacing"] = spacing;
       settings["guidance"] = guidance;
-      if (!mdm3d) settings["consistency_block"] = cb;
+      if (!mdm3d) {
+        settings["uncond_camera"] = uncond_cam;
+        settings["consistency_block"] = cb;
+        settings["height_norm"] = height_norm;
+        settings["floor"] = floor_rule;
+      }
       settings["ema"] = !no_ema;
       settings["seed"] = seed;
       settings["sample"] = k;

@@ -89,13 +89,51 @@ Tensor ddim_step(const NoiseSchedule& s, const Tensor& x_t, const Tensor& x0_pre
   return axpby(a0, x0_pred, k, x_t, sigma, z);
 }
 
-std::vector<int64_t> sampling_steps(const NoiseSchedule& s, int count) {
+TimestepSpacing timestep_spacing(std::string_view name) {
+  if (name == "leading") return TimestepSpacing::Leading;
+  if (name == "linspace") return TimestepSpacing::Linspace;
+  if (name == "trailing") return TimestepSpacing::Trailing;
+  throw Error(fmt::format("unknown timestep spacing '{}' (known: leading, linspace, trailing)", name));
+}
+
+const char* timestep_spacing_name(TimestepSpacing s) {
+  switch (s) {
+    case TimestepSpacing::Leading: return "leading";
+    case TimestepSpacing::Linspace: return "linspace";
+    case TimestepSpacing::Trailing: return "trailing";
+  }
+  return "?";
+}
+
+std::vector<int64_t> sampling_steps(const NoiseSchedule& s, int count, TimestepSpacing spacing) {
   M23_CHECK(count >= 1 && count <= s.steps, "sampling_steps: {} steps asked of a {}-step schedule", count,
             s.steps);
-  const int64_t ratio = s.steps / count;
+  const int64_t T = s.steps, n = count;
+  // numpy's round: half to even (std::nearbyint in the default rounding mode).
+  auto round_even = [](double v) { return static_cast<int64_t>(std::nearbyint(v)); };
   std::vector<int64_t> out;
-  out.reserve(static_cast<size_t>(count));
-  for (int64_t k = count - 1; k >= 0; --k) out.push_back(count == s.steps ? k : k * ratio);
+  out.reserve(static_cast<size_t>(n));
+  switch (spacing) {
+    case TimestepSpacing::Leading:
+      for (int64_t k = n - 1; k >= 0; --k) out.push_back(k * (T / n));
+      break;
+    case TimestepSpacing::Linspace: {
+      // numpy.linspace: start + k * step with step = (stop - start) / (n - 1), the last = stop.
+      const double step = n > 1 ? static_cast<double>(T - 1) / static_cast<double>(n - 1) : 0.0;
+      for (int64_t k = n - 1; k >= 0; --k)
+        out.push_back(k == n - 1 ? T - 1 : round_even(static_cast<double>(k) * step));
+      break;
+    }
+    case TimestepSpacing::Trailing: {
+      // numpy.arange(T, 0, -r): T - k r for k < ceil(T / r) = n.
+      const double r = static_cast<double>(T) / static_cast<double>(n);
+      for (int64_t k = 0; k < n; ++k) out.push_back(round_even(static_cast<double>(T) - static_cast<double>(k) * r) - 1);
+      break;
+    }
+  }
+  for (size_t i = 1; i < out.size(); ++i)
+    M23_CHECK(out[i] < out[i - 1], "sampling_steps: {} spacing of {} steps repeats step {}",
+              timestep_spacing_name(spacing), count, out[i]);
   return out;
 }
 

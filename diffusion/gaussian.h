@@ -8,6 +8,7 @@
 // are read through contiguous copies where needed; results are new contiguous tensors.
 #include <cstdint>
 #include <span>
+#include <string_view>
 #include <vector>
 
 #include "diffusion/schedule.h"
@@ -43,9 +44,20 @@ Tensor ddpm_step(const NoiseSchedule& s, const Tensor& x_t, const Tensor& x0_pre
 Tensor ddim_step(const NoiseSchedule& s, const Tensor& x_t, const Tensor& x0_pred, int64_t t, int64_t t_prev,
                  double eta, const Tensor& z);
 
-// The steps a sampler visits, high to low: all T for DDPM (T-1 ... 0); for `count` < T, diffusers'
-// "leading" spacing k * (T / count) for k = count-1 ... 0 (T = 100, count = 50: 98, 96, ..., 0).
-std::vector<int64_t> sampling_steps(const NoiseSchedule& s, int count);
+// How a sampler that visits `count` < T steps spaces them, exactly as diffusers' schedulers
+// (timestep_spacing; steps_offset 0), high to low:
+//   Leading:  (arange(count) * (T // count))[::-1]          T = 100, 20: 95, 90, ..., 0
+//   Linspace: round(linspace(0, T - 1, count))[::-1]          T = 100, 20: 99, 94, 89, ..., 5, 0
+//   Trailing: round(arange(T, 0, -T / count)) - 1             T = 100, 20: 99, 94, ..., 9, 4
+// (round = numpy's, half to even). Linspace and Trailing start at t = T - 1, the step the model
+// was trained to denoise from pure noise; Leading (the DDIM default of diffusers) skips the
+// noisiest T / count - 1 steps. With count = T all three are T-1 ... 0.
+enum class TimestepSpacing { Leading, Linspace, Trailing };
+TimestepSpacing timestep_spacing(std::string_view name);  // "leading", "linspace" or "trailing"
+const char* timestep_spacing_name(TimestepSpacing s);
+
+// The steps a sampler visits, high to low: T-1 ... 0 for count = T (DDPM), else the spacing's.
+std::vector<int64_t> sampling_steps(const NoiseSchedule& s, int count, TimestepSpacing spacing);
 
 // Classifier-free guidance on x_0 predictions: uncond + scale (cond - uncond); scale 1 = cond.
 Tensor guided(const Tensor& cond, const Tensor& uncond, double scale);

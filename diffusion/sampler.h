@@ -20,10 +20,16 @@ enum class SamplerKind { Ddpm, Ddim };
 SamplerKind sampler_kind(std::string_view name);  // "ddpm" or "ddim"
 const char* sampler_kind_name(SamplerKind k);
 
+// The default is the published sampler (SPEC §4): DDPM over all T = 100 steps, 99 ... 0, fresh
+// noise (through hooks.noise: world-consistent for the multi-view model) at every step t > 0.
+// DDIM visits `steps` steps spaced by `spacing` (diffusion/gaussian.h; default trailing, which,
+// unlike diffusers' leading, starts at t = T - 1) and draws noise at a step only when eta > 0:
+// with eta = 0 x_T's noise is the only noise. With eta = 1 and steps = T, DDIM is DDPM.
 struct SamplerOptions {
   SamplerKind kind = SamplerKind::Ddpm;
   int steps = 0;     // visited steps; 0 = all T (DDPM always visits all T)
   double eta = 0.0;  // DDIM's noise scale in [0, 1]
+  TimestepSpacing spacing = TimestepSpacing::Trailing;  // DDIM with steps < T
 };
 
 using Model = std::function<Tensor(const Tensor& x_t, int64_t t)>;

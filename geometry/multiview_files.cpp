@@ -99,7 +99,7 @@ Shape triangulate_file(const std::filesystem::path& in2d_npy, const std::filesys
       RecoverOptions ro;
       ro.box_size = set.kp_box_size;
       ro.origin = set.origin;
-      ro.height_normalization = opt.height_normalization;
+      ro.height_norm = opt.height_normalization ? HeightNorm::Frame : HeightNorm::None;
       out = recover_joints(kp, set.cameras, set.projection, ro);
     } else {
       M23_CHECK(!opt.height_normalization || kp.size(2) >= 16,

@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <limits>
 #include <string>
 
 #include "geometry/local_motion.h"
@@ -274,7 +275,31 @@ Tensor local_to_global(const Tensor& local, const Eigen::Vector3d& origin) {
   return out;
 }
 
-HeightNormalized height_normalize(const Tensor& points) {
+HeightNorm height_norm(std::string_view name) {
+  if (name == "none") return HeightNorm::None;
+  if (name == "frame") return HeightNorm::Frame;
+  if (name == "clip") return HeightNorm::Clip;
+  throw Error(fmt::format("unknown height normalisation '{}' (known: frame, clip, none)", name));
+}
+
+const char* height_norm_name(HeightNorm h) {
+  switch (h) {
+    case HeightNorm::None: return "none";
+    case HeightNorm::Frame: return "frame";
+    case HeightNorm::Clip: return "clip";
+  }
+  return "?";
+}
+
+FloorMode floor_mode(std::string_view name) {
+  if (name == "none") return FloorMode::None;
+  if (name == "envelope") return FloorMode::Envelope;
+  throw Error(fmt::format("unknown floor rule '{}' (known: none, envelope)", name));
+}
+
+const char* floor_mode_name(FloorMode f) { return f == FloorMode::None ? "none" : "envelope"; }
+
+HeightNormalized height_normalize(const Tensor& points, HeightNorm mode) {
   M23_CHECK(points.defined() && points.ndim() == 3 && points.size(1) >= 16 && points.size(2) == 3,
             "height_normalize: points must be (F, P >= 16, 3), got {}", shape_str(points));
   const int64_t f = points.size(0), np = points.size(1);
@@ -285,21 +310,96 @@ HeightNormalized height_normalize(const Tensor& points) {
   float* s = out.scale.data();
   static constexpr int kLeft[] = {0, 1, 4, 7, 10}, kRight[] = {0, 2, 5, 8, 11},
                        kSpine[] = {0, 3, 6, 9, 12, 15};
-  for (int64_t t = 0; t < f; ++t) {
-    const float* q = p + t * np * 3;
-    auto bone = [&](int a, int b) {
-      const Eigen::Vector3d d(double(q[a * 3]) - q[b * 3], double(q[a * 3 + 1]) - q[b * 3 + 1],
-                              double(q[a * 3 + 2]) - q[b * 3 + 2]);
-      return d.norm();
-    };
-    double left = 0, right = 0, spine = 0;
-    for (int k = 0; k < 4; ++k) left += bone(kLeft[k], kLeft[k + 1]), right += bone(kRight[k], kRight[k + 1]);
-    for (int k = 0; k < 5; ++k) spine += bone(kSpine[k], kSpine[k + 1]);
-    const double height = (left + right) / 2.0 + spine;
-    const double scale = std::clamp(kNeutralHeight / (height + 1e-9), 0.0, kMaxHeightScale);
-    s[t] = static_cast<float>(scale);
-    for (int64_t i = 0; i < np * 3; ++i) o[t * np * 3 + i] = static_cast<float>(double(q[i]) * scale);
+  std::vector<double> scales(static_cast<size_t>(f), 1.0);
+  if (mode != HeightNorm::None)
+    for (int64_t t = 0; t < f; ++t) {
+      const float* q = p + t * np * 3;
+      auto bone = [&](int a, int b) {
+        const Eigen::Vector3d d(double(q[a * 3]) - q[b * 3], double(q[a * 3 + 1]) - q[b * 3 + 1],
+                                double(q[a * 3 + 2]) - q[b * 3 + 2]);
+        return d.norm();
+      };
+      double left = 0, right = 0, spine = 0;
+      for (int k = 0; k < 4; ++k)
+        left += bone(kLeft[k], kLeft[k + 1]), right += bone(kRight[k], kRight[k + 1]);
+      for (int k = 0; k < 5; ++k) spine += bone(kSpine[k], kSpine[k + 1]);
+      const double height = (left + right) / 2.0 + spine;
+      scales[static_cast<size_t>(t)] = std::clamp(kNeutralHeight / (height + 1e-9), 0.0, kMaxHeightScale);
+    }
+  if (mode == HeightNorm::Clip && f > 0) {
+    std::vector<double> sorted = scales;
+    std::sort(sorted.begin(), sorted.end());
+    const size_t n = sorted.size();
+    const double median = n % 2 ? sorted[n / 2] : (sorted[n / 2 - 1] + sorted[n / 2]) / 2.0;
+    std::fill(scales.begin(), scales.end(), median);
   }
+  for (int64_t t = 0; t < f; ++t) {
+    const double scale = scales[static_cast<size_t>(t)];
+    s[t] = static_cast<float>(scale);
+    for (int64_t i = 0; i < np * 3; ++i) o[t * np * 3 + i] = static_cast<float>(double(p[t * np * 3 + i]) * scale);
+  }
+  return out;
+}
+
+Tensor floor_envelope(const Tensor& joints, int window) {
+  M23_CHECK(joints.defined() && joints.ndim() == 3 && joints.size(1) >= 1 && joints.size(2) == 3,
+            "floor_envelope: joints must be (F, J, 3), got {}", shape_str(joints));
+  M23_CHECK(window >= 1, "floor_envelope: the window must be >= 1 frame, got {}", window);
+  const int64_t f = joints.size(0), nj = joints.size(1);
+  const Tensor c = joints.contiguous();
+  const float* p = c.data();
+  std::vector<double> m(static_cast<size_t>(f));
+  for (int64_t t = 0; t < f; ++t) {
+    double lo = std::numeric_limits<double>::infinity();
+    for (int64_t j = 0; j < nj; ++j) lo = std::min(lo, double(p[(t * nj + j) * 3 + 1]));
+    M23_CHECK(std::isfinite(lo), "floor_envelope: frame {} is not finite", t);
+    m[static_cast<size_t>(t)] = lo;
+  }
+  // The least-squares line through m(t).
+  double st = 0, sm = 0, stt = 0, stm = 0;
+  for (int64_t t = 0; t < f; ++t) {
+    const double td = static_cast<double>(t), v = m[static_cast<size_t>(t)];
+    st += td, sm += v, stt += td * td, stm += td * v;
+  }
+  const double n = static_cast<double>(f), den = n * stt - st * st;
+  const double slope = f > 1 && den != 0 ? (n * stm - st * sm) / den : 0.0;
+  const double icpt = f > 0 ? (sm - slope * st) / n : 0.0;
+  auto line = [&](int64_t t) { return icpt + slope * static_cast<double>(t); };
+  // The opening of the residual: running minimum, then running maximum (half-width window / 2).
+  const int64_t h = window / 2;
+  std::vector<double> r(static_cast<size_t>(f)), e(static_cast<size_t>(f)), o(static_cast<size_t>(f));
+  for (int64_t t = 0; t < f; ++t) r[static_cast<size_t>(t)] = m[static_cast<size_t>(t)] - line(t);
+  for (int64_t t = 0; t < f; ++t) {
+    double lo = std::numeric_limits<double>::infinity();
+    for (int64_t u = std::max<int64_t>(0, t - h); u <= std::min(f - 1, t + h); ++u)
+      lo = std::min(lo, r[static_cast<size_t>(u)]);
+    e[static_cast<size_t>(t)] = lo;
+  }
+  for (int64_t t = 0; t < f; ++t) {
+    double hi = -std::numeric_limits<double>::infinity();
+    for (int64_t u = std::max<int64_t>(0, t - h); u <= std::min(f - 1, t + h); ++u)
+      hi = std::max(hi, e[static_cast<size_t>(u)]);
+    o[static_cast<size_t>(t)] = hi;
+  }
+  // A centred moving average over window / 4 each side, shrunk symmetrically at the ends.
+  const int64_t hs = window / 4;
+  Tensor out = Tensor::empty({f});
+  for (int64_t t = 0; t < f; ++t) {
+    const int64_t w = std::min({hs, t, f - 1 - t});
+    double acc = 0;
+    for (int64_t u = t - w; u <= t + w; ++u) acc += o[static_cast<size_t>(u)];
+    out.data()[t] = static_cast<float>(line(t) + acc / static_cast<double>(2 * w + 1));
+  }
+  return out;
+}
+
+Tensor put_on_floor_envelope(const Tensor& joints, int window) {
+  const Tensor fl = floor_envelope(joints, window);
+  Tensor out = joints.contiguous().clone();
+  const int64_t f = joints.size(0), nj = joints.size(1);
+  float* o = out.data();
+  for (int64_t t = 0; t < f; ++t)
+    for (int64_t j = 0; j < nj; ++j) o[(t * nj + j) * 3 + 1] -= fl.data()[t];
   return out;
 }
 
@@ -361,8 +461,9 @@ Tensor recover_joints(const Tensor& x, const std::vector<Camera>& cameras, Proje
   const Tensor pix = local_to_pixels(x, cameras, projection, opt.box_size, "recover_joints");
   Tensor local =
       triangulate(pix, root_following(cameras), projection, root_weights(opt.weights, x, "recover_joints"));
-  if (opt.height_normalization) local = height_normalize(local).points;
-  return local_to_global(local, opt.origin);
+  if (opt.height_norm != HeightNorm::None) local = height_normalize(local, opt.height_norm).points;
+  const Tensor joints = local_to_global(local, opt.origin);
+  return opt.floor == FloorMode::Envelope ? put_on_floor_envelope(joints, opt.floor_window) : joints;
 }
 
 Tensor consistent_local_motion(const Tensor& x, const std::vector<Camera>& cameras, Projection projection,

@@ -21,6 +21,7 @@
 // determine a point (orthographic: parallel viewing directions, e.g. coincident cameras;
 // perspective: one shared camera centre); fewer than 2 views with weight > 0 for a point; NaN or
 // infinite input; a perspective solution at infinity.
+#include <string_view>
 #include <vector>
 
 #include "geometry/camera.h"
@@ -46,26 +47,63 @@ Tensor triangulate_reproject(const Tensor& kp, const std::vector<Camera>& camera
 // localmotion_withnr_to_globalmotion), then by origin.
 Tensor local_to_global(const Tensor& local, const Eigen::Vector3d& origin = Eigen::Vector3d::Zero());
 
-// points (F, P >= 16, 3) -> the per-frame scale (F) and the scaled points: height = mean of the
-// two leg chains 0-1-4-7-10 and 0-2-5-8-11 plus the spine 0-3-6-9-12-15 (sums of bone lengths),
-// scale = clamp(1.6787 / (height + 1e-9), 0, 5), every point of the frame multiplied by it.
+// Height normalisation (SPEC §5) of the triangulated local motion, before the root is integrated:
+//   Frame (the published code): per frame, height = mean of the two leg chains 0-1-4-7-10 and
+//     0-2-5-8-11 plus the spine 0-3-6-9-12-15 (sums of bone lengths), scale = clamp(1.6787 /
+//     (height + 1e-9), 0, 5), every point of the frame (its next-root offset too) multiplied by it.
+//     A badly triangulated frame (legs folded to a point) gets a scale of up to 5, and so does its
+//     next-root offset: the root jumps.
+//   Clip: one scale for the whole clip, the median of the per-frame scales (the mean of the two
+//     middle ones for an even count): a few bad frames do not move it, and no frame's offset is
+//     blown up on its own.
+//   None: the triangulated scale is kept.
+enum class HeightNorm { None, Frame, Clip };
+HeightNorm height_norm(std::string_view name);  // "none", "frame" or "clip"
+const char* height_norm_name(HeightNorm h);
+
+// points (F, P >= 16, 3) -> the scale per frame (F; all equal for Clip, 1 for None) and the scaled
+// points.
 struct HeightNormalized {
   Tensor points;  // (F, P, 3)
   Tensor scale;   // (F)
 };
-HeightNormalized height_normalize(const Tensor& points);
+HeightNormalized height_normalize(const Tensor& points, HeightNorm mode = HeightNorm::Frame);
+
+// A floor for the integrated root height, which the next-root offsets' y components let drift
+// (the shipped model's walk sinks 1.6 m in 4 s):
+//   None (the published code): the integrated root is kept.
+//   Envelope: joints (F, 22, 3), y up. Let m(t) be the lowest joint's height of frame t. The floor
+//     estimate is a slowly varying lower envelope of m: a least-squares line L(t) through m, plus
+//     the morphological opening (running minimum, then running maximum, each over the frames
+//     within `window` / 2 of t) of m - L, smoothed by a centred moving average over window / 4
+//     frames each side (truncated symmetrically at the clip's ends). Every joint of frame t is moved
+//     down by that floor, so the lower envelope lands on y = 0. An opening keeps a linear drift
+//     exactly and removes every upward excursion narrower than the window: a jump's airborne
+//     ~0.3 s stays airborne with a window of ~1 s, while a drift is taken out. Limits: motions off
+//     the floor for longer than the window (a long flight, stairs, a climb) are pulled down to it.
+enum class FloorMode { None, Envelope };
+FloorMode floor_mode(std::string_view name);  // "none" or "envelope"
+const char* floor_mode_name(FloorMode f);
+inline constexpr int kFloorWindow = 31;  // frames: ~1 s at the model's 30 fps
+
+// The Envelope floor of joints (F, 22, 3) -> (F) (see above), and the joints moved onto it.
+Tensor floor_envelope(const Tensor& joints, int window = kFloorWindow);
+Tensor put_on_floor_envelope(const Tensor& joints, int window = kFloorWindow);
 
 // The inverse of local_motion_2d + the global recovery: x (V, F, 22, 2), normalised local motion
 // with next root, in cameras that follow the root -> joints (F, 22, 3). Prepends the zero root,
 // undoes the normalisation with box_size S (pixels = x S / 2 + c; S <= 0 means unknown, allowed
 // for orthographic cameras only, where it is taken as 2 f so that x is read as camera x, y as the
-// published sampler does — the scale then comes from height_normalization), triangulates each
-// point, optionally height-normalises (before the root is accumulated, as the published sampler
-// does), then local_to_global with `origin`.
+// published sampler does — the scale then comes from height normalisation), triangulates each
+// point, height-normalises as `height_norm` says (before the root is accumulated, as the published
+// sampler does), then local_to_global with `origin`, then the floor rule (Envelope: the lower
+// envelope at y = 0, origin's y no longer holds).
 struct RecoverOptions {
   double box_size = 0.0;
   Eigen::Vector3d origin = Eigen::Vector3d::Zero();
-  bool height_normalization = false;
+  HeightNorm height_norm = HeightNorm::None;
+  FloorMode floor = FloorMode::None;
+  int floor_window = kFloorWindow;  // frames
   Tensor weights;  // undefined, or (V, F, 22) confidences of the 22 local points
 };
 Tensor recover_joints(const Tensor& x, const std::vector<Camera>& cameras, Projection projection,

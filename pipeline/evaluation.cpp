@@ -50,7 +50,8 @@ std::vector<Draw> draw_replication(const std::vector<EvalItem>& items, const Pro
 
 }  // namespace
 
-Tensor views_round_trip(const Tensor& features, int views, uint64_t seed, bool height_normalization) {
+Tensor views_round_trip(const Tensor& features, int views, uint64_t seed, geometry::HeightNorm height_norm,
+                        geometry::FloorMode floor) {
   M23_CHECK(views >= 2, "views_round_trip: {} views (at least 2)", views);
   const Tensor j20 = geometry::recover_from_ric(features.contiguous());
   const Tensor j30 = geometry::resample_fps(j20, 20.0, 30.0).contiguous();
@@ -68,7 +69,8 @@ Tensor views_round_trip(const Tensor& features, int views, uint64_t seed, bool h
   // (1, V, 44, F) -> (V, F, 22, 2), as sample_motions hands the views to the recovery.
   const Tensor v = vb.x0.select(0, 0).reshape({views, 22, 2, F}).permute({0, 3, 1, 2}).contiguous();
   geometry::RecoverOptions ro;
-  ro.height_normalization = height_normalization;
+  ro.height_norm = height_norm;
+  ro.floor = floor;
   const Tensor j = geometry::to_humanml3d_convention(
       geometry::recover_joints(v, vb.cameras[0], geometry::Projection::Orthographic, ro));
   return evaluator_features(j, 30.0);

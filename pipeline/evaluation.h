@@ -63,9 +63,12 @@ MotionSource model_source(const TrainedModel& model, const GenerateOptions& opti
 
 // A real motion's features (rows, 263) seen by the multi-view stage's V cameras and recovered in 3D
 // as a sample is (pipeline/sample.h: triangulation, next-root integration, optionally the per-frame
-// height normalisation, HumanML3D conventions), at 30 fps and back to 20: what the representation
-// and the recovery alone cost, without a model. -> (rows', 263).
-Tensor views_round_trip(const Tensor& features, int views, uint64_t seed, bool height_normalization = true);
+// height normalisation and floor rule, geometry/triangulation.h, HumanML3D conventions), at 30 fps
+// and back to 20: what the representation and the recovery alone cost, without a model.
+// -> (rows', 263).
+Tensor views_round_trip(const Tensor& features, int views, uint64_t seed,
+                        geometry::HeightNorm height_norm = geometry::HeightNorm::Frame,
+                        geometry::FloorMode floor = geometry::FloorMode::None);
 
 using RealTransform = std::function<Tensor(const Tensor& features, uint64_t seed)>;
 

@@ -134,6 +134,8 @@ std::vector<GeneratedMotion> generate_motions(const TrainedModel& model,
   SampleOptions so;
   so.views = options.views;
   so.sampler = options.sampler;
+  so.height_norm = options.height_norm;
+  so.floor = options.floor;
   so.consistency_block = options.consistency_block || !model.model->config().multiview;
   const diffusion::NoiseSchedule schedule = diffusion::make_schedule();
   std::vector<int64_t> order;
@@ -151,7 +153,7 @@ std::vector<GeneratedMotion> generate_motions(const TrainedModel& model,
       for (size_t k = i0; k < i1; ++k) c.push_back(captions[idx[k]]);
       const auto cams = sample_cameras(static_cast<int64_t>(c.size()), options.views, gen);
       const diffusion::Model m =
-          denoiser_model(*model.model, *model.text, c, camera_embeddings(cams), guidance);
+          denoiser_model(*model.model, *model.text, c, camera_embeddings(cams), guidance, options.uncond_camera);
       const std::vector<Sample> s = sample_motions(m, cams, model.stats, schedule, so, gen);
       for (size_t k = i0; k < i1; ++k) out[idx[k]] = {s[k - i0].joints, fps};
       report(i1 - i0);

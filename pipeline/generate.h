@@ -25,6 +25,9 @@ struct GenerateOptions {
   std::optional<double> guidance;  // unset: default_guidance(model)
   int views = 4;                   // 2d / mv: views drawn jointly (2..16)
   bool consistency_block = false;  // mv; always on for a 2d model
+  UncondCamera uncond_camera = UncondCamera::Zero;  // guidance's unconditional rows (pipeline/sample.h)
+  geometry::HeightNorm height_norm = SampleOptions{}.height_norm;  // 2d / mv recovery
+  geometry::FloorMode floor = SampleOptions{}.floor;
   uint64_t seed = 0;               // one generator for the whole call: noise (and cameras) in order
   int64_t batch = 32;              // samples per denoiser batch (the requests are drawn in chunks)
 };

@@ -55,9 +55,17 @@ Tensor camera_embeddings(const std::vector<std::vector<geometry::Camera>>& camer
   return out;
 }
 
+UncondCamera uncond_camera(std::string_view name) {
+  if (name == "zero") return UncondCamera::Zero;
+  if (name == "keep") return UncondCamera::Keep;
+  throw Error(fmt::format("unknown unconditional camera '{}' (known: zero, keep)", name));
+}
+
+const char* uncond_camera_name(UncondCamera c) { return c == UncondCamera::Zero ? "zero" : "keep"; }
+
 diffusion::Model denoiser_model(nn::Denoiser& model, nn::TextEncoder& text,
                                 const std::vector<std::string>& captions, const Tensor& cam,
-                                double guidance) {
+                                double guidance, UncondCamera uncond_cam) {
   M23_CHECK(!captions.empty(), "denoiser_model: no captions");
   M23_CHECK(std::isfinite(guidance), "denoiser_model: guidance must be finite, got {}", guidance);
   const int64_t B = static_cast<int64_t>(captions.size());
@@ -70,7 +78,11 @@ diffusion::Model denoiser_model(nn::Denoiser& model, nn::TextEncoder& text,
     mem = text.encode(all);
   }
   Tensor cam_all;
-  if (model.config().multiview && cam.defined()) cam_all = guided ? concat({cam, cam}, 0) : cam;
+  if (model.config().multiview && cam.defined()) {
+    const Tensor cam_c = cam.contiguous();
+    cam_all = !guided ? cam_c
+                      : concat({cam_c, uncond_cam == UncondCamera::Zero ? Tensor::zeros(cam_c.shape()) : cam_c}, 0);
+  }
   return [&model, mem, cam_all, B, guided, guidance](const Tensor& x, int64_t t) {
     NoGradGuard g;
     M23_CHECK(x.size(0) == B, "denoiser_model: x has {} samples, the captions {}", x.size(0), B);
@@ -124,7 +136,8 @@ std::vector<Sample> sample_motions(const diffusion::Model& model,
     s.cameras = cameras[static_cast<size_t>(b)];
     geometry::RecoverOptions ro;
     ro.box_size = options.box_size;
-    ro.height_normalization = options.height_normalization;
+    ro.height_norm = options.height_norm;
+    ro.floor = options.floor;
     try {
       s.joints = geometry::recover_joints(s.views, s.cameras, options.projection, ro);
       if (options.humanml3d_convention) s.joints = geometry::to_humanml3d_convention(s.joints);

@@ -6,10 +6,12 @@
 // conventions (floor at 0, frame 0 at the origin facing +z).
 #include <cstdint>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "diffusion/sampler.h"
 #include "geometry/camera.h"
+#include "geometry/triangulation.h"
 #include "nn/denoiser.h"
 #include "nn/text_encoder.h"
 #include "pipeline/views.h"
@@ -24,7 +26,9 @@ struct SampleOptions {
   diffusion::SamplerOptions sampler = {};
   bool consistency_block = false;
   bool world_noise = true;           // V > 1: noise drawn in 3D and projected (SPEC §4)
-  bool height_normalization = true;  // SPEC §5
+  // The recovery (geometry/triangulation.h): height normalisation and the floor rule.
+  geometry::HeightNorm height_norm = geometry::HeightNorm::Frame;
+  geometry::FloorMode floor = geometry::FloorMode::None;
   bool humanml3d_convention = true;  // floor at 0, frame 0 at the origin facing +z
   geometry::Projection projection = geometry::Projection::Orthographic;
   double box_size = 0;  // normalize_kp_2d's S for the recovery; 0 = unknown (orthographic only)
@@ -36,13 +40,23 @@ struct Sample {
   Tensor joints;  // (F, 22, 3)
 };
 
+// The camera embedding of classifier-free guidance's unconditional rows. The published model trains
+// with the text dropped (p = 0.1) and each view's camera zeroed (p = 0.1) and its unconditional
+// branch is the empty text with zero cameras (SPEC §4): Zero, the default. Keep: the unconditional
+// rows keep the cameras (what m23 did before; only the text is dropped).
+enum class UncondCamera { Zero, Keep };
+UncondCamera uncond_camera(std::string_view name);  // "zero" or "keep"
+const char* uncond_camera_name(UncondCamera c);
+
 // The denoiser as a sampler model in the normalised channel space: x_t (B, V, 44, F), t -> x0. The
 // captions (B) and the empty caption are encoded once; with guidance != 1 every call runs the
-// conditional and the unconditional rows as one batch of 2B and returns
-// uncond + guidance (cond - uncond). cam (B, V, 5) is used by a multi-view denoiser only.
+// conditional rows (captions, cam) and the unconditional rows (empty caption, zero cameras or cam
+// as `uncond_cam` says) as one batch of 2B and returns uncond + guidance (cond - uncond). cam
+// (B, V, 5) is used by a multi-view denoiser only.
 diffusion::Model denoiser_model(nn::Denoiser& model, nn::TextEncoder& text,
                                 const std::vector<std::string>& captions, const Tensor& cam,
-                                double guidance = kReleasedGuidance);
+                                double guidance = kReleasedGuidance,
+                                UncondCamera uncond_cam = UncondCamera::Zero);
 
 // Draws `cameras.size()` motions (each with its V cameras) with `model` (normalised channel
 // space; stats undoes the normalisation) and recovers each in 3D.

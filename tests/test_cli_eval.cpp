@@ -103,7 +103,7 @@ TEST_CASE(
   CHECK(!fs::exists(table));
   REQUIRE(run(M23_EVAL_EXE, dir, base + " --real --all-captions", &err, &out) == 0);
   REQUIRE(run(M23_EVAL_EXE, dir,
-              base + fmt::format(" --all-captions --checkpoint '{}' --views 2 --steps 3 --name MAS",
+              base + fmt::format(" --all-captions --checkpoint '{}' --views 2 --sampler ddim --steps 3 --name MAS",
                                  (run2d / "checkpoint.safetensors").string()),
               &err, &out) == 0);
   auto j = nlohmann::json::parse(slurp(table));
@@ -111,6 +111,10 @@ TEST_CASE(
   CHECK(j["methods"][0]["name"] == "Real");
   CHECK(j["methods"][1]["name"] == "MAS");
   CHECK(j["methods"][1]["metadata"]["consistency_block"] == true);
+  CHECK(j["methods"][1]["metadata"]["sampler"] == "ddim 3 trailing eta 0");
+  CHECK(j["methods"][1]["metadata"]["uncond_camera"] == "zero");
+  CHECK(j["methods"][1]["metadata"].contains("height_norm"));
+  CHECK(j["methods"][1]["metadata"].contains("floor"));
   for (const char* k : {"top1", "top2", "top3", "fid", "mm_dist", "diversity"})
     CHECK(j["methods"][1]["metrics"][k]["values"].size() == 2);
   CHECK(j["methods"][0]["metrics"]["fid"]["mean"].get<double>() <

@@ -154,7 +154,13 @@ TEST_CASE("m23-sample on a checkpoint of m23-train: the four files per sample, d
     CHECK(g->SHeight == 320);
     CHECK(g->ImageCount == 30);
     DGifCloseFile(g, &gerr);
-    CHECK(slurp(base.string() + ".json").find("\"guidance\"") != std::string::npos);
+    const auto js = nlohmann::json::parse(slurp(base.string() + ".json"));
+    CHECK(js.at("guidance") == 1.0);
+    CHECK(js.at("sampler") == "ddim");
+    CHECK(js.at("spacing") == "trailing");
+    CHECK(js.at("uncond_camera") == "zero");
+    CHECK(js.contains("height_norm"));
+    CHECK(js.contains("floor"));
   }
   // Without previews: the same motions (the GIF draws nothing from the generator), no GIF.
   REQUIRE(sample("b", &err, "--no-gif") == 0);

@@ -3,6 +3,7 @@
 // distributions with an exact x_0 predictor, guidance, the sampler's hooks and its errors.
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 
@@ -160,7 +161,7 @@ TEST_CASE("DDPM and DDIM chains with the exact x_0 predictor reproduce Gaussian 
     // ... and exactly what the linear-Gaussian chain gives: x_prev = A x + b + sigma z, so the mean
     // and variance follow in closed form, step by step (eq. 12 of Song et al., written out here).
     double mean = 0, var = 1;
-    const auto steps = c.opt.steps == 0 ? sampling_steps(s, 100) : sampling_steps(s, c.opt.steps);
+    const auto steps = sampling_steps(s, c.opt.steps == 0 ? 100 : c.opt.steps, c.opt.spacing);
     for (size_t i = 0; i < steps.size(); ++i) {
       const int64_t t = steps[i], tp = i + 1 < steps.size() ? steps[i + 1] : -1;
       const double ab = s.alpha_bar(t), abp = s.alpha_bar(tp), v = sd * sd;
@@ -215,21 +216,90 @@ TEST_CASE("DDIM with eta = 1 over consecutive steps is the DDPM step; eta = 0 is
         }).find("shape") != std::string::npos);
 }
 
-TEST_CASE("sampling steps: DDPM visits all, DDIM diffusers' leading spacing") {
+TEST_CASE("sampling steps: DDPM visits all; DDIM's leading, linspace and trailing spacings are diffusers'") {
   const NoiseSchedule s = make_schedule();
-  const auto all = sampling_steps(s, 100);
-  REQUIRE(all.size() == 100);
-  CHECK(all.front() == 99);
-  CHECK(all.back() == 0);
-  const auto fifty = sampling_steps(s, 50);
-  REQUIRE(fifty.size() == 50);
-  CHECK(fifty.front() == 98);
-  CHECK(fifty[1] == 96);
-  CHECK(fifty.back() == 0);
-  const auto thirty = sampling_steps(s, 30);
-  CHECK(thirty.front() == 87);
-  CHECK(thirty.back() == 0);
-  CHECK(error_of([&] { (void)sampling_steps(s, 101); }).find("101") != std::string::npos);
+  using TS = TimestepSpacing;
+  for (TS sp : {TS::Leading, TS::Linspace, TS::Trailing}) {
+    const auto all = sampling_steps(s, 100, sp);
+    REQUIRE(all.size() == 100);
+    for (int i = 0; i < 100; ++i) CHECK(all[static_cast<size_t>(i)] == 99 - i);
+    CHECK(timestep_spacing(timestep_spacing_name(sp)) == sp);
+  }
+  // The lists numpy gives for diffusers' formulas (T = 100), written out.
+  using V = std::vector<int64_t>;
+  CHECK(sampling_steps(s, 20, TS::Leading) ==
+        V{95, 90, 85, 80, 75, 70, 65, 60, 55, 50, 45, 40, 35, 30, 25, 20, 15, 10, 5, 0});
+  CHECK(sampling_steps(s, 20, TS::Linspace) ==
+        V{99, 94, 89, 83, 78, 73, 68, 63, 57, 52, 47, 42, 36, 31, 26, 21, 16, 10, 5, 0});
+  CHECK(sampling_steps(s, 20, TS::Trailing) ==
+        V{99, 94, 89, 84, 79, 74, 69, 64, 59, 54, 49, 44, 39, 34, 29, 24, 19, 14, 9, 4});
+  CHECK(sampling_steps(s, 25, TS::Leading) == V{96, 92, 88, 84, 80, 76, 72, 68, 64, 60, 56, 52, 48,
+                                                 44, 40, 36, 32, 28, 24, 20, 16, 12, 8,  4,  0});
+  // linspace(0, 99, 25) hits 16.5, 49.5 and 82.5: numpy rounds half to even (16, 50, 82).
+  CHECK(sampling_steps(s, 25, TS::Linspace) == V{99, 95, 91, 87, 82, 78, 74, 70, 66, 62, 58, 54, 50,
+                                                  45, 41, 37, 33, 29, 25, 21, 16, 12, 8,  4,  0});
+  CHECK(sampling_steps(s, 25, TS::Trailing) == V{99, 95, 91, 87, 83, 79, 75, 71, 67, 63, 59, 55, 51,
+                                                  47, 43, 39, 35, 31, 27, 23, 19, 15, 11, 7,  3});
+  // ... and the formulas themselves, for other counts (numpy's round is half to even).
+  auto np_round = [](double v) {
+    const double f = std::floor(v), d = v - f;
+    return static_cast<int64_t>(d > 0.5 || (d == 0.5 && std::fmod(f, 2.0) != 0) ? f + 1 : f);
+  };
+  for (int n : {1, 3, 7, 20, 25, 30, 33, 50, 64, 99, 100}) {
+    INFO("count ", n);
+    V lead, lin, trail;
+    for (int k = 0; k < n; ++k) lead.push_back(k * (100 / n));
+    std::reverse(lead.begin(), lead.end());
+    for (int k = 0; k < n; ++k) lin.push_back(k == n - 1 ? 99 : np_round(k * (n > 1 ? 99.0 / (n - 1) : 0.0)));
+    std::reverse(lin.begin(), lin.end());
+    for (int k = 0; 100 - k * (100.0 / n) > 0; ++k) trail.push_back(np_round(100 - k * (100.0 / n)) - 1);
+    CHECK(sampling_steps(s, n, TS::Leading) == lead);
+    CHECK(sampling_steps(s, n, TS::Linspace) == lin);
+    CHECK(sampling_steps(s, n, TS::Trailing) == trail);
+  }
+  CHECK(sampling_steps(s, 30, TS::Leading).front() == 87);
+  CHECK(SamplerOptions{}.spacing == TS::Trailing);
+  CHECK(error_of([&] { (void)sampling_steps(s, 101, TS::Trailing); }).find("101") != std::string::npos);
+  CHECK(error_of([] { (void)timestep_spacing("uniform"); }).find("trailing") != std::string::npos);
+}
+
+TEST_CASE("the sampler draws fresh noise at every DDPM step and every DDIM step with eta > 0") {
+  const NoiseSchedule s = make_schedule();
+  const Model model = [](const Tensor& x, int64_t) { return x * 0.5f; };
+  struct Case {
+    SamplerOptions opt;
+    int draws;  // x_T and one per noisy step
+  };
+  for (const Case& c : {Case{{}, 100}, Case{{SamplerKind::Ddim, 20, 0.0}, 1},
+                        Case{{SamplerKind::Ddim, 20, 0.5, TimestepSpacing::Leading}, 20},
+                        Case{{SamplerKind::Ddim, 25, 1.0}, 25}, Case{{SamplerKind::Ddim, 100, 0.0}, 1}}) {
+    INFO(sampler_kind_name(c.opt.kind), " ", c.opt.steps, " steps, eta ", c.opt.eta);
+    std::vector<int64_t> seen;  // the step each draw serves: x_T, then after each noisy step
+    std::vector<int64_t> visited;
+    SamplerHooks h;
+    h.noise = [&](const Shape& sh, Generator& g) {
+      seen.push_back(visited.empty() ? -1 : visited.back());
+      return randn(sh, g);
+    };
+    h.x0 = [&](const Tensor& x0, int64_t t) {
+      visited.push_back(t);
+      return x0;
+    };
+    Generator gen(4);
+    (void)sample(s, {16}, model, c.opt, gen, h);
+    CHECK(static_cast<int>(seen.size()) == c.draws);
+    CHECK(seen.front() == -1);  // x_T
+    // Each later draw follows a different step (fresh noise per step), none after the last.
+    for (size_t i = 1; i < seen.size(); ++i) CHECK(seen[i] == visited[i - 1]);
+  }
+  // DDIM with eta = 1 over all T steps is DDPM: the same draws give the same chain.
+  Generator g1(8), g2(8);
+  const Tensor ddpm = sample(s, {256}, model, {}, g1);
+  const Tensor ddim = sample(s, {256}, model, {SamplerKind::Ddim, 100, 1.0}, g2);
+  const auto a = ddpm.to_vector(), b = ddim.to_vector();
+  double d = 0;
+  for (size_t i = 0; i < a.size(); ++i) d = std::max(d, std::abs(double(a[i]) - b[i]));
+  CHECK(d < 1e-4);
 }
 
 TEST_CASE("guidance, the x0 loss with masks, and the sampler's hooks") {

@@ -244,7 +244,7 @@ TEST_CASE("recover_joints: the 2D local motion of 4 views gives the joints back"
         expect.set({t, q, k}, float((j.at({t, q, k}) - j.at({0, 0, k})) * 2.0 * kFocal / lm.box_size));
   CHECK(max_abs_diff(scaled, expect) < 1e-4);
   RecoverOptions hn;
-  hn.height_normalization = true;
+  hn.height_norm = HeightNorm::Frame;
   const Tensor normed = recover_joints(lm.x, cams, Projection::Orthographic, hn);
   CHECK(height_normalize(local_motion_3d(normed)).scale.at({100}) == doctest::Approx(1.0).epsilon(2e-2));
   GEO_CHECK_ERROR(recover_joints(lm.x, cams, Projection::Perspective), "need the normalisation box size");

@@ -39,7 +39,7 @@ TEST_CASE("sample_motions: an oracle's views come back as the clip") {
   SampleOptions opt;
   opt.frames = 30;
   opt.box_size = lm.box_size;
-  opt.height_normalization = false;
+  opt.height_norm = geometry::HeightNorm::None;
   const Tensor want = geometry::to_humanml3d_convention(clip);
   for (const bool cb : {false, true})
     for (const int steps : {0, 10}) {
@@ -59,7 +59,7 @@ TEST_CASE("sample_motions: an oracle's views come back as the clip") {
   opt.consistency_block = false;
   opt.sampler = {};
   opt.box_size = 0;
-  opt.height_normalization = true;
+  opt.height_norm = geometry::HeightNorm::Frame;
   Generator g(1);
   const Tensor j = sample_motions(oracle, cams, stats, schedule, opt, g)[0].joints;
   CHECK(j.shape() == Shape{30, 22, 3});
@@ -91,7 +91,20 @@ TEST_CASE("denoiser_model: guidance 1 is the conditional model; g mixes cond and
   const std::vector<std::string> caps = {"a person jumps", "jumps"};
   const Tensor cond = denoiser_model(model, text, caps, cam, 1.0)(x, 40);
   const Tensor uncond = denoiser_model(model, text, {"", ""}, cam, 1.0)(x, 40);
+  // The unconditional rows: the empty text with zero cameras (the default, the published), or with
+  // the cameras kept.
+  const Tensor uncond0 = denoiser_model(model, text, {"", ""}, Tensor::zeros(cam.shape()), 1.0)(x, 40);
   const Tensor mixed = denoiser_model(model, text, caps, cam, 2.5)(x, 40);
+  const Tensor mixed_zero = denoiser_model(model, text, caps, cam, 2.5, UncondCamera::Zero)(x, 40);
+  const Tensor mixed_keep = denoiser_model(model, text, caps, cam, 2.5, UncondCamera::Keep)(x, 40);
   CHECK(geometry::test::max_abs_diff(cond, uncond) > 1e-3);
-  CHECK(geometry::test::max_abs_diff(mixed, uncond + (cond - uncond) * 2.5f) < 1e-4);
+  CHECK(geometry::test::max_abs_diff(uncond, uncond0) > 1e-3);  // the camera path matters
+  CHECK(geometry::test::max_abs_diff(mixed, mixed_zero) == 0);
+  CHECK(geometry::test::max_abs_diff(mixed_zero, uncond0 + (cond - uncond0) * 2.5f) < 1e-4);
+  CHECK(geometry::test::max_abs_diff(mixed_keep, uncond + (cond - uncond) * 2.5f) < 1e-4);
+  // Guidance 1 runs the conditional rows only: the option does not apply.
+  CHECK(geometry::test::max_abs_diff(denoiser_model(model, text, caps, cam, 1.0, UncondCamera::Zero)(x, 40),
+                                     cond) == 0);
+  CHECK(uncond_camera(uncond_camera_name(UncondCamera::Keep)) == UncondCamera::Keep);
+  CHECK(geometry::test::error_of([] { (void)uncond_camera("none"); }).find("zero") != std::string::npos);
 }
