@@ -78,9 +78,14 @@ HeightNormalized height_normalize(const Tensor& points, HeightNorm mode = Height
 //     within `window` / 2 of t) of m - L, smoothed by a centred moving average over window / 4
 //     frames each side (truncated symmetrically at the clip's ends). Every joint of frame t is moved
 //     down by that floor, so the lower envelope lands on y = 0. An opening keeps a linear drift
-//     exactly and removes every upward excursion narrower than the window: a jump's airborne
+//     exactly (the line) and removes every upward excursion narrower than the window: a jump's airborne
 //     ~0.3 s stays airborne with a window of ~1 s, while a drift is taken out. Limits: motions off
-//     the floor for longer than the window (a long flight, stairs, a climb) are pulled down to it.
+//     the floor for longer than the window (a long flight, stairs, a climb) are pulled down to it;
+//     a strongly curved drift is flattened near the clip's ends (tests: a 1.6 m parabola over 4 s
+//     leaves up to 0.28 m in its first ~1 s).
+//   Measured on the shipped model (m23-sample --seconds 4 --seed 1, DDPM 100, 3 prompts), frame +
+//     none: feet above the floor at frame 0 walk 0.11 m, jump 3.15 m, wave 0.01 m; max root step
+//     0.006 / 0.082 / 0.002 m; frames whose lowest joint is > 5 cm up 70 / 92 / 0 %.
 enum class FloorMode { None, Envelope };
 FloorMode floor_mode(std::string_view name);  // "none" or "envelope"
 const char* floor_mode_name(FloorMode f);

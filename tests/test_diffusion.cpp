@@ -252,7 +252,10 @@ TEST_CASE("sampling steps: DDPM visits all; DDIM's leading, linspace and trailin
     std::reverse(lead.begin(), lead.end());
     for (int k = 0; k < n; ++k) lin.push_back(k == n - 1 ? 99 : np_round(k * (n > 1 ? 99.0 / (n - 1) : 0.0)));
     std::reverse(lin.begin(), lin.end());
-    for (int k = 0; 100 - k * (100.0 / n) > 0; ++k) trail.push_back(np_round(100 - k * (100.0 / n)) - 1);
+    // numpy.arange(100, 0, -r): ceil(100 / r) values 100 - k r.
+    const double r = 100.0 / n;
+    const auto len = static_cast<int>(std::ceil(100.0 / r));
+    for (int k = 0; k < len; ++k) trail.push_back(np_round(100 - k * r) - 1);
     CHECK(sampling_steps(s, n, TS::Leading) == lead);
     CHECK(sampling_steps(s, n, TS::Linspace) == lin);
     CHECK(sampling_steps(s, n, TS::Trailing) == trail);

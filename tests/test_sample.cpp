@@ -40,6 +40,7 @@ TEST_CASE("sample_motions: an oracle's views come back as the clip") {
   opt.frames = 30;
   opt.box_size = lm.box_size;
   opt.height_norm = geometry::HeightNorm::None;
+  opt.floor = geometry::FloorMode::None;  // the clip is not on a floor
   const Tensor want = geometry::to_humanml3d_convention(clip);
   for (const bool cb : {false, true})
     for (const int steps : {0, 10}) {

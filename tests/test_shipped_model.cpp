@@ -49,14 +49,19 @@ std::vector<Tensor> sample(const std::string& prompt, uint64_t seed) {
   so.views = 4;
   so.frames = kFrames;
   so.consistency_block = !tm.model->config().multiview;
-  so.sampler = {diffusion::SamplerKind::Ddim, 25, 0.0};
+  // The settings the thresholds were measured with before issue 13's switches: diffusers' leading
+  // spacing, the unconditional rows keeping the cameras, per-frame heights, no floor rule.
+  so.sampler = {diffusion::SamplerKind::Ddim, 25, 0.0, diffusion::TimestepSpacing::Leading};
+  so.height_norm = geometry::HeightNorm::Frame;
+  so.floor = geometry::FloorMode::None;
   const diffusion::NoiseSchedule schedule = diffusion::make_schedule();
   Generator gen(seed);
   std::vector<Tensor> out;
   for (int k = 0; k < kSamples; ++k) {
     const auto cams = pipeline::sample_cameras(1, so.views, gen);
     const diffusion::Model model =
-        pipeline::denoiser_model(*tm.model, *tm.text, {prompt}, pipeline::camera_embeddings(cams), kGuidance);
+        pipeline::denoiser_model(*tm.model, *tm.text, {prompt}, pipeline::camera_embeddings(cams), kGuidance,
+                                 pipeline::UncondCamera::Keep);
     out.push_back(pipeline::sample_motions(model, cams, tm.stats, schedule, so, gen)[0].joints);
   }
   return out;
