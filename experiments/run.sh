@@ -2,7 +2,8 @@
 # The experiments of experiments/REPORT.md, end to end on Bandai-Namco (../shared/data/bandai):
 #   experiments/run.sh [BUILD_DIR] [OUT_DIR]          (defaults: build/release, experiments/out)
 # Steps that are done (runs/NAME.done, a method already in its results table) are skipped, so an
-# interrupted run continues where it stopped; a training that did not finish starts afresh. Sizes (environment; the defaults are what REPORT.md reports):
+# interrupted run continues where it stopped (a training that did not finish is resumed). Sizes
+# (environment; the defaults are what REPORT.md's first tables report):
 #   STEPS_2D (1500) STEPS_MV (1500) STEPS_MDM (1000) STEPS_EVAL (1500) REPS (3) THREADS (1 per job)
 #   SAMPLER_STEPS (20); trainings run two at a time, each on THREADS threads. PYTHON (python3): a
 #   Python with numpy for the content check's summary (experiments/heldout_pose.py), optional.
@@ -35,20 +36,23 @@ train mdm_ho --data "$d" --split train_seen --stage mdm3d --steps "$steps_mdm" -
   --max-frames 100 --lr 5e-4 --seed 1 --threads "$threads" --save-every 250 &
 wait
 # 2. The multi-view stages on the 2D bases (frozen), and the evaluator on the full training split.
-mv=(--stage mv --batch 8 --max-frames 150 --lr 1e-3 --seed 1 --threads "$threads" --save-every 200 --steps "$steps_mv")
+# (the settings of 2026-12-17, written out: the defaults have changed since, see ablation.sh)
+mv=(--stage mv --batch 8 --max-frames 150 --lr 1e-3 --seed 1 --threads "$threads" --save-every 200 --steps "$steps_mv"
+  --init-weights raw --view-dropout 0 --root-init random)
 train mv_full --data "$d" --init "$runs/2d_full/checkpoint.safetensors" "${mv[@]}" &
 train mv_ho --data "$d" --split train_seen --init "$runs/2d_ho/checkpoint.safetensors" "${mv[@]}" &
 wait
 # w/o pretrain: the whole multi-view model from random weights (as many steps as the mv stage).
 train mv_scratch --data "$d" --stage mv --from-scratch --model small --batch 8 --max-frames 150 --lr 5e-4 --seed 1 \
-  --threads "$threads" --save-every 250 --steps "$steps_mv" &
+  --threads "$threads" --save-every 250 --steps "$steps_mv" --view-dropout 0 &
 train evaluator --data "$d" --stage evaluator --steps "$steps_eval" --seed 1 --threads "$threads" --save-every 250 &
 wait
 
 # 3. Evaluation. Table 1 analogue on the test split (all contents); the held-out contents' test clips
 #    (every caption: the split is small).
 ev=(--evaluator "$runs/evaluator/evaluator.safetensors" --data "$d" --replications "$reps" --seed 1
-  --steps "$sampler_steps" --threads 2)
+  --sampler ddim --steps "$sampler_steps" --spacing leading --uncond-camera keep --height-norm frame --floor none
+  --threads 2)
 t1=(--split test --mm-texts 16 --mm-gens 6 --mm-times 5)
 evaluate table1 Real --real "${t1[@]}"
 evaluate table1 "MDM (3D)" --checkpoint "$runs/mdm_full/checkpoint.safetensors" "${t1[@]}"
@@ -84,7 +88,8 @@ pose() {  # OUTDIR PROMPTS CHECKPOINT ARGS...
   shift 3
   mkdir -p "$(dirname "$o")"
   [ -d "$o" ] || "$bin/m23-sample" --checkpoint "$c" --text-file "$p" --num 2 --seconds 4 --sampler ddim \
-    --steps "$sampler_steps" --seed 1 --threads 2 --no-gif "$@" -o "$o" > "$o.log" 2>&1
+    --steps "$sampler_steps" --spacing leading --uncond-camera keep --height-norm frame --floor none --seed 1 \
+    --threads 2 --no-gif "$@" -o "$o" > "$o.log" 2>&1
 }
 for set in heldout control; do
   pose "$res/pose_$set/mv_ho" "$res/${set}_prompts.txt" "$runs/mv_ho/checkpoint.safetensors"

@@ -5,6 +5,8 @@
 #pragma GCC diagnostic ignored "-Wuninitialized"
 #include "geometry/triangulation.h"
 
+#include <Eigen/Dense>
+
 #include <Eigen/Eigenvalues>
 
 #include <algorithm>
@@ -284,9 +286,12 @@ HeightNorm height_norm(std::string_view name) {
 
 const char* height_norm_name(HeightNorm h) {
   switch (h) {
-    case HeightNorm::None: return "none";
-    case HeightNorm::Frame: return "frame";
-    case HeightNorm::Clip: return "clip";
+    case HeightNorm::None:
+      return "none";
+    case HeightNorm::Frame:
+      return "frame";
+    case HeightNorm::Clip:
+      return "clip";
   }
   return "?";
 }
@@ -336,7 +341,8 @@ HeightNormalized height_normalize(const Tensor& points, HeightNorm mode) {
   for (int64_t t = 0; t < f; ++t) {
     const double scale = scales[static_cast<size_t>(t)];
     s[t] = static_cast<float>(scale);
-    for (int64_t i = 0; i < np * 3; ++i) o[t * np * 3 + i] = static_cast<float>(double(p[t * np * 3 + i]) * scale);
+    for (int64_t i = 0; i < np * 3; ++i)
+      o[t * np * 3 + i] = static_cast<float>(double(p[t * np * 3 + i]) * scale);
   }
   return out;
 }
@@ -380,6 +386,32 @@ Tensor floor_envelope(const Tensor& joints, int window) {
     for (int64_t u = std::max<int64_t>(0, t - h); u <= std::min(f - 1, t + h); ++u)
       hi = std::max(hi, e[static_cast<size_t>(u)]);
     o[static_cast<size_t>(t)] = hi;
+  }
+  // Within h of an end the windows are cut off, which flattens a curved drift there: those frames
+  // take the least-squares parabola through the opening's next `window` frames inwards, or m - L
+  // itself where that is lower (an opening never exceeds it), when the clip has the frames.
+  if (f >= 2 * h + window && h > 0) {
+    auto quadratic = [&](int64_t first) {  // c0 + c1 s + c2 s^2, s = t - first, over the window
+      Eigen::Matrix3d a = Eigen::Matrix3d::Zero();
+      Eigen::Vector3d b = Eigen::Vector3d::Zero();
+      for (int64_t t = first; t < first + window; ++t) {
+        const double sd = static_cast<double>(t - first);
+        const Eigen::Vector3d phi(1.0, sd, sd * sd);
+        a += phi * phi.transpose();
+        b += phi * o[static_cast<size_t>(t)];
+      }
+      const Eigen::Vector3d coef = a.ldlt().solve(b);
+      return [coef, first](int64_t t) {
+        const double sd = static_cast<double>(t - first);
+        return coef[0] + coef[1] * sd + coef[2] * sd * sd;
+      };
+    };
+    const auto q0 = quadratic(h), q1 = quadratic(f - h - window);
+    for (int64_t t = 0; t < h; ++t) {
+      o[static_cast<size_t>(t)] = std::min(r[static_cast<size_t>(t)], q0(t));
+      const int64_t u = f - 1 - t;
+      o[static_cast<size_t>(u)] = std::min(r[static_cast<size_t>(u)], q1(u));
+    }
   }
   // A centred moving average over window / 4 each side, shrunk symmetrically at the ends.
   const int64_t hs = window / 4;

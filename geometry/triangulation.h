@@ -76,13 +76,15 @@ HeightNormalized height_normalize(const Tensor& points, HeightNorm mode = Height
 //     estimate is a slowly varying lower envelope of m: a least-squares line L(t) through m, plus
 //     the morphological opening (running minimum, then running maximum, each over the frames
 //     within `window` / 2 of t) of m - L, smoothed by a centred moving average over window / 4
-//     frames each side (truncated symmetrically at the clip's ends). Every joint of frame t is moved
-//     down by that floor, so the lower envelope lands on y = 0. An opening keeps a linear drift
-//     exactly (the line) and removes every upward excursion narrower than the window: a jump's airborne
-//     ~0.3 s stays airborne with a window of ~1 s, while a drift is taken out. Limits: motions off
-//     the floor for longer than the window (a long flight, stairs, a climb) are pulled down to it;
-//     a strongly curved drift is flattened near the clip's ends (tests: a 1.6 m parabola over 4 s
-//     leaves up to 0.28 m in its first ~1 s).
+//     frames each side (shrunk at the ends). Within window / 2 of an end, where the opening's
+//     windows are cut off, it is replaced by the least-squares parabola through its next `window`
+//     frames inwards, or by m - L where that is lower (clips of at least 2 windows), so a curved
+//     drift is followed up to the ends. Every joint
+//     of frame t is moved down by that floor, so the lower envelope lands on y = 0. An opening
+//     keeps a linear drift exactly (the line) and removes every upward excursion narrower than the
+//     window: a jump's airborne ~0.3 s stays airborne with a window of ~1 s, while a drift is taken
+//     out. Limits: motions off the floor for longer than the window (a long flight, stairs, a
+//     climb) are pulled down to it; a jump within window / 2 of a clip's end tilts the end line.
 //   Measured on the shipped model (m23-sample --seconds 4 --seed 1, DDPM 100, 3 prompts), frame +
 //     none: feet above the floor at frame 0 walk 0.11 m, jump 3.15 m, wave 0.01 m; max root step
 //     0.006 / 0.082 / 0.002 m; frames whose lowest joint is > 5 cm up 70 / 92 / 0 %.
@@ -109,7 +111,7 @@ struct RecoverOptions {
   HeightNorm height_norm = HeightNorm::None;
   FloorMode floor = FloorMode::None;
   int floor_window = kFloorWindow;  // frames
-  Tensor weights;  // undefined, or (V, F, 22) confidences of the 22 local points
+  Tensor weights;                   // undefined, or (V, F, 22) confidences of the 22 local points
 };
 Tensor recover_joints(const Tensor& x, const std::vector<Camera>& cameras, Projection projection,
                       const RecoverOptions& opt = {});

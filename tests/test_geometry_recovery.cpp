@@ -125,10 +125,8 @@ TEST_CASE("floor envelope: a clip on the floor is unchanged, a drift is taken ou
   }
   CHECK(max_abs_diff(put_on_floor_envelope(lift(walk, up)), walk) < 2e-3);
   const Tensor fixed_bent = put_on_floor_envelope(lift(walk, bent));
-  // A strongly bent drift is followed away from the ends only: within the first ~1 s (where the
-  // 1.6 m parabola curves most) the opening's window flattens it, measured up to 0.28 m at frame 0
-  // (a known limit of the rule, not fixed).
-  for (int64_t t = 30; t < F; ++t) {
+  // A strongly bent drift (the 1.6 m parabola) is followed everywhere, the clip's ends included.
+  for (int64_t t = 0; t < F; ++t) {
     INFO("frame ", t);
     CHECK(std::abs(lowest(fixed_bent, t) - lowest(walk, t)) < 0.03);
   }
