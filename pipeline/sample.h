@@ -26,9 +26,13 @@ struct SampleOptions {
   diffusion::SamplerOptions sampler = {};
   bool consistency_block = false;
   bool world_noise = true;           // V > 1: noise drawn in 3D and projected (SPEC §4)
-  // The recovery (geometry/triangulation.h): height normalisation and the floor rule.
-  geometry::HeightNorm height_norm = geometry::HeightNorm::Frame;
-  geometry::FloorMode floor = geometry::FloorMode::None;
+  // The recovery (geometry/triangulation.h): height normalisation and the floor rule. Defaults:
+  // one scale per clip and the envelope floor, not the published per-frame scale and no floor
+  // (issue 13, measured on the shipped model, m23-sample --seconds 4 --seed 1, DDPM 100: "a person
+  // walks forward" starts with its feet 0.107 m above the floor and 70% of its frames hover > 5 cm
+  // with frame + none, 0.005 m and 0% with clip + envelope; FID in experiments/REPORT.md).
+  geometry::HeightNorm height_norm = geometry::HeightNorm::Clip;
+  geometry::FloorMode floor = geometry::FloorMode::Envelope;
   bool humanml3d_convention = true;  // floor at 0, frame 0 at the origin facing +z
   geometry::Projection projection = geometry::Projection::Orthographic;
   double box_size = 0;  // normalize_kp_2d's S for the recovery; 0 = unknown (orthographic only)
