@@ -156,17 +156,25 @@ ResultsTable read_results_json(const std::string& path) {
   }
 }
 
-std::string to_markdown(const ResultsTable& table, int decimals) {
-  M23_CHECK(decimals >= 0 && decimals <= 12, "to_markdown: decimals {} must be in [0, 12]", decimals);
+namespace {
+
+// One Markdown table of the metrics of kMetrics' table `group`.
+std::string markdown_table(const ResultsTable& table, int group, int decimals) {
   std::string out = "| Method |";
-  for (const auto& info : kMetrics) out += fmt::format(" {} |", info.header);
+  size_t columns = 0;
+  for (const auto& info : kMetrics)
+    if (info.table == group) {
+      out += fmt::format(" {} |", info.header);
+      ++columns;
+    }
   out += "\n|:---|";
-  for (size_t i = 0; i < kMetrics.size(); ++i) out += ":---:|";
+  for (size_t i = 0; i < columns; ++i) out += ":---:|";
   out += "\n";
   for (const auto& m : table.methods) {
     const std::string name = m.note.empty() ? m.name : fmt::format("{} ({})", m.name, m.note);
     out += fmt::format("| {} |", escape_cell(name));
     for (const auto& info : kMetrics) {
+      if (info.table != group) continue;
       const auto it = m.values.find(std::string(info.key));
       if (it == m.values.end() || it->second.empty()) {
         out += " – |";
@@ -179,6 +187,22 @@ std::string to_markdown(const ResultsTable& table, int decimals) {
         out += fmt::format(" {:.{}f} ± {:.{}f} |", s.mean, decimals, s.interval, decimals);
     }
     out += "\n";
+  }
+  return out;
+}
+
+}  // namespace
+
+std::string to_markdown(const ResultsTable& table, int decimals) {
+  M23_CHECK(decimals >= 0 && decimals <= 12, "to_markdown: decimals {} must be in [0, 12]", decimals);
+  std::string out = markdown_table(table, 0, decimals);
+  bool physics = false;
+  for (const auto& m : table.methods)
+    for (const auto& info : kMetrics)
+      if (info.table == 1 && m.values.count(std::string(info.key))) physics = true;
+  if (physics) {
+    out += "\n";
+    out += markdown_table(table, 1, decimals);
   }
   return out;
 }

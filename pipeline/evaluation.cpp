@@ -8,6 +8,7 @@
 #include <random>
 
 #include "eval/metrics.h"
+#include "eval/physics.h"
 #include "geometry/humanml3d.h"
 #include "geometry/resample.h"
 #include "geometry/retarget.h"
@@ -46,6 +47,15 @@ std::vector<Draw> draw_replication(const std::vector<EvalItem>& items, const Pro
     d.crop = crop_features(items[d.item].features, o.max_rows, unit, shorter, U(rng));
   }
   return draws;
+}
+
+// The physics metrics (eval/physics.h) of motions' 20 fps features, on the joints recover_from_ric
+// makes of them.
+void add_physics(eval::MethodResult& res, const std::vector<Tensor>& motions) {
+  std::vector<Tensor> joints;
+  joints.reserve(motions.size());
+  for (const Tensor& m : motions) joints.push_back(geometry::recover_from_ric(m.contiguous()));
+  for (const auto& [key, value] : eval::physics_metrics(eval::set_physics(joints, 20.0))) res.add(key, value);
 }
 
 }  // namespace
@@ -176,6 +186,7 @@ eval::MethodResult evaluate(Evaluator& evaluator, const std::vector<EvalItem>& i
     Generator g(seed + 17);
     const int64_t times = std::min(o.diversity_times, N);
     res.add("diversity", eval::diversity(me, g, times));
+    add_physics(res, motions);
     n_rows = ms.rows;
     n_items = N;
     div_times = times;

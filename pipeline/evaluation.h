@@ -13,7 +13,10 @@
 //      R-Precision top-1..3 and MM Dist (batches of 32 in that order, the last partial batch
 //      dropped), FID (generated vs ground-truth embeddings), Diversity (diversity_times random
 //      pairs of generated motions) and, with mm_texts > 0, MultiModality (mm_texts items x mm_gens
-//      generations, mm_times pairs each).
+//      generations, mm_times pairs each);
+//   5. the physics metrics (eval/physics.h: skating, penetration, floating, jerk, bone lengths,
+//      first-frame feet height) of the method's motions, on the joints recover_from_ric makes of
+//      their features, at 20 fps.
 // The result is one MethodResult with a value per replication of every metric (eval/report.h).
 #include <cstdint>
 #include <functional>

@@ -71,4 +71,6 @@ m23_add_test(test_datasets_procedural test_datasets_procedural.cpp)
 # eval/: the HumanML3D metrics and the results table.
 m23_add_test(test_eval_metrics test_eval_metrics.cpp test_eval_report.cpp)
 target_link_libraries(test_eval_metrics PRIVATE m23_eval)
+m23_add_test(test_eval_physics test_eval_physics.cpp)
+target_link_libraries(test_eval_physics PRIVATE m23_eval)
 m23_add_test(test_evaluator test_evaluator.cpp)

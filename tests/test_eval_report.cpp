@@ -61,6 +61,27 @@ TEST_CASE("report: Markdown in the paper's layout") {
   CHECK(to_markdown(piped, 2).find("| a\\|b | – | – | – | – | 2.97 | – | – |\n") != std::string::npos);
 }
 
+TEST_CASE("report: the physics metrics as a second Markdown table, only when a method has one") {
+  ResultsTable t = small_table();
+  const std::string hml = to_markdown(t);
+  t.method("Motion-2-to-3").add("skating", 0.25);
+  t.method("Motion-2-to-3").add("skating", 0.35);
+  t.method("Real").add("jerk", 12.5);
+  t.method("Real").add("first_feet_height", -0.012);
+  const std::string expected =
+      hml +
+      "\n| Method | Foot skating ↓ | Penetration (m) ↓ | Floating (m) → | Floating share → | Jerk (m/s³) → | "
+      "Bone-length CV ↓ | Bone-length CV max ↓ | First-frame feet (m) → |\n"
+      "|:---|:---:|:---:|:---:|:---:|:---:|:---:|:---:|:---:|\n"
+      "| Real | – | – | – | – | 12.500 | – | – | -0.012 |\n"
+      "| Motion-2-to-3 (ours, 50 steps) | 0.300 ± 0.069 | – | – | – | – | – | – | – |\n";
+  CHECK(to_markdown(t) == expected);
+  // The JSON carries them and reads them back.
+  const ResultsTable back = results_from_json(to_json(t));
+  CHECK(back.methods[1].values.at("skating") == std::vector<double>{0.25, 0.35});
+  CHECK(back.methods[0].values.at("first_feet_height") == std::vector<double>{-0.012});
+}
+
 TEST_CASE("report: JSON round trip through a file") {
   const ResultsTable t = small_table();
   const auto path = temp_file("roundtrip.json");

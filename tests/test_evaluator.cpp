@@ -192,6 +192,50 @@ TEST_CASE("evaluation protocol: real vs real, mismatched motions, frozen motions
   CHECK(m(fro, "diversity") < 0.02 * m(real, "diversity"));
   CHECK(m(fro, "multimodality") < 1e-3);
   CHECK(m(real, "diversity") > 0.1);
+  // The physics metrics (eval/physics.h), one value per replication for the real row and every
+  // method. HumanML3D puts each clip's lowest joint on the floor, so no real crop penetrates it, and
+  // recover_from_ric keeps the reference skeleton's bone lengths.
+  for (const char* k : {"skating", "penetration", "floating", "floating_share", "jerk", "bone_cv",
+                        "bone_cv_max", "first_feet_height"}) {
+    CHECK_MESSAGE(real.values.at(k).size() == 3, k);
+    CHECK_MESSAGE(mis.values.at(k).size() == 3, k);
+  }
+  MESSAGE("real skating " << m(real, "skating") << " penetration " << m(real, "penetration") << " floating "
+                          << m(real, "floating") << " share " << m(real, "floating_share") << " jerk "
+                          << m(real, "jerk") << " bone cv " << m(real, "bone_cv") << " max "
+                          << m(real, "bone_cv_max") << " first feet " << m(real, "first_feet_height"));
+  CHECK(m(real, "penetration") < 1e-4);
+  CHECK(m(real, "bone_cv_max") < 1e-3);
+  CHECK(m(real, "jerk") > 0.1);
+  CHECK(m(real, "first_feet_height") > -1e-4);
+  CHECK(m(real, "floating_share") < 1.0);
+  // The matching clips lifted 1 m (the root height and every joint's y feature): the metrics are
+  // of the method's motions, all of them floating, no foot near the floor.
+  MotionSource lifted = [&](const std::vector<std::string>& captions, const std::vector<int64_t>& rows,
+                            uint64_t) {
+    std::vector<Tensor> out;
+    for (size_t i = 0; i < captions.size(); ++i) {
+      size_t k = 0;
+      for (size_t j = 0; j < items.size(); ++j)
+        for (const auto& c : items[j].captions)
+          if (c == captions[i]) k = j;
+      const Tensor& f = items[k].features;
+      Tensor g = f.slice(0, 0, std::min(rows[i], f.size(0))).clone();
+      for (int64_t t = 0; t < g.size(0); ++t) {
+        g.data()[t * 263 + geometry::hml::kRootY] += 1.0f;
+        for (int j = 0; j < 21; ++j) g.data()[t * 263 + geometry::hml::kRic + j * 3 + 1] += 1.0f;
+      }
+      out.push_back(g);
+    }
+    return out;
+  };
+  const eval::MethodResult up = evaluate(ev, items, &lifted, o, "lifted");
+  CHECK(m(up, "floating_share") == 1.0);
+  CHECK(m(up, "skating") == 0.0);
+  CHECK(m(up, "penetration") == 0.0);
+  CHECK(m(up, "floating") > 0.999);  // the lowest joint was at y >= 0, now at y >= 1
+  CHECK(m(up, "floating") < 1.5);
+  CHECK(m(up, "first_feet_height") > 1.0);
   // Deterministic under the seed.
   const eval::MethodResult again = evaluate(ev, items, nullptr, o, "Real");
   CHECK(again.values.at("fid") == real.values.at("fid"));
