@@ -1,5 +1,6 @@
 // m23-eval: the HumanML3D metrics (SPEC §8) of a model, or of the real motions, on a 3D dataset's
-// split, with a T2M evaluator trained by `m23-train --stage evaluator`.
+// split, with a T2M evaluator trained by `m23-train --stage evaluator`; and the physics metrics of
+// eval/physics.h (skating, penetration, floating, jerk, bone lengths) of the same motions.
 //   m23-eval --evaluator runs/eval/evaluator.safetensors --data DIR --split test --real -o table.json
 //   m23-eval --evaluator E --data DIR --checkpoint runs/mv/checkpoint.safetensors --name M23 -o table.json
 //   m23-eval --merge a.json b.json -o table.json --markdown table.md
@@ -71,7 +72,8 @@ int run(int argc, char** argv) {
   Args a;
   CLI::App app{
       "m23-eval: the HumanML3D evaluation (SPEC §8: R-Precision top-1/2/3 in batches of 32, FID, MM Dist, "
-      "Diversity, MultiModality; mean ± 95% interval over replications) of a trained model (any m23-train "
+      "Diversity, MultiModality; and physics: foot skating, penetration, floating, jerk, bone lengths, "
+      "first-frame feet height; mean ± 95% interval over replications) of a trained model (any m23-train "
       "stage: 2d with the consistency block = MAS, mv = Motion-2-to-3, mdm3d = MDM) or of the real motions, "
       "on "
       "a 3D dataset's split, with an evaluator from m23-train --stage evaluator. Writes a results table as "

@@ -55,7 +55,7 @@ struct PhysicsOptions {
 
 // One clip's values (see above) and the counts that pool them over a set.
 struct ClipPhysics {
-  int64_t frames = 0;
+  int64_t frames = 0;  // the clip's frames (aggregate_physics: all clips')
   double skating = 0, penetration = 0, floating = 0, floating_share = 0, jerk = 0;
   double bone_cv = 0, bone_cv_max = 0, first_feet_height = 0;
 };

@@ -111,14 +111,16 @@ TEST_CASE(
   CHECK(j["methods"][0]["name"] == "Real");
   CHECK(j["methods"][1]["name"] == "MAS");
   CHECK(j["methods"][1]["metadata"]["consistency_block"] == true);
-  for (const char* k : {"top1", "top2", "top3", "fid", "mm_dist", "diversity"})
-    CHECK(j["methods"][1]["metrics"][k]["values"].size() == 2);
+  for (const char* k : {"top1", "top2", "top3", "fid", "mm_dist", "diversity", "skating", "penetration",
+                        "floating", "floating_share", "jerk", "bone_cv", "bone_cv_max", "first_feet_height"})
+    for (int row : {0, 1}) CHECK_MESSAGE(j["methods"][row]["metrics"][k]["values"].size() == 2, k);
   CHECK(j["methods"][0]["metrics"]["fid"]["mean"].get<double>() <
         j["methods"][1]["metrics"]["fid"]["mean"].get<double>());
   const std::string mdtext = slurp(md);
   CHECK(mdtext.find("| Real |") != std::string::npos);
   CHECK(mdtext.find("| MAS |") != std::string::npos);
-  CHECK(out == mdtext);  // the table on stdout too
+  CHECK(mdtext.find("| Method | Foot skating ↓ |") != std::string::npos);  // the physics table
+  CHECK(out == mdtext);                                                    // the table on stdout too
   // The same name again replaces the row (deterministic: the same values).
   const std::string before = slurp(table);
   REQUIRE(run(M23_EVAL_EXE, dir, base + " --real --all-captions", &err) == 0);

@@ -221,9 +221,9 @@ TEST_CASE("evaluation protocol: real vs real, mismatched motions, frozen motions
           if (c == captions[i]) k = j;
       const Tensor& f = items[k].features;
       Tensor g = f.slice(0, 0, std::min(rows[i], f.size(0))).clone();
-      for (int64_t t = 0; t < g.size(0); ++t) {
-        g.data()[t * 263 + geometry::hml::kRootY] += 1.0f;
-        for (int j = 0; j < 21; ++j) g.data()[t * 263 + geometry::hml::kRic + j * 3 + 1] += 1.0f;
+      for (int64_t row = 0; row < g.size(0); ++row) {
+        g.data()[row * 263 + geometry::hml::kRootY] += 1.0f;
+        for (int j = 0; j < 21; ++j) g.data()[row * 263 + geometry::hml::kRic + j * 3 + 1] += 1.0f;
       }
       out.push_back(g);
     }
