@@ -16,7 +16,11 @@
 //      generations, mm_times pairs each);
 //   5. the physics metrics (eval/physics.h: skating, penetration, floating, jerk, bone lengths,
 //      first-frame feet height) of the method's motions, on the joints recover_from_ric makes of
-//      their features, at 20 fps.
+//      their features, at 20 fps. The features themselves shape two of them: joints_to_features
+//      retargets every motion to the reference skeleton (uniform_skeleton) and puts each clip's
+//      lowest point over all frames on the floor, so bone_cv stays at round-off (~1e-6) and
+//      penetration at 0 for every method; skating, floating, jerk and the first frame's feet
+//      height are what tell methods apart.
 // The result is one MethodResult with a value per replication of every metric (eval/report.h).
 #include <cstdint>
 #include <functional>
