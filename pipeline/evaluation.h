@@ -13,7 +13,14 @@
 //      R-Precision top-1..3 and MM Dist (batches of 32 in that order, the last partial batch
 //      dropped), FID (generated vs ground-truth embeddings), Diversity (diversity_times random
 //      pairs of generated motions) and, with mm_texts > 0, MultiModality (mm_texts items x mm_gens
-//      generations, mm_times pairs each).
+//      generations, mm_times pairs each);
+//   5. the physics metrics (eval/physics.h: skating, penetration, floating, jerk, bone lengths,
+//      first-frame feet height) of the method's motions, on the joints recover_from_ric makes of
+//      their features, at 20 fps. The features themselves shape two of them: joints_to_features
+//      retargets every motion to the reference skeleton (uniform_skeleton) and puts each clip's
+//      lowest point over all frames on the floor, so bone_cv stays at round-off (~1e-6) and
+//      penetration at 0 for every method; skating, floating, jerk and the first frame's feet
+//      height are what tell methods apart.
 // The result is one MethodResult with a value per replication of every metric (eval/report.h).
 #include <cstdint>
 #include <functional>
