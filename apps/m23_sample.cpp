@@ -10,6 +10,10 @@
 // SPEC §7) draws HumanML3D features directly (guidance 2.5 by default, MDM's) and turns them into
 // joints by recover_from_ric: its motions are at 20 fps (--seconds, --frames, the BVH, the GIF and
 // the JSON's fps say so), its GIF is the 3D panel only, and it has no views.
+// Both kinds of joints are fitted to one skeleton with fixed bone lengths (geometry/skeleton_fit.h;
+// --fit-sigma smooths the bone directions over time), so the npy, the BVH and the GIF are the same
+// motion with constant bones; --raw-joints writes the joints as sampled. NAME.json's skeleton_fit
+// records the settings, the bone lengths and how far the fit moved the joints.
 #include <fmt/format.h>
 #include <CLI/CLI.hpp>
 
@@ -27,6 +31,7 @@
 #include "geometry/humanml3d.h"
 #include "geometry/render.h"
 #include "geometry/render_views.h"
+#include "geometry/skeleton_fit.h"
 #include "pipeline/generate.h"
 #include "pipeline/sample.h"
 #include "pipeline/trainer.h"
@@ -62,6 +67,31 @@ void write_text_atomic(const fs::path& path, const std::string& text) {
   fs::rename(tmp, path);
 }
 
+// The joints m23-sample writes (fitted to one skeleton unless raw) and the JSON record of the fit.
+struct OutputJoints {
+  Tensor joints;
+  std::vector<double> bone_lengths;  // empty when raw: the BVH uses the clip's mean lengths
+  nlohmann::ordered_json record;
+};
+
+OutputJoints output_joints(const Tensor& sampled, bool raw, const geometry::SkeletonFitOptions& o) {
+  if (raw) return {sampled, {}, {{"enabled", false}}};
+  const geometry::SkeletonFit fit = geometry::fit_skeleton(sampled, o);
+  nlohmann::ordered_json r = {{"enabled", true},
+                              {"smooth_sigma_frames", o.smooth_sigma},
+                              {"symmetric", o.symmetric},
+                              {"anchor", geometry::anchor_name(o.anchor)},
+                              {"keep_floor", o.keep_floor},
+                              {"bone_lengths_m", fit.bone_lengths},
+                              {"input_bone_length_range", fit.input_length_range},
+                              {"mean_displacement_m", fit.mean_displacement},
+                              {"max_displacement_m", fit.max_displacement},
+                              {"mean_foot_displacement_m", fit.mean_foot_displacement},
+                              {"max_foot_displacement_m", fit.max_foot_displacement},
+                              {"degenerate_bones", fit.degenerate}};
+  return {geometry::to_tensor(fit.joints), fit.bone_lengths, std::move(r)};
+}
+
 int run(int argc, char** argv) {
   CLI::App app{
       "m23-sample: text -> 3D human motion with a Motion-2-to-3 checkpoint (npy, BVH, GIF, JSON per sample)"};
@@ -72,7 +102,8 @@ int run(int argc, char** argv) {
   int views = 4, steps = 0, num = 1, threads = 0;
   uint64_t seed = 0;
   std::string sampler = "ddpm";
-  bool cb = false, no_ema = false, no_gif = false;
+  bool cb = false, no_ema = false, no_gif = false, raw_joints = false;
+  geometry::SkeletonFitOptions fit_options;
   checkpoint = M23_SHIPPED_CHECKPOINT;
   app.add_option(
          "--checkpoint", checkpoint,
@@ -105,6 +136,13 @@ int run(int argc, char** argv) {
   app.add_flag("--consistency-block", cb, "triangulate and re-project every x0 prediction (\"w/ CB\", MAS)");
   app.add_flag("--no-ema", no_ema, "use the raw weights instead of the EMA average");
   app.add_flag("--no-gif", no_gif, "do not write the NAME.gif previews");
+  app.add_flag("--raw-joints", raw_joints,
+               "write the joints as sampled (triangulated / recovered, bones of varying length) instead of "
+               "fitting them to one skeleton");
+  app.add_option("--fit-sigma", fit_options.smooth_sigma,
+                 "skeleton fit: Gaussian sigma in frames of the temporal smoothing of bone directions (0: none)")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 100.0));
   app.add_option("-o,--output", out, "output directory")->required();
   app.add_option("--threads", threads, "OpenMP threads")->check(CLI::Range(1, 1024));
   try {
@@ -159,14 +197,13 @@ int run(int argc, char** argv) {
       apps::Progress progress(name, so.sampler.steps == 0 ? schedule.steps : so.sampler.steps, 0, 25);
       const diffusion::ProgressFn on_step = [&](int done, int) { progress.update(done); };
       const fs::path base = fs::path(out) / name;
-      Tensor joints;
+      Tensor joints, views;
       geometry::PreviewOptions po;
       po.scene.fps = fps;
       if (mdm3d) {  // features -> joints; the preview is the 3D panel alone
         const std::vector<Tensor> f =
             pipeline::sample_features(tm, {texts[p]}, {frames}, so.sampler, guidance, gen, on_step);
         joints = geometry::recover_from_ric(f[0]);
-        if (gif) geometry::render_motion(joints, base.string() + ".gif", po.scene);
       } else {
         const auto cams = pipeline::sample_cameras(1, views, gen);
         const Tensor cam = pipeline::camera_embeddings(cams);
@@ -174,11 +211,15 @@ int run(int argc, char** argv) {
             pipeline::denoiser_model(*tm.model, *tm.text, {texts[p]}, cam, guidance);
         const auto s = pipeline::sample_motions(model, cams, tm.stats, schedule, so, gen, on_step);
         joints = s[0].joints;
-        // the 3D motion beside the V views the model generated
-        if (gif) geometry::render_preview(joints, s[0].views, base.string() + ".gif", po);
+        views = s[0].views;
       }
-      save_npy(base.string() + ".npy", joints);
-      geometry::write_bvh(base.string() + ".bvh", geometry::smpl22_to_bvh(joints, {.fps = fps}));
+      const OutputJoints oj = output_joints(joints, raw_joints, fit_options);
+      if (gif && mdm3d) geometry::render_motion(oj.joints, base.string() + ".gif", po.scene);
+      // the 3D motion beside the V views the model generated
+      if (gif && !mdm3d) geometry::render_preview(oj.joints, views, base.string() + ".gif", po);
+      save_npy(base.string() + ".npy", oj.joints);
+      geometry::write_bvh(base.string() + ".bvh",
+                          geometry::smpl22_to_bvh(oj.joints, {.fps = fps, .bone_lengths = oj.bone_lengths}));
       nlohmann::ordered_json settings = {{"text", texts[p]},
                                          {"checkpoint", checkpoint},
                                          {"stage", tm.config.stage},
@@ -195,6 +236,7 @@ int run(int argc, char** argv) {
       settings["ema"] = !no_ema;
       settings["seed"] = seed;
       settings["sample"] = k;
+      settings["skeleton_fit"] = oj.record;
       write_text_atomic(base.string() + ".json", settings.dump(2) + "\n");
       std::fprintf(stderr, "m23-sample: %s.{npy,bvh,%sjson}\n", base.c_str(), gif ? "gif," : "");
     }

@@ -7,6 +7,7 @@ set(M23_GEOMETRY_SOURCES
   frame_array.cpp
   skeleton.cpp
   kinematics.cpp
+  skeleton_fit.cpp
   resample.cpp
   humanml3d.cpp
   # cameras, projection, 2D local motion, triangulation, recovery

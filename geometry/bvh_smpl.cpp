@@ -36,11 +36,21 @@ Bvh smpl22_to_bvh(const Tensor& joints, const SmplBvhOptions& o) {
   const Skeleton& sk = smpl22();
   const int64_t F = P.frames;
 
-  // Mean bone lengths -> offsets along the raw directions.
+  // Bone lengths (given, or the clip's means) -> offsets along the raw directions.
   std::vector<double> len(22, 0.0);
-  for (int64_t f = 0; f < F; ++f) {
-    const std::vector<double> l = sk.bone_lengths(P.frame(f));
-    for (size_t j = 0; j < 22; ++j) len[j] += l[j] / static_cast<double>(F);
+  if (!o.bone_lengths.empty()) {
+    M23_CHECK(o.bone_lengths.size() == 22, "smpl22_to_bvh: bone_lengths has {} values, need 22",
+              o.bone_lengths.size());
+    for (size_t j = 1; j < 22; ++j)
+      M23_CHECK(std::isfinite(o.bone_lengths[j]) && o.bone_lengths[j] >= 0,
+                "smpl22_to_bvh: bone_lengths[{}] = {} must be finite and >= 0", j, o.bone_lengths[j]);
+    len = o.bone_lengths;
+    len[0] = 0;
+  } else {
+    for (int64_t f = 0; f < F; ++f) {
+      const std::vector<double> l = sk.bone_lengths(P.frame(f));
+      for (size_t j = 0; j < 22; ++j) len[j] += l[j] / static_cast<double>(F);
+    }
   }
   const std::vector<Vec3> offsets = sk.offsets_from_lengths(len);
 

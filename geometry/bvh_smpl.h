@@ -11,9 +11,13 @@
 // time). SMPL-22 joints are not rigid where the skeleton branches (the pelvis with the hips and
 // spine1, spine3 with the collars), so those five children (left_hip, right_hip, spine1,
 // left_collar, right_collar) also carry position channels; the BVH then reproduces the joints
-// exactly when the bone lengths are constant over the clip (to the length deviation otherwise).
+// exactly when the bone lengths are constant over the clip; otherwise every joint that hangs from a
+// fixed OFFSET (knees to feet, neck, head, shoulders to wrists) moves by the deviation of its bones
+// from the offsets, summed along the chain (centimetres on triangulated joints whose bones vary by
+// ~8%: fit them to one skeleton first, geometry/skeleton_fit.h, and pass its bone_lengths).
 // End Sites continue the leaf bones (feet, head, wrists) by half their length.
 #include <filesystem>
+#include <vector>
 
 #include "geometry/bvh.h"
 #include "tensor/tensor.h"
@@ -23,6 +27,9 @@ namespace m23::geometry {
 struct SmplBvhOptions {
   double fps = 20;             // frame time 1 / fps (HumanML3D's rate)
   double units_per_metre = 1;  // 100 writes centimetres
+  // (22) bone lengths in metres for the OFFSETs (root ignored), e.g. SkeletonFit::bone_lengths;
+  // empty = the clip's mean length per bone.
+  std::vector<double> bone_lengths;
 };
 
 // joints (F >= 1, 22, 3), metres -> a Bvh (write it with write_bvh).

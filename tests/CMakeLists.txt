@@ -28,6 +28,7 @@ m23_add_test(test_nn_core test_nn_module.cpp test_nn_layers.cpp test_nn_optim.cp
 m23_add_test(test_nn_recurrent test_nn_recurrent.cpp)
 m23_add_test(test_geometry_formats test_geometry_formats_bvh.cpp test_geometry_formats_retarget.cpp test_geometry_formats_amc.cpp test_geometry_formats_keypoints.cpp test_geometry_formats_render.cpp test_geometry_formats_bvh_smpl.cpp)
 m23_add_test(test_geometry_core test_geometry_skeleton.cpp test_geometry_humanml3d.cpp)
+m23_add_test(test_geometry_skeleton_fit test_geometry_skeleton_fit.cpp)
 m23_add_test(test_geometry_cameras test_geometry_camera.cpp test_geometry_triangulation.cpp test_geometry_camera_files.cpp)
 m23_add_test(test_diffusion test_diffusion.cpp)
 m23_add_test(test_denoiser test_denoiser.cpp)
