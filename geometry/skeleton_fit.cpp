@@ -141,14 +141,20 @@ SkeletonFit fit_skeleton(const Positions& P, const SkeletonFitOptions& o) {
   for (int64_t f = 0; f < F; ++f)
     for (int j = 0; j < J; ++j) out(f, j) += root[static_cast<size_t>(f)];
 
-  // 5. The floor.
+  // 5. The floor: the median over frames of the frame's lowest joint, input vs fit.
   if (o.keep_floor) {
-    double in_min = P(0, 0).y(), out_min = out(0, 0).y();
-    for (int64_t i = 0; i < F * J; ++i) {
-      in_min = std::min(in_min, P.data[static_cast<size_t>(i)].y());
-      out_min = std::min(out_min, out.data[static_cast<size_t>(i)].y());
+    std::vector<double> in_low(static_cast<size_t>(F)), out_low(static_cast<size_t>(F));
+    for (int64_t f = 0; f < F; ++f) {
+      double a = INFINITY, b = INFINITY;
+      for (int j = 0; j < J; ++j) {
+        a = std::min(a, P(f, j).y());
+        b = std::min(b, out(f, j).y());
+      }
+      in_low[static_cast<size_t>(f)] = a;
+      out_low[static_cast<size_t>(f)] = b;
     }
-    for (Vec3& v : out.data) v.y() += in_min - out_min;
+    const double dy = median(in_low) - median(out_low);
+    for (Vec3& v : out.data) v.y() += dy;
   }
 
   // Report.

@@ -23,8 +23,10 @@
 //     that the fitted joints' centroid is the input's (the least-squares rigid translation of the
 //     frame, which spreads the length changes over the body instead of pushing them all to the
 //     hands and feet).
-//  5. keep_floor: one vertical shift for the whole clip so that the lowest joint of the clip is as
-//     high as the input's lowest (a floor at 0 stays at 0; contacts are not pushed into the floor).
+//  5. keep_floor: one vertical shift for the whole clip so that the ground level — the median over
+//     frames of the frame's lowest joint (the stance foot, robust to a few outlier frames, unlike
+//     the clip's minimum) — is the input's (a floor at 0 stays at 0; shorter or longer legs do not
+//     push the contacts into the floor or lift them off it).
 // After the fit every bone has its length in every frame to rounding (1e-12 m in double).
 //
 // Errors (m23::Error naming fit_skeleton): joints not (F >= 1, 22, 3), non-finite values,

@@ -73,3 +73,10 @@ m23_add_test(test_datasets_procedural test_datasets_procedural.cpp)
 m23_add_test(test_eval_metrics test_eval_metrics.cpp test_eval_report.cpp)
 target_link_libraries(test_eval_metrics PRIVATE m23_eval)
 m23_add_test(test_evaluator test_evaluator.cpp)
+# Blender's BVH importer on an m23-sample BVH: its joints equal the .npy within 1 cm (passes with
+# "skipped" when blender is not installed; tests/blender/check_sample_in_blender.sh).
+if(TARGET m23-sample AND NOT M23_SANITIZE)
+  add_test(NAME blender_sample_bvh
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/blender/check_sample_in_blender.sh $<TARGET_FILE:m23-sample>)
+  set_tests_properties(blender_sample_bvh PROPERTIES TIMEOUT 600)
+endif()

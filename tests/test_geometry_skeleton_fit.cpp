@@ -5,7 +5,9 @@
 // ~1e-5 m) where the raw joints do not; degenerate bones give no NaN; bad input gives errors.
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <string>
 #include <random>
 
 #include "geometry/bvh_smpl.h"
@@ -63,10 +65,22 @@ double jerk(const Positions& p) {
   return s / static_cast<double>(n);
 }
 
-double min_height(const Positions& p) {
-  double m = INFINITY;
-  for (const Vec3& v : p.data) m = std::min(m, v.y());
-  return m;
+// The ground level: the median over frames of the frame's lowest joint.
+double ground(const Positions& p) {
+  std::vector<double> low;
+  for (int64_t f = 0; f < p.frames; ++f) {
+    double m = INFINITY;
+    for (int64_t j = 0; j < p.joints; ++j) m = std::min(m, p(f, j).y());
+    low.push_back(m);
+  }
+  std::sort(low.begin(), low.end());
+  return low.size() % 2 ? low[low.size() / 2] : 0.5 * (low[low.size() / 2 - 1] + low[low.size() / 2]);
+}
+
+double mean_diff(const Positions& a, const Positions& b) {
+  double s = 0;
+  for (size_t i = 0; i < a.data.size(); ++i) s += (a.data[i] - b.data[i]).norm();
+  return s / static_cast<double>(a.data.size());
 }
 
 // FK of the BVH written to disk and read back, against `joints`: max point distance.
@@ -77,7 +91,7 @@ double bvh_round_trip_error(const Positions& joints, const std::vector<double>& 
   return max_diff(back, joints);
 }
 
-void check_fit_of_damaged(const Positions& clean, const char* what) {
+void check_fit_of_damaged(const Positions& clean, const std::string& what) {
   const Positions noisy = damage(clean, 0.05, 0.01, 3);
   const SkeletonFit fit = fit_skeleton(noisy);
   MESSAGE(what << ": input bone range " << fit.input_length_range << ", displacement mean "
@@ -92,9 +106,13 @@ void check_fit_of_damaged(const Positions& clean, const char* what) {
   // Float32 form too (the .npy): bones constant to float rounding.
   CHECK(max_bone_length_range(positions_from_tensor(to_tensor(fit.joints))) < 1e-5);
   // Close to the input, nearer the clean motion than the damaged input is; the floor kept.
-  CHECK(fit.mean_displacement < 0.04);
-  CHECK(fit.mean_foot_displacement < 0.05);
-  CHECK(min_height(fit.joints) == doctest::Approx(min_height(noisy)).epsilon(1e-9));
+  CHECK(fit.mean_displacement < 0.03);
+  CHECK(fit.max_displacement < 0.15);
+  CHECK(fit.mean_foot_displacement < 0.04);
+  CHECK(mean_diff(fit.joints, clean) < mean_diff(noisy, clean));
+  CHECK(std::abs(ground(fit.joints) - ground(noisy)) < 1e-9);
+  // Feet contacts survive: the ground level of the fit is the clean motion's to 1 cm.
+  CHECK(std::abs(ground(fit.joints) - ground(clean)) < 0.01);
   // The BVH is the fitted motion; the raw joints' BVH is not (the bug this module fixes).
   const double err = bvh_round_trip_error(fit.joints, fit.bone_lengths);
   const double raw_err = bvh_round_trip_error(noisy, {});
