@@ -143,6 +143,8 @@ int run(int argc, char** argv) {
                  "skeleton fit: Gaussian sigma in frames of the temporal smoothing of bone directions (0: none)")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 100.0));
+  app.add_flag("--fit-symmetric", fit_options.symmetric,
+               "skeleton fit: give left and right bones one length (the mean of the two)");
   app.add_option("-o,--output", out, "output directory")->required();
   app.add_option("--threads", threads, "OpenMP threads")->check(CLI::Range(1, 1024));
   try {
@@ -197,7 +199,7 @@ int run(int argc, char** argv) {
       apps::Progress progress(name, so.sampler.steps == 0 ? schedule.steps : so.sampler.steps, 0, 25);
       const diffusion::ProgressFn on_step = [&](int done, int) { progress.update(done); };
       const fs::path base = fs::path(out) / name;
-      Tensor joints, views;
+      Tensor joints, view_images;
       geometry::PreviewOptions po;
       po.scene.fps = fps;
       if (mdm3d) {  // features -> joints; the preview is the 3D panel alone
@@ -211,12 +213,12 @@ int run(int argc, char** argv) {
             pipeline::denoiser_model(*tm.model, *tm.text, {texts[p]}, cam, guidance);
         const auto s = pipeline::sample_motions(model, cams, tm.stats, schedule, so, gen, on_step);
         joints = s[0].joints;
-        views = s[0].views;
+        view_images = s[0].views;
       }
       const OutputJoints oj = output_joints(joints, raw_joints, fit_options);
       if (gif && mdm3d) geometry::render_motion(oj.joints, base.string() + ".gif", po.scene);
       // the 3D motion beside the V views the model generated
-      if (gif && !mdm3d) geometry::render_preview(oj.joints, views, base.string() + ".gif", po);
+      if (gif && !mdm3d) geometry::render_preview(oj.joints, view_images, base.string() + ".gif", po);
       save_npy(base.string() + ".npy", oj.joints);
       geometry::write_bvh(base.string() + ".bvh",
                           geometry::smpl22_to_bvh(oj.joints, {.fps = fps, .bone_lengths = oj.bone_lengths}));

@@ -44,7 +44,9 @@ inline constexpr double kMinBoneLength = 1e-6;
 
 struct SkeletonFitOptions {
   double smooth_sigma = 1.0;  // Gaussian sigma in frames over bone directions and root; 0 = none
-  bool symmetric = true;      // left/right bones get one length
+  // Left/right bones get one length. Off by default: the shipped model's legs differ by a few cm,
+  // and averaging them moved its walk's feet by 2.7 cm on average (0.24 cm unsymmetrised).
+  bool symmetric = false;
   enum class Anchor { Pelvis, Mean } anchor = Anchor::Mean;
   bool keep_floor = true;
 };

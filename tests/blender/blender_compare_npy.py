@@ -84,6 +84,6 @@ for f in range(F):
         if e > worst:
             worst, worst_at = e, (f, name)
 print(f"blender_compare_npy: Blender {bpy.app.version_string}: {bvh_path}: {F} frames x 22 joints: "
-      f"|blender - npy| mean {total / n:.6f} max {worst:.6f} m (at frame {worst_at[0] if worst_at else '-'}, "
+      f"|blender - npy| mean {total / n:.3g} max {worst:.3g} m (at frame {worst_at[0] if worst_at else '-'}, "
       f"{worst_at[1] if worst_at else '-'}); tolerance {tol} m")
 sys.exit(0 if worst <= tol else 1)
