@@ -140,7 +140,7 @@ int run(int argc, char** argv) {
                "write the joints as sampled (triangulated / recovered, bones of varying length) instead of "
                "fitting them to one skeleton");
   app.add_option("--fit-sigma", fit_options.smooth_sigma,
-                 "skeleton fit: Gaussian sigma in frames of the temporal smoothing of bone directions (0: none)")
+                 "skeleton fit: Gaussian sigma (frames) smoothing bone directions over time (0: none)")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 100.0));
   app.add_flag("--fit-symmetric", fit_options.symmetric,

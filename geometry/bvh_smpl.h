@@ -29,7 +29,7 @@ struct SmplBvhOptions {
   double units_per_metre = 1;  // 100 writes centimetres
   // (22) bone lengths in metres for the OFFSETs (root ignored), e.g. SkeletonFit::bone_lengths;
   // empty = the clip's mean length per bone.
-  std::vector<double> bone_lengths;
+  std::vector<double> bone_lengths = {};
 };
 
 // joints (F >= 1, 22, 3), metres -> a Bvh (write it with write_bvh).

@@ -74,10 +74,12 @@ SkeletonFit fit_skeleton(const Positions& P, const SkeletonFitOptions& o) {
   const std::vector<double>& ref = humanml3d_reference_bone_lengths();
   std::vector<double> ratios;
   for (int j = 1; j < J; ++j)
-    if (L[static_cast<size_t>(j)] >= kMinBoneLength) ratios.push_back(L[static_cast<size_t>(j)] / ref[static_cast<size_t>(j)]);
+    if (L[static_cast<size_t>(j)] >= kMinBoneLength)
+      ratios.push_back(L[static_cast<size_t>(j)] / ref[static_cast<size_t>(j)]);
   const double scale = ratios.empty() ? 1.0 : median(ratios);
   for (int j = 1; j < J; ++j)
-    if (L[static_cast<size_t>(j)] < kMinBoneLength) L[static_cast<size_t>(j)] = ref[static_cast<size_t>(j)] * scale;
+    if (L[static_cast<size_t>(j)] < kMinBoneLength)
+      L[static_cast<size_t>(j)] = ref[static_cast<size_t>(j)] * scale;
   if (o.symmetric)
     for (const auto& [a, b] : kPairs) {
       const double m = 0.5 * (L[static_cast<size_t>(a)] + L[static_cast<size_t>(b)]);
@@ -107,8 +109,8 @@ SkeletonFit fit_skeleton(const Positions& P, const SkeletonFitOptions& o) {
       if (ok[static_cast<size_t>(f)]) continue;
       ++fit.degenerate;
       d[static_cast<size_t>(f)] = f > first_ok && first_ok >= 0 ? d[static_cast<size_t>(f - 1)]  // earlier
-                                  : first_ok >= 0                ? d[static_cast<size_t>(first_ok)]
-                                                                 : rest;
+                                  : first_ok >= 0               ? d[static_cast<size_t>(first_ok)]
+                                                                : rest;
     }
     if (o.smooth_sigma > 0) {
       std::vector<Vec3> s = d;
@@ -127,7 +129,8 @@ SkeletonFit fit_skeleton(const Positions& P, const SkeletonFitOptions& o) {
     for (const auto& chain : sk.chains)
       for (size_t k = 1; k < chain.size(); ++k) {
         const int j = chain[k], p = chain[k - 1];
-        out(f, j) = out(f, p) + L[static_cast<size_t>(j)] * dir[static_cast<size_t>(j)][static_cast<size_t>(f)];
+        out(f, j) =
+            out(f, p) + L[static_cast<size_t>(j)] * dir[static_cast<size_t>(j)][static_cast<size_t>(f)];
       }
     if (o.anchor == SkeletonFitOptions::Anchor::Pelvis) {
       root[static_cast<size_t>(f)] = P(f, 0);
@@ -178,7 +181,8 @@ SkeletonFit fit_skeleton(const Positions& P, const SkeletonFitOptions& o) {
 SkeletonFit fit_skeleton(const Tensor& joints, const SkeletonFitOptions& options) {
   M23_CHECK(joints.defined() && joints.ndim() == 3 && joints.size(0) >= 1 && joints.size(1) == J &&
                 joints.size(2) == 3,
-            "fit_skeleton: joints must be (F >= 1, 22, 3), got {}", joints.defined() ? joints.shape() : Shape{});
+            "fit_skeleton: joints must be (F >= 1, 22, 3), got {}",
+            joints.defined() ? joints.shape() : Shape{});
   return fit_skeleton(positions_from_tensor(joints, "fit_skeleton: joints"), options);
 }
 

@@ -54,8 +54,8 @@ struct SkeletonFitOptions {
 const char* anchor_name(SkeletonFitOptions::Anchor a);  // "pelvis", "mean"
 
 struct SkeletonFit {
-  Positions joints;                   // (F, 22) fitted, double
-  std::vector<double> bone_lengths;   // (22) metres, root 0: the BVH offsets (SmplBvhOptions)
+  Positions joints;                  // (F, 22) fitted, double
+  std::vector<double> bone_lengths;  // (22) metres, root 0: the BVH offsets (SmplBvhOptions)
   // |fitted − input| over all frames and joints, and over the feet (ankles and feet: 7, 8, 10, 11).
   double mean_displacement = 0, max_displacement = 0;
   double mean_foot_displacement = 0, max_foot_displacement = 0;

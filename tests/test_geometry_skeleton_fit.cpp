@@ -7,8 +7,8 @@
 
 #include <algorithm>
 #include <cmath>
-#include <string>
 #include <random>
+#include <string>
 
 #include "geometry/bvh_smpl.h"
 #include "geometry/datasets/procedural.h"
@@ -102,7 +102,9 @@ void check_fit_of_damaged(const Positions& clean, const std::string& what) {
   // Constant bones, with the reported lengths.
   CHECK(max_bone_length_range(fit.joints) < 1e-5);
   const std::vector<double> l = smpl22().bone_lengths(fit.joints.frame(fit.joints.frames / 2));
-  for (int j = 1; j < 22; ++j) CHECK(l[static_cast<size_t>(j)] == doctest::Approx(fit.bone_lengths[static_cast<size_t>(j)]).epsilon(1e-9));
+  for (int j = 1; j < 22; ++j)
+    CHECK(l[static_cast<size_t>(j)] ==
+          doctest::Approx(fit.bone_lengths[static_cast<size_t>(j)]).epsilon(1e-9));
   // Float32 form too (the .npy): bones constant to float rounding.
   CHECK(max_bone_length_range(positions_from_tensor(to_tensor(fit.joints))) < 1e-5);
   // Close to the input, nearer the clean motion than the damaged input is; the floor kept.
@@ -152,7 +154,8 @@ TEST_CASE("skeleton fit: noisy Bandai-Namco walk (shared data)") {
     return;
   }
   const Bvh b = read_bvh(file);
-  const Tensor j = retarget_to_smpl22(bvh_world_positions(b), b.joint_names(), joint_map("bandai"), file.string());
+  const Tensor j =
+      retarget_to_smpl22(bvh_world_positions(b), b.joint_names(), joint_map("bandai"), file.string());
   check_fit_of_damaged(positions_from_tensor(j), "Bandai walk");
 }
 
@@ -163,8 +166,8 @@ TEST_CASE("skeleton fit: temporal smoothing lowers jerk, more with a larger sigm
   const double j0 = jerk(fit_skeleton(noisy, {.smooth_sigma = 0}).joints);
   const double j1 = jerk(fit_skeleton(noisy, {.smooth_sigma = 1}).joints);
   const double j2 = jerk(fit_skeleton(noisy, {.smooth_sigma = 2}).joints);
-  MESSAGE("jerk (m/frame^3): clean " << j_clean << ", noisy " << j_in << ", fit sigma 0 " << j0 << ", 1 " << j1
-                                     << ", 2 " << j2);
+  MESSAGE("jerk (m/frame^3): clean " << j_clean << ", noisy " << j_in << ", fit sigma 0 " << j0 << ", 1 "
+                                     << j1 << ", 2 " << j2);
   CHECK(j1 < 0.5 * j_in);
   CHECK(j2 < j1);
   CHECK(j0 < 1.2 * j_in);  // fixing lengths alone does not add jerk
