@@ -28,6 +28,7 @@ m23_add_test(test_nn_core test_nn_module.cpp test_nn_layers.cpp test_nn_optim.cp
 m23_add_test(test_nn_recurrent test_nn_recurrent.cpp)
 m23_add_test(test_geometry_formats test_geometry_formats_bvh.cpp test_geometry_formats_retarget.cpp test_geometry_formats_amc.cpp test_geometry_formats_keypoints.cpp test_geometry_formats_render.cpp test_geometry_formats_bvh_smpl.cpp)
 m23_add_test(test_geometry_core test_geometry_skeleton.cpp test_geometry_humanml3d.cpp)
+m23_add_test(test_geometry_skeleton_fit test_geometry_skeleton_fit.cpp)
 m23_add_test(test_geometry_cameras test_geometry_camera.cpp test_geometry_triangulation.cpp test_geometry_camera_files.cpp
              test_geometry_recovery.cpp)
 m23_add_test(test_diffusion test_diffusion.cpp)
@@ -75,3 +76,10 @@ target_link_libraries(test_eval_metrics PRIVATE m23_eval)
 m23_add_test(test_eval_physics test_eval_physics.cpp)
 target_link_libraries(test_eval_physics PRIVATE m23_eval)
 m23_add_test(test_evaluator test_evaluator.cpp)
+# Blender's BVH importer on an m23-sample BVH: its joints equal the .npy within 1 cm (passes with
+# "skipped" when blender is not installed; tests/blender/check_sample_in_blender.sh).
+if(TARGET m23-sample AND NOT M23_SANITIZE)
+  add_test(NAME blender_sample_bvh
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/blender/check_sample_in_blender.sh $<TARGET_FILE:m23-sample>)
+  set_tests_properties(blender_sample_bvh PROPERTIES TIMEOUT 600)
+endif()
