@@ -49,12 +49,13 @@ std::vector<Draw> draw_replication(const std::vector<EvalItem>& items, const Pro
   return draws;
 }
 
-// The physics metrics (eval/physics.h) of motions' 20 fps features, on the joints recover_from_ric
-// makes of them.
-void add_physics(eval::MethodResult& res, const std::vector<Tensor>& motions) {
-  std::vector<Tensor> joints;
-  joints.reserve(motions.size());
-  for (const Tensor& m : motions) joints.push_back(geometry::recover_from_ric(m.contiguous()));
+// The physics metrics (eval/physics.h) of motions at 20 fps: their own joints when given, else the
+// joints recover_from_ric makes of their features.
+void add_physics(eval::MethodResult& res, const std::vector<Tensor>& motions,
+                 const std::vector<Tensor>& given) {
+  std::vector<Tensor> joints = given;
+  if (joints.empty())
+    for (const Tensor& m : motions) joints.push_back(geometry::recover_from_ric(m.contiguous()));
   for (const auto& [key, value] : eval::physics_metrics(eval::set_physics(joints, 20.0))) res.add(key, value);
 }
 
@@ -118,11 +119,15 @@ MotionSource model_source(const TrainedModel& model, const GenerateOptions& opti
     GenerateOptions o = options;
     o.seed = seed;
     const std::vector<GeneratedMotion> m = generate_motions(model, captions, frames, o, progress);
-    std::vector<Tensor> out;
-    out.reserve(m.size());
+    Motions out;
+    out.features.reserve(m.size());
+    out.joints.reserve(m.size());
     for (size_t i = 0; i < m.size(); ++i) {
       Tensor f = evaluator_features(m[i].joints, m[i].fps);
-      out.push_back(f.size(0) > rows[i] ? f.slice(0, 0, rows[i]) : f);
+      out.features.push_back(f.size(0) > rows[i] ? f.slice(0, 0, rows[i]) : f);
+      Tensor j = m[i].fps == 20.0 ? m[i].joints : geometry::resample_fps(m[i].joints, m[i].fps, 20.0);
+      const int64_t keep = out.features.back().size(0) + 1;
+      out.joints.push_back((j.size(0) > keep ? j.slice(0, 0, keep) : j).contiguous());
     }
     return out;
   };
@@ -154,12 +159,17 @@ eval::MethodResult evaluate(Evaluator& evaluator, const std::vector<EvalItem>& i
       gt.push_back(d.crop);
       rows.push_back(d.crop.size(0));
     }
-    std::vector<Tensor> motions;
+    std::vector<Tensor> motions, joints;
     const auto t0 = std::chrono::steady_clock::now();
     if (source) {
-      motions = (*source)(captions, rows, seed);
+      Motions got = (*source)(captions, rows, seed);
+      motions = std::move(got.features);
+      joints = std::move(got.joints);
       M23_CHECK(static_cast<int64_t>(motions.size()) == N,
                 "evaluate: the method returned {} motions for {} requests", motions.size(), N);
+      M23_CHECK(joints.empty() || joints.size() == motions.size(),
+                "evaluate: the method returned {} joint sequences for {} motions", joints.size(),
+                motions.size());
     } else {
       // The real motions: another draw of the loader's crops for the same items.
       const std::vector<Draw> other = draw_replication(items, o, unit, seed ^ 0x5DEECE66DULL);
@@ -188,7 +198,7 @@ eval::MethodResult evaluate(Evaluator& evaluator, const std::vector<EvalItem>& i
     Generator g(seed + 17);
     const int64_t times = std::min(o.diversity_times, N);
     res.add("diversity", eval::diversity(me, g, times));
-    add_physics(res, motions);
+    add_physics(res, motions, joints);
     n_rows = ms.rows;
     n_items = N;
     div_times = times;
@@ -205,7 +215,7 @@ eval::MethodResult evaluate(Evaluator& evaluator, const std::vector<EvalItem>& i
             c.push_back(captions[static_cast<size_t>(i)]);
             rr.push_back(rows[static_cast<size_t>(i)]);
           }
-        mm = (*source)(c, rr, seed + 7777);
+        mm = (*source)(c, rr, seed + 7777).features;
       } else {
         // Real motions have one "generation" per text: repeated crops of the same clip.
         for (int64_t i = 0; i < T; ++i)

@@ -58,13 +58,25 @@ struct ProtocolOptions {
   uint64_t seed = 0;
 };
 
-// A method: captions (N) and feature-row counts (N, at 20 fps) -> raw features of N motions (each
-// with at least unit_length rows; more rows than asked are cropped), drawn with `seed`.
-using MotionSource = std::function<std::vector<Tensor>(const std::vector<std::string>& captions,
-                                                       const std::vector<int64_t>& rows, uint64_t seed)>;
+// What a method draws: the raw features of N motions (each with at least unit_length rows; more
+// rows than asked are cropped) and, when the method has them, the motions' joints themselves,
+// (rows + 1, 22, 3) at 20 fps in HumanML3D conventions, which the physics metrics read: features
+// are computed on the reference skeleton, so the bone lengths of the joints a method made are not
+// in them. Without joints (a list of features converts implicitly) the physics metrics read the
+// joints recover_from_ric makes of the features.
+struct Motions {
+  std::vector<Tensor> features;
+  std::vector<Tensor> joints;  // empty or one per motion
+  Motions() = default;
+  Motions(std::vector<Tensor> f) : features(std::move(f)) {}  // NOLINT(google-explicit-constructor)
+};
+
+// A method: captions (N) and feature-row counts (N, at 20 fps) -> N motions, drawn with `seed`.
+using MotionSource = std::function<Motions(const std::vector<std::string>& captions,
+                                           const std::vector<int64_t>& rows, uint64_t seed)>;
 
 // The motions of a trained model (any stage: pipeline/generate.h), turned into features: a model at
-// 30 fps draws ceil(1.5 (rows + 1)) frames, resampled to 20 fps.
+// 30 fps draws ceil(1.5 (rows + 1)) frames, resampled to 20 fps; with their joints at 20 fps.
 MotionSource model_source(const TrainedModel& model, const GenerateOptions& options,
                           const diffusion::ProgressFn& progress = {});
 

@@ -236,6 +236,29 @@ TEST_CASE("evaluation protocol: real vs real, mismatched motions, frozen motions
   CHECK(m(up, "floating") > 0.999);  // the lowest joint was at y >= 0, now at y >= 1
   CHECK(m(up, "floating") < 1.5);
   CHECK(m(up, "first_feet_height") > 1.0);
+  // A method that returns its joints: the physics metrics read them, not the features. The same
+  // features as the lifted method, with joints whose forearms stretch by 20% in every other frame.
+  MotionSource stretched = [&](const std::vector<std::string>& captions, const std::vector<int64_t>& rows,
+                               uint64_t seed) {
+    Motions mo = lifted(captions, rows, seed);
+    for (const Tensor& f : mo.features) {
+      Tensor j = geometry::recover_from_ric(f.contiguous()).clone();
+      for (int64_t fr = 0; fr < j.size(0); fr += 2)
+        for (int e : {18, 19})  // the elbows' children: the wrists, 20% further out
+          for (int a = 0; a < 3; ++a) {
+            float* w = j.data() + (fr * 22 + e + 2) * 3 + a;
+            const float el = j.data()[(fr * 22 + e) * 3 + a];
+            *w = el + 1.2f * (*w - el);
+          }
+      mo.joints.push_back(j);
+    }
+    return mo;
+  };
+  const eval::MethodResult st = evaluate(ev, items, &stretched, o, "stretched");
+  CHECK(st.values.at("fid") == up.values.at("fid"));  // the same features
+  CHECK(m(up, "bone_cv_max") < 1e-3);
+  CHECK(m(st, "bone_cv_max") > 0.05);  // a forearm alternating 1.0 / 1.2 of its length: cv 0.1 / 1.1
+  CHECK(m(st, "bone_cv_max") < 0.1);
   // Deterministic under the seed.
   const eval::MethodResult again = evaluate(ev, items, nullptr, o, "Real");
   CHECK(again.values.at("fid") == real.values.at("fid"));
