@@ -36,7 +36,7 @@ namespace fs = std::filesystem;
 struct Args {
   std::string evaluator, data, split = "test", checkpoint, name, note, out, markdown;
   std::vector<std::string> merge;
-  bool real = false, consistency_block = false, raw = false, no_height_norm = false;
+  bool real = false, consistency_block = false, raw = false, no_height_norm = false, skeleton_fit = false;
   int through_views = 0;
   int views = 4;
   std::optional<double> guidance;
@@ -92,9 +92,10 @@ int run(int argc, char** argv) {
                  "as a sample is (no model): what the 2D representation and the recovery cost")
       ->check(CLI::Range(2, 16));
   app.add_flag("--no-height-normalization", a.no_height_norm, "the same as --height-norm none");
-  app.add_option("--height-norm", a.height_norm,
-                 "mv / 2d / --through-views: the 3D recovery's height normalisation: per frame (the published, "
-                 "SPEC §5), one median scale per clip, or none")
+  app.add_option(
+         "--height-norm", a.height_norm,
+         "mv / 2d / --through-views: the 3D recovery's height normalisation: per frame (the published, "
+         "SPEC §5), one median scale per clip, or none")
       ->capture_default_str()
       ->check(CLI::IsMember({"frame", "clip", "none"}));
   app.add_option("--floor", a.floor,
@@ -102,6 +103,9 @@ int run(int argc, char** argv) {
                  "envelope put on the floor, geometry/triangulation.h)")
       ->capture_default_str()
       ->check(CLI::IsMember({"none", "envelope"}));
+  app.add_flag("--skeleton-fit", a.skeleton_fit,
+               "--checkpoint: evaluate the motions fitted to one skeleton with fixed bone lengths "
+               "(geometry/skeleton_fit.h, what m23-sample writes by default) instead of the raw recovery");
   app.add_option("--name", a.name, "method name in the table (default: Real, or the checkpoint's stage)");
   app.add_option("--note", a.note, "a note shown after the name");
   app.add_option("--views", a.views, "2d / mv: views drawn jointly")
@@ -200,6 +204,7 @@ int run(int argc, char** argv) {
     g.uncond_camera = pipeline::uncond_camera(a.uncond_camera);
     g.height_norm = geometry::height_norm(a.height_norm);
     g.floor = geometry::floor_mode(a.floor);
+    g.skeleton_fit = a.skeleton_fit;
     g.guidance = a.guidance;
     g.views = a.views;
     g.consistency_block = a.consistency_block;
@@ -210,6 +215,7 @@ int run(int argc, char** argv) {
     meta["stage"] = model->config.stage;
     meta["model"] = model->config.model;
     meta["train_step"] = model->step;
+    meta["skeleton_fit"] = a.skeleton_fit;
     const int visited = a.sampler == "ddpm" || a.steps == 0 ? 100 : a.steps;
     meta["sampler"] = a.sampler == "ddpm" ? fmt::format("ddpm {}", visited)
                                           : fmt::format("ddim {} {} eta {}", visited, a.spacing, a.eta);

@@ -8,6 +8,7 @@
 
 #include "diffusion/gaussian.h"
 #include "geometry/humanml3d.h"
+#include "geometry/skeleton_fit.h"
 #include "pipeline/features3d.h"
 #include "tensor/autograd.h"
 #include "tensor/error.h"
@@ -106,6 +107,12 @@ std::vector<GeneratedMotion> generate_motions(const TrainedModel& model,
   std::vector<GeneratedMotion> out(N);
   Generator gen(options.seed);
   const size_t chunk = static_cast<size_t>(options.batch);
+  auto fitted = [&](std::vector<GeneratedMotion> motions) {
+    if (options.skeleton_fit)
+      for (GeneratedMotion& m : motions)
+        m.joints = geometry::to_tensor(geometry::fit_skeleton(m.joints).joints);
+    return motions;
+  };
   int done = 0;
   auto report = [&](size_t n) {
     done += static_cast<int>(n);
@@ -127,7 +134,7 @@ std::vector<GeneratedMotion> generate_motions(const TrainedModel& model,
       }
       report(i1 - i0);
     }
-    return out;
+    return fitted(std::move(out));
   }
   // 2d / mv: sample_motions draws one length per batch, so the requests are grouped by length (in
   // order of first appearance) and each group drawn in chunks.
@@ -152,14 +159,14 @@ std::vector<GeneratedMotion> generate_motions(const TrainedModel& model,
       std::vector<std::string> c;
       for (size_t k = i0; k < i1; ++k) c.push_back(captions[idx[k]]);
       const auto cams = sample_cameras(static_cast<int64_t>(c.size()), options.views, gen);
-      const diffusion::Model m =
-          denoiser_model(*model.model, *model.text, c, camera_embeddings(cams), guidance, options.uncond_camera);
+      const diffusion::Model m = denoiser_model(*model.model, *model.text, c, camera_embeddings(cams),
+                                                guidance, options.uncond_camera);
       const std::vector<Sample> s = sample_motions(m, cams, model.stats, schedule, so, gen);
       for (size_t k = i0; k < i1; ++k) out[idx[k]] = {s[k - i0].joints, fps};
       report(i1 - i0);
     }
   }
-  return out;
+  return fitted(std::move(out));
 }
 
 }  // namespace m23::pipeline

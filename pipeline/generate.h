@@ -22,14 +22,17 @@ inline constexpr double kMdmGuidance = 2.5;  // MDM's default guidance: the MDM-
 
 struct GenerateOptions {
   diffusion::SamplerOptions sampler = {};
-  std::optional<double> guidance;  // unset: default_guidance(model)
-  int views = 4;                   // 2d / mv: views drawn jointly (2..16)
-  bool consistency_block = false;  // mv; always on for a 2d model
+  std::optional<double> guidance;                   // unset: default_guidance(model)
+  int views = 4;                                    // 2d / mv: views drawn jointly (2..16)
+  bool consistency_block = false;                   // mv; always on for a 2d model
   UncondCamera uncond_camera = UncondCamera::Zero;  // guidance's unconditional rows (pipeline/sample.h)
   geometry::HeightNorm height_norm = SampleOptions{}.height_norm;  // 2d / mv recovery
   geometry::FloorMode floor = SampleOptions{}.floor;
-  uint64_t seed = 0;               // one generator for the whole call: noise (and cameras) in order
-  int64_t batch = 32;              // samples per denoiser batch (the requests are drawn in chunks)
+  // Any stage: the joints fitted to one skeleton with fixed bone lengths (geometry/skeleton_fit.h:
+  // what m23-sample writes by default) instead of the raw recovery.
+  bool skeleton_fit = false;
+  uint64_t seed = 0;   // one generator for the whole call: noise (and cameras) in order
+  int64_t batch = 32;  // samples per denoiser batch (the requests are drawn in chunks)
 };
 
 struct GeneratedMotion {

@@ -11,6 +11,7 @@
 #include "geometry/datasets/synth2d.h"
 #include "geometry/humanml3d.h"
 #include "geometry/resample.h"
+#include "geometry/skeleton_fit.h"
 #include "pipeline/features3d.h"
 #include "pipeline/generate.h"
 #include "pipeline/trainer.h"
@@ -206,6 +207,16 @@ TEST_CASE("generate_motions: a 2d model's motions for mixed lengths, at 30 fps, 
     CHECK(a[i].joints.shape() == Shape({i == 1 ? 16 : 20, 22, 3}));
     for (float v : a[i].joints.to_vector()) REQUIRE(std::isfinite(v));
     CHECK(a[i].joints.to_vector() == b[i].joints.to_vector());
+  }
+  // With the skeleton fit: the same motions on one skeleton (constant bone lengths; the raw
+  // recovery's vary).
+  o.skeleton_fit = true;
+  const auto f = generate_motions(tm, {"walk", "wave", "run", "sit"}, {20, 16, 20, 20}, o);
+  for (size_t i = 0; i < 4; ++i) {
+    INFO(i);
+    CHECK(f[i].joints.shape() == a[i].joints.shape());
+    CHECK(geometry::max_bone_length_range(geometry::positions_from_tensor(f[i].joints)) < 1e-5);
+    CHECK(geometry::max_bone_length_range(geometry::positions_from_tensor(a[i].joints)) > 1e-4);
   }
   Generator g(0);
   CHECK(geometry::test::error_of([&] {
