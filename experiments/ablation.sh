@@ -58,22 +58,56 @@ train mv_today --data "$d" --init "$runs/2d_full/checkpoint.safetensors" "${mv_t
 wait
 
 ev=(--evaluator "$runs/evaluator/evaluator.safetensors" --data "$d" --replications "$reps" --seed 1 --threads 2
-  --split test --mm-texts 16 --mm-gens 6 --mm-times 5)
+  --split test)
+mm=(--mm-texts 16 --mm-gens 6 --mm-times 5)  # MultiModality: the key rows only (it costs 2/3 of a row more)
 t=ablation
 m2d="$runs/2d_full/checkpoint.safetensors"
 mvt="$runs/mv_today/checkpoint.safetensors"
-evaluate $t "Real" --real
-evaluate $t "MDM-3D, guidance 2.5" --checkpoint "$runs/mdm_full/checkpoint.safetensors" --guidance 2.5
-evaluate $t "MDM-3D, guidance 1.0" --checkpoint "$runs/mdm_full/checkpoint.safetensors" --guidance 1.0
-evaluate $t "M2-3 today" --checkpoint "$mvt" --views 4 "${s_today[@]}"
+# The rows in order of what they decide, so that an interrupted run has the most telling ones.
+evaluate $t "Real" --real "${mm[@]}"
+evaluate $t "MDM-3D, guidance 2.5" --checkpoint "$runs/mdm_full/checkpoint.safetensors" --guidance 2.5 "${mm[@]}"
+evaluate $t "M2-3 today" --checkpoint "$mvt" --views 4 "${s_today[@]}" "${mm[@]}"
+if wants sampling; then
+  evaluate $t "M2-3 +7 clip scale, floor" --checkpoint "$mvt" --views 4 "${s_rec[@]}"
+  evaluate $t "MDM-3D, guidance 1.0" --checkpoint "$runs/mdm_full/checkpoint.safetensors" --guidance 1.0
+fi
+if wants mv; then
+  mvr() {  # NAME SWITCHES...: an mv retraining on the 2D base
+    local name="$1"
+    shift
+    sw "$@"
+    train "$name" --data "$d" --init "$m2d" "${mv_base[@]}" "${crops[@]}" "${sw_args[@]}"
+  }
+  mvr mv_all 1e-4 100 ema 0.1 2d &
+  mvr mv_all_text 1e-4 100 ema 0.1 2d --train-text &
+  wait
+  evaluate $t "M2-3 +1+4+6b (retrained), +7" --checkpoint "$runs/mv_all/checkpoint.safetensors" --views 4 \
+    "${s_rec[@]}"
+  evaluate $t "M2-3 +1+3+4+6b (retrained), +7" --checkpoint "$runs/mv_all_text/checkpoint.safetensors" \
+    --views 4 "${s_rec[@]}"
+  mvr mv_ema 1e-3 0 ema 0 random &
+  mvr mv_lr 1e-4 100 raw 0 random &
+  wait
+  evaluate $t "M2-3 +1 EMA base" --checkpoint "$runs/mv_ema/checkpoint.safetensors" --views 4 "${s_today[@]}"
+  evaluate $t "M2-3 +4 lr 1e-4, warm-up" --checkpoint "$runs/mv_lr/checkpoint.safetensors" --views 4 "${s_today[@]}"
+fi
 if wants sampling; then
   evaluate $t "M2-3 +2 DDPM 100" --checkpoint "$mvt" --views 4 "${s_ddpm[@]}"
-  evaluate $t "M2-3 +6a uncond. camera 0 (guidance 2.5)" --checkpoint "$mvt" --views 4 --guidance 2.5 "${s_cam[@]}"
-  evaluate $t "M2-3 today (guidance 2.5)" --checkpoint "$mvt" --views 4 --guidance 2.5 "${s_today[@]}"
-  evaluate $t "M2-3 +7 clip scale, floor" --checkpoint "$mvt" --views 4 "${s_rec[@]}"
   evaluate $t "M2-3 +2+6a+7" --checkpoint "$mvt" --views 4 "${s_all[@]}"
+  evaluate $t "M2-3 today (guidance 2.5)" --checkpoint "$mvt" --views 4 --guidance 2.5 "${s_today[@]}"
+  evaluate $t "M2-3 +6a uncond. camera 0 (guidance 2.5)" --checkpoint "$mvt" --views 4 --guidance 2.5 "${s_cam[@]}"
   evaluate $t "MAS today" --checkpoint "$m2d" --views 4 "${s_today[@]}"
   evaluate $t "MAS +2+6a+7" --checkpoint "$m2d" --views 4 "${s_all[@]}"
+fi
+if wants mv; then
+  evaluate $t "M2-3 all but 5 (+1+3+4+6b retrained, +2+6a+7)" --checkpoint "$runs/mv_all_text/checkpoint.safetensors" \
+    --views 4 "${s_all[@]}"
+  mvr mv_text 1e-3 0 raw 0 random --train-text &
+  mvr mv_drop_root 1e-3 0 raw 0.1 2d &
+  wait
+  evaluate $t "M2-3 +3 text trainable" --checkpoint "$runs/mv_text/checkpoint.safetensors" --views 4 "${s_today[@]}"
+  evaluate $t "M2-3 +6b view dropout, root from 2D" --checkpoint "$runs/mv_drop_root/checkpoint.safetensors" \
+    --views 4 "${s_today[@]}"
 fi
 if wants steps; then  # quality against sampler steps (today's model, today's recovery)
   rec=(--uncond-camera keep --height-norm frame --floor none)
@@ -86,32 +120,11 @@ if wants steps; then  # quality against sampler steps (today's model, today's re
     --spacing trailing --eta 1 "${rec[@]}"
   evaluate steps "DDPM 100" --checkpoint "$mvt" --views 4 --sampler ddpm "${rec[@]}"
 fi
-if wants mv; then
-  mv_run() {  # NAME: the mv stage on the 2D base with the switches of sw_args
-    train "$1" --data "$d" --init "$m2d" "${mv_base[@]}" "${crops[@]}" "${sw_args[@]}"
-  }
-  sw 1e-3 0 ema 0 random && mv_run mv_ema &
-  sw 1e-4 100 raw 0 random && mv_run mv_lr &
-  wait
-  sw 1e-3 0 raw 0 random --train-text && mv_run mv_text &
-  sw 1e-3 0 raw 0.1 2d && mv_run mv_drop_root &
-  wait
-  sw 1e-4 100 ema 0.1 2d && mv_run mv_all &
-  sw 1e-4 100 ema 0.1 2d --train-text && mv_run mv_all_text &
-  wait
-  evaluate $t "M2-3 +1 EMA base" --checkpoint "$runs/mv_ema/checkpoint.safetensors" --views 4 "${s_today[@]}"
-  evaluate $t "M2-3 +4 lr 1e-4, warm-up" --checkpoint "$runs/mv_lr/checkpoint.safetensors" --views 4 "${s_today[@]}"
-  evaluate $t "M2-3 +3 text trainable" --checkpoint "$runs/mv_text/checkpoint.safetensors" --views 4 "${s_today[@]}"
-  evaluate $t "M2-3 +6b view dropout, root from 2D" --checkpoint "$runs/mv_drop_root/checkpoint.safetensors" \
-    --views 4 "${s_today[@]}"
-  evaluate $t "M2-3 all but 3, 5" --checkpoint "$runs/mv_all/checkpoint.safetensors" --views 4 "${s_all[@]}"
-  evaluate $t "M2-3 all but 5" --checkpoint "$runs/mv_all_text/checkpoint.safetensors" --views 4 "${s_all[@]}"
-fi
 if wants whole; then
   train 2d_whole --data "$d" --stage 2d --steps "$steps_2d" "${common[@]}" --crop whole --min-frames 40 \
     --max-frames 300 &
   wait
-  sw 1e-4 100 ema 0.1 2d
+  sw 1e-4 100 ema 0.1 2d --train-text
   train mv_whole_all --data "$d" --init "$runs/2d_whole/checkpoint.safetensors" "${mv_base[@]}" --crop whole \
     --max-frames 300 "${sw_args[@]}" &
   wait

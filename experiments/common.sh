@@ -17,6 +17,8 @@ train() {  # NAME ARGS...: m23-train into runs/NAME unless runs/NAME.done exists
   # with a checkpoint is resumed (m23-train --resume keeps its settings and continues bit for bit)
   local name="$1"
   shift
+  # Another script training the same run: wait for it instead of resuming beside it.
+  while pgrep -f -- "-o $runs/$name\$" > /dev/null; do sleep 10; done
   if [ -f "$runs/$name.done" ]; then
     echo "experiments: $name done"
     return
