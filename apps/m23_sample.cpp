@@ -35,6 +35,7 @@
 #include "geometry/render.h"
 #include "geometry/render_views.h"
 #include "geometry/skeleton_fit.h"
+#include "geometry/triangulation.h"
 #include "pipeline/generate.h"
 #include "pipeline/sample.h"
 #include "pipeline/trainer.h"
@@ -242,7 +243,10 @@ int run(int argc, char** argv) {
         joints = s[0].joints;
         view_images = s[0].views;
       }
-      const OutputJoints oj = output_joints(joints, raw_joints, fit_options);
+      OutputJoints oj = output_joints(joints, raw_joints, fit_options);
+      // The fit keeps the clip's ground level, not each frame's contact: the floor rule again.
+      if (!raw_joints && !mdm3d && so.floor == geometry::FloorMode::Envelope)
+        oj.joints = geometry::put_on_floor_envelope(oj.joints);
       if (gif && mdm3d) geometry::render_motion(oj.joints, base.string() + ".gif", po.scene);
       // the 3D motion beside the V views the model generated
       if (gif && !mdm3d) geometry::render_preview(oj.joints, view_images, base.string() + ".gif", po);

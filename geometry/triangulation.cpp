@@ -412,6 +412,17 @@ Tensor floor_envelope(const Tensor& joints, int window) {
       const int64_t u = f - 1 - t;
       o[static_cast<size_t>(u)] = std::min(r[static_cast<size_t>(u)], q1(u));
     }
+    // A clip that starts (ends) off that floor for `window` frames or more is not a jump but a
+    // drift (a body does not fly that long): the frames before the first (after the last) contact
+    // are put on the floor.
+    constexpr double kContact = 0.02;  // m above the floor that count as touching it
+    int64_t k0 = 0, k1 = f - 1;
+    while (k0 < f && r[static_cast<size_t>(k0)] > q0(k0) + kContact) ++k0;
+    while (k1 >= 0 && r[static_cast<size_t>(k1)] > q1(k1) + kContact) --k1;
+    if (k0 >= window && k0 < f)
+      for (int64_t t = 0; t < k0; ++t) o[static_cast<size_t>(t)] = r[static_cast<size_t>(t)];
+    if (f - 1 - k1 >= window && k1 >= 0)
+      for (int64_t t = k1 + 1; t < f; ++t) o[static_cast<size_t>(t)] = r[static_cast<size_t>(t)];
   }
   // A centred moving average over window / 4 each side, shrunk symmetrically at the ends.
   const int64_t hs = window / 4;

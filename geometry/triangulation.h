@@ -79,10 +79,11 @@ HeightNormalized height_normalize(const Tensor& points, HeightNorm mode = Height
 //     frames each side (shrunk at the ends). Within window / 2 of an end, where the opening's
 //     windows are cut off, it is replaced by the least-squares parabola through its next `window`
 //     frames inwards, or by m - L where that is lower (clips of at least 2 windows), so a curved
-//     drift is followed up to the ends. Every joint
+//     drift is followed up to the ends; a clip that starts (ends) more than 2 cm above that floor
+//     for `window` frames or more is taken as drift there and those frames are put on the floor. Every joint
 //     of frame t is moved down by that floor, so the lower envelope lands on y = 0. An opening
 //     keeps a linear drift exactly (the line) and removes every upward excursion narrower than the
-//     window: a jump's airborne ~0.3 s stays airborne with a window of ~1 s, while a drift is taken
+//     window: a jump's airborne ~0.3 s stays airborne with a window of 0.5 s, while a drift is taken
 //     out. Limits: motions off the floor for longer than the window (a long flight, stairs, a
 //     climb) are pulled down to it; a jump within window / 2 of a clip's end tilts the end line.
 //   Measured on the shipped model (m23-sample --seconds 4 --seed 1, DDPM 100, 3 prompts), frame +
@@ -91,7 +92,7 @@ HeightNormalized height_normalize(const Tensor& points, HeightNorm mode = Height
 enum class FloorMode { None, Envelope };
 FloorMode floor_mode(std::string_view name);  // "none" or "envelope"
 const char* floor_mode_name(FloorMode f);
-inline constexpr int kFloorWindow = 31;  // frames: ~1 s at the model's 30 fps
+inline constexpr int kFloorWindow = 15;  // frames: 0.5 s at the model's 30 fps, the longest airtime kept
 
 // The Envelope floor of joints (F, 22, 3) -> (F) (see above), and the joints moved onto it.
 Tensor floor_envelope(const Tensor& joints, int window = kFloorWindow);

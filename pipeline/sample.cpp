@@ -64,8 +64,8 @@ UncondCamera uncond_camera(std::string_view name) {
 const char* uncond_camera_name(UncondCamera c) { return c == UncondCamera::Zero ? "zero" : "keep"; }
 
 diffusion::Model denoiser_model(nn::Denoiser& model, nn::TextEncoder& text,
-                                const std::vector<std::string>& captions, const Tensor& cam,
-                                double guidance, UncondCamera uncond_cam) {
+                                const std::vector<std::string>& captions, const Tensor& cam, double guidance,
+                                UncondCamera uncond_cam) {
   M23_CHECK(!captions.empty(), "denoiser_model: no captions");
   M23_CHECK(std::isfinite(guidance), "denoiser_model: guidance must be finite, got {}", guidance);
   const int64_t B = static_cast<int64_t>(captions.size());
@@ -80,8 +80,9 @@ diffusion::Model denoiser_model(nn::Denoiser& model, nn::TextEncoder& text,
   Tensor cam_all;
   if (model.config().multiview && cam.defined()) {
     const Tensor cam_c = cam.contiguous();
-    cam_all = !guided ? cam_c
-                      : concat({cam_c, uncond_cam == UncondCamera::Zero ? Tensor::zeros(cam_c.shape()) : cam_c}, 0);
+    cam_all =
+        !guided ? cam_c
+                : concat({cam_c, uncond_cam == UncondCamera::Zero ? Tensor::zeros(cam_c.shape()) : cam_c}, 0);
   }
   return [&model, mem, cam_all, B, guided, guidance](const Tensor& x, int64_t t) {
     NoGradGuard g;
@@ -140,7 +141,14 @@ std::vector<Sample> sample_motions(const diffusion::Model& model,
     ro.floor = options.floor;
     try {
       s.joints = geometry::recover_joints(s.views, s.cameras, options.projection, ro);
-      if (options.humanml3d_convention) s.joints = geometry::to_humanml3d_convention(s.joints);
+      if (options.humanml3d_convention) {
+        s.joints = geometry::to_humanml3d_convention(s.joints);
+        // HumanML3D's placement puts the clip's lowest point on the floor, which lifts an enveloped
+        // clip by its deepest frame: the envelope again, on the placed clip (y shifts per frame
+        // commute with the placement's turn and shift).
+        if (options.floor == geometry::FloorMode::Envelope)
+          s.joints = geometry::put_on_floor_envelope(s.joints);
+      }
     } catch (const Error& e) {
       throw Error(fmt::format("sample_motions: sample {}: {}", b, e.what()));
     }
