@@ -18,16 +18,8 @@
 # Sizes as experiments/run.sh (STEPS_2D 1500, STEPS_MV 1500, STEPS_MDM 1000, STEPS_EVAL 1500,
 # REPS 3, THREADS 1); trainings run two at a time.
 set -euo pipefail
-build="${1:-build/release}"
-out="${2:-experiments/out}"
-steps_2d="${STEPS_2D:-1500}"
-steps_mv="${STEPS_MV:-1500}"
-steps_mdm="${STEPS_MDM:-1000}"
-steps_eval="${STEPS_EVAL:-1500}"
-reps="${REPS:-3}"
-threads="${THREADS:-1}"
 only="${ONLY:-sampling,mv,steps,whole,scratch}"
-. "$(dirname "$0")/common.sh"
+. "$(dirname "$0")/common.sh" "$@"
 "$here/prepare.sh" "$build" "$out"
 d="$out/bandai"
 wants() { [[ ",$only," == *",$1,"* ]]; }

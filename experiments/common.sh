@@ -1,8 +1,18 @@
 # Shared by experiments/run.sh and experiments/ablation.sh (sourced): the tools, the data, and the
 # two steps every experiment is made of, each skipped when its result exists so that an interrupted
 # script continues where it stopped.
-#   needs: build, out (set by the caller)
+#   . common.sh [BUILD_DIR] [OUT_DIR]   (defaults: build/release, experiments/out)
+# Sizes (environment; the defaults are what REPORT.md reports): STEPS_2D (1500) STEPS_MV (1500)
+# STEPS_MDM (1000) STEPS_EVAL (1500) REPS (3) THREADS (1 per job).
 # shellcheck shell=bash
+build="${1:-build/release}"
+out="${2:-experiments/out}"
+steps_2d="${STEPS_2D:-1500}"
+steps_mv="${STEPS_MV:-1500}"
+steps_mdm="${STEPS_MDM:-1000}"
+steps_eval="${STEPS_EVAL:-1500}"
+reps="${REPS:-3}"
+threads="${THREADS:-1}"
 bin="$build/apps"
 export OMP_WAIT_POLICY="${OMP_WAIT_POLICY:-passive}"  # several jobs share the cores
 for tool in m23-data m23-train m23-eval; do

@@ -9,16 +9,8 @@
 #   Python with numpy for the content check's summary (experiments/heldout_pose.py), optional.
 # Needs: m23-data, m23-train, m23-eval built in BUILD_DIR; SHARED (default ../shared).
 set -euo pipefail
-build="${1:-build/release}"
-out="${2:-experiments/out}"
-steps_2d="${STEPS_2D:-1500}"
-steps_mv="${STEPS_MV:-1500}"
-steps_mdm="${STEPS_MDM:-1000}"
-steps_eval="${STEPS_EVAL:-1500}"
-reps="${REPS:-3}"
-threads="${THREADS:-1}"
 sampler_steps="${SAMPLER_STEPS:-20}"
-. "$(dirname "$0")/common.sh"
+. "$(dirname "$0")/common.sh" "$@"
 "$here/prepare.sh" "$build" "$out"
 d="$out/bandai"
 h2="$out/heldout2d"
