@@ -317,7 +317,7 @@ int run(int argc, char** argv) {
   app.add_option("--dropout", a.cfg.dropout, "dropout of the denoiser and text encoder")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 0.99));
-  std::string crop = "random", init_weights = "ema", root_init = "2d";
+  std::string crop = "random", init_weights = "raw", root_init = "2d";
   app.add_option("--crop", crop,
                  "random: crops of --min-frames..--max-frames frames; whole: whole clips, cropped only "
                  "beyond --max-frames (the published recipe: whole clips up to 300 frames)")
@@ -332,9 +332,11 @@ int run(int argc, char** argv) {
                  "mv stage: dropout of the view attention's probabilities (published 0.1)")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 0.99));
-  app.add_option("--init-weights", init_weights,
-                 "mv stage with --init: the 2D checkpoint's ema weights (what it samples with) or its raw "
-                 "last-step weights for the frozen base and text encoder")
+  app.add_option(
+         "--init-weights", init_weights,
+         "mv stage with --init: the 2D checkpoint's raw last-step weights or its ema weights (what it "
+         "samples with) for the frozen base and text encoder (raw: measured better at a short 2D run, "
+         "experiments/REPORT.md)")
       ->capture_default_str()
       ->check(CLI::IsMember({"ema", "raw"}))
       ->each([&](const std::string& v) { a.cfg.init_ema = v == "ema"; });

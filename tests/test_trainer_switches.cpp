@@ -82,6 +82,7 @@ TEST_CASE("Trainer mv: the root head starts as the 2D output's next-root rows (r
   for (bool from2d : {true, false}) {
     TrainerConfig c = mv_config();
     c.root_from_2d = from2d;
+    c.init_ema = true;  // compared below with the 2D model as it samples (its EMA)
     Trainer mv(c, data, dir / "2d.safetensors");
     const auto p = test::parameter_values(mv.model());
     const std::vector<float>& w = p.at("output_process.poseFinal.weight");
@@ -234,10 +235,11 @@ TEST_CASE("Trainer config: the switches round-trip; a checkpoint JSON without th
   CHECK(r.view_dropout == 0.25f);
   CHECK(r.warmup_steps == 17);
   CHECK(r.whole_clips);
-  // The new defaults: the published view dropout, the EMA base, the root head from the 2D rows.
+  // The defaults: the published view dropout, the raw base (measured better than the EMA at a short
+  // 2D run), the root head from the 2D rows.
   const TrainerConfig d;
   CHECK(d.view_dropout == doctest::Approx(0.1));
-  CHECK(d.init_ema);
+  CHECK(!d.init_ema);
   CHECK(d.root_from_2d);
   CHECK(!d.train_text);
   // The JSON of a run before the switches.
