@@ -144,16 +144,21 @@ TEST_CASE("evaluation protocol: real vs real, mismatched motions, frozen motions
   const eval::MethodResult real = evaluate(ev, items, nullptr, o, "Real");
   REQUIRE(real.values.at("top3").size() == 3);
 
+  // The item a caption belongs to (the last with it).
+  auto item_of = [&](const std::string& caption) {
+    size_t k = 0;
+    for (size_t j = 0; j < items.size(); ++j)
+      for (const auto& c : items[j].captions)
+        if (c == caption) k = j;
+    return k;
+  };
   // Mismatched: every caption gets another clip's (real) motion.
   MotionSource mismatched = [&](const std::vector<std::string>& captions, const std::vector<int64_t>& rows,
                                 uint64_t) {
     std::vector<Tensor> out;
     for (size_t i = 0; i < captions.size(); ++i) {
       // The clip whose captions do not include this one, at a fixed offset.
-      size_t k = 0;
-      for (size_t j = 0; j < items.size(); ++j)
-        for (const auto& c : items[j].captions)
-          if (c == captions[i]) k = j;
+      const size_t k = item_of(captions[i]);
       const Tensor& f = items[(k + items.size() / 2) % items.size()].features;
       out.push_back(f.slice(0, 0, std::min(rows[i], f.size(0))));
     }
@@ -215,11 +220,7 @@ TEST_CASE("evaluation protocol: real vs real, mismatched motions, frozen motions
                             uint64_t) {
     std::vector<Tensor> out;
     for (size_t i = 0; i < captions.size(); ++i) {
-      size_t k = 0;
-      for (size_t j = 0; j < items.size(); ++j)
-        for (const auto& c : items[j].captions)
-          if (c == captions[i]) k = j;
-      const Tensor& f = items[k].features;
+      const Tensor& f = items[item_of(captions[i])].features;
       Tensor g = f.slice(0, 0, std::min(rows[i], f.size(0))).clone();
       for (int64_t row = 0; row < g.size(0); ++row) {
         g.data()[row * 263 + geometry::hml::kRootY] += 1.0f;
