@@ -98,9 +98,12 @@ TimestepSpacing timestep_spacing(std::string_view name) {
 
 const char* timestep_spacing_name(TimestepSpacing s) {
   switch (s) {
-    case TimestepSpacing::Leading: return "leading";
-    case TimestepSpacing::Linspace: return "linspace";
-    case TimestepSpacing::Trailing: return "trailing";
+    case TimestepSpacing::Leading:
+      return "leading";
+    case TimestepSpacing::Linspace:
+      return "linspace";
+    case TimestepSpacing::Trailing:
+      return "trailing";
   }
   return "?";
 }
@@ -127,7 +130,8 @@ std::vector<int64_t> sampling_steps(const NoiseSchedule& s, int count, TimestepS
     case TimestepSpacing::Trailing: {
       // numpy.arange(T, 0, -r): T - k r for k < ceil(T / r) = n.
       const double r = static_cast<double>(T) / static_cast<double>(n);
-      for (int64_t k = 0; k < n; ++k) out.push_back(round_even(static_cast<double>(T) - static_cast<double>(k) * r) - 1);
+      for (int64_t k = 0; k < n; ++k)
+        out.push_back(round_even(static_cast<double>(T) - static_cast<double>(k) * r) - 1);
       break;
     }
   }

@@ -18,7 +18,8 @@ Tensor sample(const NoiseSchedule& s, const Shape& shape, const Model& model, co
   const bool ddpm = options.kind == SamplerKind::Ddpm;
   M23_CHECK(!ddpm || options.steps == 0 || options.steps == s.steps,
             "sample: DDPM visits all {} steps (asked for {}); use DDIM for fewer", s.steps, options.steps);
-  const std::vector<int64_t> steps = sampling_steps(s, options.steps == 0 ? s.steps : options.steps, options.spacing);
+  const std::vector<int64_t> steps =
+      sampling_steps(s, options.steps == 0 ? s.steps : options.steps, options.spacing);
   auto noise = [&](const Shape& sh) { return hooks.noise ? hooks.noise(sh, gen) : randn(sh, gen); };
   Tensor x = noise(shape);
   M23_CHECK(x.shape() == shape, "sample: the noise function gave {} for shape {}", x.shape(), shape);

@@ -27,8 +27,8 @@ const char* sampler_kind_name(SamplerKind k);
 // with eta = 0 x_T's noise is the only noise. With eta = 1 and steps = T, DDIM is DDPM.
 struct SamplerOptions {
   SamplerKind kind = SamplerKind::Ddpm;
-  int steps = 0;     // visited steps; 0 = all T (DDPM always visits all T)
-  double eta = 0.0;  // DDIM's noise scale in [0, 1]
+  int steps = 0;                                        // visited steps; 0 = all T (DDPM always visits all T)
+  double eta = 0.0;                                     // DDIM's noise scale in [0, 1]
   TimestepSpacing spacing = TimestepSpacing::Trailing;  // DDIM with steps < T
 };
 

@@ -25,7 +25,7 @@ struct SampleOptions {
   int64_t frames = 120;  // at 30 fps
   diffusion::SamplerOptions sampler = {};
   bool consistency_block = false;
-  bool world_noise = true;           // V > 1: noise drawn in 3D and projected (SPEC §4)
+  bool world_noise = true;  // V > 1: noise drawn in 3D and projected (SPEC §4)
   // The recovery (geometry/triangulation.h): height normalisation and the floor rule. Defaults:
   // one scale per clip and the envelope floor, not the published per-frame scale and no floor
   // (issue 13, measured on the shipped model, m23-sample --seconds 4 --seed 1, DDPM 100: "a person

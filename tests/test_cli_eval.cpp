@@ -103,8 +103,9 @@ TEST_CASE(
   CHECK(!fs::exists(table));
   REQUIRE(run(M23_EVAL_EXE, dir, base + " --real --all-captions", &err, &out) == 0);
   REQUIRE(run(M23_EVAL_EXE, dir,
-              base + fmt::format(" --all-captions --checkpoint '{}' --views 2 --sampler ddim --steps 3 --name MAS",
-                                 (run2d / "checkpoint.safetensors").string()),
+              base + fmt::format(
+                         " --all-captions --checkpoint '{}' --views 2 --sampler ddim --steps 3 --name MAS",
+                         (run2d / "checkpoint.safetensors").string()),
               &err, &out) == 0);
   auto j = nlohmann::json::parse(slurp(table));
   REQUIRE(j["methods"].size() == 2);

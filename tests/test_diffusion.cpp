@@ -233,13 +233,13 @@ TEST_CASE("sampling steps: DDPM visits all; DDIM's leading, linspace and trailin
         V{99, 94, 89, 83, 78, 73, 68, 63, 57, 52, 47, 42, 36, 31, 26, 21, 16, 10, 5, 0});
   CHECK(sampling_steps(s, 20, TS::Trailing) ==
         V{99, 94, 89, 84, 79, 74, 69, 64, 59, 54, 49, 44, 39, 34, 29, 24, 19, 14, 9, 4});
-  CHECK(sampling_steps(s, 25, TS::Leading) == V{96, 92, 88, 84, 80, 76, 72, 68, 64, 60, 56, 52, 48,
-                                                 44, 40, 36, 32, 28, 24, 20, 16, 12, 8,  4,  0});
+  CHECK(sampling_steps(s, 25, TS::Leading) ==
+        V{96, 92, 88, 84, 80, 76, 72, 68, 64, 60, 56, 52, 48, 44, 40, 36, 32, 28, 24, 20, 16, 12, 8, 4, 0});
   // linspace(0, 99, 25) hits 16.5, 49.5 and 82.5: numpy rounds half to even (16, 50, 82).
-  CHECK(sampling_steps(s, 25, TS::Linspace) == V{99, 95, 91, 87, 82, 78, 74, 70, 66, 62, 58, 54, 50,
-                                                  45, 41, 37, 33, 29, 25, 21, 16, 12, 8,  4,  0});
-  CHECK(sampling_steps(s, 25, TS::Trailing) == V{99, 95, 91, 87, 83, 79, 75, 71, 67, 63, 59, 55, 51,
-                                                  47, 43, 39, 35, 31, 27, 23, 19, 15, 11, 7,  3});
+  CHECK(sampling_steps(s, 25, TS::Linspace) ==
+        V{99, 95, 91, 87, 82, 78, 74, 70, 66, 62, 58, 54, 50, 45, 41, 37, 33, 29, 25, 21, 16, 12, 8, 4, 0});
+  CHECK(sampling_steps(s, 25, TS::Trailing) ==
+        V{99, 95, 91, 87, 83, 79, 75, 71, 67, 63, 59, 55, 51, 47, 43, 39, 35, 31, 27, 23, 19, 15, 11, 7, 3});
   // ... and the formulas themselves, for other counts (numpy's round is half to even).
   auto np_round = [](double v) {
     const double f = std::floor(v), d = v - f;

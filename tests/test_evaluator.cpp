@@ -275,8 +275,8 @@ TEST_CASE("views_round_trip: a real motion seen by 4 cameras and recovered keeps
   const auto clips = test::procedural_clips(2, 9);
   for (const auto& c : clips) {
     const Tensor f = evaluator_features(c.joints, c.fps);
-    for (geometry::HeightNorm hn : {geometry::HeightNorm::None, geometry::HeightNorm::Frame,
-                                    geometry::HeightNorm::Clip}) {
+    for (geometry::HeightNorm hn :
+         {geometry::HeightNorm::None, geometry::HeightNorm::Frame, geometry::HeightNorm::Clip}) {
       const Tensor r = views_round_trip(f, 4, 3, hn);
       CAPTURE(geometry::height_norm_name(hn));
       // rows + 1 frames at 20 fps -> 30 fps (the views lose the last frame, which has no next root)
@@ -295,8 +295,8 @@ TEST_CASE("views_round_trip: a real motion seen by 4 cameras and recovered keeps
       }
       ric /= static_cast<double>(n * (geometry::hml::kRot - geometry::hml::kRic));
       height /= static_cast<double>(n);
-      MESSAGE(c.name << " height norm " << geometry::height_norm_name(hn) << ": mean |d ric| " << ric << " m, |d root y| " << height
-                     << " m");
+      MESSAGE(c.name << " height norm " << geometry::height_norm_name(hn) << ": mean |d ric| " << ric
+                     << " m, |d root y| " << height << " m");
       CHECK(ric < 0.05);
       CHECK(height < 0.05);
     }

@@ -183,7 +183,8 @@ TEST_CASE("retarget: all Bandai-Namco clips import with constant, plausible bone
   int64_t files = 0;
   for (const char* sub : {"d1", "d2"})
     if (std::filesystem::is_directory(dir / sub))
-      for (const auto& e : std::filesystem::directory_iterator(dir / sub)) files += e.path().extension() == ".bvh";
+      for (const auto& e : std::filesystem::directory_iterator(dir / sub))
+        files += e.path().extension() == ".bvh";
   CHECK(clips == rows);
   CHECK(files == rows);
   CHECK(rows > 0);

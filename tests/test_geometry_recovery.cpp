@@ -46,7 +46,8 @@ double lowest(const Tensor& j, int64_t t) {
 Tensor walk_on_floor(int64_t frames) {
   Tensor j = synthetic_joints(frames).clone();
   for (int64_t t = 0; t < frames; ++t) {
-    const double lift = 0.02 * std::max(0.0, std::sin(2 * M_PI * static_cast<double>(t) / 30.0)) - lowest(j, t);
+    const double lift =
+        0.02 * std::max(0.0, std::sin(2 * M_PI * static_cast<double>(t) / 30.0)) - lowest(j, t);
     for (int64_t k = 0; k < 22; ++k) j.set({t, k, 1}, float(j.at({t, k, 1}) + lift));
   }
   return j;
@@ -137,7 +138,8 @@ TEST_CASE("floor envelope: a clip on the floor is unchanged, a drift is taken ou
     const double s = (static_cast<double>(t) - 59) / 10.0;
     jump[static_cast<size_t>(t)] = 1.6 * s * (1 - s);
   }
-  for (int64_t t = 0; t < F; ++t) both[static_cast<size_t>(t)] = up[static_cast<size_t>(t)] + jump[static_cast<size_t>(t)];
+  for (int64_t t = 0; t < F; ++t)
+    both[static_cast<size_t>(t)] = up[static_cast<size_t>(t)] + jump[static_cast<size_t>(t)];
   const Tensor jumped = lift(walk, jump);
   for (const Tensor& in : {jumped, lift(walk, both)}) {
     const Tensor out = put_on_floor_envelope(in);
@@ -153,8 +155,9 @@ TEST_CASE("floor envelope: a clip on the floor is unchanged, a drift is taken ou
   CHECK(floor_envelope(walk.slice(0, 0, 1)).size(0) == 1);
   CHECK(max_abs_diff(put_on_floor_envelope(walk, 1), walk) < 0.021);  // a 1-frame window pins every frame
   CHECK(floor_mode(floor_mode_name(FloorMode::Envelope)) == FloorMode::Envelope);
-  CHECK(test::error_of([] { (void)floor_envelope(Tensor::zeros({4, 22, 3}), 0); }).find("window") !=
-        std::string::npos);
+  CHECK(test::error_of([] {
+          (void)floor_envelope(Tensor::zeros({4, 22, 3}), 0);
+        }).find("window") != std::string::npos);
   // recover_joints applies it after the root is integrated.
   Generator g(9);
   const auto cams = sample_multiview_cameras(g);
