@@ -24,6 +24,7 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -78,9 +79,11 @@ struct OutputJoints {
   nlohmann::ordered_json record;
 };
 
-OutputJoints output_joints(const Tensor& sampled, bool raw, const geometry::SkeletonFitOptions& o) {
-  if (raw) return {sampled, {}, {{"enabled", false}}};
-  const geometry::SkeletonFit fit = geometry::fit_skeleton(sampled, o);
+// joints: the sample's (fitted by the pipeline when `fit` is set, else raw).
+OutputJoints output_joints(const Tensor& joints, const std::optional<geometry::SkeletonFit>& fitted,
+                           const geometry::SkeletonFitOptions& o) {
+  if (!fitted) return {joints, {}, {{"enabled", false}}};
+  const geometry::SkeletonFit& fit = *fitted;
   nlohmann::ordered_json r = {{"enabled", true},
                               {"smooth_sigma_frames", o.smooth_sigma},
                               {"symmetric", o.symmetric},
@@ -93,7 +96,7 @@ OutputJoints output_joints(const Tensor& sampled, bool raw, const geometry::Skel
                               {"mean_foot_displacement_m", fit.mean_foot_displacement},
                               {"max_foot_displacement_m", fit.max_foot_displacement},
                               {"degenerate_bones", fit.degenerate}};
-  return {geometry::to_tensor(fit.joints), fit.bone_lengths, std::move(r)};
+  return {joints, fit.bone_lengths, std::move(r)};
 }
 
 int run(int argc, char** argv) {
@@ -208,6 +211,7 @@ int run(int argc, char** argv) {
   so.sampler = {diffusion::sampler_kind(sampler), steps, eta, diffusion::timestep_spacing(spacing)};
   so.height_norm = geometry::height_norm(height_norm);
   so.floor = geometry::floor_mode(floor_rule);
+  if (!raw_joints) so.skeleton_fit = fit_options;  // recovery -> placement -> fit -> floor rule
   const pipeline::UncondCamera ucam = pipeline::uncond_camera(uncond_cam);
   const diffusion::NoiseSchedule schedule = diffusion::make_schedule();
   fs::create_directories(out);
@@ -228,12 +232,19 @@ int run(int argc, char** argv) {
       const diffusion::ProgressFn on_step = [&](int done, int) { progress.update(done); };
       const fs::path base = fs::path(out) / name;
       Tensor joints, view_images;
+      std::optional<geometry::SkeletonFit> fit;
       geometry::PreviewOptions po;
       po.scene.fps = fps;
       if (mdm3d) {  // features -> joints; the preview is the 3D panel alone
         const std::vector<Tensor> f =
             pipeline::sample_features(tm, {texts[p]}, {frames}, so.sampler, guidance, gen, on_step);
         joints = geometry::recover_from_ric(f[0]);
+        if (!raw_joints) {
+          geometry::SkeletonFit r = geometry::fit_skeleton(joints, fit_options);
+          joints = geometry::to_tensor(r.joints);
+          r.joints = {};
+          fit = std::move(r);
+        }
       } else {
         const auto cams = pipeline::sample_cameras(1, views, gen);
         const Tensor cam = pipeline::camera_embeddings(cams);
@@ -241,12 +252,10 @@ int run(int argc, char** argv) {
             pipeline::denoiser_model(*tm.model, *tm.text, {texts[p]}, cam, guidance, ucam);
         const auto s = pipeline::sample_motions(model, cams, tm.stats, schedule, so, gen, on_step);
         joints = s[0].joints;
+        fit = s[0].fit;
         view_images = s[0].views;
       }
-      OutputJoints oj = output_joints(joints, raw_joints, fit_options);
-      // The fit keeps the clip's ground level, not each frame's contact: the floor rule again.
-      if (!raw_joints && !mdm3d && so.floor == geometry::FloorMode::Envelope)
-        oj.joints = geometry::put_on_floor_envelope(oj.joints);
+      const OutputJoints oj = output_joints(joints, fit, fit_options);
       if (gif && mdm3d) geometry::render_motion(oj.joints, base.string() + ".gif", po.scene);
       // the 3D motion beside the V views the model generated
       if (gif && !mdm3d) geometry::render_preview(oj.joints, view_images, base.string() + ".gif", po);

@@ -13,12 +13,14 @@
 #   the 2D base retrained: 5 whole clips up to 300 frames.
 # Also results/steps.md: quality against the sampler's steps (DDIM 10-100 trailing, leading, eta 1,
 # DDPM 100) on today's model.
-# ONLY (environment, comma separated: sampling,mv,steps,whole,scratch) limits what runs; by default all,
-# in the order of the list above, so that an interrupted run has the cheap rows first.
+# long: the 2D base 3x longer (STEPS_2D_LONG) under today's mv stage, the experiment that decides
+# whether the frozen base's budget is what loses.
+# ONLY (environment, comma separated: sampling,mv,scratch,steps,whole,long) limits what runs; by default
+# all, in this order, so that an interrupted run has the cheap rows first.
 # Sizes as experiments/run.sh (STEPS_2D 1500, STEPS_MV 1500, STEPS_MDM 1000, STEPS_EVAL 1500,
 # REPS 3, THREADS 1); trainings run two at a time.
 set -euo pipefail
-only="${ONLY:-sampling,mv,steps,whole,scratch}"
+only="${ONLY:-sampling,mv,scratch,steps,whole,long}"
 . "$(dirname "$0")/common.sh" "$@"
 "$here/prepare.sh" "$build" "$out"
 d="$out/bandai"
@@ -101,6 +103,13 @@ if wants mv; then
   evaluate $t "M2-3 +6b view dropout, root from 2D" --checkpoint "$runs/mv_drop_root/checkpoint.safetensors" \
     --views 4 "${s_today[@]}"
 fi
+if wants scratch; then
+  train mv_scratch --data "$d" --stage mv --from-scratch --model small --batch 8 --crop random --min-frames 40 \
+    --max-frames 150 --lr 5e-4 --seed 1 --threads "$threads" --save-every 250 --steps "$steps_mv" --view-dropout 0 &
+  wait
+  evaluate $t "w/o pretrain today" --checkpoint "$runs/mv_scratch/checkpoint.safetensors" --views 4 "${s_today[@]}"
+  evaluate $t "w/o pretrain +2+6a+7" --checkpoint "$runs/mv_scratch/checkpoint.safetensors" --views 4 "${s_all[@]}"
+fi
 if wants steps; then  # quality against sampler steps (today's model, today's recovery)
   rec=(--uncond-camera keep --height-norm frame --floor none)
   for n in 10 20 50 100; do
@@ -125,11 +134,19 @@ if wants whole; then
   evaluate $t "M2-3 all (+5 whole clips)" --checkpoint "$runs/mv_whole_all/checkpoint.safetensors" --views 4 \
     "${s_all[@]}"
 fi
-if wants scratch; then
-  train mv_scratch --data "$d" --stage mv --from-scratch --model small --batch 8 --crop random --min-frames 40 \
-    --max-frames 150 --lr 5e-4 --seed 1 --threads "$threads" --save-every 250 --steps "$steps_mv" --view-dropout 0 &
-  wait
-  evaluate $t "w/o pretrain today" --checkpoint "$runs/mv_scratch/checkpoint.safetensors" --views 4 "${s_today[@]}"
-  evaluate $t "w/o pretrain +2+6a+7" --checkpoint "$runs/mv_scratch/checkpoint.safetensors" --views 4 "${s_all[@]}"
+if wants long; then  # the 2D base trained longer (STEPS_2D_LONG, default 3 x 1500): is the frozen base's
+  # budget what loses? The 2D run continues from 2d_full (m23-train --resume: the same run, bit for bit),
+  # then today's mv stage on it; both sampled with 2 + 6a + 7.
+  steps_long="${STEPS_2D_LONG:-$((3 * steps_2d))}"
+  if [ ! -e "$runs/2d_long" ] && [ ! -f "$runs/2d_long.done" ]; then
+    mkdir -p "$runs/2d_long"
+    cp "$runs/2d_full/checkpoint.safetensors" "$runs/2d_full/log.csv" "$runs/2d_long/"
+  fi
+  train 2d_long --data "$d" --stage 2d --steps "$steps_long" "${common[@]}" "${crops[@]}"
+  train mv_long --data "$d" --init "$runs/2d_long/checkpoint.safetensors" "${mv_today[@]}"
+  evaluate $t "MAS, 2D base ${steps_long} steps, +2+6a+7" --checkpoint "$runs/2d_long/checkpoint.safetensors" \
+    --views 4 "${s_all[@]}"
+  evaluate $t "M2-3, 2D base ${steps_long} steps, +2+6a+7" --checkpoint "$runs/mv_long/checkpoint.safetensors" \
+    --views 4 "${s_all[@]}"
 fi
 echo "ablation: $res/$t.md; times in $out/times.txt"

@@ -58,7 +58,9 @@ evaluate() {  # TABLE NAME ARGS...: one row of results/TABLE.{json,md} unless th
   fi
   echo "experiments: evaluating $table / $name"
   local t0=$SECONDS
-  "$bin/m23-eval" "${ev[@]}" --name "$name" "$@" -o "$res/$table.json" --markdown "$res/$table.md" \
-    >> "$res/$table.log" 2>&1
+  # One evaluation at a time per table: two scripts side by side would each add their row to the
+  # table they read, and one row would be lost.
+  flock "$res/$table.lock" "$bin/m23-eval" "${ev[@]}" --name "$name" "$@" -o "$res/$table.json" \
+    --markdown "$res/$table.md" >> "$res/$table.log" 2>&1
   echo "eval $table / $name $((SECONDS - t0)) s" >> "$out/times.txt"
 }

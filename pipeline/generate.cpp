@@ -107,7 +107,7 @@ std::vector<GeneratedMotion> generate_motions(const TrainedModel& model,
   std::vector<GeneratedMotion> out(N);
   Generator gen(options.seed);
   const size_t chunk = static_cast<size_t>(options.batch);
-  auto fitted = [&](std::vector<GeneratedMotion> motions) {
+  auto fitted = [&](std::vector<GeneratedMotion> motions) {  // mdm3d (2d / mv: in sample_motions)
     if (options.skeleton_fit)
       for (GeneratedMotion& m : motions)
         m.joints = geometry::to_tensor(geometry::fit_skeleton(m.joints).joints);
@@ -143,6 +143,7 @@ std::vector<GeneratedMotion> generate_motions(const TrainedModel& model,
   so.sampler = options.sampler;
   so.height_norm = options.height_norm;
   so.floor = options.floor;
+  if (options.skeleton_fit) so.skeleton_fit = geometry::SkeletonFitOptions{};
   so.consistency_block = options.consistency_block || !model.model->config().multiview;
   const diffusion::NoiseSchedule schedule = diffusion::make_schedule();
   std::vector<int64_t> order;
@@ -166,7 +167,7 @@ std::vector<GeneratedMotion> generate_motions(const TrainedModel& model,
       report(i1 - i0);
     }
   }
-  return fitted(std::move(out));
+  return out;
 }
 
 }  // namespace m23::pipeline

@@ -138,17 +138,20 @@ std::vector<Sample> sample_motions(const diffusion::Model& model,
     geometry::RecoverOptions ro;
     ro.box_size = options.box_size;
     ro.height_norm = options.height_norm;
-    ro.floor = options.floor;
+    ro.floor = geometry::FloorMode::None;  // applied last, below
     try {
       s.joints = geometry::recover_joints(s.views, s.cameras, options.projection, ro);
-      if (options.humanml3d_convention) {
-        s.joints = geometry::to_humanml3d_convention(s.joints);
-        // HumanML3D's placement puts the clip's lowest point on the floor, which lifts an enveloped
-        // clip by its deepest frame: the envelope again, on the placed clip (y shifts per frame
-        // commute with the placement's turn and shift).
-        if (options.floor == geometry::FloorMode::Envelope)
-          s.joints = geometry::put_on_floor_envelope(s.joints);
+      if (options.humanml3d_convention) s.joints = geometry::to_humanml3d_convention(s.joints);
+      if (options.skeleton_fit) {
+        geometry::SkeletonFit fit = geometry::fit_skeleton(s.joints, *options.skeleton_fit);
+        s.joints = geometry::to_tensor(fit.joints);
+        fit.joints = {};
+        s.fit = std::move(fit);
       }
+      // Last, so that nothing after it lifts the clip again: HumanML3D's placement puts the lowest
+      // point of the whole clip on the floor, and the fit keeps one ground level per clip.
+      if (options.floor == geometry::FloorMode::Envelope)
+        s.joints = geometry::put_on_floor_envelope(s.joints);
     } catch (const Error& e) {
       throw Error(fmt::format("sample_motions: sample {}: {}", b, e.what()));
     }

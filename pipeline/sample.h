@@ -2,15 +2,18 @@
 // Sampling with the Motion-2-to-3 pipeline (SPEC §4-§5): V views of a motion drawn jointly by a
 // denoiser (with classifier-free guidance), view-consistent world noise, optionally the MAS
 // consistency block at every step ("w/ CB": each x0 prediction triangulated and re-projected),
-// then the views -> 3D: triangulation, root integration, height normalisation, HumanML3D
-// conventions (floor at 0, frame 0 at the origin facing +z).
+// then the views -> 3D, in this order: triangulation, height normalisation, root integration,
+// HumanML3D's placement (frame 0 at the origin facing +z, lowest point at 0), the optional skeleton
+// fit, and last the floor rule, applied once to the joints that are returned.
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
 
 #include "diffusion/sampler.h"
 #include "geometry/camera.h"
+#include "geometry/skeleton_fit.h"
 #include "geometry/triangulation.h"
 #include "nn/denoiser.h"
 #include "nn/text_encoder.h"
@@ -34,6 +37,9 @@ struct SampleOptions {
   geometry::HeightNorm height_norm = geometry::HeightNorm::Clip;
   geometry::FloorMode floor = geometry::FloorMode::Envelope;
   bool humanml3d_convention = true;  // floor at 0, frame 0 at the origin facing +z
+  // Set: the placed joints are fitted to one skeleton with fixed bone lengths
+  // (geometry/skeleton_fit.h; what m23-sample writes by default) before the floor rule.
+  std::optional<geometry::SkeletonFitOptions> skeleton_fit;
   geometry::Projection projection = geometry::Projection::Orthographic;
   double box_size = 0;  // normalize_kp_2d's S for the recovery; 0 = unknown (orthographic only)
 };
@@ -42,6 +48,9 @@ struct Sample {
   Tensor views;  // (V, F, 22, 2) box-normalised local motion (channel statistics undone)
   std::vector<geometry::Camera> cameras;
   Tensor joints;  // (F, 22, 3)
+  // With SampleOptions::skeleton_fit: the fit's bone lengths and figures (its joints are `joints`
+  // before the floor rule, so fit->joints is left empty).
+  std::optional<geometry::SkeletonFit> fit;
 };
 
 // The camera embedding of classifier-free guidance's unconditional rows. The published model trains

@@ -6,6 +6,8 @@
 #include "diffusion/schedule.h"
 #include "geometry/local_motion.h"
 #include "geometry/retarget.h"
+#include "geometry/skeleton_fit.h"
+#include "geometry/triangulation.h"
 #include "nn/denoiser.h"
 #include "nn/text_encoder.h"
 #include "pipeline/sample.h"
@@ -74,6 +76,71 @@ TEST_CASE("sample_motions: an oracle's views come back as the clip") {
           Generator g2(0);
           (void)sample_motions(oracle, sample_cameras(1, 1, g2), stats, schedule, opt, g2);
         }).find("at least 2 views") != std::string::npos);
+}
+
+TEST_CASE("sample_motions: placement, then the skeleton fit, then the floor rule, once and last") {
+  // A clip that rises 0.3 m over its 60 frames (the drift of a floating walk): the oracle's views.
+  Tensor clip = geometry::test::synthetic_joints(60).contiguous().clone();
+  for (int64_t t = 0; t < 60; ++t)
+    for (int64_t j = 0; j < 22; ++j) clip.data()[(t * 22 + j) * 3 + 1] += 0.3f * float(t) / 59.0f;
+  Generator gen(5);
+  const auto cams = sample_cameras(1, 4, gen);
+  const geometry::LocalMotion2D lm =
+      geometry::local_motion_2d(clip, cams[0], geometry::Projection::Orthographic, 0);
+  Tensor x0 = Tensor::empty({1, 4, 44, 60});
+  {
+    const Tensor c = lm.x.permute({0, 2, 3, 1}).contiguous();
+    std::copy(c.data(), c.data() + c.numel(), x0.data());
+  }
+  const ChannelStats stats = ChannelStats::estimate(x0, Tensor::ones({1, 1, 1, 60}));
+  const Tensor target = stats.normalize(x0);
+  const diffusion::Model oracle = [&](const Tensor&, int64_t) { return target; };
+  const auto schedule = diffusion::make_schedule();
+  SampleOptions opt;
+  opt.frames = 60;
+  opt.box_size = lm.box_size;
+  opt.height_norm = geometry::HeightNorm::None;
+  opt.sampler = {diffusion::SamplerKind::Ddim, 5, 0};
+  opt.skeleton_fit = geometry::SkeletonFitOptions{};
+  auto draw = [&](geometry::FloorMode floor) {
+    opt.floor = floor;
+    Generator g(1);
+    return sample_motions(oracle, cams, stats, schedule, opt, g)[0];
+  };
+  const Sample fitted = draw(geometry::FloorMode::None);
+  const Sample floored = draw(geometry::FloorMode::Envelope);
+  // Without the floor rule: the placed clip fitted, its bones one length; the fit's record kept.
+  const Tensor placed = geometry::to_humanml3d_convention(clip);
+  CHECK(geometry::test::max_abs_diff(fitted.joints,
+                                     geometry::to_tensor(geometry::fit_skeleton(placed).joints)) < 1e-4);
+  REQUIRE(floored.fit.has_value());
+  CHECK(floored.fit->bone_lengths.size() == 22);
+  CHECK(floored.fit->joints.frames == 0);
+  // The floor rule is the last step: exactly the envelope of the fitted joints; nothing after it
+  // lifts the clip again.
+  CHECK(geometry::test::max_abs_diff(floored.joints, geometry::put_on_floor_envelope(fitted.joints)) < 1e-6);
+  // Its lowest joint stays at the floor (the synthetic walk's own bounce of a
+  // few cm aside), while without the rule it rises with the drift.
+  auto lowest = [](const Tensor& j, int64_t t) {
+    double lo = 1e9;
+    for (int64_t k = 0; k < 22; ++k) lo = std::min(lo, double(j.at({t, k, 1})));
+    return lo;
+  };
+  double mean_abs = 0, mean_abs_fitted = 0;
+  for (int64_t t = 0; t < 60; ++t) {
+    mean_abs += std::abs(lowest(floored.joints, t)) / 60;
+    mean_abs_fitted += std::abs(lowest(fitted.joints, t)) / 60;
+  }
+  MESSAGE("mean |lowest joint| " << mean_abs << " m with the floor rule, " << mean_abs_fitted
+                                 << " m without");
+  CHECK(std::abs(lowest(floored.joints, 0)) < 0.01);
+  CHECK(std::abs(lowest(floored.joints, 59)) < 0.02);
+  CHECK(mean_abs < 0.02);
+  CHECK(mean_abs_fitted > 0.1);
+  CHECK(geometry::max_bone_length_range(geometry::positions_from_tensor(floored.joints)) < 1e-5);
+  // Without the fit, the record is absent.
+  opt.skeleton_fit.reset();
+  CHECK_FALSE(draw(geometry::FloorMode::Envelope).fit.has_value());
 }
 
 TEST_CASE("denoiser_model: guidance 1 is the conditional model; g mixes cond and uncond") {
