@@ -223,6 +223,9 @@ int run(int argc, char** argv) {
                static_cast<long long>(frames), fps,
                mdm3d ? "HumanML3D features" : fmt::format("{} views", views).c_str(), sampler.c_str(),
                guidance, cb ? ", consistency block" : "");
+  // The licences of the data the model learned from travel with it (and into every sample's JSON).
+  for (const std::string& l : tm.config.licences)
+    std::fprintf(stderr, "m23-sample: trained on data under: %s\n", l.c_str());
   const bool gif = !no_gif;
   Generator gen(seed);
   for (size_t p = 0; p < texts.size(); ++p)
@@ -270,6 +273,7 @@ int run(int argc, char** argv) {
                                          {"frames", frames},
                                          {"fps", static_cast<int>(fps)}};
       if (!mdm3d) settings["views"] = views;
+      settings["data_licences"] = tm.config.licences;
       settings["sampler"] = sampler;
       settings["steps"] = steps;
       settings["eta"] = eta;

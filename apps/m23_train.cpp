@@ -24,6 +24,7 @@
 #include "apps/tool_main.h"
 #include "apps/train/evaluator_run.h"
 #include "apps/train/run.h"
+#include "geometry/datasets/layout.h"
 #include "nn/checkpoint.h"
 #include "pipeline/trainer.h"
 #include "tensor/error.h"
@@ -113,6 +114,9 @@ fs::path run_stage(const CLI::App& app, const Args& a, StagePlan p, bool check_s
     }
     t = pipeline::Trainer::resume(p.resume, std::move(p.data));
   } else {
+    // The data's licences (licence.txt) travel with the model; --init adds its own in the trainer.
+    for (const std::string& dir : {p.cfg.data, p.cfg.data2d})
+      if (!dir.empty()) pipeline::merge_licences(p.cfg.licences, {geometry::datasets::read_licence(dir)});
     t = std::make_unique<pipeline::Trainer>(p.cfg, std::move(p.data), p.init);
   }
   apps::RunOptions o;
@@ -379,6 +383,11 @@ int run(int argc, char** argv) {
       "and no optimizer state to the file -o, a quarter of the size, for m23-sample (it cannot be "
       "resumed)");
   app.add_flag("--export-raw", export_raw, "--export the raw weights instead of the EMA average");
+  std::vector<std::string> export_licences;
+  app.add_option(
+      "--licence", export_licences,
+      "--export: also record this licence of the training data (repeatable; for a model whose data "
+      "had no licence.txt when it was trained; m23-sample prints the licences)");
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -388,13 +397,14 @@ int run(int argc, char** argv) {
   if (!export_from.empty()) {
     M23_CHECK(fs::path(a.out).extension() == ".safetensors" && !fs::is_directory(a.out),
               "m23-train --export: -o must name a .safetensors file, got '{}'", a.out);
-    pipeline::export_trained(export_from, a.out, !export_raw);
+    pipeline::export_trained(export_from, a.out, !export_raw, export_licences);
     std::fprintf(stderr, "m23-train: exported the %s weights of %s to %s (%.1f MB)\n",
                  export_raw ? "raw" : "EMA", export_from.c_str(), a.out.c_str(),
                  static_cast<double>(fs::file_size(a.out)) / 1e6);
     std::printf("%s\n", a.out.c_str());
     return 0;
   }
+  M23_CHECK(export_licences.empty(), "--licence is for --export (a run records its data's licence.txt)");
   M23_CHECK(a.cfg.max_frames >= a.cfg.min_frames, "--max-frames {} is below --min-frames {}",
             a.cfg.max_frames, a.cfg.min_frames);
   M23_CHECK(a.stage == "evaluator" || !app.count("--evaluator-size"),

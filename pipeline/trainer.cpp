@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -187,7 +188,8 @@ std::string TrainerConfig::to_json() const {
               {"init", init},
               {"clips3d", clips3d},
               {"clips2d", clips2d},
-              {"data_id", data_id}}
+              {"data_id", data_id},
+              {"licences", licences}}
       .dump();
 }
 
@@ -226,6 +228,7 @@ TrainerConfig TrainerConfig::from_json(const std::string& text) {
   c.clips3d = j.value("clips3d", int64_t{0});
   c.clips2d = j.value("clips2d", int64_t{0});
   c.data_id = j.value("data_id", std::string());
+  c.licences = j.value("licences", std::vector<std::string>());  // absent before licences were recorded
   check_config(c);
   return c;
 }
@@ -362,6 +365,7 @@ Trainer::Trainer(const TrainerConfig& config, TrainData data, const std::filesys
     cfg_.word_vectors = m.cfg.word_vectors;
     cfg_.max_words = m.cfg.max_words;
     cfg_.init = std::filesystem::absolute(init).lexically_normal().string();
+    merge_licences(cfg_.licences, m.cfg.licences);
     vocab_ = std::move(m.vocab);
     stats_ = std::move(m.stats);
     build();
@@ -522,7 +526,13 @@ TrainedModel load_trained(const std::filesystem::path& checkpoint, bool ema) {
   return out;
 }
 
-void export_trained(const std::filesystem::path& checkpoint, const std::filesystem::path& out, bool ema) {
+void merge_licences(std::vector<std::string>& into, const std::vector<std::string>& more) {
+  for (const std::string& l : more)
+    if (!l.empty() && std::find(into.begin(), into.end(), l) == into.end()) into.push_back(l);
+}
+
+void export_trained(const std::filesystem::path& checkpoint, const std::filesystem::path& out, bool ema,
+                    const std::vector<std::string>& add_licences) {
   const Meta m = read_meta(checkpoint);
   M23_CHECK(!m.exported, "export: {} is already an exported model (weights only)", checkpoint.string());
   const TrainedModel tm = load_trained(checkpoint, ema);
@@ -531,6 +541,11 @@ void export_trained(const std::filesystem::path& checkpoint, const std::filesyst
   state.register_module("text", tm.text);
   json meta = m.raw;
   meta["exported"] = true;
+  if (!add_licences.empty()) {
+    TrainerConfig cfg = m.cfg;
+    merge_licences(cfg.licences, add_licences);
+    meta["trainer"] = json::parse(cfg.to_json());
+  }
   meta["weights"] = ema ? "ema" : "raw";
   nn::CheckpointInfo info;
   info.step = tm.step;

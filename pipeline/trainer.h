@@ -86,6 +86,10 @@ struct TrainerConfig {
   // and lengths; resuming on other data is an error (the run would not continue bit for bit).
   int64_t clips3d = 0, clips2d = 0;
   std::string data_id;
+  // The licences of the data the model learned from, each once, in order of arrival: the data
+  // directories' licence.txt (geometry/datasets/layout.h, recorded by m23-train) and the --init
+  // checkpoint's own, so that they travel from the 2D base to the mv model and into an export.
+  std::vector<std::string> licences;
 
   std::string to_json() const;
   static TrainerConfig from_json(const std::string& text);  // errors name the key
@@ -179,8 +183,13 @@ TrainedModel load_trained(const std::filesystem::path& checkpoint, bool ema = tr
 // Writes the weights of a trainer checkpoint (the EMA average when `ema`) with its metadata and no
 // optimizer, EMA or generator state: a file a quarter of the size that samples exactly as the
 // checkpoint does (load_trained) but cannot be resumed or fine-tuned from (atomic write).
+// `add_licences` are appended to the recorded licences (each once): for a model whose data had no
+// licence.txt when it was trained.
 void export_trained(const std::filesystem::path& checkpoint, const std::filesystem::path& out,
-                    bool ema = true);
+                    bool ema = true, const std::vector<std::string>& add_licences = {});
+
+// `into` with each of `more` that it lacks appended (empty strings are skipped).
+void merge_licences(std::vector<std::string>& into, const std::vector<std::string>& more);
 
 // The text encoder of a run: learned, or on the config's word vectors.
 std::shared_ptr<nn::TextEncoder> make_text_encoder(const TrainerConfig& config, const text::Vocabulary& vocab,

@@ -263,6 +263,8 @@ TEST_CASE("m23-train --stage all: 2d, video, mv; the mv checkpoint samples; --re
   TempDir dir;
   write_data(dir / "data");
   write_data2d(dir / "video");
+  ds::write_licence(dir / "data", "L3: the 3D data's licence");
+  ds::write_licence(dir / "video", "L2: the video data's licence");
   const fs::path out = dir / "all";
   auto all_args = [&](int steps_mv) {
     return fmt::format(
@@ -296,6 +298,12 @@ TEST_CASE("m23-train --stage all: 2d, video, mv; the mv checkpoint samples; --re
   const auto mvc = m23::pipeline::read_trainer_config(out / "mv" / "checkpoint.safetensors");
   CHECK(mvc.init == fs::absolute(out / "video" / "checkpoint.safetensors").lexically_normal().string());
   CHECK(mvc.lr == doctest::Approx(1e-4));
+  // The data's licences travel: each stage records its data's and its --init's.
+  using Ls = std::vector<std::string>;
+  CHECK(m23::pipeline::read_trainer_config(out / "2d" / "checkpoint.safetensors").licences ==
+        Ls{"L3: the 3D data's licence"});
+  CHECK(video.licences == Ls{"L2: the video data's licence", "L3: the 3D data's licence"});
+  CHECK(mvc.licences == Ls{"L3: the 3D data's licence", "L2: the video data's licence"});
   // The mv checkpoint is a model to sample with.
   const auto tm = m23::pipeline::load_trained(out / "mv" / "checkpoint.safetensors");
   CHECK(tm.config.stage == "mv");
@@ -312,6 +320,11 @@ TEST_CASE("m23-train --stage all: 2d, video, mv; the mv checkpoint samples; --re
   REQUIRE(WEXITSTATUS(status) == 0);
   const m23::Tensor j = m23::load_npy(dir / "samples" / "00_00_a_person_walks_forward.npy");
   CHECK(j.shape() == m23::Shape{30, 22, 3});
+  // m23-sample says under which licences the model's data are, and records them in the JSON.
+  CHECK(slurp(dir / "se.txt").find("trained on data under: L2: the video data's licence") !=
+        std::string::npos);
+  const auto settings = nlohmann::json::parse(slurp(dir / "samples" / "00_00_a_person_walks_forward.json"));
+  CHECK(settings.at("data_licences").get<Ls>() == mvc.licences);
   // Re-running without --resume is refused; with it, complete stages are skipped (byte-identical),
   // and a longer mv stage continues from its checkpoint.
   const std::string before2d = slurp(out / "2d" / "checkpoint.safetensors");
@@ -450,8 +463,18 @@ TEST_CASE("m23-train --export: a weights-only file that m23-sample samples exact
   REQUIRE(train(dir, common(dir / "data") + fmt::format(" --steps 2 -o '{}'", (dir / "run").string())) == 0);
   const fs::path ckpt = dir / "run" / "checkpoint.safetensors", model = dir / "model.safetensors";
   std::string err;
-  REQUIRE(train(dir, fmt::format("--export '{}' -o '{}'", ckpt.string(), model.string()), &err) == 0);
+  REQUIRE(train(dir,
+                fmt::format("--export '{}' -o '{}' --licence 'L: added' --licence 'L: added'", ckpt.string(),
+                            model.string()),
+                &err) == 0);
   INFO("stderr: ", err);
+  // The data had no licence.txt: only the one given to --export (once) is recorded.
+  CHECK(m23::pipeline::read_trainer_config(ckpt).licences.empty());
+  CHECK(m23::pipeline::load_trained(model).config.licences == std::vector<std::string>{"L: added"});
+  CHECK(train(dir,
+              common(dir / "data") + fmt::format(" --steps 1 --licence x -o '{}'", (dir / "r1").string()),
+              &err) == 1);
+  CHECK(err.find("--licence is for --export") != std::string::npos);
   CHECK(fs::file_size(model) * 3 < fs::file_size(ckpt));
   auto sample = [&](const fs::path& from, const std::string& out) {
     const std::string cmd = fmt::format(

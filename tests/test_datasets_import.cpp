@@ -166,6 +166,9 @@ TEST_CASE("import: Bandai clips import, read back, holdout contents absent from 
   TempDir tmp;
   write_imported(tmp / "out", d);
   CHECK(std::filesystem::exists(tmp / "out" / "holdout.txt"));
+  // The licence travels: the README's CC BY-NC 4.0, in licence.txt.
+  CHECK(read_licence(tmp / "out") == kBandaiLicence);
+  CHECK(std::string(kBandaiLicence).find("CC BY-NC 4.0") == 0);
   const auto back = read_clips3d(tmp / "out", "all");
   REQUIRE(back.size() == d.clips.size());
   CHECK(back[0].captions.size() == d.clips[0].captions.size());
@@ -454,6 +457,7 @@ TEST_CASE("synth2d: noise statistics, dropped joints, coco17, read-back") {
   in.splits.train = {"a"};
   in.splits.test = {"b"};
   in.holdout = {"c"};  // held out of the 3D data: its 2D goes to train
+  in.licence = "L: the 3D data's";
   write_imported(tmp / "in3d", in);
   Synth2DOptions so;
   so.views = 2;
@@ -463,6 +467,7 @@ TEST_CASE("synth2d: noise statistics, dropped joints, coco17, read-back") {
   CHECK(out.splits.train == std::vector<std::string>{"a_v0", "a_v1", "c_v0", "c_v1"});
   CHECK(out.splits.test == std::vector<std::string>{"b_v0", "b_v1"});
   write_imported(tmp / "out2d", out);
+  CHECK(read_licence(tmp / "out2d") == "L: the 3D data's");  // rendered from it: its licence
   const auto back = read_clips2d(tmp / "out2d", "test");
   REQUIRE(back.size() == 2);
   CHECK(back[0].keypoints.set == KeypointSet::Coco17);

@@ -319,3 +319,26 @@ TEST_CASE("layout: errors name the file and what is wrong; a failed write leaves
   CHECK_ERROR(write_dataset2d(tmp / "kp2", {m23_test::clip2d("k1", 5, 0), coco}, Splits{}), "write_dataset2d",
               "one joint set and fps per dataset");
 }
+
+TEST_CASE("licence.txt: written atomically, read back trimmed, absent is empty, bad ones are errors") {
+  TempDir tmp;
+  const fs::path d = tmp / "data";
+  fs::create_directories(d);
+  CHECK(read_licence(d).empty());
+  write_licence(d, "  CC BY-NC 4.0: some data \n");
+  CHECK(read_licence(d) == "CC BY-NC 4.0: some data");
+  CHECK_ERROR(write_licence(d, "   "), "licence.txt", "empty");
+  CHECK_ERROR(write_licence(d, "two\nlines"), "licence.txt", "one line");
+  CHECK_ERROR(write_licence(d, std::string(kMaxLicence + 1, 'x')), "licence.txt", "characters");
+  CHECK(read_licence(d) == "CC BY-NC 4.0: some data");  // a refused write changes nothing
+  {
+    std::ofstream f(d / "licence.txt");
+    f << "one\ntwo\n";
+  }
+  CHECK_ERROR(read_licence(d), "licence.txt", "one line");
+  {
+    std::ofstream f(d / "licence.txt");
+    f << std::string(5000, 'x');
+  }
+  CHECK_ERROR(read_licence(d), "licence.txt", "larger than a licence");
+}

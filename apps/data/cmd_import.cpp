@@ -122,6 +122,11 @@ const data_cli::Registrar kImportBandai(
           ->capture_default_str()
           ->check(CLI::NonNegativeNumber);
       split_options(sub, a->opt.val_fraction, a->opt.test_fraction, a->opt.seed);
+      sub.add_option(
+             "--licence", a->opt.licence,
+             "the data's licence, one line, written to licence.txt and recorded by m23-train in every "
+             "model trained on it (\"\" writes none)")
+          ->capture_default_str();
       sub.add_flag("-q,--quiet", a->quiet, "no progress line");
       sub.callback([a] { run_bandai(*a); });
     });
@@ -155,6 +160,11 @@ const data_cli::Registrar kImportAmc(
           ->capture_default_str()
           ->check(CLI::NonNegativeNumber);
       split_options(sub, a->opt.val_fraction, a->opt.test_fraction, a->opt.seed);
+      sub.add_option(
+             "--licence", a->opt.licence,
+             "the data's licence, one line, written to licence.txt and recorded by m23-train in every "
+             "model trained on it (\"\" writes none)")
+          ->capture_default_str();
       sub.add_flag("-q,--quiet", a->quiet, "no progress line");
       sub.callback([a] { run_amc(*a); });
     });
@@ -186,6 +196,11 @@ const data_cli::Registrar kImportPenn(
       sub.add_option("--min-frames", a->opt.min_frames, "skip (and count) shorter clips; 0 keeps all")
           ->capture_default_str()
           ->check(CLI::NonNegativeNumber);
+      sub.add_option(
+             "--licence", a->opt.licence,
+             "the data's licence, one line, written to licence.txt and recorded by m23-train in every "
+             "model trained on it (\"\" writes none)")
+          ->capture_default_str();
       sub.add_flag("-q,--quiet", a->quiet, "no progress line, no side report");
       sub.callback([a] { run_penn(*a); });
     });

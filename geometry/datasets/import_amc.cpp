@@ -261,6 +261,7 @@ Imported3D import_amc(const fs::path& tree, const AmcImportOptions& o) {
   if (segmented > 0)
     out.summary.remarks[fmt::format("files (of {}) split into segments under {:g} s", entries.size(),
                                     o.max_seconds)] = segmented;
+  out.licence = o.licence;
   out.summary.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return out;
 }

@@ -46,8 +46,14 @@ using AmcLabels = std::map<std::string, std::vector<std::string>, std::less<>>;
 AmcLabels read_amc_labels(const std::filesystem::path& file);
 AmcLabels parse_amc_labels(std::string_view text, std::string_view source);
 
+// The licence the import records (licence.txt, layout.h), from the data's README in ../shared/data.
+inline constexpr const char* kHdm05Licence =
+    "CC BY-SA 3.0 (attribution, share-alike): HDM05, M. Mueller, T. Roeder, M. Clausen, B. Eberhardt, B. "
+    "Krueger, A. Weber, Documentation Mocap Database HDM05, 2007";
+
 struct AmcImportOptions {
-  std::filesystem::path labels;  // empty = none
+  std::string licence = kHdm05Licence;  // recorded as licence.txt; "" records none
+  std::filesystem::path labels;         // empty = none
   bool skip_unlabelled = false;
   double source_fps = 120, fps = 20;
   double max_seconds = 10;

@@ -118,6 +118,7 @@ Imported3D import_bandai(const fs::path& dir, const BandaiImportOptions& o) {
         segmented;
   if (!out.holdout.empty())
     out.summary.remarks["held out (holdout.txt)"] = static_cast<int64_t>(out.holdout.size());
+  out.licence = o.licence;
   out.summary.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return out;
 }

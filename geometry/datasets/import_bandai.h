@@ -50,9 +50,15 @@ const std::vector<std::string>& bandai_styles();
 std::vector<Caption> bandai_captions(std::string_view dataset, std::string_view content,
                                      std::string_view style, std::string_view name);
 
+// The licence the import records (licence.txt, layout.h), from the data's README in ../shared/data.
+inline constexpr const char* kBandaiLicence =
+    "CC BY-NC 4.0 (non-commercial use only, attribution required): Bandai-Namco Research Motion Dataset, (c) "
+    "2022 Bandai Namco Research Inc.";
+
 struct BandaiImportOptions {
-  double fps = 20;          // output rate (the layout's)
-  double max_seconds = 10;  // longer clips are split into segments; <= 0 keeps them whole
+  std::string licence = kBandaiLicence;  // recorded as licence.txt; "" records none
+  double fps = 20;                       // output rate (the layout's)
+  double max_seconds = 10;               // longer clips are split into segments; <= 0 keeps them whole
   double val_fraction = 0.1, test_fraction = 0.1;
   uint64_t seed = 0;                          // of make_splits
   std::vector<std::string> holdout_contents;  // e.g. {"dance-short", "kick"}; each must be a known content

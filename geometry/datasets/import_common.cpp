@@ -139,11 +139,15 @@ void write_imported(const fs::path& dir, const Imported3D& data) {
   write_dataset_dir(dir, [&](const fs::path& tmp) {
     write_dataset3d(tmp, data.clips, data.splits);
     if (!data.holdout.empty()) write_name_list(tmp / "holdout.txt", data.holdout);
+    if (!data.licence.empty()) write_licence(tmp, data.licence);
   });
 }
 
 void write_imported(const fs::path& dir, const Imported2D& data) {
-  write_dataset_dir(dir, [&](const fs::path& tmp) { write_dataset2d(tmp, data.clips, data.splits); });
+  write_dataset_dir(dir, [&](const fs::path& tmp) {
+    write_dataset2d(tmp, data.clips, data.splits);
+    if (!data.licence.empty()) write_licence(tmp, data.licence);
+  });
 }
 
 uint64_t name_hash(std::string_view name, uint64_t seed) {

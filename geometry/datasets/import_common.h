@@ -34,13 +34,15 @@ struct Imported3D {
   Splits splits;
   std::vector<std::string> holdout;
   ImportSummary summary;
+  std::string licence;  // licence.txt (layout.h) when not empty
 };
 struct Imported2D {
   std::vector<Clip2D> clips;
   Splits splits;
   ImportSummary summary;
+  std::string licence;
 };
-// write_dataset3d / write_dataset2d (geometry/datasets/layout.h) plus holdout.txt, through
+// write_dataset3d / write_dataset2d (geometry/datasets/layout.h) plus holdout.txt and licence.txt, through
 // write_dataset_dir: `dir` must not exist or be empty, and a failure leaves nothing.
 void write_imported(const std::filesystem::path& dir, const Imported3D& data);
 void write_imported(const std::filesystem::path& dir, const Imported2D& data);

@@ -188,6 +188,7 @@ Imported2D import_penn(const fs::path& dir, const PennImportOptions& o, PennSide
   if (n_dropped) out.summary.skipped[fmt::format("shorter than {} frames", o.min_frames)] = n_dropped;
   out.summary.remarks["kept with keypoints outside the stated image"] = n_outside;
   out.summary.remarks["kept shorter than 40 frames"] = n_short;
+  out.licence = o.licence;
   out.summary.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return out;
 }

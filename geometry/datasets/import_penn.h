@@ -61,9 +61,15 @@ PennSideReport penn_side_analysis(const PennAction& data);
 const std::vector<std::string>& penn_actions();
 std::vector<Caption> penn_action_captions(std::string_view action);
 
+// The licence the import records (licence.txt, layout.h), from the data's README in ../shared/data.
+inline constexpr const char* kPennLicence =
+    "no licence given, research use with citation: Penn Action, W. Zhang, M. Zhu, K. G. Derpanis, From "
+    "Actemes to Action, ICCV 2013";
+
 struct PennImportOptions {
-  std::string sides = "auto";  // "auto" (from penn_side_analysis), "stored" (as stored), "swap"
-  double val_fraction = 0.1;   // of the train clips
+  std::string licence = kPennLicence;  // recorded as licence.txt; "" records none
+  std::string sides = "auto";          // "auto" (from penn_side_analysis), "stored" (as stored), "swap"
+  double val_fraction = 0.1;           // of the train clips
   uint64_t seed = 0;
   int64_t min_frames = 0;         // shorter clips are skipped (counted); 0 keeps all
   std::vector<std::string> only;  // clip ids to import (empty = all); for tests

@@ -597,4 +597,45 @@ std::vector<Clip3D> expand_subclips(const std::vector<Clip3D>& clips, const Subc
   return out;
 }
 
+namespace {
+
+std::string trimmed(std::string_view s) {
+  const size_t a = s.find_first_not_of(" \t\r\n");
+  if (a == std::string_view::npos) return {};
+  const size_t b = s.find_last_not_of(" \t\r\n");
+  return std::string(s.substr(a, b - a + 1));
+}
+
+void check_licence(std::string_view licence, const std::string& where) {
+  M23_CHECK(!licence.empty(), "{}: the licence is empty", where);
+  M23_CHECK(licence.size() <= kMaxLicence, "{}: the licence has {} characters (at most {})", where,
+            licence.size(), kMaxLicence);
+  M23_CHECK(licence.find('\n') == std::string_view::npos, "{}: the licence must be one line", where);
+}
+
+}  // namespace
+
+void write_licence(const fs::path& dir, std::string_view licence) {
+  const std::string t = trimmed(licence);
+  check_licence(t, (dir / "licence.txt").string());
+  const std::string text = t + "\n";
+  io_detail::write_file_atomic(dir / "licence.txt", "write_licence",
+                               [&](io_detail::FileSink& sink) { sink.write(text.data(), text.size()); });
+}
+
+std::string read_licence(const fs::path& dir) {
+  const fs::path p = dir / "licence.txt";
+  std::error_code ec;
+  if (!fs::exists(p, ec)) return {};
+  M23_CHECK(fs::file_size(p, ec) <= kMaxLicence + 2 && !ec,
+            "{}: larger than a licence line ({} characters at most)", p.string(), kMaxLicence);
+  std::ifstream f(p, std::ios::binary);
+  M23_CHECK(f.good(), "{}: cannot read it", p.string());
+  std::stringstream ss;
+  ss << f.rdbuf();
+  const std::string t = trimmed(ss.str());
+  check_licence(t, p.string());
+  return t;
+}
+
 }  // namespace m23::geometry::datasets

@@ -19,6 +19,10 @@
 // {"format": "m23-keypoints2d", "joint_set": "penn13", "fps": 30, "clips": N}, texts/ and the split
 // files as above (one joint set and one frame rate per dataset).
 //
+// Either layout may hold licence.txt: the data's licence, one line (the importers write it from the
+// source's README; m23-train records it in every model trained on the data, so the licence travels
+// with the model). A dataset without it has no recorded licence.
+//
 // Writers refuse an existing non-empty directory and build the dataset in a temporary sibling
 // directory that is renamed into place at the end, so a failed write leaves nothing behind.
 // Readers report every problem as an m23::Error naming the file (and line for texts).
@@ -78,6 +82,12 @@ void write_dataset3d(const std::filesystem::path& dir, const std::vector<Clip3D>
 // Writes the 2D layout; every clip must have the same joint set and fps.
 void write_dataset2d(const std::filesystem::path& dir, const std::vector<Clip2D>& clips,
                      const Splits& splits);
+
+// licence.txt (see above): writes `licence` (one non-empty line, at most kMaxLicence characters)
+// atomically; reads it back, or "" when the directory has none (errors name the file).
+inline constexpr size_t kMaxLicence = 1000;
+void write_licence(const std::filesystem::path& dir, std::string_view licence);
+std::string read_licence(const std::filesystem::path& dir);
 
 // ---- reading ----
 

@@ -307,6 +307,7 @@ Imported2D synth2d(const fs::path& in3d, const Synth2DOptions& o) {
   out.summary.remarks[fmt::format("joints out of frame ({:.2f} %)", 100.0 * oo / std::max<int64_t>(all, 1))] =
       oo;
   if (b) out.summary.remarks["joints behind the camera"] = b;
+  out.licence = read_licence(in3d);  // rendered from the 3D data: its licence
   out.summary.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return out;
 }
