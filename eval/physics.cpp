@@ -114,13 +114,29 @@ ClipPhysics clip_physics(const Tensor& joints, double fps, const PhysicsOptions&
 
   r.first_feet_height = std::numeric_limits<double>::infinity();
   for (int j : kFootJoints) r.first_feet_height = std::min(r.first_feet_height, at(0, j).y);
+
+  // Backward locomotion: the pelvis's displacement over w frames against the facing at t.
+  const int64_t w = std::max<int64_t>(1, std::llround(fps / 3.0));
+  int64_t backward = 0;
+  for (int64_t t = 0; t + w < F; ++t) {
+    const double dx = at(t + w, 0).x - at(t, 0).x, dz = at(t + w, 0).z - at(t, 0).z;
+    const double d = std::hypot(dx, dz);
+    if (d * fps / static_cast<double>(w) <= o.moving_speed) continue;
+    const Vec &lh = at(t, 1), &rh = at(t, 2), &ls = at(t, 16), &rs = at(t, 17);
+    const double ax = (rh.x - lh.x) + (rs.x - ls.x), az = (rh.z - lh.z) + (rs.z - ls.z);
+    const double fx = az, fz = -ax, fn = std::hypot(fx, fz);  // cross((0, 1, 0), across)
+    if (fn == 0) continue;
+    ++r.moving;
+    backward += (fx * dx + fz * dz) / (fn * d) < -0.5 ? 1 : 0;
+  }
+  r.backward = r.moving > 0 ? static_cast<double>(backward) / static_cast<double>(r.moving) : 0.0;
   return r;
 }
 
 ClipPhysics aggregate_physics(std::span<const ClipPhysics> clips) {
   M23_CHECK(!clips.empty(), "aggregate_physics: no clips");
   ClipPhysics r;
-  double steps = 0, frames = 0, jerk_terms = 0;
+  double steps = 0, frames = 0, jerk_terms = 0, backward = 0;
   for (const ClipPhysics& c : clips) {
     M23_CHECK(c.frames >= 4, "aggregate_physics: a clip of {} frames (clip_physics needs at least 4)",
               c.frames);
@@ -137,7 +153,10 @@ ClipPhysics aggregate_physics(std::span<const ClipPhysics> clips) {
     r.bone_cv += c.bone_cv;
     r.bone_cv_max = std::max(r.bone_cv_max, c.bone_cv_max);
     r.first_feet_height += c.first_feet_height;
+    backward += c.backward * static_cast<double>(c.moving);
+    r.moving += c.moving;
   }
+  r.backward = r.moving > 0 ? backward / static_cast<double>(r.moving) : 0.0;
   const auto n = static_cast<double>(clips.size());
   r.skating /= steps;
   r.penetration /= frames;
@@ -171,7 +190,8 @@ std::vector<std::pair<std::string_view, double>> physics_metrics(const ClipPhysi
           {"jerk", p.jerk},
           {"bone_cv", p.bone_cv},
           {"bone_cv_max", p.bone_cv_max},
-          {"first_feet_height", p.first_feet_height}};
+          {"first_feet_height", p.first_feet_height},
+          {"backward", p.backward}};
 }
 
 }  // namespace m23::eval

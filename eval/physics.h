@@ -24,8 +24,17 @@
 //                    length 0 in every frame counts as 0); the mean over the 21 bones.
 //   bone_cv_max      the largest of the 21.
 //   first_feet_height  min over the feet joints of y at frame 0, m (negative: below the floor).
-// Over a set of clips (aggregate_physics): skating, penetration, floating, floating_share and jerk
-// are pooled over all frames (steps, frames, joint-frames) of all clips, so long clips weigh more;
+//   backward         share of the moving frames in which the body travels backwards: frame t
+//                    moves when the pelvis's horizontal speed over the next w = round(fps / 3)
+//                    frames, |xz(t+w) − xz(t)|·fps / w, exceeds moving_speed = 0.25 m/s; it goes
+//                    backwards when that displacement is more than 120° (cos < −0.5) from the
+//                    body's facing, HumanML3D's forward: cross(up, (r_hip − l_hip) + (r_shoulder −
+//                    l_shoulder)) in xz. 0 for a clip that does not move (moving = 0). Real walks
+//                    and runs have 0, walking backwards 1: a motion model that walks backwards
+//                    when asked to walk has lost the tie between the pose and the root.
+// Over a set of clips (aggregate_physics): skating, penetration, floating, floating_share, jerk
+// and backward are pooled over all frames (steps, frames, joint-frames, moving frames) of all
+// clips, so long clips weigh more;
 // bone_cv and first_feet_height are means over clips, bone_cv_max the max over clips.
 //
 // Errors (m23::Error naming the function): joints not (F, 22, 3), F < 4 (jerk needs four frames),
@@ -51,6 +60,7 @@ struct PhysicsOptions {
   double contact_height = 0.05;  // m: a foot joint at or below this height touches the floor
   double skate_speed = 0.5;      // m/s: a touching foot joint faster than this (xz) skates
   double float_height = 0.05;    // m: a lowest joint above this height floats
+  double moving_speed = 0.25;    // m/s: a pelvis faster than this (xz, over 1/3 s) moves
 };
 
 // One clip's values (see above) and the counts that pool them over a set.
@@ -58,6 +68,8 @@ struct ClipPhysics {
   int64_t frames = 0;  // the clip's frames (aggregate_physics: all clips')
   double skating = 0, penetration = 0, floating = 0, floating_share = 0, jerk = 0;
   double bone_cv = 0, bone_cv_max = 0, first_feet_height = 0;
+  double backward = 0;
+  int64_t moving = 0;  // the moving frames `backward` is a share of
 };
 
 // joints (F, 22, 3), F >= 4, at fps > 0.
@@ -69,7 +81,8 @@ ClipPhysics aggregate_physics(std::span<const ClipPhysics> clips);
 ClipPhysics set_physics(std::span<const Tensor> clips, double fps, const PhysicsOptions& options = {});
 
 // The values under their results-table keys (eval/report.h kMetrics), in the table's order:
-// skating, penetration, floating, floating_share, jerk, bone_cv, bone_cv_max, first_feet_height.
+// skating, penetration, floating, floating_share, jerk, bone_cv, bone_cv_max, first_feet_height,
+// backward.
 std::vector<std::pair<std::string_view, double>> physics_metrics(const ClipPhysics& p);
 
 }  // namespace m23::eval

@@ -204,7 +204,7 @@ TEST_CASE("physics: a set pools frames, averages clips, and maps to the results-
   CHECK(set_physics(mixed, 20.0).skating == doctest::Approx(20.0 / 39.0));
 
   const auto kv = physics_metrics(s);
-  REQUIRE(kv.size() == 8);
+  REQUIRE(kv.size() == 9);
   MethodResult r;
   for (const auto& [key, value] : kv) r.add(key, value);  // every key is a known metric
   CHECK(r.values.at("floating_share") == std::vector<double>{s.floating_share});
@@ -242,4 +242,36 @@ TEST_CASE("physics: bad input is a clear error naming the function") {
         std::string::npos);
   CHECK(error_of([] { aggregate_physics(std::vector<ClipPhysics>{}); }).find("aggregate_physics: no clips") !=
         std::string::npos);
+}
+
+TEST_CASE("physics: backward locomotion, walking forward 0, backward 1, sideways and standing 0") {
+  // kBody faces +z (its left at +x, its toes ahead): moving at v m/s along (vx, vz) for 60 frames at 30 fps.
+  auto moving = [](double vx, double vz) {
+    return motion(60, [vx, vz](int64_t t, int, P p) {
+      const double s = static_cast<double>(t) / 30.0;
+      return P{p.x + vx * s, p.y, p.z + vz * s};
+    });
+  };
+  const ClipPhysics fwd = clip_physics(moving(0, 1.2), 30.0);
+  CHECK(fwd.moving == 50);  // the frames t with t + 10 < 60
+  CHECK(fwd.backward == 0.0);
+  const ClipPhysics back = clip_physics(moving(0, -1.2), 30.0);
+  CHECK(back.moving == 50);
+  CHECK(back.backward == 1.0);
+  CHECK(clip_physics(moving(1.2, 0), 30.0).backward == 0.0);      // sideways: 90 degrees
+  CHECK(clip_physics(moving(-0.5, -1.0), 30.0).backward == 1.0);  // 153 degrees
+  CHECK(clip_physics(moving(-1.0, -0.5), 30.0).backward == 0.0);  // 117 degrees
+  const ClipPhysics slow = clip_physics(moving(0, -0.2), 30.0);   // below 0.25 m/s
+  CHECK(slow.moving == 0);
+  CHECK(slow.backward == 0.0);
+  // At 20 fps the window is round(20 / 3) = 7 frames.
+  CHECK(clip_physics(moving(0, -1.2), 20.0).moving == 53);
+  // Pooled over moving frames: 50 forward + 50 backward + a still clip = 1/2.
+  const std::array<ClipPhysics, 3> set = {fwd, back, slow};
+  const ClipPhysics all = aggregate_physics(set);
+  CHECK(all.moving == 100);
+  CHECK(all.backward == doctest::Approx(0.5));
+  bool listed = false;
+  for (const auto& [k, v] : physics_metrics(all)) listed |= k == "backward" && v == all.backward;
+  CHECK(listed);
 }

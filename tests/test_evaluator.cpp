@@ -201,7 +201,7 @@ TEST_CASE("evaluation protocol: real vs real, mismatched motions, frozen motions
   // method. HumanML3D puts each clip's lowest joint on the floor, so no real crop penetrates it, and
   // recover_from_ric keeps the reference skeleton's bone lengths.
   for (const char* k : {"skating", "penetration", "floating", "floating_share", "jerk", "bone_cv",
-                        "bone_cv_max", "first_feet_height"}) {
+                        "bone_cv_max", "first_feet_height", "backward"}) {
     CHECK_MESSAGE(real.values.at(k).size() == 3, k);
     CHECK_MESSAGE(mis.values.at(k).size() == 3, k);
   }
