@@ -26,6 +26,7 @@
 #include "pipeline/generate.h"
 #include "pipeline/trainer.h"
 #include "tensor/error.h"
+#include "tensor/io_common.h"
 #include "tensor/threads.h"
 
 namespace {
@@ -51,24 +52,13 @@ struct Args {
   pipeline::ProtocolOptions protocol;
 };
 
-void write_text_atomic(const fs::path& path, const std::string& text) {
-  const fs::path tmp = fs::path(path.string() + ".tmp");
-  {
-    std::ofstream f(tmp, std::ios::binary);
-    M23_CHECK(f.good(), "cannot write {}", tmp.string());
-    f << text;
-    M23_CHECK(f.good(), "cannot write {}", tmp.string());
-  }
-  fs::rename(tmp, path);
-}
-
 void write_outputs(const eval::ResultsTable& table, const Args& a) {
   if (!a.out.empty()) {
     if (fs::path(a.out).has_parent_path()) fs::create_directories(fs::path(a.out).parent_path());
     eval::write_results_json(table, a.out);
   }
   const std::string md = eval::to_markdown(table);
-  if (!a.markdown.empty()) write_text_atomic(a.markdown, md);
+  if (!a.markdown.empty()) write_text_atomic(a.markdown, md, "m23-eval");
   std::fputs(md.c_str(), stdout);
 }
 

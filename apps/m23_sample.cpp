@@ -41,6 +41,7 @@
 #include "pipeline/sample.h"
 #include "pipeline/trainer.h"
 #include "tensor/error.h"
+#include "tensor/io_common.h"
 #include "tensor/io_npy.h"
 #include "tensor/threads.h"
 
@@ -60,16 +61,6 @@ std::string slug(const std::string& text) {
   }
   while (!out.empty() && out.back() == '_') out.pop_back();
   return out.empty() ? "empty" : out;
-}
-
-void write_text_atomic(const fs::path& path, const std::string& text) {
-  const fs::path tmp = fs::path(path.string() + ".tmp");
-  {
-    std::ofstream f(tmp);
-    f << text;
-    M23_CHECK(f.good(), "m23-sample: could not write {}", tmp.string());
-  }
-  fs::rename(tmp, path);
 }
 
 // The joints m23-sample writes (fitted to one skeleton unless raw) and the JSON record of the fit.
@@ -289,7 +280,7 @@ int run(int argc, char** argv) {
       settings["seed"] = seed;
       settings["sample"] = k;
       settings["skeleton_fit"] = oj.record;
-      write_text_atomic(base.string() + ".json", settings.dump(2) + "\n");
+      write_text_atomic(base.string() + ".json", settings.dump(2) + "\n", "m23-sample");
       std::fprintf(stderr, "m23-sample: %s.{npy,bvh,%sjson}\n", base.c_str(), gif ? "gif," : "");
     }
   return 0;

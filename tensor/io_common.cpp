@@ -310,4 +310,10 @@ void write_file_atomic(const std::filesystem::path& path, std::string_view op,
 }
 
 }  // namespace io_detail
+
+void write_text_atomic(const std::filesystem::path& path, std::string_view text, std::string_view op) {
+  io_detail::write_file_atomic(path, op,
+                               [&](io_detail::FileSink& sink) { sink.write(text.data(), text.size()); });
+}
+
 }  // namespace m23

@@ -140,4 +140,11 @@ void write_file_atomic(const std::filesystem::path& path, std::string_view op,
                        const std::function<void(FileSink&)>& produce);
 
 }  // namespace io_detail
+
+// The one atomic writer, for every file m23 writes (library and tools alike): write_file_atomic
+// above, and write_text_atomic for a string (JSON, Markdown, CSV logs) with the same guarantees.
+using io_detail::FileSink;
+using io_detail::write_file_atomic;
+void write_text_atomic(const std::filesystem::path& path, std::string_view text, std::string_view op);
+
 }  // namespace m23

@@ -289,6 +289,18 @@ TEST_CASE("writes are atomic: a failed write replaces nothing and leaves no temp
                 "cannot create temporary file");
     CHECK_ERROR(write_safetensors(dir / "no/dir/y.safetensors", SafeTensorsFile{}), "y.safetensors",
                 "cannot create temporary file");
+    CHECK_ERROR(write_text_atomic(dir / "no/dir/y.json", "{}", "m23-tool"), "m23-tool", "y.json");
+  }
+  SUBCASE("text: written whole, replacing the old file") {
+    write_text_atomic(dir / "t.json", "{\"a\": 1}\n", "m23-tool");
+    write_text_atomic(dir / "t.json", "{\"a\": 2}\n", "m23-tool");
+    CHECK(read_raw(dir / "t.json") == "{\"a\": 2}\n");
+    fs::remove(dir / "t.json");
+  }
+  SUBCASE("text: the target is a directory") {
+    fs::create_directory(dir / "d.json");
+    CHECK_ERROR(write_text_atomic(dir / "d.json", "x", "m23-tool"), "d.json", "cannot rename");
+    fs::remove(dir / "d.json");
   }
   SUBCASE("the disk fills up mid-write") {
     // RLIMIT_FSIZE makes write() fail with EFBIG past the limit, as a full disk fails with ENOSPC.

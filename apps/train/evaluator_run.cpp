@@ -13,6 +13,7 @@
 #include "geometry/datasets/layout.h"
 #include "pipeline/evaluation.h"
 #include "tensor/error.h"
+#include "tensor/io_common.h"
 
 namespace m23::apps {
 namespace fs = std::filesystem;
@@ -47,17 +48,12 @@ std::string validate(pipeline::Evaluator& ev, const std::vector<pipeline::EvalIt
 }
 
 void write_log(const fs::path& path, const std::vector<Row>& rows) {
-  const fs::path tmp = fs::path(path.string() + ".tmp");
-  {
-    std::ofstream f(tmp);
-    M23_CHECK(f.good(), "cannot write {}", tmp.string());
-    f << "step,loss,loss_pos,loss_neg,batch_top1,grad_norm,seconds,val_top1,val_top3,val_mm_dist\n";
-    for (const auto& r : rows)
-      f << fmt::format("{},{:.6f},{:.6f},{:.6f},{:.4f},{:.4f},{:.3f},{}\n", r.step, r.s.loss, r.s.loss_pos,
-                       r.s.loss_neg, r.s.top1, r.s.grad_norm, r.seconds, r.val);
-    M23_CHECK(f.good(), "cannot write {}", tmp.string());
-  }
-  fs::rename(tmp, path);
+  std::string text =
+      "step,loss,loss_pos,loss_neg,batch_top1,grad_norm,seconds,val_top1,val_top3,val_mm_dist\n";
+  for (const auto& r : rows)
+    text += fmt::format("{},{:.6f},{:.6f},{:.6f},{:.4f},{:.4f},{:.3f},{}\n", r.step, r.s.loss, r.s.loss_pos,
+                        r.s.loss_neg, r.s.top1, r.s.grad_norm, r.seconds, r.val);
+  write_text_atomic(path, text, "m23-train");
 }
 
 }  // namespace

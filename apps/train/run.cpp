@@ -12,6 +12,7 @@
 #include "apps/train/loss_plot.h"
 #include "geometry/datasets/layout.h"
 #include "tensor/error.h"
+#include "tensor/io_common.h"
 
 namespace m23::apps {
 namespace {
@@ -40,15 +41,10 @@ std::vector<LogRow> read_log(const fs::path& path, int64_t step) {
 }
 
 void write_log(const fs::path& path, const std::vector<LogRow>& rows) {
-  const fs::path tmp = fs::path(path.string() + ".tmp");
-  {
-    std::ofstream f(tmp);
-    f << "step,loss,grad_norm,seconds\n";
-    for (const LogRow& r : rows)
-      f << fmt::format("{},{:.6g},{:.6g},{:.3f}\n", r.step, r.loss, r.grad_norm, r.seconds);
-    M23_CHECK(f.good(), "m23-train: could not write {}", tmp.string());
-  }
-  fs::rename(tmp, path);
+  std::string text = "step,loss,grad_norm,seconds\n";
+  for (const LogRow& r : rows)
+    text += fmt::format("{},{:.6g},{:.6g},{:.3f}\n", r.step, r.loss, r.grad_norm, r.seconds);
+  write_text_atomic(path, text, "m23-train");
 }
 
 void save_all(const pipeline::Trainer& t, const RunOptions& o, const std::vector<LogRow>& rows) {

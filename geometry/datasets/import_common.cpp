@@ -131,8 +131,7 @@ void write_dataset_dir(const fs::path& dir, const std::function<void(const fs::p
 void write_name_list(const fs::path& path, const std::vector<std::string>& names) {
   std::string text;
   for (const auto& n : names) text += n + "\n";
-  io_detail::write_file_atomic(path, "write_name_list",
-                               [&](io_detail::FileSink& sink) { sink.write(text.data(), text.size()); });
+  write_text_atomic(path, text, "write_name_list");
 }
 
 void write_imported(const fs::path& dir, const Imported3D& data) {

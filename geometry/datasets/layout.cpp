@@ -619,8 +619,7 @@ void write_licence(const fs::path& dir, std::string_view licence) {
   const std::string t = trimmed(licence);
   check_licence(t, (dir / "licence.txt").string());
   const std::string text = t + "\n";
-  io_detail::write_file_atomic(dir / "licence.txt", "write_licence",
-                               [&](io_detail::FileSink& sink) { sink.write(text.data(), text.size()); });
+  write_text_atomic(dir / "licence.txt", text, "write_licence");
 }
 
 std::string read_licence(const fs::path& dir) {
