@@ -15,12 +15,13 @@
 # DDPM 100) on today's model.
 # long: the 2D base 3x longer (STEPS_2D_LONG) under today's mv stage, the experiment that decides
 # whether the frozen base's budget is what loses.
-# ONLY (environment, comma separated: sampling,mv,scratch,steps,whole,long) limits what runs; by default
+# locomotion: results/locomotion.{json,md}, backward locomotion on the test clips that walk or run.
+# ONLY (environment, comma separated: sampling,mv,scratch,steps,whole,long,locomotion) limits what runs; by default
 # all, in this order, so that an interrupted run has the cheap rows first.
 # Sizes as experiments/run.sh (STEPS_2D 1500, STEPS_MV 1500, STEPS_MDM 1000, STEPS_EVAL 1500,
 # REPS 3, THREADS 1); trainings run two at a time.
 set -euo pipefail
-only="${ONLY:-sampling,mv,scratch,steps,whole,long}"
+only="${ONLY:-sampling,mv,scratch,steps,whole,long,locomotion}"
 . "$(dirname "$0")/common.sh" "$@"
 "$here/prepare.sh" "$build" "$out"
 d="$out/bandai"
@@ -110,16 +111,20 @@ if wants scratch; then
   evaluate $t "w/o pretrain today" --checkpoint "$runs/mv_scratch/checkpoint.safetensors" --views 4 "${s_today[@]}"
   evaluate $t "w/o pretrain +2+6a+7" --checkpoint "$runs/mv_scratch/checkpoint.safetensors" --views 4 "${s_all[@]}"
 fi
-if wants steps; then  # quality against sampler steps (today's model, today's recovery)
+if wants steps; then  # quality against sampler steps (today's model, today's recovery), cheapest first
   rec=(--uncond-camera keep --height-norm frame --floor none)
-  for n in 10 20 50 100; do
+  for n in 10 20; do
     evaluate steps "DDIM $n trailing" --checkpoint "$mvt" --views 4 --sampler ddim --steps $n --spacing trailing \
       "${rec[@]}"
   done
   evaluate steps "DDIM 20 leading" --checkpoint "$mvt" --views 4 --sampler ddim --steps 20 --spacing leading "${rec[@]}"
   evaluate steps "DDIM 20 trailing, eta 1" --checkpoint "$mvt" --views 4 --sampler ddim --steps 20 \
     --spacing trailing --eta 1 "${rec[@]}"
+  evaluate steps "DDIM 50 trailing" --checkpoint "$mvt" --views 4 --sampler ddim --steps 50 --spacing trailing \
+    "${rec[@]}"
   evaluate steps "DDPM 100" --checkpoint "$mvt" --views 4 --sampler ddpm "${rec[@]}"
+  evaluate steps "DDIM 100 trailing" --checkpoint "$mvt" --views 4 --sampler ddim --steps 100 --spacing trailing \
+    "${rec[@]}"
 fi
 if wants whole; then
   train 2d_whole --data "$d" --stage 2d --steps "$steps_2d" "${common[@]}" --crop whole --min-frames 40 \
@@ -148,5 +153,29 @@ if wants long; then  # the 2D base trained longer (STEPS_2D_LONG, default 3 x 15
     --views 4 "${s_all[@]}"
   evaluate $t "M2-3, 2D base ${steps_long} steps, +2+6a+7" --checkpoint "$runs/mv_long/checkpoint.safetensors" \
     --views 4 "${s_all[@]}"
+fi
+if wants locomotion; then  # backward locomotion (eval/physics.h) where it can be seen: the test clips
+  # that walk, run or dash forwards or sideways (walk-back left out), for every model trained so far
+  # (rows of runs not trained yet are added when the section runs again).
+  grep -E '_(walk|walk-left|walk-right|walk-turn-left|walk-turn-right|run|dash)_' "$d/test.txt" \
+    > "$d/test_locomotion.txt"
+  ev=(--evaluator "$runs/evaluator/evaluator.safetensors" --data "$d" --replications "$reps" --seed 1 --threads 2
+    --split test_locomotion)
+  lt=locomotion
+  have() { [ -f "$runs/$1.done" ]; }
+  evaluate $lt "Real" --real
+  evaluate $lt "MDM-3D, guidance 1.0" --checkpoint "$runs/mdm_full/checkpoint.safetensors" --guidance 1.0
+  evaluate $lt "MDM-3D, guidance 2.5" --checkpoint "$runs/mdm_full/checkpoint.safetensors" --guidance 2.5
+  evaluate $lt "MAS +2+6a+7" --checkpoint "$m2d" --views 4 "${s_all[@]}"
+  evaluate $lt "M2-3 +2+6a+7" --checkpoint "$mvt" --views 4 "${s_all[@]}"
+  evaluate $lt "M2-3 today" --checkpoint "$mvt" --views 4 "${s_today[@]}"
+  have mv_all_text && evaluate $lt "M2-3 all but 5 (+1+3+4+6b retrained, +2+6a+7)" \
+    --checkpoint "$runs/mv_all_text/checkpoint.safetensors" --views 4 "${s_all[@]}"
+  have mv_scratch && evaluate $lt "w/o pretrain +2+6a+7" --checkpoint "$runs/mv_scratch/checkpoint.safetensors" \
+    --views 4 "${s_all[@]}"
+  have 2d_long && evaluate $lt "MAS, 2D base ${STEPS_2D_LONG:-$((3 * steps_2d))} steps, +2+6a+7" \
+    --checkpoint "$runs/2d_long/checkpoint.safetensors" --views 4 "${s_all[@]}"
+  have mv_long && evaluate $lt "M2-3, 2D base ${STEPS_2D_LONG:-$((3 * steps_2d))} steps, +2+6a+7" \
+    --checkpoint "$runs/mv_long/checkpoint.safetensors" --views 4 "${s_all[@]}"
 fi
 echo "ablation: $res/$t.md; times in $out/times.txt"
