@@ -227,6 +227,7 @@ int run(int argc, char** argv) {
       const fs::path base = fs::path(out) / name;
       Tensor joints, view_images;
       std::optional<geometry::SkeletonFit> fit;
+      double view_disagreement = 0;
       geometry::PreviewOptions po;
       po.scene.fps = fps;
       if (mdm3d) {  // features -> joints; the preview is the 3D panel alone
@@ -247,6 +248,7 @@ int run(int argc, char** argv) {
         const auto s = pipeline::sample_motions(model, cams, tm.stats, schedule, so, gen, on_step);
         joints = s[0].joints;
         fit = s[0].fit;
+        view_disagreement = s[0].view_disagreement;
         view_images = s[0].views;
       }
       const OutputJoints oj = output_joints(joints, fit, fit_options);
@@ -265,6 +267,7 @@ int run(int argc, char** argv) {
                                          {"fps", static_cast<int>(fps)}};
       if (!mdm3d) settings["views"] = views;
       settings["data_licences"] = tm.config.licences;
+      if (!mdm3d) settings["view_disagreement"] = view_disagreement;
       settings["sampler"] = sampler;
       settings["steps"] = steps;
       settings["eta"] = eta;

@@ -533,4 +533,18 @@ Tensor consistent_local_motion(const Tensor& x, const std::vector<Camera>& camer
   return out;
 }
 
+double view_disagreement(const Tensor& x, const std::vector<Camera>& cameras, Projection projection,
+                         double box_size) {
+  const Tensor re = consistent_local_motion(x, cameras, projection, box_size);
+  const Tensor c = x.contiguous();
+  const float *p = c.data(), *q = re.data();
+  double num = 0, den = 0;
+  for (int64_t i = 0; i < c.numel(); ++i) {
+    const double d = double(q[i]) - double(p[i]);
+    num += d * d;
+    den += double(p[i]) * double(p[i]);
+  }
+  return den > 0 ? std::sqrt(num / den) : 0.0;
+}
+
 }  // namespace m23::geometry

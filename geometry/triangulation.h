@@ -122,4 +122,13 @@ Tensor recover_joints(const Tensor& x, const std::vector<Camera>& cameras, Proje
 Tensor consistent_local_motion(const Tensor& x, const std::vector<Camera>& cameras, Projection projection,
                                double box_size, const Tensor& weights = Tensor());
 
+// How far V >= 2 views of local motion x (V, F, 22, 2) are from being views of one 3D motion: the RMS
+// over views, frames and the 22 points of |consistent_local_motion(x) − x| over the RMS of |x| (the
+// points' distance from the root in the views). Dimensionless: 0 (to rounding) for the views of
+// one motion; Gaussian noise of 1% (4%) of the box per coordinate gives about 0.023 (0.091), one
+// of 4 views taken from the same walk a second later 0.06 (tests/test_geometry_triangulation.cpp).
+// Errors as consistent_local_motion's; x all zeros gives 0.
+double view_disagreement(const Tensor& x, const std::vector<Camera>& cameras, Projection projection,
+                         double box_size = 0.0);
+
 }  // namespace m23::geometry

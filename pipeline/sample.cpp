@@ -141,6 +141,9 @@ std::vector<Sample> sample_motions(const diffusion::Model& model,
     ro.floor = geometry::FloorMode::None;  // applied last, below
     try {
       s.joints = geometry::recover_joints(s.views, s.cameras, options.projection, ro);
+      if (V >= 2)
+        s.view_disagreement =
+            geometry::view_disagreement(s.views, s.cameras, options.projection, options.box_size);
       if (options.humanml3d_convention) s.joints = geometry::to_humanml3d_convention(s.joints);
       if (options.skeleton_fit) {
         geometry::SkeletonFit fit = geometry::fit_skeleton(s.joints, *options.skeleton_fit);

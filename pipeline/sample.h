@@ -51,6 +51,8 @@ struct Sample {
   // With SampleOptions::skeleton_fit: the fit's bone lengths and figures (its joints are `joints`
   // before the floor rule, so fit->joints is left empty).
   std::optional<geometry::SkeletonFit> fit;
+  // V >= 2: geometry::view_disagreement of the views (0 for the views of one 3D motion); 0 for V = 1.
+  double view_disagreement = 0;
 };
 
 // The camera embedding of classifier-free guidance's unconditional rows. The published model trains

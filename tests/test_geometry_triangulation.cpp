@@ -270,6 +270,33 @@ TEST_CASE("consistency block: noisy views become consistent and closer to the tr
   }
 }
 
+TEST_CASE("view_disagreement: 0 for views of one motion, growing with the noise, 1-ish for another motion") {
+  const Tensor full = synthetic_joints(90);
+  const Tensor j = full.slice(0, 0, 60).contiguous();
+  Generator g(32);
+  const auto cams = sample_multiview_cameras(g);
+  for (Projection p : {Projection::Orthographic, Projection::Perspective}) {
+    INFO(std::string(projection_name(p)));
+    const LocalMotion2D lm = local_motion_2d(j, cams, p, 1);
+    CHECK(view_disagreement(lm.x, cams, p, lm.box_size) < 1e-5);
+    const double small = view_disagreement(add_noise(lm.x, 0.01f, g), cams, p, lm.box_size);
+    const double large = view_disagreement(add_noise(lm.x, 0.04f, g), cams, p, lm.box_size);
+    MESSAGE("noise 0.01: ", small, ", 0.04: ", large);
+    CHECK(small > 1e-3);
+    CHECK(large > 3 * small);
+    // One view replaced by the view of the clip a second later: well above noise of 1% of the box.
+    Tensor mixed = lm.x.contiguous().clone();
+    const Tensor other = local_motion_2d(full.slice(0, 30, 90).contiguous(), cams, p, 1).x.contiguous();
+    const int64_t per_view = mixed.numel() / mixed.size(0);
+    std::copy(other.data(), other.data() + per_view, mixed.data());
+    const double swapped = view_disagreement(mixed, cams, p, lm.box_size);
+    MESSAGE("one view of another motion: ", swapped);
+    CHECK(swapped > 2 * small);
+    CHECK(swapped < 1.0);
+  }
+  CHECK(view_disagreement(Tensor::zeros({4, 10, 22, 2}), cams, Projection::Orthographic, 0) == 0.0);
+}
+
 TEST_CASE("recover_joints on the HumanML3D sample") {
   const std::filesystem::path file =
       std::filesystem::path(M23_SHARED_DIR) / "data/humanml3d_sample/new_joints/012314.npy";
