@@ -39,7 +39,9 @@ m23_add_test(test_pipeline test_pipeline.cpp test_train_step.cpp test_sample.cpp
 # of the sanitizer build, whose sampling paths test_pipeline covers).
 if(NOT M23_SANITIZE)
   m23_add_test(test_shipped_model test_shipped_model.cpp)
-  target_compile_definitions(test_shipped_model PRIVATE M23_SHIPPED_CHECKPOINT="${M23_SHIPPED_CHECKPOINT}")
+  target_compile_definitions(test_shipped_model PRIVATE M23_SHIPPED_CHECKPOINT="${M23_SHIPPED_CHECKPOINT}"
+                                                        M23_PROCEDURAL_CHECKPOINT="${M23_PROCEDURAL_CHECKPOINT}")
+  target_link_libraries(test_shipped_model PRIVATE m23_eval)
 endif()
 # The command-line tools as people run them (only when they are built; the asan preset leaves them out).
 if(TARGET m23-data)
@@ -89,3 +91,12 @@ if(TARGET m23-sample AND NOT M23_SANITIZE)
            COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/blender/check_sample_in_blender.sh $<TARGET_FILE:m23-sample>)
   set_tests_properties(blender_sample_bvh PROPERTIES TIMEOUT 600)
 endif()
+# The layering (scripts/layering.cmake holds the table): every #include between libraries downward; and
+# the check itself refuses an upward include (a fixture tree with tensor/ including nn/).
+add_test(NAME layering COMMAND ${CMAKE_COMMAND} -DROOT=${PROJECT_SOURCE_DIR} -P
+                               ${PROJECT_SOURCE_DIR}/scripts/layering.cmake)
+add_test(NAME layering_refuses_upward
+         COMMAND ${CMAKE_COMMAND} -DROOT=${CMAKE_CURRENT_SOURCE_DIR}/fixtures/layering_upward -P
+                 ${PROJECT_SOURCE_DIR}/scripts/layering.cmake)
+set_tests_properties(layering_refuses_upward PROPERTIES PASS_REGULAR_EXPRESSION
+                     "tensor/upward.h: #include \"nn/module.h\": tensor may not use nn")
