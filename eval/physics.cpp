@@ -130,13 +130,28 @@ ClipPhysics clip_physics(const Tensor& joints, double fps, const PhysicsOptions&
     backward += (fx * dx + fz * dz) / (fn * d) < -0.5 ? 1 : 0;
   }
   r.backward = r.moving > 0 ? static_cast<double>(backward) / static_cast<double>(r.moving) : 0.0;
+
+  // Mirror-image bodies: the facing of the hips and shoulders against the feet's direction.
+  int64_t mirrored = 0;
+  for (int64_t t = 0; t < F; ++t) {
+    const Vec &lh = at(t, 1), &rh = at(t, 2), &ls = at(t, 16), &rs = at(t, 17);
+    const double ax = (rh.x - lh.x) + (rs.x - ls.x), az = (rh.z - lh.z) + (rs.z - ls.z);
+    const double fx = az, fz = -ax, fn = std::hypot(fx, fz);
+    const double tx = (at(t, 10).x - at(t, 7).x) + (at(t, 11).x - at(t, 8).x);
+    const double tz = (at(t, 10).z - at(t, 7).z) + (at(t, 11).z - at(t, 8).z);
+    const double tn = std::hypot(tx, tz);
+    if (fn < 1e-3 || tn < 1e-3) continue;
+    ++r.oriented;
+    mirrored += (fx * tx + fz * tz) / (fn * tn) < -0.5 ? 1 : 0;
+  }
+  r.mirrored = r.oriented > 0 ? static_cast<double>(mirrored) / static_cast<double>(r.oriented) : 0.0;
   return r;
 }
 
 ClipPhysics aggregate_physics(std::span<const ClipPhysics> clips) {
   M23_CHECK(!clips.empty(), "aggregate_physics: no clips");
   ClipPhysics r;
-  double steps = 0, frames = 0, jerk_terms = 0, backward = 0;
+  double steps = 0, frames = 0, jerk_terms = 0, backward = 0, mirrored = 0;
   for (const ClipPhysics& c : clips) {
     M23_CHECK(c.frames >= 4, "aggregate_physics: a clip of {} frames (clip_physics needs at least 4)",
               c.frames);
@@ -155,7 +170,10 @@ ClipPhysics aggregate_physics(std::span<const ClipPhysics> clips) {
     r.first_feet_height += c.first_feet_height;
     backward += c.backward * static_cast<double>(c.moving);
     r.moving += c.moving;
+    mirrored += c.mirrored * static_cast<double>(c.oriented);
+    r.oriented += c.oriented;
   }
+  r.mirrored = r.oriented > 0 ? mirrored / static_cast<double>(r.oriented) : 0.0;
   r.backward = r.moving > 0 ? backward / static_cast<double>(r.moving) : 0.0;
   const auto n = static_cast<double>(clips.size());
   r.skating /= steps;
@@ -191,7 +209,8 @@ std::vector<std::pair<std::string_view, double>> physics_metrics(const ClipPhysi
           {"bone_cv", p.bone_cv},
           {"bone_cv_max", p.bone_cv_max},
           {"first_feet_height", p.first_feet_height},
-          {"backward", p.backward}};
+          {"backward", p.backward},
+          {"mirrored", p.mirrored}};
 }
 
 }  // namespace m23::eval

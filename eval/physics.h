@@ -32,9 +32,15 @@
 //                    l_shoulder)) in xz. 0 for a clip that does not move (moving = 0). Real walks
 //                    and runs have 0, walking backwards 1: a motion model that walks backwards
 //                    when asked to walk has lost the tie between the pose and the root.
-// Over a set of clips (aggregate_physics): skating, penetration, floating, floating_share, jerk
-// and backward are pooled over all frames (steps, frames, joint-frames, moving frames) of all
-// clips, so long clips weigh more;
+//   mirrored         share of frames whose body is a mirror image: the facing above and the feet's
+//                    pointing direction, (l_toes − l_ankle) + (r_toes − r_ankle) in xz, more than
+//                    120° apart (frames where either is shorter than 1 mm are not counted). A body
+//                    whose left and right are swapped (what an orthographic view cannot tell from
+//                    the same body seen from behind) has its hips facing back while its toes point
+//                    ahead; real motion has 0.
+// Over a set of clips (aggregate_physics): skating, penetration, floating, floating_share, jerk,
+// backward and mirrored are pooled over all frames (steps, frames, joint-frames, moving frames,
+// counted frames) of all clips, so long clips weigh more;
 // bone_cv and first_feet_height are means over clips, bone_cv_max the max over clips.
 //
 // Errors (m23::Error naming the function): joints not (F, 22, 3), F < 4 (jerk needs four frames),
@@ -70,6 +76,8 @@ struct ClipPhysics {
   double bone_cv = 0, bone_cv_max = 0, first_feet_height = 0;
   double backward = 0;
   int64_t moving = 0;  // the moving frames `backward` is a share of
+  double mirrored = 0;
+  int64_t oriented = 0;  // the frames `mirrored` is a share of
 };
 
 // joints (F, 22, 3), F >= 4, at fps > 0.
@@ -82,7 +90,7 @@ ClipPhysics set_physics(std::span<const Tensor> clips, double fps, const Physics
 
 // The values under their results-table keys (eval/report.h kMetrics), in the table's order:
 // skating, penetration, floating, floating_share, jerk, bone_cv, bone_cv_max, first_feet_height,
-// backward.
+// backward, mirrored.
 std::vector<std::pair<std::string_view, double>> physics_metrics(const ClipPhysics& p);
 
 }  // namespace m23::eval

@@ -31,7 +31,7 @@ struct MetricInfo {
 // The paper's seven in its column order, then the physics metrics of eval/physics.h (skating and
 // floating shares, penetration and floating in m, jerk in m/s³, bone-length std/mean, the first
 // frame's feet height in m). ↓ lower is better, ↑ higher, → closer to the real motions.
-inline constexpr std::array<MetricInfo, 16> kMetrics = {{
+inline constexpr std::array<MetricInfo, 17> kMetrics = {{
     {"top1", "R-Precision Top-1 ↑", 0},
     {"top2", "Top-2 ↑", 0},
     {"top3", "Top-3 ↑", 0},
@@ -48,6 +48,7 @@ inline constexpr std::array<MetricInfo, 16> kMetrics = {{
     {"bone_cv_max", "Bone-length CV max ↓", 1},
     {"first_feet_height", "First-frame feet (m) →", 1},
     {"backward", "Backward locomotion →", 1},
+    {"mirrored", "Mirrored body →", 1},
 }};
 // Error if `key` is not one of kMetrics.
 void check_metric_key(std::string_view key);

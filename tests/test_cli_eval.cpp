@@ -118,7 +118,7 @@ TEST_CASE(
   CHECK(j["methods"][1]["metadata"].contains("floor"));
   for (const char* k :
        {"top1", "top2", "top3", "fid", "mm_dist", "diversity", "skating", "penetration", "floating",
-        "floating_share", "jerk", "bone_cv", "bone_cv_max", "first_feet_height", "backward"})
+        "floating_share", "jerk", "bone_cv", "bone_cv_max", "first_feet_height", "backward", "mirrored"})
     for (int row : {0, 1}) CHECK_MESSAGE(j["methods"][row]["metrics"][k]["values"].size() == 2, k);
   CHECK(j["methods"][0]["metrics"]["fid"]["mean"].get<double>() <
         j["methods"][1]["metrics"]["fid"]["mean"].get<double>());

@@ -204,7 +204,7 @@ TEST_CASE("physics: a set pools frames, averages clips, and maps to the results-
   CHECK(set_physics(mixed, 20.0).skating == doctest::Approx(20.0 / 39.0));
 
   const auto kv = physics_metrics(s);
-  REQUIRE(kv.size() == 9);
+  REQUIRE(kv.size() == 10);
   MethodResult r;
   for (const auto& [key, value] : kv) r.add(key, value);  // every key is a known metric
   CHECK(r.values.at("floating_share") == std::vector<double>{s.floating_share});
@@ -274,4 +274,24 @@ TEST_CASE("physics: backward locomotion, walking forward 0, backward 1, sideways
   bool listed = false;
   for (const auto& [k, v] : physics_metrics(all)) listed |= k == "backward" && v == all.backward;
   CHECK(listed);
+}
+
+TEST_CASE("physics: a mirror-image body (left and right swapped) is counted, the body itself is not") {
+  const ClipPhysics body = clip_physics(shifted(20, 0.0), 20.0);
+  CHECK(body.oriented == 20);
+  CHECK(body.mirrored == 0.0);
+  // Left and right joints swapped (the pairs of kSmpl22 mirroring): the hips now face -z, the toes +z.
+  constexpr std::array<int, 22> swap = {0,  2,  1,  3,  5,  4,  6,  8,  7,  9,  11,
+                                        10, 12, 14, 13, 15, 17, 16, 19, 18, 21, 20};
+  const Tensor m =
+      motion(20, [&](int64_t, int j, P) { return kBody[static_cast<size_t>(swap[static_cast<size_t>(j)])]; });
+  const ClipPhysics mir = clip_physics(m, 20.0);
+  CHECK(mir.oriented == 20);
+  CHECK(mir.mirrored == 1.0);
+  // The same body turned by 180 degrees is not mirrored; pooled over frames with the first: 1/2.
+  const Tensor turned = motion(20, [](int64_t, int, P p) { return P{-p.x, p.y, -p.z}; });
+  CHECK(clip_physics(turned, 20.0).mirrored == 0.0);
+  const std::array<ClipPhysics, 2> set = {body, mir};
+  CHECK(aggregate_physics(set).mirrored == doctest::Approx(0.5));
+  CHECK(aggregate_physics(set).oriented == 40);
 }

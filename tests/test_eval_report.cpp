@@ -71,10 +71,10 @@ TEST_CASE("report: the physics metrics as a second Markdown table, only when a m
   const std::string expected =
       hml +
       "\n| Method | Foot skating ↓ | Penetration (m) ↓ | Floating (m) → | Floating share → | Jerk (m/s³) → | "
-      "Bone-length CV ↓ | Bone-length CV max ↓ | First-frame feet (m) → | Backward locomotion → |\n"
-      "|:---|:---:|:---:|:---:|:---:|:---:|:---:|:---:|:---:|:---:|\n"
-      "| Real | – | – | – | – | 12.500 | – | – | -0.012 | – |\n"
-      "| Motion-2-to-3 (ours, 50 steps) | 0.300 ± 0.069 | – | – | – | – | – | – | – | – |\n";
+      "Bone-length CV ↓ | Bone-length CV max ↓ | First-frame feet (m) → | Backward locomotion → | Mirrored body → |\n"
+      "|:---|:---:|:---:|:---:|:---:|:---:|:---:|:---:|:---:|:---:|:---:|\n"
+      "| Real | – | – | – | – | 12.500 | – | – | -0.012 | – | – |\n"
+      "| Motion-2-to-3 (ours, 50 steps) | 0.300 ± 0.069 | – | – | – | – | – | – | – | – | – |\n";
   CHECK(to_markdown(t) == expected);
   // The JSON carries them and reads them back.
   const ResultsTable back = results_from_json(to_json(t));

@@ -201,19 +201,21 @@ TEST_CASE("evaluation protocol: real vs real, mismatched motions, frozen motions
   // method. HumanML3D puts each clip's lowest joint on the floor, so no real crop penetrates it, and
   // recover_from_ric keeps the reference skeleton's bone lengths.
   for (const char* k : {"skating", "penetration", "floating", "floating_share", "jerk", "bone_cv",
-                        "bone_cv_max", "first_feet_height", "backward"}) {
+                        "bone_cv_max", "first_feet_height", "backward", "mirrored"}) {
     CHECK_MESSAGE(real.values.at(k).size() == 3, k);
     CHECK_MESSAGE(mis.values.at(k).size() == 3, k);
   }
   MESSAGE("real skating " << m(real, "skating") << " penetration " << m(real, "penetration") << " floating "
                           << m(real, "floating") << " share " << m(real, "floating_share") << " jerk "
                           << m(real, "jerk") << " bone cv " << m(real, "bone_cv") << " max "
-                          << m(real, "bone_cv_max") << " first feet " << m(real, "first_feet_height"));
+                          << m(real, "bone_cv_max") << " first feet " << m(real, "first_feet_height")
+                          << " backward " << m(real, "backward") << " mirrored " << m(real, "mirrored"));
   CHECK(m(real, "penetration") < 1e-4);
   CHECK(m(real, "bone_cv_max") < 1e-3);
   CHECK(m(real, "jerk") > 0.1);
   CHECK(m(real, "first_feet_height") > -1e-4);
   CHECK(m(real, "floating_share") < 1.0);
+  CHECK(m(real, "mirrored") == 0.0);  // the procedural bodies are built the right way round
   // The matching clips lifted 1 m (the root height and every joint's y feature): the metrics are
   // of the method's motions, all of them floating, no foot near the floor.
   MotionSource lifted = [&](const std::vector<std::string>& captions, const std::vector<int64_t>& rows,
