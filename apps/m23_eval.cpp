@@ -47,6 +47,7 @@ struct Args {
   std::string spacing = "trailing", uncond_camera = "zero";
   std::string height_norm = geometry::height_norm_name(pipeline::SampleOptions{}.height_norm);
   std::string floor = geometry::floor_mode_name(pipeline::SampleOptions{}.floor);
+  std::string chirality = geometry::chirality_name(pipeline::SampleOptions{}.chirality);
   int64_t batch = 32;
   int threads = 0;
   pipeline::ProtocolOptions protocol;
@@ -93,6 +94,12 @@ int run(int argc, char** argv) {
                  "envelope put on the floor, geometry/triangulation.h)")
       ->capture_default_str()
       ->check(CLI::IsMember({"none", "envelope"}));
+  app.add_option(
+         "--chirality", a.chirality,
+         "mv / 2d: feet (a recovered clip that is its own mirror image, hips facing against its feet, "
+         "gets left and right swapped) or none")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"feet", "none"}));
   app.add_flag("--skeleton-fit", a.skeleton_fit,
                "--checkpoint: evaluate the motions fitted to one skeleton with fixed bone lengths "
                "(geometry/skeleton_fit.h, what m23-sample writes by default) instead of the raw recovery");
@@ -194,6 +201,7 @@ int run(int argc, char** argv) {
     g.uncond_camera = pipeline::uncond_camera(a.uncond_camera);
     g.height_norm = geometry::height_norm(a.height_norm);
     g.floor = geometry::floor_mode(a.floor);
+    g.chirality = geometry::chirality(a.chirality);
     g.skeleton_fit = a.skeleton_fit;
     g.guidance = a.guidance;
     g.views = a.views;
@@ -213,6 +221,7 @@ int run(int argc, char** argv) {
     if (model->config.stage != "mdm3d") {
       meta["height_norm"] = a.height_norm;
       meta["floor"] = a.floor;
+      meta["chirality"] = a.chirality;
     }
     meta["guidance"] = a.guidance ? *a.guidance : pipeline::default_guidance(*model);
     if (model->config.stage != "mdm3d") meta["views"] = a.views;

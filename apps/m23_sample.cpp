@@ -102,6 +102,7 @@ int run(int argc, char** argv) {
   std::string sampler = "ddpm", spacing = "trailing", uncond_cam = "zero";
   std::string height_norm = geometry::height_norm_name(pipeline::SampleOptions{}.height_norm);
   std::string floor_rule = geometry::floor_mode_name(pipeline::SampleOptions{}.floor);
+  std::string chirality = geometry::chirality_name(pipeline::SampleOptions{}.chirality);
   bool cb = false, no_ema = false, no_gif = false, raw_joints = false;
   geometry::SkeletonFitOptions fit_options;
   checkpoint = M23_SHIPPED_CHECKPOINT;
@@ -147,6 +148,11 @@ int run(int argc, char** argv) {
                  "lowest joint's slowly varying lower envelope put on the floor)")
       ->capture_default_str()
       ->check(CLI::IsMember({"none", "envelope"}));
+  app.add_option("--chirality", chirality,
+                 "3D recovery: feet (a clip whose hips face against its feet, a mirror image, gets left and "
+                 "right swapped) or none (as triangulated)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"feet", "none"}));
   app.add_option("--guidance", guidance,
                  "classifier-free guidance scale (1: none; default 1, the released run, and 2.5 for an "
                  "mdm3d checkpoint, MDM's)");
@@ -202,6 +208,7 @@ int run(int argc, char** argv) {
   so.sampler = {diffusion::sampler_kind(sampler), steps, eta, diffusion::timestep_spacing(spacing)};
   so.height_norm = geometry::height_norm(height_norm);
   so.floor = geometry::floor_mode(floor_rule);
+  so.chirality = geometry::chirality(chirality);
   if (!raw_joints) so.skeleton_fit = fit_options;  // recovery -> placement -> fit -> floor rule
   const pipeline::UncondCamera ucam = pipeline::uncond_camera(uncond_cam);
   const diffusion::NoiseSchedule schedule = diffusion::make_schedule();
@@ -228,6 +235,7 @@ int run(int argc, char** argv) {
       Tensor joints, view_images;
       std::optional<geometry::SkeletonFit> fit;
       double view_disagreement = 0;
+      bool chirality_swapped = false;
       geometry::PreviewOptions po;
       po.scene.fps = fps;
       if (mdm3d) {  // features -> joints; the preview is the 3D panel alone
@@ -249,6 +257,7 @@ int run(int argc, char** argv) {
         joints = s[0].joints;
         fit = s[0].fit;
         view_disagreement = s[0].view_disagreement;
+        chirality_swapped = s[0].chirality_swapped;
         view_images = s[0].views;
       }
       const OutputJoints oj = output_joints(joints, fit, fit_options);
@@ -278,6 +287,8 @@ int run(int argc, char** argv) {
         settings["consistency_block"] = cb;
         settings["height_norm"] = height_norm;
         settings["floor"] = floor_rule;
+        settings["chirality"] = chirality;
+        settings["chirality_swapped"] = chirality_swapped;
       }
       settings["ema"] = !no_ema;
       settings["seed"] = seed;

@@ -6,8 +6,8 @@
 #include "geometry/triangulation.h"
 
 #include <Eigen/Dense>
-
 #include <Eigen/Eigenvalues>
+#include <array>
 
 #include <algorithm>
 #include <atomic>
@@ -303,6 +303,52 @@ FloorMode floor_mode(std::string_view name) {
 }
 
 const char* floor_mode_name(FloorMode f) { return f == FloorMode::None ? "none" : "envelope"; }
+
+Chirality chirality(std::string_view name) {
+  if (name == "feet") return Chirality::Feet;
+  if (name == "none") return Chirality::None;
+  throw Error(fmt::format("unknown chirality rule '{}' (known: feet, none)", name));
+}
+
+const char* chirality_name(Chirality c) { return c == Chirality::Feet ? "feet" : "none"; }
+
+double mirrored_share(const Tensor& joints) {
+  M23_CHECK(joints.defined() && joints.ndim() == 3 && joints.size(1) == 22 && joints.size(2) == 3,
+            "mirrored_share: joints must be (F, 22, 3), got {}", shape_str(joints));
+  const Tensor c = joints.contiguous();
+  const float* p = c.data();
+  auto at = [&](int64_t t, int j, int a) { return double(p[(t * 22 + j) * 3 + a]); };
+  int64_t counted = 0, mirrored = 0;
+  for (int64_t t = 0; t < joints.size(0); ++t) {
+    const double ax = at(t, 2, 0) - at(t, 1, 0) + at(t, 17, 0) - at(t, 16, 0);
+    const double az = at(t, 2, 2) - at(t, 1, 2) + at(t, 17, 2) - at(t, 16, 2);
+    const double fx = az, fz = -ax, fn = std::hypot(fx, fz);  // cross((0, 1, 0), across)
+    const double tx = at(t, 10, 0) - at(t, 7, 0) + at(t, 11, 0) - at(t, 8, 0);
+    const double tz = at(t, 10, 2) - at(t, 7, 2) + at(t, 11, 2) - at(t, 8, 2);
+    const double tn = std::hypot(tx, tz);
+    if (!(fn >= 1e-3 && tn >= 1e-3)) continue;  // also skips NaN
+    ++counted;
+    mirrored += (fx * tx + fz * tz) / (fn * tn) < -0.5 ? 1 : 0;
+  }
+  return counted > 0 ? static_cast<double>(mirrored) / static_cast<double>(counted) : 0.0;
+}
+
+Tensor fix_chirality(const Tensor& joints, bool* swapped) {
+  const bool swap = mirrored_share(joints) > 0.5;
+  if (swapped) *swapped = swap;
+  if (!swap) return joints;
+  // SMPL-22's left/right pairs: hips, knees, ankles, feet, collars, shoulders, elbows, wrists.
+  static constexpr std::array<int, 22> kOther = {0,  2,  1,  3,  5,  4,  6,  8,  7,  9,  11,
+                                                 10, 12, 14, 13, 15, 17, 16, 19, 18, 21, 20};
+  const Tensor c = joints.contiguous();
+  Tensor out = Tensor::empty(c.shape());
+  const float* p = c.data();
+  float* o = out.data();
+  for (int64_t t = 0; t < c.size(0); ++t)
+    for (int j = 0; j < 22; ++j)
+      std::copy_n(p + (t * 22 + kOther[static_cast<size_t>(j)]) * 3, 3, o + (t * 22 + j) * 3);
+  return out;
+}
 
 HeightNormalized height_normalize(const Tensor& points, HeightNorm mode) {
   M23_CHECK(points.defined() && points.ndim() == 3 && points.size(1) >= 16 && points.size(2) == 3,

@@ -94,6 +94,23 @@ FloorMode floor_mode(std::string_view name);  // "none" or "envelope"
 const char* floor_mode_name(FloorMode f);
 inline constexpr int kFloorWindow = 15;  // frames: 0.5 s at the model's 30 fps, the longest airtime kept
 
+// Chirality. A body recovered from views can come out as its mirror image — left and right swapped,
+// the hips and shoulders facing back while the toes point ahead — because one orthographic view
+// cannot tell a body from its mirror image seen from behind, and a 2D model that gets front and
+// back wrong draws views of exactly that body. mirrored_share(joints (F, 22, 3), y up): the share of
+// frames whose facing, cross(up, (r_hip − l_hip) + (r_shoulder − l_shoulder)) in xz, is more than
+// 120° from the feet's direction (l_toes − l_ankle) + (r_toes − r_ankle) (frames where either is
+// shorter than 1 mm are not counted; 0 when none is): eval/physics.h's `mirrored`.
+// Chirality::Feet: a clip with mirrored_share > 1/2 gets its 8 left/right joint pairs swapped in
+// every frame, which makes it a proper body (the mirror motion of the one drawn: a wave of the
+// right hand becomes one of the left) going where its feet point; None keeps the joints.
+enum class Chirality { Feet, None };
+Chirality chirality(std::string_view name);  // "feet" or "none"
+const char* chirality_name(Chirality c);
+double mirrored_share(const Tensor& joints);
+// `swapped` (optional) tells whether the pairs were swapped.
+Tensor fix_chirality(const Tensor& joints, bool* swapped = nullptr);
+
 // The Envelope floor of joints (F, 22, 3) -> (F) (see above), and the joints moved onto it.
 Tensor floor_envelope(const Tensor& joints, int window = kFloorWindow);
 Tensor put_on_floor_envelope(const Tensor& joints, int window = kFloorWindow);

@@ -143,6 +143,7 @@ std::vector<GeneratedMotion> generate_motions(const TrainedModel& model,
   so.sampler = options.sampler;
   so.height_norm = options.height_norm;
   so.floor = options.floor;
+  so.chirality = options.chirality;
   if (options.skeleton_fit) so.skeleton_fit = geometry::SkeletonFitOptions{};
   so.consistency_block = options.consistency_block || !model.model->config().multiview;
   const diffusion::NoiseSchedule schedule = diffusion::make_schedule();

@@ -28,6 +28,7 @@ struct GenerateOptions {
   UncondCamera uncond_camera = UncondCamera::Zero;  // guidance's unconditional rows (pipeline/sample.h)
   geometry::HeightNorm height_norm = SampleOptions{}.height_norm;  // 2d / mv recovery
   geometry::FloorMode floor = SampleOptions{}.floor;
+  geometry::Chirality chirality = SampleOptions{}.chirality;
   // Any stage: the joints fitted to one skeleton with fixed bone lengths (geometry/skeleton_fit.h:
   // what m23-sample writes by default) instead of the raw recovery.
   bool skeleton_fit = false;

@@ -144,6 +144,8 @@ std::vector<Sample> sample_motions(const diffusion::Model& model,
       if (V >= 2)
         s.view_disagreement =
             geometry::view_disagreement(s.views, s.cameras, options.projection, options.box_size);
+      if (options.chirality == geometry::Chirality::Feet)
+        s.joints = geometry::fix_chirality(s.joints, &s.chirality_swapped);
       if (options.humanml3d_convention) s.joints = geometry::to_humanml3d_convention(s.joints);
       if (options.skeleton_fit) {
         geometry::SkeletonFit fit = geometry::fit_skeleton(s.joints, *options.skeleton_fit);

@@ -3,8 +3,8 @@
 // denoiser (with classifier-free guidance), view-consistent world noise, optionally the MAS
 // consistency block at every step ("w/ CB": each x0 prediction triangulated and re-projected),
 // then the views -> 3D, in this order: triangulation, height normalisation, root integration,
-// HumanML3D's placement (frame 0 at the origin facing +z, lowest point at 0), the optional skeleton
-// fit, and last the floor rule, applied once to the joints that are returned.
+// the chirality rule, HumanML3D's placement (frame 0 at the origin facing +z, lowest point at 0), the
+// optional skeleton fit, and last the floor rule, applied once to the joints that are returned.
 #include <cstdint>
 #include <optional>
 #include <string>
@@ -36,6 +36,9 @@ struct SampleOptions {
   // with frame + none, 0.005 m and 0% with clip + envelope; FID in experiments/REPORT.md).
   geometry::HeightNorm height_norm = geometry::HeightNorm::Clip;
   geometry::FloorMode floor = geometry::FloorMode::Envelope;
+  // A recovered clip that is its own mirror image (geometry/triangulation.h) gets left and right
+  // swapped, before HumanML3D's placement (which turns the hips' facing to +z).
+  geometry::Chirality chirality = geometry::Chirality::None;
   bool humanml3d_convention = true;  // floor at 0, frame 0 at the origin facing +z
   // Set: the placed joints are fitted to one skeleton with fixed bone lengths
   // (geometry/skeleton_fit.h; what m23-sample writes by default) before the floor rule.
@@ -53,6 +56,7 @@ struct Sample {
   std::optional<geometry::SkeletonFit> fit;
   // V >= 2: geometry::view_disagreement of the views (0 for the views of one 3D motion); 0 for V = 1.
   double view_disagreement = 0;
+  bool chirality_swapped = false;  // SampleOptions::chirality swapped its left and right
 };
 
 // The camera embedding of classifier-free guidance's unconditional rows. The published model trains

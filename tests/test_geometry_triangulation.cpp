@@ -8,6 +8,8 @@
 #pragma GCC diagnostic ignored "-Wuninitialized"
 #include <doctest/doctest.h>
 
+#include <array>
+
 #include <Eigen/SVD>
 #include <filesystem>
 
@@ -295,6 +297,32 @@ TEST_CASE("view_disagreement: 0 for views of one motion, growing with the noise,
     CHECK(swapped < 1.0);
   }
   CHECK(view_disagreement(Tensor::zeros({4, 10, 22, 2}), cams, Projection::Orthographic, 0) == 0.0);
+}
+
+TEST_CASE("chirality: a mirror-image body is found and swapped back, a proper one is kept") {
+  const Tensor j = synthetic_joints(40);
+  CHECK(mirrored_share(j) < 0.05);
+  bool swapped = true;
+  CHECK(max_abs_diff(fix_chirality(j, &swapped), j) == 0);
+  CHECK_FALSE(swapped);
+  // Left and right labels swapped: the hips face back, the toes ahead.
+  static constexpr std::array<int, 22> other = {0,  2,  1,  3,  5,  4,  6,  8,  7,  9,  11,
+                                                10, 12, 14, 13, 15, 17, 16, 19, 18, 21, 20};
+  Tensor m = Tensor::empty(j.shape());
+  const Tensor jc = j.contiguous();
+  for (int64_t t = 0; t < 40; ++t)
+    for (int k = 0; k < 22; ++k)
+      std::copy_n(jc.data() + (t * 22 + other[static_cast<size_t>(k)]) * 3, 3, m.data() + (t * 22 + k) * 3);
+  CHECK(mirrored_share(m) > 0.95);
+  CHECK(max_abs_diff(fix_chirality(m, &swapped), j) == 0);
+  CHECK(swapped);
+  CHECK(chirality("feet") == Chirality::Feet);
+  CHECK(std::string(chirality_name(Chirality::None)) == "none");
+  CHECK(test::error_of([] { (void)chirality("hands"); }).find("known: feet, none") != std::string::npos);
+  CHECK(test::error_of([] {
+          (void)mirrored_share(Tensor::zeros({4, 21, 3}));
+        }).find("(F, 22, 3)") != std::string::npos);
+  CHECK(mirrored_share(Tensor::zeros({4, 22, 3})) == 0.0);  // no facing, no feet: nothing counted
 }
 
 TEST_CASE("recover_joints on the HumanML3D sample") {
