@@ -15,13 +15,14 @@
 # DDPM 100) on today's model.
 # long: the 2D base 3x longer (STEPS_2D_LONG) under today's mv stage, the experiment that decides
 # whether the frozen base's budget is what loses.
+# chirality: the chirality rule (--chirality feet) on the best rows.
 # locomotion: results/locomotion.{json,md}, backward locomotion on the test clips that walk or run.
-# ONLY (environment, comma separated: sampling,mv,scratch,steps,whole,long,locomotion) limits what runs; by default
+# ONLY (environment, comma separated: sampling,mv,scratch,steps,whole,long,chirality,locomotion) limits what runs; by default
 # all, in this order, so that an interrupted run has the cheap rows first.
 # Sizes as experiments/run.sh (STEPS_2D 1500, STEPS_MV 1500, STEPS_MDM 1000, STEPS_EVAL 1500,
 # REPS 3, THREADS 1); trainings run two at a time.
 set -euo pipefail
-only="${ONLY:-sampling,mv,scratch,steps,whole,long,locomotion}"
+only="${ONLY:-sampling,mv,scratch,steps,whole,long,chirality,locomotion}"
 . "$(dirname "$0")/common.sh" "$@"
 "$here/prepare.sh" "$build" "$out"
 d="$out/bandai"
@@ -38,11 +39,15 @@ sw 1e-3 0 raw 0 random
 mv_today=("${mv_base[@]}" "${crops[@]}" "${sw_args[@]}")
 # Sampling: today's DDIM 20 "leading", the camera kept in the unconditional branch, per-frame height
 # normalisation, no floor constraint; and the published sampler with this issue's recovery.
-s_today=(--sampler ddim --steps 20 --spacing leading --uncond-camera keep --height-norm frame --floor none)
-s_ddpm=(--sampler ddpm --uncond-camera keep --height-norm frame --floor none)
-s_cam=(--sampler ddim --steps 20 --spacing leading --uncond-camera zero --height-norm frame --floor none)
-s_rec=(--sampler ddim --steps 20 --spacing leading --uncond-camera keep --height-norm clip --floor envelope)
-s_all=(--sampler ddpm --uncond-camera zero --height-norm clip --floor envelope)
+# Every array names the chirality rule (added after these rows were measured, the default since).
+s_today=(--sampler ddim --steps 20 --spacing leading --uncond-camera keep --height-norm frame --floor none
+  --chirality none)
+s_ddpm=(--sampler ddpm --uncond-camera keep --height-norm frame --floor none --chirality none)
+s_cam=(--sampler ddim --steps 20 --spacing leading --uncond-camera zero --height-norm frame --floor none
+  --chirality none)
+s_rec=(--sampler ddim --steps 20 --spacing leading --uncond-camera keep --height-norm clip --floor envelope
+  --chirality none)
+s_all=(--sampler ddpm --uncond-camera zero --height-norm clip --floor envelope --chirality none)
 
 train evaluator --data "$d" --stage evaluator --steps "$steps_eval" --seed 1 --threads "$threads" --save-every 250 &
 train 2d_full --data "$d" --stage 2d --steps "$steps_2d" "${common[@]}" "${crops[@]}" &
@@ -112,7 +117,7 @@ if wants scratch; then
   evaluate $t "w/o pretrain +2+6a+7" --checkpoint "$runs/mv_scratch/checkpoint.safetensors" --views 4 "${s_all[@]}"
 fi
 if wants steps; then  # quality against sampler steps (today's model, today's recovery), cheapest first
-  rec=(--uncond-camera keep --height-norm frame --floor none)
+  rec=(--uncond-camera keep --height-norm frame --floor none --chirality none)
   for n in 10 20; do
     evaluate steps "DDIM $n trailing" --checkpoint "$mvt" --views 4 --sampler ddim --steps $n --spacing trailing \
       "${rec[@]}"
@@ -154,7 +159,25 @@ if wants long; then  # the 2D base trained longer (STEPS_2D_LONG, default 3 x 15
   evaluate $t "M2-3, 2D base ${steps_long} steps, +2+6a+7" --checkpoint "$runs/mv_long/checkpoint.safetensors" \
     --views 4 "${s_all[@]}"
 fi
-if wants locomotion; then  # backward locomotion (eval/physics.h) where it can be seen: the test clips
+if wants chirality; then  # the chirality rule (sampling only): a mirror-image clip gets left and right swapped
+  s_best=(--sampler ddpm --uncond-camera zero --height-norm clip --floor envelope --chirality feet)
+  evaluate $t "M2-3 +2+6a+7, chirality" --checkpoint "$mvt" --views 4 "${s_best[@]}"
+  have() { [ -f "$runs/$1.done" ]; }
+  have mv_long && evaluate $t "M2-3, 2D base ${STEPS_2D_LONG:-$((3 * steps_2d))} steps, +2+6a+7, chirality" \
+    --checkpoint "$runs/mv_long/checkpoint.safetensors" --views 4 "${s_best[@]}"
+  evaluate $t "MAS +2+6a+7, chirality" --checkpoint "$m2d" --views 4 "${s_best[@]}"
+  have 2d_long && evaluate $t "MAS, 2D base ${STEPS_2D_LONG:-$((3 * steps_2d))} steps, +2+6a+7, chirality" \
+    --checkpoint "$runs/2d_long/checkpoint.safetensors" --views 4 "${s_best[@]}"
+  lev=(--evaluator "$runs/evaluator/evaluator.safetensors" --data "$d" --replications "$reps" --seed 1 --threads 2
+    --split test_locomotion)
+  ev_saved=("${ev[@]}")
+  ev=("${lev[@]}")
+  evaluate locomotion "M2-3 +2+6a+7, chirality" --checkpoint "$mvt" --views 4 "${s_best[@]}"
+  have mv_long && evaluate locomotion "M2-3, 2D base ${STEPS_2D_LONG:-$((3 * steps_2d))} steps, +2+6a+7, chirality" \
+    --checkpoint "$runs/mv_long/checkpoint.safetensors" --views 4 "${s_best[@]}"
+  ev=("${ev_saved[@]}")
+fi
+if wants locomotion; then  # backward locomotion and mirrored bodies (eval/physics.h) where they can be seen: the test clips
   # that walk, run or dash forwards or sideways (walk-back left out), for every model trained so far
   # (rows of runs not trained yet are added when the section runs again).
   grep -E '_(walk|walk-left|walk-right|walk-turn-left|walk-turn-right|run|dash)_' "$d/test.txt" \
@@ -165,10 +188,8 @@ if wants locomotion; then  # backward locomotion (eval/physics.h) where it can b
   have() { [ -f "$runs/$1.done" ]; }
   evaluate $lt "Real" --real
   evaluate $lt "MDM-3D, guidance 1.0" --checkpoint "$runs/mdm_full/checkpoint.safetensors" --guidance 1.0
-  evaluate $lt "MDM-3D, guidance 2.5" --checkpoint "$runs/mdm_full/checkpoint.safetensors" --guidance 2.5
   evaluate $lt "MAS +2+6a+7" --checkpoint "$m2d" --views 4 "${s_all[@]}"
   evaluate $lt "M2-3 +2+6a+7" --checkpoint "$mvt" --views 4 "${s_all[@]}"
-  evaluate $lt "M2-3 today" --checkpoint "$mvt" --views 4 "${s_today[@]}"
   have mv_all_text && evaluate $lt "M2-3 all but 5 (+1+3+4+6b retrained, +2+6a+7)" \
     --checkpoint "$runs/mv_all_text/checkpoint.safetensors" --views 4 "${s_all[@]}"
   have mv_scratch && evaluate $lt "w/o pretrain +2+6a+7" --checkpoint "$runs/mv_scratch/checkpoint.safetensors" \

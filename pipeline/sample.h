@@ -37,8 +37,10 @@ struct SampleOptions {
   geometry::HeightNorm height_norm = geometry::HeightNorm::Clip;
   geometry::FloorMode floor = geometry::FloorMode::Envelope;
   // A recovered clip that is its own mirror image (geometry/triangulation.h) gets left and right
-  // swapped, before HumanML3D's placement (which turns the hips' facing to +z).
-  geometry::Chirality chirality = geometry::Chirality::None;
+  // swapped, before HumanML3D's placement (which turns the hips' facing to +z). Measured
+  // (experiments/REPORT.md, Bandai test split, 3 replications): FID 57.1 -> 30.0, Diversity 12.1 ->
+  // 14.3, mirrored frames 32% -> 0.6% for the same multi-view model.
+  geometry::Chirality chirality = geometry::Chirality::Feet;
   bool humanml3d_convention = true;  // floor at 0, frame 0 at the origin facing +z
   // Set: the placed joints are fitted to one skeleton with fixed bone lengths
   // (geometry/skeleton_fit.h; what m23-sample writes by default) before the floor rule.
