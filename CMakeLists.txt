@@ -50,7 +50,10 @@ target_include_directories(m23_options INTERFACE ${PROJECT_SOURCE_DIR})
 
 # The small checkpoint trained on the built-in procedural data that ships with the sources:
 # m23-sample's default --checkpoint, checked by tests/test_shipped_model.cpp.
-set(M23_SHIPPED_CHECKPOINT "${PROJECT_SOURCE_DIR}/models/m23-small-procedural.safetensors")
+# m23-sample's default (trained on Bandai-Namco: CC BY-NC 4.0, non-commercial) and the licence-free
+# one trained on the procedural data (models/README.md).
+set(M23_SHIPPED_CHECKPOINT "${PROJECT_SOURCE_DIR}/models/m23-small-bandai.safetensors")
+set(M23_PROCEDURAL_CHECKPOINT "${PROJECT_SOURCE_DIR}/models/m23-small-procedural.safetensors")
 
 add_subdirectory(tensor)
 add_subdirectory(text)

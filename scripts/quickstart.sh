@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The README's main job on the built-in default:
-#   1. motions from the shipped checkpoint (models/m23-small-procedural.safetensors, m23-sample's
-#      default; trained by m23-train on the procedural data, see models/README.md): a few seconds;
+#   1. motions from the shipped checkpoint (models/m23-small-bandai.safetensors, m23-sample's
+#      default; trained by m23-train on Bandai-Namco motion capture, CC BY-NC 4.0: non-commercial
+#      use only, see models/README.md) with m23-sample's defaults: a few seconds;
 #   2. the training pipeline end to end in miniature: the procedural dataset (m23-data procedural,
 #      synthetic hand-modelled motion, no files needed), a short run of the small 2D model
 #      (m23-train) and two motions sampled from it (m23-sample: .npy, .bvh, .gif, .json each).
@@ -19,8 +20,8 @@ for tool in m23-data m23-train m23-sample; do
 done
 mkdir -p "$out"
 rm -rf "$out/shipped"
-"$bin/m23-sample" --text "a person walks forward" --text "a person waves" --text "a person jumps" \
-  --seconds 4 --sampler ddim --steps 25 --guidance 2.5 --seed 1 -o "$out/shipped"
+"$bin/m23-sample" --text "a person walks forward" --text "a person waves with the right hand" \
+  --text "a person raises both hands" --seconds 4 --seed 1 -o "$out/shipped"
 echo "quickstart: motions of the shipped model in $out/shipped"
 [ "$steps" -gt 0 ] || exit 0
 if [ ! -f "$out/data/train.txt" ]; then

@@ -1,9 +1,9 @@
 // m23-sample's outputs as a user gets them (issue 13): the README quickstart's command on the shipped
-// model (3 prompts, 4 s, DDIM 25, guidance 2.5, the default recovery and skeleton fit) writes
-// motions whose first frame has its feet on the floor, whose bones keep one length in the .npy, and
-// whose .bvh is the same motion as the .npy. Each sample's physics figures (eval/physics.h) are
-// printed, hovering included: the floor rule pins the lower envelope, not a small model's bouncing
-// feet, so the share of frames off the floor is reported, not bounded here.
+// model (scripts/quickstart.sh: 3 prompts, 4 s, m23-sample's defaults: DDPM 100, guidance 1, the
+// default recovery, skeleton fit and floor rule) writes motions whose first frame has its feet on
+// the floor, that do not hover (at most 2% of frames with the lowest joint > 5 cm up), whose bones
+// keep one length in the .npy, and whose .bvh is the same motion as the .npy. Each sample's physics
+// figures (eval/physics.h) are printed.
 #include <doctest/doctest.h>
 #include <fmt/format.h>
 #include <sys/wait.h>
@@ -25,8 +25,8 @@ namespace fs = std::filesystem;
 TEST_CASE("m23-sample, the quickstart's command: feet on the floor at frame 0, one skeleton, BVH = npy") {
   m23_test::TempDir dir;
   const std::string cmd = fmt::format(
-      "'{}' --text 'a person walks forward' --text 'a person waves' --text 'a person jumps' --seconds 4 "
-      "--sampler ddim --steps 25 --guidance 2.5 --seed 1 --no-gif --threads 2 -o '{}' >/dev/null 2>'{}'",
+      "'{}' --text 'a person walks forward' --text 'a person waves with the right hand' --text 'a person "
+      "raises both hands' --seconds 4 --seed 1 --no-gif --threads 2 -o '{}' >/dev/null 2>'{}'",
       M23_SAMPLE_EXE, (dir / "out").string(), (dir / "err.txt").string());
   const int status = std::system(cmd.c_str());
   REQUIRE(WIFEXITED(status));
@@ -41,9 +41,10 @@ TEST_CASE("m23-sample, the quickstart's command: feet on the floor at frame 0, o
     REQUIRE(j.shape() == Shape({120, 22, 3}));
     const eval::ClipPhysics p = eval::clip_physics(j, 30.0);
     MESSAGE(name << ": first-frame feet " << p.first_feet_height << " m, floating share " << p.floating_share
-                 << ", skating " << p.skating << ", penetration " << p.penetration << " m, jerk " << p.jerk
-                 << " m/s^3, bone cv max " << p.bone_cv_max);
+                 << ", backward " << p.backward << ", skating " << p.skating << ", penetration "
+                 << p.penetration << " m, jerk " << p.jerk << " m/s^3, bone cv max " << p.bone_cv_max);
     CHECK(std::abs(p.first_feet_height) <= 0.05);
+    CHECK(p.floating_share <= 0.02);
     CHECK(p.bone_cv_max < 1e-5);
     CHECK(p.penetration < 0.02);
     // The BVH's joints (our reader, forward kinematics) are the .npy's.
