@@ -334,19 +334,12 @@ double mirrored_share(const Tensor& joints) {
 }
 
 Tensor fix_chirality(const Tensor& joints, bool* swapped) {
-  const bool swap = mirrored_share(joints) > 0.5;
-  if (swapped) *swapped = swap;
-  if (!swap) return joints;
-  // SMPL-22's left/right pairs: hips, knees, ankles, feet, collars, shoulders, elbows, wrists.
-  static constexpr std::array<int, 22> kOther = {0,  2,  1,  3,  5,  4,  6,  8,  7,  9,  11,
-                                                 10, 12, 14, 13, 15, 17, 16, 19, 18, 21, 20};
-  const Tensor c = joints.contiguous();
-  Tensor out = Tensor::empty(c.shape());
-  const float* p = c.data();
+  const bool mirror = mirrored_share(joints) > 0.5;
+  if (swapped) *swapped = mirror;
+  if (!mirror) return joints;
+  Tensor out = joints.contiguous().clone();
   float* o = out.data();
-  for (int64_t t = 0; t < c.size(0); ++t)
-    for (int j = 0; j < 22; ++j)
-      std::copy_n(p + (t * 22 + kOther[static_cast<size_t>(j)]) * 3, 3, o + (t * 22 + j) * 3);
+  for (int64_t i = 0; i < out.numel(); i += 3) o[i] = -o[i];
   return out;
 }
 

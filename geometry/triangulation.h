@@ -101,14 +101,17 @@ inline constexpr int kFloorWindow = 15;  // frames: 0.5 s at the model's 30 fps,
 // frames whose facing, cross(up, (r_hip − l_hip) + (r_shoulder − l_shoulder)) in xz, is more than
 // 120° from the feet's direction (l_toes − l_ankle) + (r_toes − r_ankle) (frames where either is
 // shorter than 1 mm are not counted; 0 when none is): eval/physics.h's `mirrored`.
-// Chirality::Feet: a clip with mirrored_share > 1/2 gets its 8 left/right joint pairs swapped in
-// every frame, which makes it a proper body (the mirror motion of the one drawn: a wave of the
-// right hand becomes one of the left) going where its feet point; None keeps the joints.
+// Chirality::Feet: a clip with mirrored_share > 1/2 is reflected (x -> −x in every frame), which
+// makes it a proper body going where its feet point and keeps every joint's label: the views' right
+// hand stays the right hand, a turn towards the body's left stays one (swapping the left/right
+// labels instead would make the mirror motion: the wave of the right hand one of the left). The
+// reflection is undone by no rotation, and HumanML3D's placement then turns the clip to face +z.
+// None keeps the joints.
 enum class Chirality { Feet, None };
 Chirality chirality(std::string_view name);  // "feet" or "none"
 const char* chirality_name(Chirality c);
 double mirrored_share(const Tensor& joints);
-// `swapped` (optional) tells whether the pairs were swapped.
+// `swapped` (optional) tells whether the clip was reflected.
 Tensor fix_chirality(const Tensor& joints, bool* swapped = nullptr);
 
 // The Envelope floor of joints (F, 22, 3) -> (F) (see above), and the joints moved onto it.

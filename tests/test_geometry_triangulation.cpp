@@ -299,13 +299,13 @@ TEST_CASE("view_disagreement: 0 for views of one motion, growing with the noise,
   CHECK(view_disagreement(Tensor::zeros({4, 10, 22, 2}), cams, Projection::Orthographic, 0) == 0.0);
 }
 
-TEST_CASE("chirality: a mirror-image body is found and swapped back, a proper one is kept") {
+TEST_CASE("chirality: a mirror-image body is found and reflected, its labels kept; a proper one is kept") {
   const Tensor j = synthetic_joints(40);
   CHECK(mirrored_share(j) < 0.05);
   bool swapped = true;
   CHECK(max_abs_diff(fix_chirality(j, &swapped), j) == 0);
   CHECK_FALSE(swapped);
-  // Left and right labels swapped: the hips face back, the toes ahead.
+  // Left and right labels swapped: the hips face back, the toes ahead — a mirror-image body.
   static constexpr std::array<int, 22> other = {0,  2,  1,  3,  5,  4,  6,  8,  7,  9,  11,
                                                 10, 12, 14, 13, 15, 17, 16, 19, 18, 21, 20};
   Tensor m = Tensor::empty(j.shape());
@@ -314,8 +314,17 @@ TEST_CASE("chirality: a mirror-image body is found and swapped back, a proper on
     for (int k = 0; k < 22; ++k)
       std::copy_n(jc.data() + (t * 22 + other[static_cast<size_t>(k)]) * 3, 3, m.data() + (t * 22 + k) * 3);
   CHECK(mirrored_share(m) > 0.95);
-  CHECK(max_abs_diff(fix_chirality(m, &swapped), j) == 0);
+  // Fixed by the reflection x -> -x: a proper body again, every joint keeping its label (its left
+  // wrist is m's left wrist reflected), y and z unchanged.
+  const Tensor f = fix_chirality(m, &swapped);
   CHECK(swapped);
+  CHECK(mirrored_share(f) < 0.05);
+  for (int64_t t = 0; t < 40; t += 13)
+    for (int k : {0, 1, 20, 21}) {
+      CHECK(f.at({t, k, 0}) == -m.at({t, k, 0}));
+      CHECK(f.at({t, k, 1}) == m.at({t, k, 1}));
+      CHECK(f.at({t, k, 2}) == m.at({t, k, 2}));
+    }
   CHECK(chirality("feet") == Chirality::Feet);
   CHECK(std::string(chirality_name(Chirality::None)) == "none");
   CHECK(test::error_of([] { (void)chirality("hands"); }).find("known: feet, none") != std::string::npos);
