@@ -97,7 +97,7 @@ int run(int argc, char** argv) {
   app.add_option(
          "--chirality", a.chirality,
          "mv / 2d: feet (a recovered clip that is its own mirror image, hips facing against its feet, "
-         "gets left and right swapped) or none")
+         "is reflected back, its joints keeping their labels) or none")
       ->capture_default_str()
       ->check(CLI::IsMember({"feet", "none"}));
   app.add_flag("--skeleton-fit", a.skeleton_fit,

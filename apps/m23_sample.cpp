@@ -149,8 +149,8 @@ int run(int argc, char** argv) {
       ->capture_default_str()
       ->check(CLI::IsMember({"none", "envelope"}));
   app.add_option("--chirality", chirality,
-                 "3D recovery: feet (a clip whose hips face against its feet, a mirror image, gets left and "
-                 "right swapped) or none (as triangulated)")
+                 "3D recovery: feet (a clip whose hips face against its feet, a mirror image, is reflected "
+                 "back, its joints keeping their labels) or none (as triangulated)")
       ->capture_default_str()
       ->check(CLI::IsMember({"feet", "none"}));
   app.add_option("--guidance", guidance,
@@ -235,7 +235,7 @@ int run(int argc, char** argv) {
       Tensor joints, view_images;
       std::optional<geometry::SkeletonFit> fit;
       double view_disagreement = 0;
-      bool chirality_swapped = false;
+      bool chirality_reflected = false;
       geometry::PreviewOptions po;
       po.scene.fps = fps;
       if (mdm3d) {  // features -> joints; the preview is the 3D panel alone
@@ -257,7 +257,7 @@ int run(int argc, char** argv) {
         joints = s[0].joints;
         fit = s[0].fit;
         view_disagreement = s[0].view_disagreement;
-        chirality_swapped = s[0].chirality_swapped;
+        chirality_reflected = s[0].chirality_reflected;
         view_images = s[0].views;
       }
       const OutputJoints oj = output_joints(joints, fit, fit_options);
@@ -288,7 +288,7 @@ int run(int argc, char** argv) {
         settings["height_norm"] = height_norm;
         settings["floor"] = floor_rule;
         settings["chirality"] = chirality;
-        settings["chirality_swapped"] = chirality_swapped;
+        settings["chirality_reflected"] = chirality_reflected;
       }
       settings["ema"] = !no_ema;
       settings["seed"] = seed;

@@ -145,7 +145,7 @@ std::vector<Sample> sample_motions(const diffusion::Model& model,
         s.view_disagreement =
             geometry::view_disagreement(s.views, s.cameras, options.projection, options.box_size);
       if (options.chirality == geometry::Chirality::Feet)
-        s.joints = geometry::fix_chirality(s.joints, &s.chirality_swapped);
+        s.joints = geometry::fix_chirality(s.joints, &s.chirality_reflected);
       if (options.humanml3d_convention) s.joints = geometry::to_humanml3d_convention(s.joints);
       if (options.skeleton_fit) {
         geometry::SkeletonFit fit = geometry::fit_skeleton(s.joints, *options.skeleton_fit);

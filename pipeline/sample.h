@@ -36,10 +36,10 @@ struct SampleOptions {
   // with frame + none, 0.005 m and 0% with clip + envelope; FID in experiments/REPORT.md).
   geometry::HeightNorm height_norm = geometry::HeightNorm::Clip;
   geometry::FloorMode floor = geometry::FloorMode::Envelope;
-  // A recovered clip that is its own mirror image (geometry/triangulation.h) gets left and right
-  // swapped, before HumanML3D's placement (which turns the hips' facing to +z). Measured
-  // (experiments/REPORT.md, Bandai test split, 3 replications): FID 57.1 -> 30.0, Diversity 12.1 ->
-  // 14.3, mirrored frames 32% -> 0.6% for the same multi-view model.
+  // A recovered clip that is its own mirror image (geometry/triangulation.h) is reflected back,
+  // before HumanML3D's placement (which turns the hips' facing to +z). Measured
+  // (experiments/REPORT.md, Bandai test split, 3 replications; with the labels swapped, the first
+  // form of the rule): FID 57.1 -> 30.0, Diversity 12.1 -> 14.3, mirrored frames 32% -> 0.6%.
   geometry::Chirality chirality = geometry::Chirality::Feet;
   bool humanml3d_convention = true;  // floor at 0, frame 0 at the origin facing +z
   // Set: the placed joints are fitted to one skeleton with fixed bone lengths
@@ -58,7 +58,7 @@ struct Sample {
   std::optional<geometry::SkeletonFit> fit;
   // V >= 2: geometry::view_disagreement of the views (0 for the views of one 3D motion); 0 for V = 1.
   double view_disagreement = 0;
-  bool chirality_swapped = false;  // SampleOptions::chirality swapped its left and right
+  bool chirality_reflected = false;  // SampleOptions::chirality reflected the clip
 };
 
 // The camera embedding of classifier-free guidance's unconditional rows. The published model trains
