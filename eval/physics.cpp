@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <utility>
 
 #include "tensor/error.h"
 
@@ -115,6 +116,12 @@ ClipPhysics clip_physics(const Tensor& joints, double fps, const PhysicsOptions&
   r.first_feet_height = std::numeric_limits<double>::infinity();
   for (int j : kFootJoints) r.first_feet_height = std::min(r.first_feet_height, at(0, j).y);
 
+  // The body's facing at t in xz, HumanML3D's cross((0, 1, 0), across), for both measures below.
+  auto facing = [&](int64_t t) {
+    const Vec &lh = at(t, 1), &rh = at(t, 2), &ls = at(t, 16), &rs = at(t, 17);
+    const double ax = (rh.x - lh.x) + (rs.x - ls.x), az = (rh.z - lh.z) + (rs.z - ls.z);
+    return std::pair<double, double>{az, -ax};
+  };
   // Backward locomotion: the pelvis's displacement over w frames against the facing at t.
   const int64_t w = std::max<int64_t>(1, std::llround(fps / 3.0));
   int64_t backward = 0;
@@ -122,9 +129,8 @@ ClipPhysics clip_physics(const Tensor& joints, double fps, const PhysicsOptions&
     const double dx = at(t + w, 0).x - at(t, 0).x, dz = at(t + w, 0).z - at(t, 0).z;
     const double d = std::hypot(dx, dz);
     if (d * fps / static_cast<double>(w) <= o.moving_speed) continue;
-    const Vec &lh = at(t, 1), &rh = at(t, 2), &ls = at(t, 16), &rs = at(t, 17);
-    const double ax = (rh.x - lh.x) + (rs.x - ls.x), az = (rh.z - lh.z) + (rs.z - ls.z);
-    const double fx = az, fz = -ax, fn = std::hypot(fx, fz);  // cross((0, 1, 0), across)
+    const auto [fx, fz] = facing(t);
+    const double fn = std::hypot(fx, fz);
     if (fn == 0) continue;
     ++r.moving;
     backward += (fx * dx + fz * dz) / (fn * d) < -0.5 ? 1 : 0;
@@ -134,9 +140,8 @@ ClipPhysics clip_physics(const Tensor& joints, double fps, const PhysicsOptions&
   // Mirror-image bodies: the facing of the hips and shoulders against the feet's direction.
   int64_t mirrored = 0;
   for (int64_t t = 0; t < F; ++t) {
-    const Vec &lh = at(t, 1), &rh = at(t, 2), &ls = at(t, 16), &rs = at(t, 17);
-    const double ax = (rh.x - lh.x) + (rs.x - ls.x), az = (rh.z - lh.z) + (rs.z - ls.z);
-    const double fx = az, fz = -ax, fn = std::hypot(fx, fz);
+    const auto [fx, fz] = facing(t);
+    const double fn = std::hypot(fx, fz);
     const double tx = (at(t, 10).x - at(t, 7).x) + (at(t, 11).x - at(t, 8).x);
     const double tz = (at(t, 10).z - at(t, 7).z) + (at(t, 11).z - at(t, 8).z);
     const double tn = std::hypot(tx, tz);
