@@ -48,6 +48,9 @@ s_cam=(--sampler ddim --steps 20 --spacing leading --uncond-camera zero --height
 s_rec=(--sampler ddim --steps 20 --spacing leading --uncond-camera keep --height-norm clip --floor envelope
   --chirality none)
 s_all=(--sampler ddpm --uncond-camera zero --height-norm clip --floor envelope --chirality none)
+# The best sampling (the default of m23-sample and m23-eval since 2026-12-21): s_all with the chirality
+# rule, which reflects a mostly mirror-image clip (the rows before that swapped its labels instead).
+s_best=(--sampler ddpm --uncond-camera zero --height-norm clip --floor envelope --chirality feet)
 
 train evaluator --data "$d" --stage evaluator --steps "$steps_eval" --seed 1 --threads "$threads" --save-every 250 &
 train 2d_full --data "$d" --stage 2d --steps "$steps_2d" "${common[@]}" "${crops[@]}" &
@@ -115,6 +118,8 @@ if wants scratch; then
   wait
   evaluate $t "w/o pretrain today" --checkpoint "$runs/mv_scratch/checkpoint.safetensors" --views 4 "${s_today[@]}"
   evaluate $t "w/o pretrain +2+6a+7" --checkpoint "$runs/mv_scratch/checkpoint.safetensors" --views 4 "${s_all[@]}"
+  evaluate $t "w/o pretrain +2+6a+7, chirality (reflection)" --checkpoint "$runs/mv_scratch/checkpoint.safetensors" \
+    --views 4 "${s_best[@]}"
 fi
 if wants steps; then  # quality against sampler steps (today's model, today's recovery), cheapest first
   rec=(--uncond-camera keep --height-norm frame --floor none --chirality none)
@@ -139,8 +144,11 @@ if wants whole; then
   train mv_whole_all --data "$d" --init "$runs/2d_whole/checkpoint.safetensors" "${mv_base[@]}" --crop whole \
     --max-frames 300 "${sw_args[@]}" &
   wait
-  evaluate $t "MAS +5 whole clips, +2+6a+7" --checkpoint "$runs/2d_whole/checkpoint.safetensors" --views 4 \
-    "${s_all[@]}"
+  # The most telling row first (an interrupted run keeps it): everything, with the chirality rule.
+  evaluate $t "M2-3 all (+5 whole clips), chirality (reflection)" \
+    --checkpoint "$runs/mv_whole_all/checkpoint.safetensors" --views 4 "${s_best[@]}"
+  evaluate $t "MAS +5 whole clips, +2+6a+7, chirality (reflection)" \
+    --checkpoint "$runs/2d_whole/checkpoint.safetensors" --views 4 "${s_best[@]}"
   evaluate $t "M2-3 all (+5 whole clips)" --checkpoint "$runs/mv_whole_all/checkpoint.safetensors" --views 4 \
     "${s_all[@]}"
 fi
@@ -160,12 +168,13 @@ if wants long; then  # the 2D base trained longer (STEPS_2D_LONG, default 3 x 15
     --views 4 "${s_all[@]}"
 fi
 if wants chirality; then  # the chirality rule (sampling only): a mirror-image clip gets left and right swapped
-  s_best=(--sampler ddpm --uncond-camera zero --height-norm clip --floor envelope --chirality feet)
+  # The rows named "chirality" without "(reflection)" were measured with the rule's first form (labels
+  # swapped); they stay as measured. MAS's row came after the change.
   evaluate $t "M2-3 +2+6a+7, chirality" --checkpoint "$mvt" --views 4 "${s_best[@]}"
   have() { [ -f "$runs/$1.done" ]; }
   have mv_long && evaluate $t "M2-3, 2D base ${STEPS_2D_LONG:-$((3 * steps_2d))} steps, +2+6a+7, chirality" \
     --checkpoint "$runs/mv_long/checkpoint.safetensors" --views 4 "${s_best[@]}"
-  evaluate $t "MAS +2+6a+7, chirality" --checkpoint "$m2d" --views 4 "${s_best[@]}"
+  evaluate $t "MAS +2+6a+7, chirality (reflection)" --checkpoint "$m2d" --views 4 "${s_best[@]}"
   have 2d_long && evaluate $t "MAS, 2D base ${STEPS_2D_LONG:-$((3 * steps_2d))} steps, +2+6a+7, chirality" \
     --checkpoint "$runs/2d_long/checkpoint.safetensors" --views 4 "${s_best[@]}"
   lev=(--evaluator "$runs/evaluator/evaluator.safetensors" --data "$d" --replications "$reps" --seed 1 --threads 2
