@@ -36,16 +36,16 @@ add_executable(m23-data
   data/cmd_import.cpp
   data/cmd_synth2d.cpp
 )
-target_link_libraries(m23-data PRIVATE m23_geometry m23_tensor m23_options CLI11::CLI11 nlohmann_json::nlohmann_json
+target_link_libraries(m23-data PRIVATE m23_data m23_render m23_geometry m23_tensor m23_options CLI11::CLI11 nlohmann_json::nlohmann_json
                                        fmt::fmt)
 
 # m23-train: the Motion-2-to-3 trainer (pipeline/trainer.h) on a HumanML3D-layout dataset.
 add_executable(m23-train m23_train.cpp train/loss_plot.cpp train/run.cpp train/evaluator_run.cpp)
-target_link_libraries(m23-train PRIVATE m23_pipeline m23_geometry m23_options CLI11::CLI11 fmt::fmt)
+target_link_libraries(m23-train PRIVATE m23_pipeline m23_data m23_render m23_geometry m23_options CLI11::CLI11 fmt::fmt)
 
 # m23-sample: text -> 3D motion with a trained checkpoint (pipeline/sample.h).
 add_executable(m23-sample m23_sample.cpp)
-target_link_libraries(m23-sample PRIVATE m23_pipeline m23_geometry m23_options CLI11::CLI11 nlohmann_json::nlohmann_json
+target_link_libraries(m23-sample PRIVATE m23_pipeline m23_render m23_geometry m23_options CLI11::CLI11 nlohmann_json::nlohmann_json
                                          fmt::fmt)
 # Its default --checkpoint: the small model shipped in models/ (models/README.md says how it was trained).
 target_compile_definitions(m23-sample PRIVATE M23_SHIPPED_CHECKPOINT="${M23_SHIPPED_CHECKPOINT}")

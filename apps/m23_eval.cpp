@@ -20,8 +20,8 @@
 
 #include "apps/progress.h"
 #include "apps/tool_main.h"
+#include "data/layout.h"
 #include "eval/report.h"
-#include "geometry/datasets/layout.h"
 #include "pipeline/evaluation.h"
 #include "pipeline/generate.h"
 #include "pipeline/trainer.h"
@@ -181,7 +181,7 @@ int run(int argc, char** argv) {
   eval::ResultsTable table;
   if (!a.out.empty() && fs::exists(a.out)) table = eval::read_results_json(a.out);  // malformed: error now
   auto ev = pipeline::Evaluator::load(a.evaluator);
-  const auto clips = geometry::datasets::read_clips3d(a.data, a.split);
+  const auto clips = data::read_clips3d(a.data, a.split);
   const auto items = pipeline::evaluation_items(clips, ev->net().config().unit_length);
   M23_CHECK(!items.empty(), "--data {}: split '{}' has no clips with captions", a.data, a.split);
   std::fprintf(stderr, "m23-eval: %zu clips of %s (%s), %d replications, evaluator %s\n", items.size(),

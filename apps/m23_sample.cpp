@@ -33,13 +33,13 @@
 #include "geometry/bvh.h"
 #include "geometry/bvh_smpl.h"
 #include "geometry/humanml3d.h"
-#include "geometry/render.h"
-#include "geometry/render_views.h"
 #include "geometry/skeleton_fit.h"
 #include "geometry/triangulation.h"
 #include "pipeline/generate.h"
 #include "pipeline/sample.h"
 #include "pipeline/trainer.h"
+#include "render/render.h"
+#include "render/render_views.h"
 #include "tensor/error.h"
 #include "tensor/io_common.h"
 #include "tensor/io_npy.h"
@@ -236,7 +236,7 @@ int run(int argc, char** argv) {
       std::optional<geometry::SkeletonFit> fit;
       double view_disagreement = 0;
       bool chirality_reflected = false;
-      geometry::PreviewOptions po;
+      render::PreviewOptions po;
       po.scene.fps = fps;
       if (mdm3d) {  // features -> joints; the preview is the 3D panel alone
         const std::vector<Tensor> f =
@@ -261,9 +261,9 @@ int run(int argc, char** argv) {
         view_images = s[0].views;
       }
       const OutputJoints oj = output_joints(joints, fit, fit_options);
-      if (gif && mdm3d) geometry::render_motion(oj.joints, base.string() + ".gif", po.scene);
+      if (gif && mdm3d) render::render_motion(oj.joints, base.string() + ".gif", po.scene);
       // the 3D motion beside the V views the model generated
-      if (gif && !mdm3d) geometry::render_preview(oj.joints, view_images, base.string() + ".gif", po);
+      if (gif && !mdm3d) render::render_preview(oj.joints, view_images, base.string() + ".gif", po);
       save_npy(base.string() + ".npy", oj.joints);
       geometry::write_bvh(base.string() + ".bvh",
                           geometry::smpl22_to_bvh(oj.joints, {.fps = fps, .bone_lengths = oj.bone_lengths}));

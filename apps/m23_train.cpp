@@ -24,7 +24,7 @@
 #include "apps/tool_main.h"
 #include "apps/train/evaluator_run.h"
 #include "apps/train/run.h"
-#include "geometry/datasets/layout.h"
+#include "data/layout.h"
 #include "nn/checkpoint.h"
 #include "pipeline/trainer.h"
 #include "tensor/error.h"
@@ -116,7 +116,7 @@ fs::path run_stage(const CLI::App& app, const Args& a, StagePlan p, bool check_s
   } else {
     // The data's licences (licence.txt) travel with the model; --init adds its own in the trainer.
     for (const std::string& dir : {p.cfg.data, p.cfg.data2d})
-      if (!dir.empty()) pipeline::merge_licences(p.cfg.licences, {geometry::datasets::read_licence(dir)});
+      if (!dir.empty()) pipeline::merge_licences(p.cfg.licences, {data::read_licence(dir)});
     t = std::make_unique<pipeline::Trainer>(p.cfg, std::move(p.data), p.init);
   }
   apps::RunOptions o;

@@ -11,6 +11,6 @@ add_library(m23_pipeline STATIC
   evaluator.cpp
   evaluation.cpp
 )
-target_link_libraries(m23_pipeline PUBLIC m23_diffusion m23_geometry m23_nn m23_eval)
+target_link_libraries(m23_pipeline PUBLIC m23_diffusion m23_data m23_geometry m23_nn m23_eval)
 target_link_libraries(m23_pipeline PRIVATE nlohmann_json::nlohmann_json)  # checkpoint metadata
 add_library(m23::pipeline ALIAS m23_pipeline)

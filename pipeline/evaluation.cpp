@@ -67,7 +67,7 @@ Tensor views_round_trip(const Tensor& features, int views, uint64_t seed, geomet
   const Tensor j20 = geometry::recover_from_ric(features.contiguous());
   const Tensor j30 = geometry::resample_fps(j20, 20.0, 30.0).contiguous();
   const int64_t F = j30.size(0);
-  geometry::datasets::Batch3D b;
+  data::Batch3D b;
   b.joints = j30.reshape({1, F, 22, 3});
   b.lengths = {F};
   b.mask = Tensor::ones({1, F});
@@ -87,8 +87,7 @@ Tensor views_round_trip(const Tensor& features, int views, uint64_t seed, geomet
   return evaluator_features(j, 30.0);
 }
 
-std::vector<EvalItem> evaluation_items(const std::vector<geometry::datasets::Clip3D>& clips,
-                                       int64_t min_rows) {
+std::vector<EvalItem> evaluation_items(const std::vector<data::Clip3D>& clips, int64_t min_rows) {
   std::vector<EvalItem> items;
   for (const auto& c : clips) {
     if (c.captions.empty()) continue;

@@ -27,9 +27,9 @@
 #include <string>
 #include <vector>
 
+#include "data/layout.h"
 #include "diffusion/sampler.h"
 #include "eval/report.h"
-#include "geometry/datasets/layout.h"
 #include "pipeline/evaluator.h"
 #include "pipeline/generate.h"
 #include "pipeline/trainer.h"
@@ -45,8 +45,7 @@ struct EvalItem {
 
 // The clips of a split as evaluation items: clips without captions or with fewer than
 // min_rows feature rows are left out (the original loaders skip clips under 40 frames).
-std::vector<EvalItem> evaluation_items(const std::vector<geometry::datasets::Clip3D>& clips,
-                                       int64_t min_rows = 40);
+std::vector<EvalItem> evaluation_items(const std::vector<data::Clip3D>& clips, int64_t min_rows = 40);
 
 struct ProtocolOptions {
   int replications = 3;

@@ -129,7 +129,7 @@ struct Evaluator::State {
   nn::Module root{"T2MEvaluatorState"};
 };
 
-Evaluator::Evaluator(const EvaluatorConfig& cfg, text::Vocabulary vocab, geometry::datasets::MeanStd stats)
+Evaluator::Evaluator(const EvaluatorConfig& cfg, text::Vocabulary vocab, data::MeanStd stats)
     : cfg_(cfg), vocab_(std::move(vocab)), stats_(std::move(stats)), state_(std::make_unique<State>()) {
   M23_CHECK(stats_.mean.numel() == geometry::hml::kDim && stats_.std.numel() == geometry::hml::kDim,
             "evaluator: Mean/Std must have {} channels", geometry::hml::kDim);
@@ -177,7 +177,7 @@ std::unique_ptr<Evaluator> Evaluator::load(const std::filesystem::path& path) {
             j.value("format", ""));
   EvaluatorConfig cfg;
   text::Vocabulary vocab;
-  geometry::datasets::MeanStd stats;
+  data::MeanStd stats;
   try {
     cfg = EvaluatorConfig::from_json(j.at("evaluator").dump());
     vocab = text::Vocabulary::from_text(j.at("vocabulary").get<std::string>(), where + " vocabulary");
@@ -287,8 +287,7 @@ Tensor Evaluator::embed_features(const std::vector<Tensor>& features, bool grad)
 
 // ---- training ----
 
-EvaluatorTrainer::EvaluatorTrainer(const EvaluatorConfig& cfg,
-                                   const std::vector<geometry::datasets::Clip3D>& clips)
+EvaluatorTrainer::EvaluatorTrainer(const EvaluatorConfig& cfg, const std::vector<data::Clip3D>& clips)
     : seed_(cfg.seed) {
   M23_CHECK(cfg.batch >= 2, "evaluator: batch {} must be >= 2 (negatives come from the batch)", cfg.batch);
   M23_CHECK(cfg.min_frames >= 4 && cfg.max_frames >= cfg.min_frames,
@@ -321,8 +320,7 @@ EvaluatorTrainer::EvaluatorTrainer(const EvaluatorConfig& cfg,
             items_.size(), cfg.min_frames, cfg.batch);
   EvaluatorConfig c = cfg;
   c.clips = static_cast<int64_t>(items_.size());
-  eval_ = std::make_unique<Evaluator>(c, text::Vocabulary::build(captions),
-                                      geometry::datasets::feature_mean_std(feats));
+  eval_ = std::make_unique<Evaluator>(c, text::Vocabulary::build(captions), data::feature_mean_std(feats));
   eval_->train(true);
   nn::AdamWOptions o;
   o.lr = cfg.lr;

@@ -32,7 +32,7 @@
 #include <string>
 #include <vector>
 
-#include "geometry/datasets/layout.h"
+#include "data/layout.h"
 #include "nn/module.h"
 #include "nn/optim.h"
 #include "nn/t2m_evaluator.h"
@@ -66,7 +66,7 @@ Tensor evaluator_features(const Tensor& joints, double fps);  // (F, 22, 3)
 class Evaluator {
  public:
   // Fresh networks for `vocab` (the words the word table covers) and the feature statistics.
-  Evaluator(const EvaluatorConfig& cfg, text::Vocabulary vocab, geometry::datasets::MeanStd stats);
+  Evaluator(const EvaluatorConfig& cfg, text::Vocabulary vocab, data::MeanStd stats);
   static std::unique_ptr<Evaluator> load(const std::filesystem::path& path);
   ~Evaluator();
 
@@ -79,7 +79,7 @@ class Evaluator {
 
   const EvaluatorConfig& config() const { return cfg_; }
   const text::Vocabulary& vocabulary() const { return vocab_; }
-  const geometry::datasets::MeanStd& stats() const { return stats_; }
+  const data::MeanStd& stats() const { return stats_; }
   nn::Module& module();  // net children + word_emb (+ the frozen stats)
   nn::T2MEvaluator& net() { return *net_; }
   void train(bool on);
@@ -90,7 +90,7 @@ class Evaluator {
   struct State;
   EvaluatorConfig cfg_;
   text::Vocabulary vocab_;
-  geometry::datasets::MeanStd stats_;
+  data::MeanStd stats_;
   std::shared_ptr<Generator> dropout_gen_;
   std::shared_ptr<nn::T2MEvaluator> net_;
   std::shared_ptr<nn::Embedding> words_;
@@ -107,7 +107,7 @@ class EvaluatorTrainer {
  public:
   // clips: the training clips (20 fps joints with captions; clips shorter than min_frames + 1
   // frames or without captions are left out).
-  EvaluatorTrainer(const EvaluatorConfig& cfg, const std::vector<geometry::datasets::Clip3D>& clips);
+  EvaluatorTrainer(const EvaluatorConfig& cfg, const std::vector<data::Clip3D>& clips);
   ~EvaluatorTrainer();
   EvaluatorStep step();
   int64_t steps_done() const { return step_; }

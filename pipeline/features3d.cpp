@@ -5,15 +5,13 @@
 #include <algorithm>
 #include <cstring>
 
-#include "geometry/datasets/import_common.h"
+#include "data/import_common.h"
 #include "geometry/resample.h"
 #include "tensor/error.h"
 
 namespace m23::pipeline {
 
-namespace ds = geometry::datasets;
-
-Tensor clip_features(const ds::Clip3D& clip) {
+Tensor clip_features(const data::Clip3D& clip) {
   M23_CHECK(clip.joints.joints == 22 && clip.fps > 0,
             "mdm3d features: clip '{}': joints must be (F, 22, 3) "
             "at fps > 0, got {} joints at {} fps",
@@ -27,7 +25,7 @@ Tensor clip_features(const ds::Clip3D& clip) {
   }
 }
 
-FeatureBatcher::FeatureBatcher(const std::vector<ds::Clip3D>& clips, const ds::BatchOptions& options)
+FeatureBatcher::FeatureBatcher(const std::vector<data::Clip3D>& clips, const data::BatchOptions& options)
     : options_(options) {
   M23_CHECK(
       options_.batch_size >= 1 && options_.min_frames >= 1 && options_.min_frames <= options_.max_frames,
@@ -37,8 +35,8 @@ FeatureBatcher::FeatureBatcher(const std::vector<ds::Clip3D>& clips, const ds::B
   // The kept clips first (a clip too short for a crop is skipped before its features are computed:
   // F - 1 rows), then their features on the OpenMP threads (each clip's alone, so the result does
   // not depend on the thread count; an error names the first failing clip).
-  std::vector<const ds::Clip3D*> kept;
-  for (const ds::Clip3D& c : clips) {
+  std::vector<const data::Clip3D*> kept;
+  for (const data::Clip3D& c : clips) {
     const int64_t rows =
         (c.fps == kFeatureFps ? c.joints.frames
                               : geometry::resampled_length(c.joints.frames, c.fps, kFeatureFps)) -
@@ -50,19 +48,19 @@ FeatureBatcher::FeatureBatcher(const std::vector<ds::Clip3D>& clips, const ds::B
     kept.push_back(&c);
   }
   features_.resize(kept.size());
-  ds::for_each_clip(static_cast<int64_t>(kept.size()), [&](int64_t i) {
+  data::for_each_clip(static_cast<int64_t>(kept.size()), [&](int64_t i) {
     features_[static_cast<size_t>(i)] = clip_features(*kept[static_cast<size_t>(i)]);
   });
   std::vector<int64_t> frames, ncap;
   for (size_t i = 0; i < kept.size(); ++i) {
     std::vector<std::string> caps;
-    for (const ds::Caption& cap : kept[i]->captions)
+    for (const data::Caption& cap : kept[i]->captions)
       if (cap.start == 0 && cap.end == 0) caps.push_back(cap.text);
     frames.push_back(features_[i].size(0));
     ncap.push_back(static_cast<int64_t>(caps.size()));
     captions_.push_back(std::move(caps));
   }
-  if (!features_.empty()) sampler_ = std::make_unique<ds::Sampler>(frames, ncap, options_);
+  if (!features_.empty()) sampler_ = std::make_unique<data::Sampler>(frames, ncap, options_);
 }
 
 FeatureBatcher::~FeatureBatcher() = default;
@@ -70,7 +68,7 @@ FeatureBatcher::~FeatureBatcher() = default;
 ViewBatch FeatureBatcher::batch(int64_t index) const {
   M23_CHECK(sampler_, "FeatureBatcher: no clip is at least {} feature rows long", options_.min_frames);
   const int64_t B = options_.batch_size, C = kFeatureChannels;
-  std::vector<ds::SamplePlan> plans;
+  std::vector<data::SamplePlan> plans;
   int64_t F = 0;
   for (int64_t i = 0; i < B; ++i) {
     plans.push_back(sampler_->plan(index * B + i));
@@ -82,7 +80,7 @@ ViewBatch FeatureBatcher::batch(int64_t index) const {
   out.loss_mask = Tensor::zeros({B, 1, C, F});
   float *x = out.x0.data(), *fm = out.frame_mask.data(), *lm = out.loss_mask.data();
   for (int64_t b = 0; b < B; ++b) {
-    const ds::SamplePlan& p = plans[static_cast<size_t>(b)];
+    const data::SamplePlan& p = plans[static_cast<size_t>(b)];
     const Tensor& feat = features_[static_cast<size_t>(p.clip)];  // (rows, 263)
     M23_CHECK(p.start >= 0 && p.start + p.length <= feat.size(0),
               "FeatureBatcher: internal: crop [{}, {}) of {} rows", p.start, p.start + p.length,
@@ -104,7 +102,7 @@ ViewBatch FeatureBatcher::batch(int64_t index) const {
 
 ChannelStats FeatureBatcher::stats() const {
   M23_CHECK(!features_.empty(), "FeatureBatcher: no clips for the feature statistics");
-  const ds::MeanStd ms = ds::feature_mean_std(features_);
+  const data::MeanStd ms = data::feature_mean_std(features_);
   ChannelStats s;
   s.mean = ms.mean.contiguous().clone();
   s.std = ms.std.contiguous().clone();

@@ -6,13 +6,13 @@
 // (MDM: up to 196), one whole-clip caption per sample, in the layout of the other stages' batches
 // with one view: x0 (B, 1, 263, F), the frame mask as loss mask. No mirroring (HumanML3D mirrors
 // in its data: the M-prefixed clips). The stream is a pure function of (seed, batch index), as the
-// other batchers' (geometry/datasets/batching.h Sampler), so a resumed run sees the same batches.
+// other batchers' (data/batching.h Sampler), so a resumed run sees the same batches.
 #include <cstdint>
 #include <memory>
 #include <vector>
 
-#include "geometry/datasets/batching.h"
-#include "geometry/datasets/layout.h"
+#include "data/batching.h"
+#include "data/layout.h"
 #include "geometry/humanml3d.h"
 #include "pipeline/views.h"
 
@@ -26,8 +26,7 @@ class FeatureBatcher {
   // options: batch_size, min_frames/max_frames (feature rows at 20 fps), seed; mirroring and
   // prefetching are not used. A clip with fewer than min_frames feature rows is left out
   // (dropped_short). Errors name the clip whose features cannot be computed.
-  FeatureBatcher(const std::vector<geometry::datasets::Clip3D>& clips,
-                 const geometry::datasets::BatchOptions& options);
+  FeatureBatcher(const std::vector<data::Clip3D>& clips, const data::BatchOptions& options);
   ~FeatureBatcher();
 
   // Batch `index`: x0 (B, 1, 263, F) raw (unnormalised) features, zero beyond each length;
@@ -35,7 +34,7 @@ class FeatureBatcher {
   // cameras (cam undefined).
   ViewBatch batch(int64_t index) const;
 
-  // HumanML3D's Mean/Std (geometry/datasets/layout.h feature_mean_std: per-channel mean, std
+  // HumanML3D's Mean/Std (data/layout.h feature_mean_std: per-channel mean, std
   // averaged within each feature block) over every feature row of the kept clips.
   ChannelStats stats() const;
 
@@ -47,11 +46,11 @@ class FeatureBatcher {
   std::vector<Tensor> features_;
   std::vector<std::vector<std::string>> captions_;  // whole-clip captions of each kept clip
   int64_t dropped_short_ = 0;
-  geometry::datasets::BatchOptions options_;
-  std::unique_ptr<geometry::datasets::Sampler> sampler_;
+  data::BatchOptions options_;
+  std::unique_ptr<data::Sampler> sampler_;
 };
 
 // The features of one clip: its joints at 20 fps (resampled when clip.fps != 20) -> (F - 1, 263).
-Tensor clip_features(const geometry::datasets::Clip3D& clip);
+Tensor clip_features(const data::Clip3D& clip);
 
 }  // namespace m23::pipeline

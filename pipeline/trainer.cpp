@@ -18,7 +18,6 @@ namespace m23::pipeline {
 namespace {
 
 using json = nlohmann::json;
-namespace ds = geometry::datasets;
 
 constexpr const char* kFormat = "m23-trainer-1";
 // The video stream's seed is the run's plus this, so that its crops are not drawn with the same
@@ -82,9 +81,9 @@ std::string data_fingerprint(const TrainData& d) {
     h = (h ^ 0xffu) * 0x100000001b3ULL;  // a separator no name has
   };
   add("3d");
-  for (const ds::Clip3D& c : d.clips3d) add(fmt::format("{}:{}", c.name, c.joints.frames));
+  for (const data::Clip3D& c : d.clips3d) add(fmt::format("{}:{}", c.name, c.joints.frames));
   add("2d");
-  for (const ds::Clip2D& c : d.clips2d)
+  for (const data::Clip2D& c : d.clips2d)
     add(fmt::format("{}:{}", c.name, c.keypoints.xy.defined() ? c.keypoints.xy.size(0) : 0));
   return fmt::format("{:016x}", h);
 }
@@ -114,8 +113,8 @@ ViewBatch concat_views(const ViewBatch& a, const ViewBatch& b) {
   return out;
 }
 
-ds::BatchOptions batch_options(const TrainerConfig& c) {
-  ds::BatchOptions o;
+data::BatchOptions batch_options(const TrainerConfig& c) {
+  data::BatchOptions o;
   o.batch_size = c.batch;
   o.min_frames = c.min_frames;
   o.max_frames = c.max_frames;
@@ -148,7 +147,7 @@ void check_config(const TrainerConfig& c) {
 
 int64_t stage_channels(const std::string& stage) { return stage == "mdm3d" ? kFeatureChannels : kChannels; }
 
-double stage_fps(const std::string& stage) { return stage == "mdm3d" ? kFeatureFps : ds::kBatchFps; }
+double stage_fps(const std::string& stage) { return stage == "mdm3d" ? kFeatureFps : data::kBatchFps; }
 
 nn::DenoiserConfig model_config(const TrainerConfig& config, float dropout) {
   nn::DenoiserConfig mc = nn::DenoiserConfig::preset(config.model, config.stage == "mv");
@@ -298,7 +297,7 @@ Trainer::Trainer(const TrainerConfig& config, const TrainData& data, text::Vocab
             "trainer: a batch of {} with video fraction {} has {} 3D and {} video samples; with both kinds "
             "of data each needs at least one",
             cfg_.batch, cfg_.video_fraction, n3, n2);
-  ds::BatchOptions o = batch_options(cfg_);
+  data::BatchOptions o = batch_options(cfg_);
   if (cfg_.stage == "mdm3d") {
     features_ = std::make_unique<FeatureBatcher>(data.clips3d, o);
     M23_CHECK(features_->clips() > 0,
@@ -306,7 +305,7 @@ Trainer::Trainer(const TrainerConfig& config, const TrainData& data, text::Vocab
               features_->dropped_short());
   } else if (has3) {
     o.batch_size = n3;
-    batcher3d_ = std::make_unique<ds::Batcher3D>(data.clips3d, o);
+    batcher3d_ = std::make_unique<data::Batcher3D>(data.clips3d, o);
     M23_CHECK(batcher3d_->clips() > 0,
               "trainer: no 3D clip is at least {} frames long at 30 fps ({} dropped)", cfg_.min_frames,
               batcher3d_->dropped_short());
@@ -314,7 +313,7 @@ Trainer::Trainer(const TrainerConfig& config, const TrainData& data, text::Vocab
   if (has2) {
     o.batch_size = n2;
     o.seed = cfg_.seed + kVideoSeedOffset;
-    batcher2d_ = std::make_unique<ds::Batcher2D>(data.clips2d, o);
+    batcher2d_ = std::make_unique<data::Batcher2D>(data.clips2d, o);
     M23_CHECK(batcher2d_->clips() > 0,
               "trainer: no 2D video clip is at least {} frames long at 30 fps ({} dropped)", cfg_.min_frames,
               batcher2d_->dropped_short());
@@ -347,7 +346,7 @@ std::unique_ptr<nn::Module> Trainer::state_module() const {
   return m;
 }
 
-Trainer::Trainer(const TrainerConfig& config, const std::vector<ds::Clip3D>& clips,
+Trainer::Trainer(const TrainerConfig& config, const std::vector<data::Clip3D>& clips,
                  const std::filesystem::path& init)
     : Trainer(config, TrainData{clips, {}}, init) {}
 
@@ -386,10 +385,10 @@ Trainer::Trainer(const TrainerConfig& config, TrainData data, const std::filesys
     apply_trainable(cfg_, *model_, *text_);
   } else {
     std::vector<std::string> captions;
-    for (const ds::Clip3D& c : data.clips3d)
-      for (const ds::Caption& cap : c.captions) captions.push_back(cap.text);
-    for (const ds::Clip2D& c : data.clips2d)
-      for (const ds::Caption& cap : c.captions) captions.push_back(cap.text);
+    for (const data::Clip3D& c : data.clips3d)
+      for (const data::Caption& cap : c.captions) captions.push_back(cap.text);
+    for (const data::Clip2D& c : data.clips2d)
+      for (const data::Caption& cap : c.captions) captions.push_back(cap.text);
     vocab_ = text::Vocabulary::build(captions);
   }
   if (init.empty() && features_) {
@@ -442,7 +441,7 @@ Trainer::Trainer(const TrainerConfig& config, TrainData data, const std::filesys
 }
 
 std::unique_ptr<Trainer> Trainer::resume(const std::filesystem::path& checkpoint,
-                                         const std::vector<ds::Clip3D>& clips) {
+                                         const std::vector<data::Clip3D>& clips) {
   return resume(checkpoint, TrainData{clips, {}});
 }
 

@@ -33,9 +33,9 @@
 #include <string>
 #include <vector>
 
+#include "data/batching.h"
+#include "data/layout.h"
 #include "diffusion/schedule.h"
-#include "geometry/datasets/batching.h"
-#include "geometry/datasets/layout.h"
 #include "nn/denoiser.h"
 #include "nn/optim.h"
 #include "nn/text_encoder.h"
@@ -51,7 +51,7 @@ struct TrainerConfig {
   int64_t batch = 32;
   int64_t min_frames = 40, max_frames = 196;  // crop lengths at 30 fps (mdm3d: feature rows at 20 fps)
   // Whole clips up to max_frames (the published recipe trains on whole clips padded to 300 frames)
-  // instead of random-length crops of min_frames..max_frames (ds::BatchOptions::whole_clips).
+  // instead of random-length crops of min_frames..max_frames (data::BatchOptions::whole_clips).
   bool whole_clips = false;
   double lr = 1e-4, weight_decay = 1e-2;  // SPEC §6
   int64_t warmup_steps = 0;               // linear warm-up of the lr over the first steps (0: none)
@@ -87,7 +87,7 @@ struct TrainerConfig {
   int64_t clips3d = 0, clips2d = 0;
   std::string data_id;
   // The licences of the data the model learned from, each once, in order of arrival: the data
-  // directories' licence.txt (geometry/datasets/layout.h, recorded by m23-train) and the --init
+  // directories' licence.txt (data/layout.h, recorded by m23-train) and the --init
   // checkpoint's own, so that they travel from the 2D base to the mv model and into an export.
   std::vector<std::string> licences;
 
@@ -98,8 +98,8 @@ struct TrainerConfig {
 // The clips of a run (each the train split of its dataset): 3D clips seen through virtual cameras,
 // 2D video clips (one joint set; the 2d stage only).
 struct TrainData {
-  std::vector<geometry::datasets::Clip3D> clips3d;
-  std::vector<geometry::datasets::Clip2D> clips2d;
+  std::vector<data::Clip3D> clips3d;
+  std::vector<data::Clip2D> clips2d;
 };
 
 // The trainer config recorded in a trainer checkpoint (errors name the file).
@@ -124,12 +124,12 @@ class Trainer {
   // mixed as the run's batches; a channel no clip has — a joint the 2D joint set lacks — gets
   // mean 0, std 1).
   Trainer(const TrainerConfig& config, TrainData data, const std::filesystem::path& init = {});
-  Trainer(const TrainerConfig& config, const std::vector<geometry::datasets::Clip3D>& clips,
+  Trainer(const TrainerConfig& config, const std::vector<data::Clip3D>& clips,
           const std::filesystem::path& init = {});
   // Continues the run saved in `checkpoint` on the same clips.
   static std::unique_ptr<Trainer> resume(const std::filesystem::path& checkpoint, TrainData data);
   static std::unique_ptr<Trainer> resume(const std::filesystem::path& checkpoint,
-                                         const std::vector<geometry::datasets::Clip3D>& clips);
+                                         const std::vector<data::Clip3D>& clips);
   ~Trainer();
 
   StepStats step();  // one optimisation step on the next batch
@@ -161,8 +161,8 @@ class Trainer {
   std::shared_ptr<nn::TextEncoder> text_;
   std::unique_ptr<nn::AdamW> optim_;
   std::unique_ptr<nn::EMA> ema_;
-  std::unique_ptr<geometry::datasets::Batcher3D> batcher3d_;
-  std::unique_ptr<geometry::datasets::Batcher2D> batcher2d_;
+  std::unique_ptr<data::Batcher3D> batcher3d_;
+  std::unique_ptr<data::Batcher2D> batcher2d_;
   std::unique_ptr<FeatureBatcher> features_;  // mdm3d
   int64_t step_ = 0;
 };

@@ -56,7 +56,7 @@ ViewBatch empty_views(int64_t B, int64_t V, int64_t F, const std::vector<int64_t
 
 }  // namespace
 
-ViewBatch views_from_3d(const geometry::datasets::Batch3D& batch, int views, Generator& gen,
+ViewBatch views_from_3d(const data::Batch3D& batch, int views, Generator& gen,
                         geometry::Projection projection) {
   check_batch(batch.joints, batch.lengths, 3, "views_from_3d: joints");
   M23_CHECK(views >= 1 && views <= 16, "views_from_3d: views must be in [1, 16], got {}", views);
@@ -98,7 +98,7 @@ ViewBatch views_from_3d(const geometry::datasets::Batch3D& batch, int views, Gen
   return out;
 }
 
-ViewBatch views_from_2d(const geometry::datasets::Batch2D& batch, double min_confidence) {
+ViewBatch views_from_2d(const data::Batch2D& batch, double min_confidence) {
   check_batch(batch.keypoints, batch.lengths, 2, "views_from_2d: keypoints");
   const int64_t B = batch.keypoints.size(0), F = batch.keypoints.size(1);
   M23_CHECK(batch.confidence.shape() == Shape({B, F, 22}),

@@ -12,8 +12,8 @@
 #include <string>
 #include <vector>
 
+#include "data/batching.h"
 #include "geometry/camera.h"
-#include "geometry/datasets/batching.h"
 #include "tensor/rng.h"
 #include "tensor/tensor.h"
 
@@ -38,7 +38,7 @@ struct ViewBatch {
 // (random azimuth, elevation U(-30, 30) degrees), views >= 2 the multi-view stage's V cameras at
 // 90-degree steps (360 / V) and 5 degrees elevation. Each sample's cameras and normalisation box
 // (reference view drawn at random) come from `gen` in sample order.
-ViewBatch views_from_3d(const geometry::datasets::Batch3D& batch, int views, Generator& gen,
+ViewBatch views_from_3d(const data::Batch3D& batch, int views, Generator& gen,
                         geometry::Projection projection = geometry::Projection::Orthographic);
 
 // 2D video keypoints (pixels, SMPL-22 order) as one view: root = pelvis, the same local motion with
@@ -46,7 +46,7 @@ ViewBatch views_from_3d(const geometry::datasets::Batch3D& batch, int views, Gen
 // the next-root point, the next frame's pelvis) has confidence > min_confidence and the joint set
 // has it. A sample whose points are all on the root (none counts) is all zeros with a zero loss
 // mask (box size 0).
-ViewBatch views_from_2d(const geometry::datasets::Batch2D& batch, double min_confidence = kMinConfidence);
+ViewBatch views_from_2d(const data::Batch2D& batch, double min_confidence = kMinConfidence);
 
 // View-consistent noise of the multi-view stage (SPEC §4): per sample n ~ N(0, I) of shape
 // (F * 22, 3), mapped through each camera (x, y of R_w2c n) -> (B, V, 44, F). Every view's noise is

@@ -6,21 +6,25 @@
 #   tensor     fp32 tensors, autodiff, kernels, npy/safetensors I/O
 #   text       tokenizer and vocabulary
 #   nn         modules, fused attention, the denoisers, the T2M evaluator
-#   geometry   cameras, projection, triangulation, skeletons, formats, datasets, rendering
+#   geometry   cameras, projection, triangulation, skeletons, motion formats
+#   data       dataset layouts, captions, batching, importers, the procedural generator
+#   render     pictures of motion: the 3D panel, the views, GIF/PNG
 #   diffusion  schedules and samplers (the model is a callback)
 #   eval       the HumanML3D metrics and the physics metrics
 #   pipeline   training, sampling, evaluation protocols over all of the above
 #   apps / benchmarks / tests: anything below them.
-set(M23_LAYERS tensor text nn geometry diffusion eval pipeline)
+set(M23_LAYERS tensor text nn geometry data render diffusion eval pipeline)
 set(M23_USES_tensor "")
 set(M23_USES_text tensor)
 set(M23_USES_nn tensor text)
-set(M23_USES_geometry tensor text)
+set(M23_USES_geometry tensor)
+set(M23_USES_data tensor text geometry)
+set(M23_USES_render tensor geometry)
 set(M23_USES_diffusion tensor)
 set(M23_USES_eval tensor)
-set(M23_USES_pipeline tensor text nn geometry diffusion eval)
-set(M23_USES_benchmarks tensor text nn geometry diffusion eval pipeline benchmarks)
-set(M23_USES_apps tensor text nn geometry diffusion eval pipeline apps benchmarks)
+set(M23_USES_pipeline tensor text nn geometry data diffusion eval)
+set(M23_USES_benchmarks tensor text nn geometry data render diffusion eval pipeline benchmarks)
+set(M23_USES_apps tensor text nn geometry data render diffusion eval pipeline apps benchmarks)
 
 if(NOT DEFINED ROOT)
   message(FATAL_ERROR "layering: give -DROOT=<source dir>")

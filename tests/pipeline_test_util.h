@@ -7,8 +7,8 @@
 
 #include <map>
 
-#include "geometry/datasets/batching.h"
-#include "geometry/datasets/procedural.h"
+#include "data/batching.h"
+#include "data/procedural.h"
 #include "nn/denoiser.h"
 #include "nn/text_encoder.h"
 #include "pipeline/trainer.h"
@@ -41,10 +41,9 @@ inline nn::TextEncoderConfig tiny_text(int64_t dim) {
 }
 
 // Clip s = synthetic_joints(first[s] + lengths[s]) from frame first[s], padded to the longest.
-inline geometry::datasets::Batch3D synthetic_batch(const std::vector<int64_t>& lengths,
-                                                   const std::vector<int64_t>& first,
-                                                   const std::vector<std::string>& captions) {
-  geometry::datasets::Batch3D b;
+inline data::Batch3D synthetic_batch(const std::vector<int64_t>& lengths, const std::vector<int64_t>& first,
+                                     const std::vector<std::string>& captions) {
+  data::Batch3D b;
   const int64_t B = static_cast<int64_t>(lengths.size());
   int64_t F = 0;
   for (int64_t l : lengths) F = std::max(F, l);
@@ -61,13 +60,13 @@ inline geometry::datasets::Batch3D synthetic_batch(const std::vector<int64_t>& l
 }
 
 // The built-in default data for trainer tests: `clips` procedural clips of 2-3 s.
-inline std::vector<geometry::datasets::Clip3D> procedural_clips(int64_t clips, uint64_t seed) {
-  geometry::datasets::ProceduralOptions o;
+inline std::vector<data::Clip3D> procedural_clips(int64_t clips, uint64_t seed) {
+  data::ProceduralOptions o;
   o.clips = clips;
   o.seed = seed;
   o.min_seconds = 2;
   o.max_seconds = 3;
-  return geometry::datasets::generate_procedural(o);
+  return data::generate_procedural(o);
 }
 
 // A small, quick trainer run: the small model on batches of 3 crops of 30-48 frames.

@@ -10,12 +10,11 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 
-#include "geometry/datasets/layout.h"
-#include "geometry/datasets/procedural.h"
+#include "data/layout.h"
+#include "data/procedural.h"
 #include "tests/test_io_util.h"
 
 using m23_test::TempDir;
-namespace ds = m23::geometry::datasets;
 
 namespace {
 
@@ -34,15 +33,15 @@ int run(const char* exe, const TempDir& dir, const std::string& args, std::strin
 
 // 40 procedural clips of 2-3 s: 30 train, 10 test (one caption each is drawn per replication).
 void write_data(const fs::path& dir) {
-  ds::ProceduralOptions o;
+  data::ProceduralOptions o;
   o.clips = 40;
   o.seed = 4;
   o.min_seconds = 2;
   o.max_seconds = 3;
-  const std::vector<ds::Clip3D> clips = ds::generate_procedural(o);
-  ds::Splits s;
+  const std::vector<data::Clip3D> clips = data::generate_procedural(o);
+  data::Splits s;
   for (size_t i = 0; i < clips.size(); ++i) (i < 30 ? s.train : s.test).push_back(clips[i].name);
-  ds::write_dataset3d(dir, clips, s);
+  data::write_dataset3d(dir, clips, s);
 }
 
 }  // namespace

@@ -14,9 +14,9 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
-#include "geometry/datasets/layout.h"
-#include "geometry/datasets/procedural.h"
-#include "geometry/datasets/synth2d.h"
+#include "data/layout.h"
+#include "data/procedural.h"
+#include "data/synth2d.h"
 #include "pipeline/trainer.h"
 #include "tensor/io_npy.h"
 #include "tensor/io_safetensors.h"
@@ -24,7 +24,6 @@
 #include "tests/test_io_util.h"
 
 using m23_test::TempDir;
-namespace ds = m23::geometry::datasets;
 
 namespace {
 
@@ -45,34 +44,34 @@ int train(const TempDir& dir, const std::string& args, std::string* err = nullpt
 
 // The built-in default data: 6 procedural clips of 2-3 s (walk, jog, run, turn around, stand, squat).
 void write_data(const fs::path& dir) {
-  ds::ProceduralOptions o;
+  data::ProceduralOptions o;
   o.clips = 6;
   o.seed = 2;
   o.min_seconds = 2;
   o.max_seconds = 3;
-  const std::vector<ds::Clip3D> clips = ds::generate_procedural(o);
-  ds::Splits s;
+  const std::vector<data::Clip3D> clips = data::generate_procedural(o);
+  data::Splits s;
   for (const auto& c : clips) s.train.push_back(c.name);
-  ds::write_dataset3d(dir, clips, s);
+  data::write_dataset3d(dir, clips, s);
 }
 
 // The same kind of clips filmed by synth2d's hand-held camera (SMPL-22 keypoints with detector
 // errors and confidences): a small 2D-layout dataset.
 void write_data2d(const fs::path& dir) {
-  ds::ProceduralOptions o;
+  data::ProceduralOptions o;
   o.clips = 5;
   o.seed = 9;
   o.min_seconds = 2;
   o.max_seconds = 3;
-  ds::Synth2DOptions so;
+  data::Synth2DOptions so;
   so.seed = 1;
-  std::vector<ds::Clip2D> clips;
-  ds::Splits s;
-  for (const auto& c : ds::generate_procedural(o)) {
-    clips.push_back(ds::synth2d_view(c, 0, so).clip);
+  std::vector<data::Clip2D> clips;
+  data::Splits s;
+  for (const auto& c : data::generate_procedural(o)) {
+    clips.push_back(data::synth2d_view(c, 0, so).clip);
     s.train.push_back(c.name);
   }
-  ds::write_dataset2d(dir, clips, s);
+  data::write_dataset2d(dir, clips, s);
 }
 
 std::string common(const fs::path& data) {
@@ -263,8 +262,8 @@ TEST_CASE("m23-train --stage all: 2d, video, mv; the mv checkpoint samples; --re
   TempDir dir;
   write_data(dir / "data");
   write_data2d(dir / "video");
-  ds::write_licence(dir / "data", "L3: the 3D data's licence");
-  ds::write_licence(dir / "video", "L2: the video data's licence");
+  data::write_licence(dir / "data", "L3: the 3D data's licence");
+  data::write_licence(dir / "video", "L2: the video data's licence");
   const fs::path out = dir / "all";
   auto all_args = [&](int steps_mv) {
     return fmt::format(
@@ -381,14 +380,14 @@ TEST_CASE(
   // Bad data: NaN in a 3D clip and in a 2D clip, an empty split.
   fs::copy(dir / "data", dir / "nan3d", fs::copy_options::recursive);
   {
-    const std::string name = ds::read_split(dir / "data", "train").at(1);
+    const std::string name = data::read_split(dir / "data", "train").at(1);
     m23::Tensor j = m23::load_npy(dir / "nan3d" / "new_joints" / (name + ".npy"));
     j.data()[40] = NAN;
     m23::save_npy(dir / "nan3d" / "new_joints" / (name + ".npy"), j);
   }
   fs::copy(dir / "video", dir / "nan2d", fs::copy_options::recursive);
   {
-    const std::string name = ds::read_split(dir / "video", "train").at(0);
+    const std::string name = data::read_split(dir / "video", "train").at(0);
     m23::Tensor k = m23::load_npy(dir / "nan2d" / "keypoints2d" / (name + ".npy"));
     k.data()[7] = NAN;
     m23::save_npy(dir / "nan2d" / "keypoints2d" / (name + ".npy"), k);

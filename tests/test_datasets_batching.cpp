@@ -1,4 +1,4 @@
-// Training batches (geometry/datasets/batching.h, mirror.h, prefetch.h): the same batches for a seed
+// Training batches (data/batching.h, mirror.h, prefetch.h): the same batches for a seed
 // across thread counts and prefetch depths, crops within bounds and equal to the resampled clip,
 // masks consistent with lengths, mirroring (twice = identity, x negated, joints and caption words
 // swapped), 20 -> 30 fps frame counts, caption draws, 2D batches in SMPL-22 order, and errors of
@@ -12,16 +12,16 @@
 #include <string>
 #include <vector>
 
-#include "geometry/datasets/batching.h"
-#include "geometry/datasets/mirror.h"
-#include "geometry/datasets/prefetch.h"
+#include "data/batching.h"
+#include "data/mirror.h"
+#include "data/prefetch.h"
 #include "geometry/resample.h"
 #include "tensor/error.h"
 #include "tests/test_datasets_util.h"
 
 using namespace m23;
 using namespace m23::geometry;
-using namespace m23::geometry::datasets;
+using namespace m23::data;
 
 namespace {
 

@@ -1,4 +1,4 @@
-// The dataset importers (geometry/datasets/import_*.h, synth2d.h): captions, splits, holdout,
+// The dataset importers (data/import_*.h, synth2d.h): captions, splits, holdout,
 // the Bandai/HDM05/Penn Action data (a handful of clips each; skipped without ../shared/data),
 // the Penn Action left/right fact, synth2d's camera and detector model, and read-back of every
 // output through the layout readers.
@@ -9,10 +9,10 @@
 #include <fstream>
 #include <set>
 
-#include "geometry/datasets/import_amc.h"
-#include "geometry/datasets/import_bandai.h"
-#include "geometry/datasets/import_penn.h"
-#include "geometry/datasets/synth2d.h"
+#include "data/import_amc.h"
+#include "data/import_bandai.h"
+#include "data/import_penn.h"
+#include "data/synth2d.h"
 #include "geometry/kinematics.h"
 #include "geometry/skeleton.h"
 #include "tensor/io_npy.h"
@@ -20,7 +20,7 @@
 
 using namespace m23;
 using namespace m23::geometry;
-using namespace m23::geometry::datasets;
+using namespace m23::data;
 using m23_test::TempDir;
 
 namespace {

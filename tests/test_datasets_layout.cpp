@@ -1,4 +1,4 @@
-// Dataset layouts (geometry/datasets/layout.h): 3D and 2D write -> read round trips, features and
+// Dataset layouts (data/layout.h): 3D and 2D write -> read round trips, features and
 // Mean/Std against joints_to_features and a hand computation, HumanML3D sub-clip captions on a
 // hand-built mini HumanML3D tree, the reference sample, splits, and every reading/writing error.
 #include <doctest/doctest.h>
@@ -11,7 +11,7 @@
 #include <string>
 #include <vector>
 
-#include "geometry/datasets/layout.h"
+#include "data/layout.h"
 #include "geometry/resample.h"
 #include "tensor/error.h"
 #include "tensor/io_npy.h"
@@ -19,7 +19,7 @@
 
 using namespace m23;
 using namespace m23::geometry;
-using namespace m23::geometry::datasets;
+using namespace m23::data;
 using m23_test::TempDir;
 namespace fs = std::filesystem;
 

@@ -1,4 +1,4 @@
-// The procedural motion generator (geometry/datasets/procedural.h): physical sanity of every family
+// The procedural motion generator (data/procedural.h): physical sanity of every family
 // over several parameter draws (constant bones, floor, no foot sliding in contact, HumanML3D
 // features), the semantics each family's captions claim (walks move the root the right way, jumps
 // lift it, waves raise a wrist above the head, ...), determinism and the captions themselves.
@@ -8,13 +8,13 @@
 #include <cmath>
 #include <string>
 
-#include "geometry/datasets/procedural.h"
+#include "data/procedural.h"
 #include "geometry/humanml3d.h"
 #include "geometry/skeleton.h"
 
 using namespace m23;
 using namespace m23::geometry;
-using namespace m23::geometry::datasets;
+using namespace m23::data;
 
 namespace {
 

@@ -7,7 +7,7 @@
 #include <string>
 #include <vector>
 
-#include "geometry/datasets/layout.h"
+#include "data/layout.h"
 #include "geometry/humanml3d.h"
 #include "geometry/kinematics.h"
 #include "geometry/skeleton.h"
@@ -42,9 +42,9 @@ inline m23::geometry::Positions walking_clip(int64_t frames, double fps = 20, do
   return p;
 }
 
-inline m23::geometry::datasets::Clip3D clip3d(const std::string& name, int64_t frames, double fps = 20,
-                                              std::vector<m23::geometry::datasets::Caption> captions = {}) {
-  m23::geometry::datasets::Clip3D c;
+inline m23::data::Clip3D clip3d(const std::string& name, int64_t frames, double fps = 20,
+                                std::vector<m23::data::Caption> captions = {}) {
+  m23::data::Clip3D c;
   c.name = name;
   c.joints = walking_clip(frames, fps, 0.3, static_cast<double>(name.size()));
   c.fps = fps;
@@ -53,8 +53,8 @@ inline m23::geometry::datasets::Clip3D clip3d(const std::string& name, int64_t f
 }
 
 // A penn13 clip whose keypoint (f, j) is (100 + f + seed, 200 + 10 j), confidence (j % 5) / 4.
-inline m23::geometry::datasets::Clip2D clip2d(const std::string& name, int64_t frames, float seed,
-                                              std::vector<m23::geometry::datasets::Caption> captions = {}) {
+inline m23::data::Clip2D clip2d(const std::string& name, int64_t frames, float seed,
+                                std::vector<m23::data::Caption> captions = {}) {
   std::vector<float> xy, conf;
   for (int64_t f = 0; f < frames; ++f)
     for (int j = 0; j < 13; ++j) {
@@ -62,7 +62,7 @@ inline m23::geometry::datasets::Clip2D clip2d(const std::string& name, int64_t f
       xy.push_back(200.0f + 10.0f * static_cast<float>(j));
       conf.push_back(static_cast<float>(j % 5) / 4.0f);
     }
-  m23::geometry::datasets::Clip2D c;
+  m23::data::Clip2D c;
   c.name = name;
   c.keypoints = {m23::geometry::KeypointSet::Penn13, m23::Tensor::from_vector({frames, 13, 2}, xy),
                  m23::Tensor::from_vector({frames, 13}, conf), 30};

@@ -40,7 +40,7 @@ fs::path temp_dir(const std::string& name) {
 
 // One tiny evaluator trained on procedural clips, shared by the protocol tests.
 struct Trained {
-  std::vector<geometry::datasets::Clip3D> clips = test::procedural_clips(48, 5);
+  std::vector<data::Clip3D> clips = test::procedural_clips(48, 5);
   std::unique_ptr<EvaluatorTrainer> trainer;
   std::vector<double> losses;
   Trained() {

@@ -6,7 +6,7 @@
 #include <cmath>
 #include <filesystem>
 
-#include "geometry/datasets/procedural.h"
+#include "data/procedural.h"
 #include "pipeline/trainer.h"
 #include "tensor/autograd.h"
 #include "tensor/ops.h"
@@ -16,11 +16,10 @@
 
 using namespace m23;
 using namespace m23::pipeline;
-namespace ds = m23::geometry::datasets;
 
 namespace {
 
-std::vector<ds::Clip3D> export_clips() { return test::procedural_clips(4, 9); }
+std::vector<data::Clip3D> export_clips() { return test::procedural_clips(4, 9); }
 
 TrainerConfig export_config(const std::string& stage) {
   TrainerConfig c = test::tiny_trainer_config();

@@ -11,14 +11,15 @@
 #include <numbers>
 
 #include "geometry/local_motion.h"
-#include "geometry/render.h"
-#include "geometry/render_views.h"
 #include "geometry/skeleton.h"
+#include "render/render.h"
+#include "render/render_views.h"
 #include "tensor/ops.h"
 #include "tests/test_geometry_formats_util.h"
 
 using namespace m23;
 using namespace m23::geometry;
+using namespace m23::render;
 
 namespace {
 

@@ -10,8 +10,8 @@
 #include <random>
 #include <string>
 
+#include "data/procedural.h"
 #include "geometry/bvh_smpl.h"
-#include "geometry/datasets/procedural.h"
 #include "geometry/retarget.h"
 #include "geometry/skeleton.h"
 #include "geometry/skeleton_fit.h"
@@ -23,10 +23,10 @@ using namespace m23::geometry;
 namespace {
 
 Positions procedural_walk() {
-  datasets::Params p;
-  p.family = datasets::Family::Walk;
+  data::Params p;
+  p.family = data::Family::Walk;
   p.seconds = 4;
-  return datasets::generate_motion(p, 30);
+  return data::generate_motion(p, 30);
 }
 
 // Triangulation-like damage: every bone of every frame scaled by 1 + rel·N(0, 1) (children move

@@ -8,7 +8,7 @@
 #include <cmath>
 #include <numeric>
 
-#include "geometry/datasets/synth2d.h"
+#include "data/synth2d.h"
 #include "geometry/humanml3d.h"
 #include "geometry/resample.h"
 #include "geometry/skeleton_fit.h"
@@ -20,11 +20,10 @@
 
 using namespace m23;
 using namespace m23::pipeline;
-namespace ds = m23::geometry::datasets;
 
 namespace {
 
-std::vector<ds::Clip3D> clips() { return test::procedural_clips(6, 4); }
+std::vector<data::Clip3D> clips() { return test::procedural_clips(6, 4); }
 
 TrainerConfig mdm3d_config() {
   TrainerConfig c = test::tiny_trainer_config();
@@ -43,12 +42,12 @@ TEST_CASE("mdm3d: batches are crops of the clips' 20 fps HumanML3D features; sta
   const auto data = clips();
   // The features as the layout writer makes them: joints resampled to 20 fps, joints_to_features.
   std::vector<Tensor> feats;
-  for (const ds::Clip3D& c : data) {
+  for (const data::Clip3D& c : data) {
     REQUIRE(c.fps == 30);  // the procedural generator's rate: the batcher must resample
     feats.push_back(geometry::joints_to_features(
         geometry::resample_fps(geometry::to_tensor(c.joints), c.fps, kFeatureFps)));
   }
-  const ds::MeanStd ms = ds::feature_mean_std(feats);
+  const data::MeanStd ms = data::feature_mean_std(feats);
   Trainer t(mdm3d_config(), data);
   CHECK(t.model().config().channels == 263);
   CHECK(!t.model().config().multiview);
@@ -233,8 +232,8 @@ TEST_CASE("mdm3d: errors") {
           Trainer t(mdm3d_config(), data, dir / "2d.safetensors");
         }).find("from scratch") != std::string::npos);
   TrainData both{data, {}};
-  ds::Synth2DOptions so;
-  both.clips2d.push_back(ds::synth2d_view(data[0], 0, so).clip);
+  data::Synth2DOptions so;
+  both.clips2d.push_back(data::synth2d_view(data[0], 0, so).clip);
   CHECK(geometry::test::error_of([&] { Trainer t(mdm3d_config(), both); }).find("3D clips only") !=
         std::string::npos);
   // A clip whose features cannot be computed is named (the first such, whatever the threads).

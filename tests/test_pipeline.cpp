@@ -17,12 +17,11 @@
 
 using namespace m23;
 using namespace m23::pipeline;
-namespace ds = m23::geometry::datasets;
 
 namespace {
 
 // Two clips of 30 and 22 frames padded to 30.
-ds::Batch3D batch3d() {
+data::Batch3D batch3d() {
   return test::synthetic_batch({30, 22}, {0, 0}, {"a person walks", "a person turns"});
 }
 
@@ -35,7 +34,7 @@ Tensor views_of(const ViewBatch& vb, int64_t b) {
 }  // namespace
 
 TEST_CASE("views_from_3d: the views triangulate back to the clip; masks, cameras, embedding") {
-  const ds::Batch3D b = batch3d();
+  const data::Batch3D b = batch3d();
   Generator gen(7);
   const ViewBatch vb = views_from_3d(b, 4, gen);
   CHECK(vb.x0.shape() == Shape{2, 4, 44, 30});
@@ -77,7 +76,7 @@ TEST_CASE("views_from_3d: the views triangulate back to the clip; masks, cameras
 TEST_CASE("views_from_2d: video keypoints by a camera equal its local motion; the confidence mask") {
   const Tensor clip = geometry::test::synthetic_joints(20);
   const geometry::Camera cam(0.7, 0.1, 4.5);
-  ds::Batch2D b;
+  data::Batch2D b;
   b.keypoints = Tensor::zeros({1, 24, 22, 2});
   b.confidence = Tensor::zeros({1, 24, 22});
   b.lengths = {20};

@@ -6,9 +6,9 @@
 
 #include <nlohmann/json.hpp>
 
+#include "data/procedural.h"
+#include "data/synth2d.h"
 #include "diffusion/gaussian.h"
-#include "geometry/datasets/procedural.h"
-#include "geometry/datasets/synth2d.h"
 #include "pipeline/trainer.h"
 #include "tensor/io_safetensors.h"
 #include "tensor/ops.h"
@@ -17,18 +17,17 @@
 
 using namespace m23;
 using namespace m23::pipeline;
-namespace ds = m23::geometry::datasets;
 
 namespace {
 
-std::vector<ds::Clip3D> clips3d(uint64_t seed = 4) { return test::procedural_clips(6, seed); }
+std::vector<data::Clip3D> clips3d(uint64_t seed = 4) { return test::procedural_clips(6, seed); }
 
 // The 3D clips filmed by synth2d's hand-held camera with its detector errors (SMPL-22).
-std::vector<ds::Clip2D> clips2d(uint64_t seed = 7) {
-  ds::Synth2DOptions o;
+std::vector<data::Clip2D> clips2d(uint64_t seed = 7) {
+  data::Synth2DOptions o;
   o.seed = seed;
-  std::vector<ds::Clip2D> out;
-  for (const ds::Clip3D& c : clips3d(seed)) out.push_back(ds::synth2d_view(c, 0, o).clip);
+  std::vector<data::Clip2D> out;
+  for (const data::Clip3D& c : clips3d(seed)) out.push_back(data::synth2d_view(c, 0, o).clip);
   return out;
 }
 
@@ -80,8 +79,8 @@ TEST_CASE("Trainer on video keypoints: a joint with confidence 0 has no part in 
   // in every frame; the same data with joint 20's coordinates moved give bit-identical steps,
   // while moving a confident joint (5, left knee) changes them.
   auto data = [](int joint, float shift, bool hide20) {
-    std::vector<ds::Clip2D> cs = clips2d();
-    for (ds::Clip2D& c : cs) {
+    std::vector<data::Clip2D> cs = clips2d();
+    for (data::Clip2D& c : cs) {
       const int64_t F = c.keypoints.xy.size(0);
       for (int64_t f = 0; f < F; ++f) {
         if (hide20)
@@ -126,7 +125,7 @@ TEST_CASE("Trainer: video-only and mixed runs resume bit for bit; the config rec
   m23_test::TempDir dir;
   for (const bool mixed : {false, true}) {
     INFO("mixed ", mixed);
-    TrainData d{mixed ? clips3d() : std::vector<ds::Clip3D>{}, clips2d()};
+    TrainData d{mixed ? clips3d() : std::vector<data::Clip3D>{}, clips2d()};
     TrainerConfig c = config();
     c.batch = 4;
     c.video_fraction = 0.25;
@@ -242,13 +241,13 @@ TEST_CASE("Trainer: a checkpoint without the video-data keys (the earlier traine
 
 TEST_CASE("views_from_2d: a crop with no confident pelvis is all zeros with a zero loss mask") {
   // Penn Action has such crops (hips hidden for a stretch): they must not stop a run.
-  const std::vector<ds::Clip2D> cs = clips2d();
-  ds::BatchOptions o;
+  const std::vector<data::Clip2D> cs = clips2d();
+  data::BatchOptions o;
   o.batch_size = 2;
   o.min_frames = 30;
   o.max_frames = 30;
   o.mirror_probability = 0;
-  ds::Batch2D b = ds::Batcher2D(cs, o).batch(0);
+  data::Batch2D b = data::Batcher2D(cs, o).batch(0);
   const int64_t F = b.keypoints.size(1);
   for (int64_t f = 0; f < F; ++f) b.confidence.data()[f * 22] = 0.f;  // sample 0's pelvis
   const ViewBatch vb = views_from_2d(b);

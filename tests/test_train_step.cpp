@@ -15,12 +15,11 @@
 
 using namespace m23;
 using namespace m23::pipeline;
-namespace ds = m23::geometry::datasets;
 
 namespace {
 
 // Four clips of up to 24 frames, two captions.
-ds::Batch3D batch() {
+data::Batch3D batch() {
   return test::synthetic_batch({24, 24, 20, 24}, {0, 10, 20, 30},
                                {"a person walks", "a person sways", "a person walks", "a person sways"});
 }

@@ -4,18 +4,17 @@
 // configurations and checkpoints are refused.
 #include <doctest/doctest.h>
 
-#include "geometry/datasets/procedural.h"
+#include "data/procedural.h"
 #include "pipeline/trainer.h"
 #include "tests/pipeline_test_util.h"
 #include "tests/test_io_util.h"
 
 using namespace m23;
 using namespace m23::pipeline;
-namespace ds = m23::geometry::datasets;
 
 namespace {
 
-std::vector<ds::Clip3D> clips() { return test::procedural_clips(6, 4); }
+std::vector<data::Clip3D> clips() { return test::procedural_clips(6, 4); }
 
 TrainerConfig config() { return test::tiny_trainer_config(); }
 

@@ -7,7 +7,7 @@
 #include <cmath>
 #include <nlohmann/json.hpp>
 
-#include "geometry/datasets/batching.h"
+#include "data/batching.h"
 #include "nn/view_attention.h"
 #include "pipeline/trainer.h"
 #include "tensor/autograd.h"
@@ -17,11 +17,10 @@
 
 using namespace m23;
 using namespace m23::pipeline;
-namespace ds = m23::geometry::datasets;
 
 namespace {
 
-std::vector<ds::Clip3D> clips() { return test::procedural_clips(6, 4); }
+std::vector<data::Clip3D> clips() { return test::procedural_clips(6, 4); }
 
 TrainerConfig mv_config() {
   TrainerConfig c = test::tiny_trainer_config();
@@ -31,7 +30,7 @@ TrainerConfig mv_config() {
 }
 
 // A 2D run of `steps` steps saved as DIR/2d.safetensors.
-std::unique_ptr<Trainer> base_run(const std::vector<ds::Clip3D>& data, const std::filesystem::path& dir,
+std::unique_ptr<Trainer> base_run(const std::vector<data::Clip3D>& data, const std::filesystem::path& dir,
                                   int steps = 3) {
   auto base = std::make_unique<Trainer>(test::tiny_trainer_config(), data);
   for (int i = 0; i < steps; ++i) (void)base->step();
@@ -186,17 +185,17 @@ TEST_CASE("Trainer: the learning-rate warm-up scales the first AdamW steps and r
 
 TEST_CASE("Sampler: whole clips are taken whole up to max_frames, longer ones cropped at max_frames") {
   const std::vector<int64_t> frames = {40, 61, 75, 76, 120, 300}, captions = {1, 1, 1, 1, 1, 1};
-  ds::BatchOptions o;
+  data::BatchOptions o;
   o.min_frames = 30;
   o.max_frames = 75;
   o.seed = 3;
   o.whole_clips = true;
-  const ds::Sampler whole(frames, captions, o);
+  const data::Sampler whole(frames, captions, o);
   o.whole_clips = false;
-  const ds::Sampler crops(frames, captions, o);
+  const data::Sampler crops(frames, captions, o);
   int64_t cropped_shorter = 0, long_starts = 0;
   for (int64_t k = 0; k < 60; ++k) {
-    const ds::SamplePlan w = whole.plan(k), c = crops.plan(k);
+    const data::SamplePlan w = whole.plan(k), c = crops.plan(k);
     const int64_t F = frames[static_cast<size_t>(w.clip)];
     INFO("sample ", k, ", a clip of ", F, " frames");
     CHECK(w.clip == c.clip);  // the same clip order, mirroring and captions either way

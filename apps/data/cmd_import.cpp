@@ -1,11 +1,11 @@
 // m23-data import-bandai DIR -o OUT [--holdout-contents dance-short,kick] [--max-seconds 10] ...
 //   the Bandai-Namco BVH dataset (clips.tsv + d1/ d2/) -> the HumanML3D 3D layout, captions from
-//   content and style, splits by clip (geometry/datasets/import_bandai.h).
+//   content and style, splits by clip (data/import_bandai.h).
 // m23-data import-amc TREE -o OUT [--labels FILE] [--skip-unlabelled] [--source-fps 120] ...
-//   a tree of ASF/AMC files (HDM05, CMU) -> the 3D layout (geometry/datasets/import_amc.h).
+//   a tree of ASF/AMC files (HDM05, CMU) -> the 3D layout (data/import_amc.h).
 // m23-data import-penn DIR -o OUT [--sides auto|stored|swap] [--val-fraction 0.1] ...
 //   Penn Action's 13-joint keypoints -> the 2D layout with the subject's sides
-//   (geometry/datasets/import_penn.h).
+//   (data/import_penn.h).
 // Each ends with a one-line summary (clips, frames, hours, skipped with reasons, seconds). OUT must
 // not exist or be empty; a failed import leaves nothing behind.
 #include <fmt/format.h>
@@ -16,14 +16,14 @@
 #include <vector>
 
 #include "apps/data/command.h"
-#include "geometry/datasets/import_amc.h"
-#include "geometry/datasets/import_bandai.h"
-#include "geometry/datasets/import_penn.h"
+#include "data/import_amc.h"
+#include "data/import_bandai.h"
+#include "data/import_penn.h"
 
 namespace {
 
 using namespace m23;
-using namespace m23::geometry::datasets;
+using namespace m23::data;
 
 struct BandaiArgs {
   std::string in, out;

@@ -1,6 +1,6 @@
 // m23-data procedural -o DIR [--clips N] [--seed S] [--families walk,jump] [--list-families]
-//   The built-in synthetic dataset (geometry/datasets/procedural.h): N clips of 16 procedural motion
-//   families with captions, written in the HumanML3D layout (geometry/datasets/layout.h) with
+//   The built-in synthetic dataset (data/procedural.h): N clips of 16 procedural motion
+//   families with captions, written in the HumanML3D layout (data/layout.h) with
 //   train/val/test splits. Deterministic for a seed; the directory must not exist or be empty, and
 //   nothing is left behind on failure.
 #include <fmt/format.h>
@@ -12,18 +12,17 @@
 #include <vector>
 
 #include "apps/data/command.h"
-#include "geometry/datasets/layout.h"
-#include "geometry/datasets/procedural.h"
+#include "data/layout.h"
+#include "data/procedural.h"
 #include "tensor/error.h"
 
 namespace {
 
 using namespace m23;
-namespace ds = m23::geometry::datasets;
 
 struct ProceduralArgs {
   std::string out;
-  ds::ProceduralOptions opt;
+  data::ProceduralOptions opt;
   std::vector<std::string> families;
   double val = 0.1, test = 0.1;
   bool list = false, quiet = false;
@@ -40,16 +39,16 @@ void progress(int done, int total) {
 
 void run_procedural(ProceduralArgs a) {
   if (a.list) {
-    for (ds::Family f : ds::all_families())
-      fmt::print("{:<14} {}\n", ds::family_name(f), ds::family_description(f));
+    for (data::Family f : data::all_families())
+      fmt::print("{:<14} {}\n", data::family_name(f), data::family_description(f));
     return;
   }
   M23_CHECK(!a.out.empty(), "procedural: -o DIR is required (or --list-families)");
-  for (const std::string& name : a.families) a.opt.families.push_back(ds::family_from_name(name));
+  for (const std::string& name : a.families) a.opt.families.push_back(data::family_from_name(name));
   M23_CHECK(a.val >= 0 && a.test >= 0 && a.val + a.test < 1,
             "procedural: --val {} and --test {} must be >= 0 with a sum below 1", a.val, a.test);
   const auto t0 = std::chrono::steady_clock::now();
-  const std::vector<ds::Clip3D> clips = ds::generate_procedural(a.opt, a.quiet ? nullptr : progress);
+  const std::vector<data::Clip3D> clips = data::generate_procedural(a.opt, a.quiet ? nullptr : progress);
   const double gen_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   std::vector<std::string> names;
   int64_t frames = 0;
@@ -57,8 +56,8 @@ void run_procedural(ProceduralArgs a) {
     names.push_back(c.name);
     frames += c.joints.frames;
   }
-  const ds::Splits splits = ds::make_splits(names, a.val, a.test, a.opt.seed);
-  ds::write_dataset3d(a.out, clips, splits);
+  const data::Splits splits = data::make_splits(names, a.val, a.test, a.opt.seed);
+  data::write_dataset3d(a.out, clips, splits);
   const double all_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   fmt::print(
       "procedural: {} clips ({} train, {} val, {} test), {:.2f} h at {} fps, seed {} -> {} "

@@ -9,7 +9,7 @@
 #include <vector>
 
 #include "apps/data/command.h"
-#include "geometry/render.h"
+#include "render/render.h"
 #include "tensor/io_npy.h"
 
 namespace {
@@ -18,7 +18,7 @@ using namespace m23;
 
 struct RenderArgs {
   std::string in, out;
-  geometry::RenderOptions opt;
+  render::RenderOptions opt;
   int64_t frame = -1;
   std::vector<int> size{320, 320};
 };
@@ -32,7 +32,7 @@ void run_render(RenderArgs a) {
   a.opt.width = a.size[0];
   a.opt.height = a.size[1];
   try {
-    geometry::render_motion(joints, a.out, a.opt, a.frame);
+    render::render_motion(joints, a.out, a.opt, a.frame);
   } catch (const Error& e) {
     throw Error(fmt::format("render: {}: {}", a.in, e.what()));
   }

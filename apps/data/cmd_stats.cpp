@@ -1,5 +1,5 @@
 // m23-data stats DIR [--json]
-//   What a dataset in one of the two layouts (geometry/datasets/layout.h) holds: clips per split,
+//   What a dataset in one of the two layouts (data/layout.h) holds: clips per split,
 //   frames, hours, captions per clip, fps, joint set, and the problems found (missing or unreadable
 //   files, names in two splits or in no split, non-finite values, bad Mean/Std, clips outside
 //   HumanML3D's 40..199-frame range). Every clip is checked on its own, so one bad file is listed
@@ -17,8 +17,8 @@
 #include <vector>
 
 #include "apps/data/command.h"
-#include "geometry/datasets/layout.h"
-#include "geometry/datasets/layout_detail.h"
+#include "data/layout.h"
+#include "data/layout_detail.h"
 #include "geometry/keypoints.h"
 #include "tensor/error.h"
 #include "tensor/io_npy.h"
@@ -27,7 +27,7 @@ namespace {
 
 using namespace m23;
 using namespace m23::geometry;
-using namespace m23::geometry::datasets;
+using namespace m23::data;
 namespace fs = std::filesystem;
 using nlohmann::ordered_json;
 

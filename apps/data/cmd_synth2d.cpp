@@ -2,7 +2,7 @@
 //   "videos" of a 3D layout's clips: a hand-held perspective camera (pan with lag, dolly, shake,
 //   50 mm on 1920x1080) and a detector-like error model (noise, jitter, dropped joints,
 //   confidences), box-normalised to a 480-px person crop; only the 2D is written
-//   (geometry/datasets/synth2d.h).
+//   (data/synth2d.h).
 #include <fmt/format.h>
 
 #include <chrono>
@@ -10,12 +10,12 @@
 #include <string>
 
 #include "apps/data/command.h"
-#include "geometry/datasets/synth2d.h"
+#include "data/synth2d.h"
 
 namespace {
 
 using namespace m23;
-using namespace m23::geometry::datasets;
+using namespace m23::data;
 
 struct Synth2DArgs {
   std::string in, out, joint_set = "smpl22";

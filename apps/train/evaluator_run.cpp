@@ -9,8 +9,8 @@
 
 #include "apps/progress.h"
 #include "apps/train/loss_plot.h"
+#include "data/layout.h"
 #include "eval/metrics.h"
-#include "geometry/datasets/layout.h"
 #include "pipeline/evaluation.h"
 #include "tensor/error.h"
 #include "tensor/io_common.h"
@@ -64,11 +64,11 @@ fs::path run_evaluator_training(const EvaluatorRunOptions& o) {
   const fs::path ckpt = o.out / "evaluator.safetensors";
   M23_CHECK(!fs::exists(ckpt), "{} exists: the evaluator stage does not resume; choose another -o",
             ckpt.string());
-  const auto clips = geometry::datasets::read_clips3d(o.data, o.split);
+  const auto clips = data::read_clips3d(o.data, o.split);
   M23_CHECK(!clips.empty(), "--data {}: split '{}' has no clips", o.data, o.split);
   std::vector<pipeline::EvalItem> val;
   if (fs::exists(fs::path(o.data) / (o.val_split + ".txt")))
-    val = pipeline::evaluation_items(geometry::datasets::read_clips3d(o.data, o.val_split), 4);
+    val = pipeline::evaluation_items(data::read_clips3d(o.data, o.val_split), 4);
   pipeline::EvaluatorConfig cfg = o.cfg;
   cfg.data = fs::absolute(o.data).lexically_normal().string();
   cfg.split = o.split;

@@ -4,13 +4,13 @@
 #include <cmath>
 #include <cstdlib>
 
-#include "geometry/render.h"
+#include "render/render.h"
 #include "tensor/error.h"
 
 namespace m23::apps {
 namespace {
 
-using geometry::IndexedImage;
+using render::IndexedImage;
 
 void line(IndexedImage& im, int x0, int y0, int x1, int y1, uint8_t c) {
   const int dx = std::abs(x1 - x0), dy = -std::abs(y1 - y0), sx = x0 < x1 ? 1 : -1, sy = y0 < y1 ? 1 : -1;
@@ -41,18 +41,18 @@ void write_loss_plot(const std::filesystem::path& path, const std::vector<int64_
   if (x_hi <= x_lo) x_hi = x_lo + 1;
   IndexedImage im{
       width, height,
-      std::vector<uint8_t>(static_cast<size_t>(width) * static_cast<size_t>(height), geometry::kBackground)};
+      std::vector<uint8_t>(static_cast<size_t>(width) * static_cast<size_t>(height), render::kBackground)};
   const int m = 20;
   auto px = [&](double x) { return m + static_cast<int>((x - x_lo) / (x_hi - x_lo) * (width - 2 * m)); };
   auto py = [&](double y) {
     return height - m - static_cast<int>((y - y_lo) / (y_hi - y_lo) * (height - 2 * m));
   };
   for (double d = y_lo; d <= y_hi + 1e-9; d += 1)
-    line(im, m, py(d), width - m, py(d), geometry::kGrid);  // decades
-  line(im, m, m, m, height - m, geometry::kGrid);
+    line(im, m, py(d), width - m, py(d), render::kGrid);  // decades
+  line(im, m, m, m, height - m, render::kGrid);
   for (size_t i = 1; i < pts.size(); ++i)
     line(im, px(pts[i - 1].first), py(pts[i - 1].second), px(pts[i].first), py(pts[i].second),
-         geometry::kTrajectory);
+         render::kTrajectory);
   // Moving average over ~2% of the run, drawn on top.
   const size_t w = std::max<size_t>(1, pts.size() / 50);
   double acc = 0;
@@ -64,8 +64,8 @@ void write_loss_plot(const std::filesystem::path& path, const std::vector<int64_
   }
   for (size_t i = 1; i < avg.size(); ++i)
     line(im, px(avg[i - 1].first), py(avg[i - 1].second), px(avg[i].first), py(avg[i].second),
-         geometry::kRight);
-  geometry::write_png(path, im);
+         render::kRight);
+  render::write_png(path, im);
 }
 
 }  // namespace m23::apps

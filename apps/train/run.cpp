@@ -10,7 +10,7 @@
 
 #include "apps/progress.h"
 #include "apps/train/loss_plot.h"
-#include "geometry/datasets/layout.h"
+#include "data/layout.h"
 #include "tensor/error.h"
 #include "tensor/io_common.h"
 
@@ -18,7 +18,6 @@ namespace m23::apps {
 namespace {
 
 namespace fs = std::filesystem;
-namespace ds = geometry::datasets;
 
 struct LogRow {
   int64_t step;
@@ -71,7 +70,7 @@ pipeline::TrainData read_train_data(const std::string& data, const std::string& 
     M23_CHECK(
         fs::is_directory(fs::path(data) / "new_joints") || !fs::is_regular_file(fs::path(data) / "meta.json"),
         "--data {}: a 2D keypoint dataset (meta.json, keypoints2d/); give it as --data2d", data);
-    d.clips3d = ds::read_clips3d(data, split);
+    d.clips3d = data::read_clips3d(data, split);
     M23_CHECK(!d.clips3d.empty(), "--data {}: the '{}' split has no clips", data, split);
   }
   if (!data2d.empty()) {
@@ -79,7 +78,7 @@ pipeline::TrainData read_train_data(const std::string& data, const std::string& 
     M23_CHECK(fs::is_regular_file(fs::path(data2d) / "meta.json") ||
                   !fs::is_directory(fs::path(data2d) / "new_joints"),
               "--data2d {}: a 3D dataset (HumanML3D layout, new_joints/); give it as --data", data2d);
-    d.clips2d = ds::read_clips2d(data2d, split);
+    d.clips2d = data::read_clips2d(data2d, split);
     M23_CHECK(!d.clips2d.empty(), "--data2d {}: the '{}' split has no clips", data2d, split);
   }
   return d;

@@ -1,0 +1,83 @@
+#pragma once
+// Pieces shared by the dataset importers (import_bandai, import_amc, import_penn, synth2d): the
+// summary line every command ends with, an OpenMP loop over clips that reports errors (and
+// progress) from the threads, splitting long clips into HumanML3D-sized segments, and writing a
+// dataset directory atomically.
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+#include <map>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "data/layout.h"
+
+namespace m23::data {
+
+// What an import produced: clips, frames and hours of motion, and the clips skipped (or kept
+// with a remark) by reason. `line(op)` is the one-line summary printed at the end of a command.
+struct ImportSummary {
+  int64_t clips = 0, frames = 0;
+  double motion_seconds = 0;               // sum over clips of frames / fps
+  std::map<std::string, int64_t> skipped;  // reason -> clips not imported
+  std::map<std::string, int64_t>
+      remarks;  // reason -> clips imported with a remark (e.g. "split into segments")
+  double wall_seconds = 0;
+  std::string line(std::string_view op) const;
+};
+
+// An imported dataset before it is written. `holdout` (3D only) lists clips kept out of
+// train/val/test (written as holdout.txt beside the other split files).
+struct Imported3D {
+  std::vector<Clip3D> clips;
+  Splits splits;
+  std::vector<std::string> holdout;
+  ImportSummary summary;
+  std::string licence;  // licence.txt (layout.h) when not empty
+};
+struct Imported2D {
+  std::vector<Clip2D> clips;
+  Splits splits;
+  ImportSummary summary;
+  std::string licence;
+};
+// write_dataset3d / write_dataset2d (data/layout.h) plus holdout.txt and licence.txt, through
+// write_dataset_dir: `dir` must not exist or be empty, and a failure leaves nothing.
+void write_imported(const std::filesystem::path& dir, const Imported3D& data);
+void write_imported(const std::filesystem::path& dir, const Imported2D& data);
+
+// Runs fn(i) for i in [0, n) on the OpenMP threads (dynamic schedule: clip sizes vary a lot).
+// Exceptions do not escape the threads: after the loop the error of the lowest failing index is
+// rethrown (so the message does not depend on the thread count). With `progress` non-empty a line
+// "<progress>: k/n" is rewritten on stderr about once a second.
+void for_each_clip(int64_t n, const std::function<void(int64_t)>& fn, std::string_view progress = {});
+
+// Splits a clip (F, 22, 3) at `fps` that is not shorter than `max_seconds` into ceil(F / max)
+// equal consecutive segments of at most max = ceil(max_seconds · fps) − 1 frames (199 for 10 s at
+// 20 fps: HumanML3D's loader keeps 40 <= F < 200; lengths differ by at most one frame), each
+// placed again in HumanML3D's conventions (geometry/retarget.h to_humanml3d_convention) and named
+// NAME_000, NAME_001, ...; a clip that fits is returned unchanged. max_seconds <= 0 keeps it whole.
+// Every segment keeps the clip's captions (the labels describe the whole take).
+std::vector<Clip3D> split_long_clip(Clip3D clip, double max_seconds);
+
+// Writes a dataset into `dir` so that a failure leaves nothing behind: `write` fills a sibling
+// temporary directory "<dir>.tmp.<pid>", which is then renamed to `dir`. `dir` must not exist, or
+// be an empty directory (removed first); otherwise the error names it. On any exception the
+// temporary directory is removed and the exception propagates.
+void write_dataset_dir(const std::filesystem::path& dir,
+                       const std::function<void(const std::filesystem::path&)>& write);
+
+// A text file of one name per line (a split list), written atomically.
+void write_name_list(const std::filesystem::path& path, const std::vector<std::string>& names);
+
+// 64-bit FNV-1a of a string, mixed with a seed: the deterministic per-clip choices (captions,
+// cameras) hash the clip's name, so they do not depend on the clip order or the thread count.
+uint64_t name_hash(std::string_view name, uint64_t seed = 0);
+
+// Splits to clip names after segmenting: a segment goes where its source clip went. `parent`
+// maps segment name -> clip name.
+Splits expand_splits(const Splits& by_clip,
+                     const std::vector<std::pair<std::string, std::string>>& segment_parent);
+
+}  // namespace m23::data
