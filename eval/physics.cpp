@@ -7,6 +7,7 @@
 #include <limits>
 #include <utility>
 
+#include "geometry/triangulation.h"
 #include "tensor/error.h"
 
 namespace m23::eval {
@@ -116,7 +117,7 @@ ClipPhysics clip_physics(const Tensor& joints, double fps, const PhysicsOptions&
   r.first_feet_height = std::numeric_limits<double>::infinity();
   for (int j : kFootJoints) r.first_feet_height = std::min(r.first_feet_height, at(0, j).y);
 
-  // The body's facing at t in xz, HumanML3D's cross((0, 1, 0), across), for both measures below.
+  // The body's facing at t in xz, HumanML3D's cross((0, 1, 0), across).
   auto facing = [&](int64_t t) {
     const Vec &lh = at(t, 1), &rh = at(t, 2), &ls = at(t, 16), &rs = at(t, 17);
     const double ax = (rh.x - lh.x) + (rs.x - ls.x), az = (rh.z - lh.z) + (rs.z - ls.z);
@@ -137,19 +138,11 @@ ClipPhysics clip_physics(const Tensor& joints, double fps, const PhysicsOptions&
   }
   r.backward = r.moving > 0 ? static_cast<double>(backward) / static_cast<double>(r.moving) : 0.0;
 
-  // Mirror-image bodies: the facing of the hips and shoulders against the feet's direction.
-  int64_t mirrored = 0;
-  for (int64_t t = 0; t < F; ++t) {
-    const auto [fx, fz] = facing(t);
-    const double fn = std::hypot(fx, fz);
-    const double tx = (at(t, 10).x - at(t, 7).x) + (at(t, 11).x - at(t, 8).x);
-    const double tz = (at(t, 10).z - at(t, 7).z) + (at(t, 11).z - at(t, 8).z);
-    const double tn = std::hypot(tx, tz);
-    if (fn < 1e-3 || tn < 1e-3) continue;
-    ++r.oriented;
-    mirrored += (fx * tx + fz * tz) / (fn * tn) < -0.5 ? 1 : 0;
-  }
-  r.mirrored = r.oriented > 0 ? static_cast<double>(mirrored) / static_cast<double>(r.oriented) : 0.0;
+  // Mirror-image bodies: the facing of the hips and shoulders against the feet's direction (the
+  // measure the chirality rule of geometry/triangulation.h acts on).
+  const geometry::MirroredFrames m = geometry::mirrored_frames(joints);
+  r.oriented = m.oriented;
+  r.mirrored = m.share();
   return r;
 }
 

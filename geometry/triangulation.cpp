@@ -312,13 +312,13 @@ Chirality chirality(std::string_view name) {
 
 const char* chirality_name(Chirality c) { return c == Chirality::Feet ? "feet" : "none"; }
 
-double mirrored_share(const Tensor& joints) {
+MirroredFrames mirrored_frames(const Tensor& joints) {
   M23_CHECK(joints.defined() && joints.ndim() == 3 && joints.size(1) == 22 && joints.size(2) == 3,
-            "mirrored_share: joints must be (F, 22, 3), got {}", shape_str(joints));
+            "mirrored_frames: joints must be (F, 22, 3), got {}", shape_str(joints));
   const Tensor c = joints.contiguous();
   const float* p = c.data();
   auto at = [&](int64_t t, int j, int a) { return double(p[(t * 22 + j) * 3 + a]); };
-  int64_t counted = 0, mirrored = 0;
+  MirroredFrames r;
   for (int64_t t = 0; t < joints.size(0); ++t) {
     const double ax = at(t, 2, 0) - at(t, 1, 0) + at(t, 17, 0) - at(t, 16, 0);
     const double az = at(t, 2, 2) - at(t, 1, 2) + at(t, 17, 2) - at(t, 16, 2);
@@ -327,11 +327,13 @@ double mirrored_share(const Tensor& joints) {
     const double tz = at(t, 10, 2) - at(t, 7, 2) + at(t, 11, 2) - at(t, 8, 2);
     const double tn = std::hypot(tx, tz);
     if (!(fn >= 1e-3 && tn >= 1e-3)) continue;  // also skips NaN
-    ++counted;
-    mirrored += (fx * tx + fz * tz) / (fn * tn) < -0.5 ? 1 : 0;
+    ++r.oriented;
+    r.mirrored += (fx * tx + fz * tz) / (fn * tn) < -0.5 ? 1 : 0;
   }
-  return counted > 0 ? static_cast<double>(mirrored) / static_cast<double>(counted) : 0.0;
+  return r;
 }
+
+double mirrored_share(const Tensor& joints) { return mirrored_frames(joints).share(); }
 
 Tensor fix_chirality(const Tensor& joints, bool* swapped) {
   const bool mirror = mirrored_share(joints) > 0.5;

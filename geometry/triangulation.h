@@ -110,7 +110,13 @@ inline constexpr int kFloorWindow = 15;  // frames: 0.5 s at the model's 30 fps,
 enum class Chirality { Feet, None };
 Chirality chirality(std::string_view name);  // "feet" or "none"
 const char* chirality_name(Chirality c);
-double mirrored_share(const Tensor& joints);
+struct MirroredFrames {
+  int64_t oriented = 0;  // frames where both directions are at least 1 mm long
+  int64_t mirrored = 0;  // of those, the mirror-image ones
+  double share() const { return oriented > 0 ? static_cast<double>(mirrored) / static_cast<double>(oriented) : 0.0; }
+};
+MirroredFrames mirrored_frames(const Tensor& joints);
+double mirrored_share(const Tensor& joints);  // mirrored_frames(joints).share()
 // `swapped` (optional) tells whether the clip was reflected.
 Tensor fix_chirality(const Tensor& joints, bool* swapped = nullptr);
 
