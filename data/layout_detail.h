@@ -34,8 +34,8 @@ void write_text_file(const std::filesystem::path& path, std::string_view op, con
 void write_npy_file(const std::filesystem::path& path, std::string_view op, const Tensor& t);
 std::string read_text_file(const std::filesystem::path& path, std::string_view op);
 
-// m23::text (text/tokenize.h) behind one switch (data/mirror.cpp), so the layouts
-// built before text/ landed: HumanML3D's `word/POS` field, and the caption of a mirrored clip.
+// The caption text the layouts write, from m23::text (text/tokenize.h; data/mirror.cpp):
+// HumanML3D's `word/POS` field, and the caption of a mirrored clip.
 std::string caption_pos_tokens(std::string_view caption);
 std::string caption_mirror(std::string_view caption);
 

@@ -1,6 +1,6 @@
 #pragma once
 // Motion as physics sees it: foot skating, ground penetration and floating, jerk, bone-length
-// variation and the first frame's feet height of SMPL-22 joint motions (issue 13), reported by
+// variation and the first frame's feet height of SMPL-22 joint motions, reported by
 // m23-eval beside the HumanML3D metrics.
 //
 // Input: joints (F, 22, 3) float32 (any strides) in metres, HumanML3D convention (y up, the floor
