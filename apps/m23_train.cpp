@@ -25,7 +25,7 @@
 #include "apps/train/evaluator_run.h"
 #include "apps/train/run.h"
 #include "geometry/datasets/layout.h"
-#include "nn/checkpoint.h"
+#include "nn/modules/checkpoint.h"
 #include "pipeline/trainer.h"
 #include "tensor/error.h"
 #include "tensor/threads.h"

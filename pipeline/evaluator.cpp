@@ -9,7 +9,7 @@
 
 #include "geometry/humanml3d.h"
 #include "geometry/resample.h"
-#include "nn/checkpoint.h"
+#include "nn/modules/checkpoint.h"
 #include "tensor/autograd.h"
 #include "tensor/error.h"
 #include "tensor/ops.h"

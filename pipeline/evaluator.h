@@ -33,10 +33,10 @@
 #include <vector>
 
 #include "geometry/datasets/layout.h"
-#include "nn/module.h"
-#include "nn/optim.h"
-#include "nn/t2m_evaluator.h"
-#include "nn/text_encoder.h"
+#include "nn/models/t2m_evaluator.h"
+#include "nn/models/text_encoder.h"
+#include "nn/modules/module.h"
+#include "nn/modules/optim.h"
 #include "tensor/rng.h"
 #include "text/vocabulary.h"
 

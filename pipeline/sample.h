@@ -15,8 +15,8 @@
 #include "geometry/camera.h"
 #include "geometry/skeleton_fit.h"
 #include "geometry/triangulation.h"
-#include "nn/denoiser.h"
-#include "nn/text_encoder.h"
+#include "nn/models/denoiser.h"
+#include "nn/models/text_encoder.h"
 #include "pipeline/views.h"
 
 namespace m23::pipeline {

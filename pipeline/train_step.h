@@ -15,9 +15,9 @@
 #include <vector>
 
 #include "diffusion/schedule.h"
-#include "nn/denoiser.h"
-#include "nn/optim.h"
-#include "nn/text_encoder.h"
+#include "nn/models/denoiser.h"
+#include "nn/models/text_encoder.h"
+#include "nn/modules/optim.h"
 #include "pipeline/views.h"
 #include "tensor/rng.h"
 

@@ -8,8 +8,8 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
-#include "nn/checkpoint.h"
-#include "nn/word_vectors.h"
+#include "nn/models/word_vectors.h"
+#include "nn/modules/checkpoint.h"
 #include "pipeline/features3d.h"
 #include "tensor/error.h"
 #include "tensor/ops.h"

@@ -36,9 +36,9 @@
 #include "diffusion/schedule.h"
 #include "geometry/datasets/batching.h"
 #include "geometry/datasets/layout.h"
-#include "nn/denoiser.h"
-#include "nn/optim.h"
-#include "nn/text_encoder.h"
+#include "nn/models/denoiser.h"
+#include "nn/models/text_encoder.h"
+#include "nn/modules/optim.h"
 #include "pipeline/train_step.h"
 #include "pipeline/views.h"
 

@@ -9,8 +9,8 @@
 
 #include "geometry/datasets/batching.h"
 #include "geometry/datasets/procedural.h"
-#include "nn/denoiser.h"
-#include "nn/text_encoder.h"
+#include "nn/models/denoiser.h"
+#include "nn/models/text_encoder.h"
 #include "pipeline/trainer.h"
 #include "tests/test_geometry_cameras_util.h"
 

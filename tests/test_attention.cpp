@@ -9,9 +9,9 @@
 #include <filesystem>
 #include <map>
 
-#include "nn/attention.h"
-#include "nn/attention_reference.h"
-#include "nn/view_attention.h"
+#include "nn/kernels/attention.h"
+#include "nn/kernels/attention_reference.h"
+#include "nn/kernels/view_attention.h"
 #include "tensor/autograd.h"
 #include "tensor/error.h"
 #include "tensor/io_npy.h"

@@ -12,7 +12,7 @@
 #include <vector>
 
 #include "gradcheck.h"
-#include "nn/transformer.h"
+#include "nn/modules/transformer.h"
 #include "tensor/autograd.h"
 #include "tensor/error.h"
 #include "tensor/io_npy.h"

@@ -9,7 +9,7 @@
 #include <string>
 #include <vector>
 
-#include "nn/denoiser.h"
+#include "nn/models/denoiser.h"
 #include "tensor/autograd.h"
 #include "tensor/io_npy.h"
 #include "tensor/ops.h"

@@ -5,8 +5,8 @@
 
 #include <csignal>
 
-#include "nn/checkpoint.h"
-#include "nn/layers.h"
+#include "nn/modules/checkpoint.h"
+#include "nn/modules/layers.h"
 #include "tensor/autograd.h"
 #include "tensor/io_safetensors.h"
 #include "tensor/ops.h"

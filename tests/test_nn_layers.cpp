@@ -4,7 +4,7 @@
 
 #include <cmath>
 
-#include "nn/layers.h"
+#include "nn/modules/layers.h"
 #include "tensor/autograd.h"
 #include "tensor/ops.h"
 #include "tests/gradcheck.h"

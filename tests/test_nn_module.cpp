@@ -2,8 +2,8 @@
 // zero_grad, Sequential.
 #include <doctest/doctest.h>
 
-#include "nn/layers.h"
-#include "nn/module.h"
+#include "nn/modules/layers.h"
+#include "nn/modules/module.h"
 #include "tensor/autograd.h"
 #include "tensor/ops.h"
 #include "tests/nn_test_util.h"

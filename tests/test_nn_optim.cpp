@@ -5,8 +5,8 @@
 #include <cmath>
 #include <numbers>
 
-#include "nn/layers.h"
-#include "nn/optim.h"
+#include "nn/modules/layers.h"
+#include "nn/modules/optim.h"
 #include "tensor/autograd.h"
 #include "tensor/ops.h"
 #include "tensor/threads.h"

@@ -12,9 +12,11 @@
 #include <vector>
 
 #include "gradcheck.h"
-#include "nn/layers.h"
-#include "nn/recurrent.h"
-#include "nn/t2m_evaluator.h"
+#include "nn/kernels/gru.h"
+#include "nn/models/t2m_evaluator.h"
+#include "nn/modules/conv1d.h"
+#include "nn/modules/layers.h"
+#include "nn/modules/recurrent.h"
 #include "tensor/autograd.h"
 #include "tensor/error.h"
 #include "tensor/io_npy.h"

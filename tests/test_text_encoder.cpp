@@ -9,8 +9,8 @@
 #include <string>
 #include <vector>
 
-#include "nn/text_encoder.h"
-#include "nn/word_vectors.h"
+#include "nn/models/text_encoder.h"
+#include "nn/models/word_vectors.h"
 #include "tensor/autograd.h"
 #include "tensor/io_npy.h"
 #include "tensor/ops.h"

@@ -6,9 +6,9 @@
 #include <numeric>
 
 #include "diffusion/schedule.h"
-#include "nn/denoiser.h"
-#include "nn/optim.h"
-#include "nn/text_encoder.h"
+#include "nn/models/denoiser.h"
+#include "nn/models/text_encoder.h"
+#include "nn/modules/optim.h"
 #include "pipeline/train_step.h"
 #include "pipeline/views.h"
 #include "tests/pipeline_test_util.h"

@@ -8,7 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include "geometry/datasets/batching.h"
-#include "nn/view_attention.h"
+#include "nn/kernels/view_attention.h"
 #include "pipeline/trainer.h"
 #include "tensor/autograd.h"
 #include "tensor/ops.h"

@@ -20,9 +20,9 @@
 #include <cmath>
 
 #include "apps/bench/bench.h"
-#include "nn/attention.h"
-#include "nn/init.h"
-#include "nn/view_attention.h"
+#include "nn/kernels/attention.h"
+#include "nn/kernels/view_attention.h"
+#include "nn/modules/init.h"
 #include "tensor/autograd.h"
 #include "tensor/ops.h"
 #include "tensor/rng.h"

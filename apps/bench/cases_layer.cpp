@@ -23,8 +23,8 @@
 #include <utility>
 
 #include "apps/bench/bench.h"
-#include "nn/init.h"
-#include "nn/transformer.h"
+#include "nn/modules/init.h"
+#include "nn/modules/transformer.h"
 #include "tensor/autograd.h"
 #include "tensor/memory.h"
 #include "tensor/ops.h"

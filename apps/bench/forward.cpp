@@ -7,7 +7,7 @@
 #include <set>
 #include <string_view>
 
-#include "nn/denoiser.h"
+#include "nn/models/denoiser.h"
 #include "tensor/autograd.h"
 #include "tensor/error.h"
 #include "tensor/io_safetensors.h"
