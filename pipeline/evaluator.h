@@ -35,6 +35,7 @@
 #include "geometry/datasets/layout.h"
 #include "nn/models/t2m_evaluator.h"
 #include "nn/models/text_encoder.h"
+#include "nn/modules/layers.h"
 #include "nn/modules/module.h"
 #include "nn/modules/optim.h"
 #include "tensor/rng.h"

@@ -37,62 +37,6 @@ TextEncoder::TextEncoder(std::string type, int64_t dim, int64_t max_tokens)
             type_name(), dim, max_tokens);
 }
 
-// ---- Embedding ----
-
-Embedding::Embedding(int64_t num, int64_t dim, Generator& gen, float std)
-    : Module("Embedding"), num_(num), dim_(dim) {
-  M23_CHECK(num > 0 && dim > 0, "Embedding: sizes must be > 0, got ({}, {})", num, dim);
-  Tensor w = randn({num, dim}, gen);
-  if (std != 1.0f) {
-    NoGradGuard ng;
-    w = mul(w, std).contiguous();
-  }
-  weight_ = register_parameter("weight", w.detach());
-}
-
-Tensor Embedding::forward(const std::vector<int64_t>& ids) {
-  for (size_t i = 0; i < ids.size(); ++i)
-    M23_CHECK(ids[i] >= 0 && ids[i] < num_, "Embedding: id {} (position {}) outside [0, {})", ids[i], i,
-              num_);
-  return index_select(weight_, 0, ids);
-}
-
-// ---- TransformerEncoderLayer ----
-
-TransformerEncoderLayer::TransformerEncoderLayer(const DecoderLayerConfig& cfg, Generator& gen,
-                                                 std::shared_ptr<Generator> dropout_gen)
-    : Module("TransformerEncoderLayer"), cfg_(cfg) {
-  M23_CHECK(cfg_.dim > 0 && cfg_.ff > 0 && cfg_.heads > 0 && cfg_.dim % cfg_.heads == 0,
-            "TransformerEncoderLayer: dim={} ff={} heads={}: expected positive sizes, heads dividing dim",
-            cfg_.dim, cfg_.ff, cfg_.heads);
-  const int64_t D = cfg_.dim;
-  // torch.nn.TransformerEncoderLayer.__init__'s order (its state_dict order).
-  self_attn_ = register_module(
-      "self_attn", std::make_shared<MultiheadAttention>(D, cfg_.heads, gen, cfg_.dropout, dropout_gen));
-  linear1_ = register_module("linear1", std::make_shared<Linear>(D, cfg_.ff, gen));
-  dropout_ = register_module("dropout", std::make_shared<Dropout>(cfg_.dropout, dropout_gen));
-  linear2_ = register_module("linear2", std::make_shared<Linear>(cfg_.ff, D, gen));
-  norm1_ = register_module("norm1", std::make_shared<LayerNorm>(D));
-  norm2_ = register_module("norm2", std::make_shared<LayerNorm>(D));
-  dropout1_ = register_module("dropout1", std::make_shared<Dropout>(cfg_.dropout, dropout_gen));
-  dropout2_ = register_module("dropout2", std::make_shared<Dropout>(cfg_.dropout, dropout_gen));
-}
-
-Tensor TransformerEncoderLayer::forward(const Tensor& x, const Tensor& key_padding_mask) {
-  M23_CHECK(x.defined() && x.ndim() == 3 && x.size(2) == cfg_.dim,
-            "TransformerEncoderLayer: x must be (N, L, {}), got {}", cfg_.dim,
-            x.defined() ? x.shape().str() : std::string("undefined"));
-  if (key_padding_mask.defined())
-    M23_CHECK(key_padding_mask.ndim() == 2 && key_padding_mask.size(0) == x.size(0) &&
-                  key_padding_mask.size(1) == x.size(1),
-              "TransformerEncoderLayer: key_padding_mask must be ({}, {}), got {}", x.size(0), x.size(1),
-              key_padding_mask.shape().str());
-  const Tensor h = norm1_->forward(x);  // the same tensor as query and key/value: fused self-attention
-  Tensor y = x + dropout1_->forward(self_attn_->forward(h, h, key_padding_mask));
-  const Tensor ff = linear2_->forward(dropout_->forward(gelu(linear1_->forward(norm2_->forward(y)))));
-  return y + dropout2_->forward(ff);
-}
-
 // ---- TransformerTextEncoder ----
 
 TransformerTextEncoder::TransformerTextEncoder(const char* type, text::Vocabulary vocab,

@@ -8,6 +8,8 @@
 //   LearnedTextEncoder  the default: token embedding + learned positional embedding + pre-norm
 //                       Transformer encoder layers + final LayerNorm, trained with the denoiser.
 //   GloveTextEncoder    (nn/models/word_vectors.h) fixed GloVe word vectors under a learned projection.
+// Their Embedding and TransformerEncoderLayer are generic modules (nn/modules/layers.h,
+// nn/modules/transformer.h).
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -54,20 +56,6 @@ class TextEncoder : public Module {
   int64_t dim_, max_tokens_;
 };
 
-// torch.nn.Embedding: "weight" (num, dim), initialised N(0, std) (torch uses std 1; CLIP's token
-// embedding 0.02).
-class Embedding : public Module {
- public:
-  Embedding(int64_t num, int64_t dim, Generator& gen, float std = 1.0f);
-  // ids (n) each in [0, num) -> (n, dim); the gradient scatters back into the picked rows.
-  Tensor forward(const std::vector<int64_t>& ids);
-  const Tensor& weight() const { return weight_; }
-
- private:
-  int64_t num_, dim_;
-  Tensor weight_;
-};
-
 struct TextEncoderConfig {
   int64_t dim = 512;
   int64_t heads = 8;
@@ -75,27 +63,6 @@ struct TextEncoderConfig {
   int64_t layers = 2;  // 0 = embeddings + final LayerNorm only
   int64_t max_tokens = text::Vocabulary::kMaxTokens;
   float dropout = 0.1f;  // on the embeddings and inside each layer (as torch's layers); 0 = none
-};
-
-// Pre-norm encoder layer, torch.nn.TransformerEncoderLayer(D, H, ff, dropout, activation="gelu",
-// batch_first=True, norm_first=True), with its parameter names:
-//   x = x + dropout1(self_attn(norm1(x), key_padding_mask))
-//   x = x + dropout2(linear2(dropout(gelu(linear1(norm2(x))))))
-// (self_attn.in_proj_weight, self_attn.in_proj_bias, self_attn.out_proj.*, linear1.*, linear2.*,
-// norm1.*, norm2.*). Padded query rows are computed but attend only to valid keys.
-class TransformerEncoderLayer : public Module {
- public:
-  TransformerEncoderLayer(const DecoderLayerConfig& cfg, Generator& gen,
-                          std::shared_ptr<Generator> dropout_gen = nullptr);
-  // x (N, L, D), key_padding_mask (N, L) or undefined -> (N, L, D)
-  Tensor forward(const Tensor& x, const Tensor& key_padding_mask = Tensor());
-
- private:
-  DecoderLayerConfig cfg_;
-  std::shared_ptr<MultiheadAttention> self_attn_;
-  std::shared_ptr<Linear> linear1_, linear2_;
-  std::shared_ptr<LayerNorm> norm1_, norm2_;
-  std::shared_ptr<Dropout> dropout_, dropout1_, dropout2_;
 };
 
 // The part the learned and GloVe encoders share: embeddings (B*M, D) from a subclass, then

@@ -102,6 +102,26 @@ MLP::MLP(int64_t in, int64_t hidden, int64_t out, Generator& gen, Activation act
   fc2_ = push_back(std::make_shared<Linear>(hidden, out, gen));
 }
 
+// ---- Embedding ----
+
+Embedding::Embedding(int64_t num, int64_t dim, Generator& gen, float std)
+    : Module("Embedding"), num_(num), dim_(dim) {
+  M23_CHECK(num > 0 && dim > 0, "Embedding: sizes must be > 0, got ({}, {})", num, dim);
+  Tensor w = randn({num, dim}, gen);
+  if (std != 1.0f) {
+    NoGradGuard ng;
+    w = mul(w, std).contiguous();
+  }
+  weight_ = register_parameter("weight", w.detach());
+}
+
+Tensor Embedding::forward(const std::vector<int64_t>& ids) {
+  for (size_t i = 0; i < ids.size(); ++i)
+    M23_CHECK(ids[i] >= 0 && ids[i] < num_, "Embedding: id {} (position {}) outside [0, {})", ids[i], i,
+              num_);
+  return index_select(weight_, 0, ids);
+}
+
 // ---- PositionalEncoding ----
 
 PositionalEncoding::PositionalEncoding(int64_t dim, int64_t max_len, float dropout_p,

@@ -2,13 +2,15 @@
 // Basic layers with PyTorch's semantics, initialisation and parameter names (nn/modules/module.h):
 //   Linear "weight" (out, in), "bias" (out); LayerNorm "weight", "bias" (D); Dropout; GELU; SiLU;
 //   MLP (Sequential "0" Linear, "1" activation, "2" Linear); PositionalEncoding (sinusoidal, a
-//   non-persistent buffer: no parameters); TimestepEmbedder ("time_embed.0.*", "time_embed.2.*").
+//   non-persistent buffer: no parameters); TimestepEmbedder ("time_embed.0.*", "time_embed.2.*");
+//   Embedding "weight" (num, dim).
 // Layers that initialise parameters take a Generator, so a seed fixes the whole model. Every
 // forward checks its input's shape and names the layer and the shapes when it does not fit.
 #include <cstdint>
 #include <memory>
 #include <span>
 #include <string>
+#include <vector>
 
 #include "nn/modules/module.h"
 #include "tensor/rng.h"
@@ -109,6 +111,20 @@ class MLP : public Sequential {
 
  private:
   std::shared_ptr<Linear> fc1_, fc2_;
+};
+
+// torch.nn.Embedding: "weight" (num, dim), initialised N(0, std) (torch uses std 1; CLIP's token
+// embedding 0.02).
+class Embedding : public Module {
+ public:
+  Embedding(int64_t num, int64_t dim, Generator& gen, float std = 1.0f);
+  // ids (n) each in [0, num) -> (n, dim); the gradient scatters back into the picked rows.
+  Tensor forward(const std::vector<int64_t>& ids);
+  const Tensor& weight() const { return weight_; }
+
+ private:
+  int64_t num_, dim_;
+  Tensor weight_;
 };
 
 // Sinusoidal positional encoding of the Transformer (as MDM and ../shared/peer/torch_m23.py build

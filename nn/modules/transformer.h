@@ -1,6 +1,7 @@
 #pragma once
-// The Transformer layers of the Motion-2-to-3 denoisers (../shared/SPEC.md §3), as modules with
-// the parameter names of torch.nn and of the published code (checkpoint keys map one-to-one):
+// The Transformer layers of the Motion-2-to-3 denoisers (../shared/SPEC.md §3) and of the learned
+// text encoders, as modules with the parameter names of torch.nn and of the published code
+// (checkpoint keys map one-to-one):
 //   MultiheadAttention       in_proj_weight (3D, D), in_proj_bias (3D), out_proj.weight (D, D),
 //                            out_proj.bias (D); the fused kernel of nn/kernels/attention.h.
 //   ViewAttention            the same parameters; attention across the V views of each
@@ -10,6 +11,8 @@
 //   MVTransformerDecoderLayer  the peer's MVDecoderLayer: mv_norm, mv_attn, mv_linear, then the
 //                            decoder layer; mv_linear starts at zero, so a fresh multi-view layer
 //                            computes exactly what its 2D layer does.
+//   TransformerEncoderLayer  torch.nn.TransformerEncoderLayer(norm_first=True, activation=gelu):
+//                            self_attn, linear1, linear2, norm1, norm2 (the learned text encoders).
 // Layout is batch-first: a sequence batch is (N, L, D); a multi-view batch is (B, V, L, D), whose
 // (B*V, L, D) reshape is the sequence batch of its views (free: contiguous).
 // Key-padding masks are fp32 (N, L): nonzero = ignore that key (torch's bool True).
@@ -140,6 +143,27 @@ class MVTransformerDecoderLayer : public TransformerDecoderLayer {
   std::shared_ptr<ViewAttention> mv_attn_;
   std::shared_ptr<Linear> mv_linear_;
   std::shared_ptr<Dropout> mv_dropout_;
+};
+
+// Pre-norm encoder layer, torch.nn.TransformerEncoderLayer(D, H, ff, dropout, activation="gelu",
+// batch_first=True, norm_first=True), with its parameter names:
+//   x = x + dropout1(self_attn(norm1(x), key_padding_mask))
+//   x = x + dropout2(linear2(dropout(gelu(linear1(norm2(x))))))
+// (self_attn.in_proj_weight, self_attn.in_proj_bias, self_attn.out_proj.*, linear1.*, linear2.*,
+// norm1.*, norm2.*). Padded query rows are computed but attend only to valid keys.
+class TransformerEncoderLayer : public Module {
+ public:
+  TransformerEncoderLayer(const DecoderLayerConfig& cfg, Generator& gen,
+                          std::shared_ptr<Generator> dropout_gen = nullptr);
+  // x (N, L, D), key_padding_mask (N, L) or undefined -> (N, L, D)
+  Tensor forward(const Tensor& x, const Tensor& key_padding_mask = Tensor());
+
+ private:
+  DecoderLayerConfig cfg_;
+  std::shared_ptr<MultiheadAttention> self_attn_;
+  std::shared_ptr<Linear> linear1_, linear2_;
+  std::shared_ptr<LayerNorm> norm1_, norm2_;
+  std::shared_ptr<Dropout> dropout_, dropout1_, dropout2_;
 };
 
 }  // namespace m23::nn
