@@ -5,10 +5,10 @@
 #include <omp.h>
 
 #include <cmath>
-#include <limits>
 
 #include "tensor/autograd.h"
 #include "tensor/iter.h"
+#include "tensor/kernels/softmax.h"
 #include "tensor/kernels/vmath.h"
 #include "tensor/ops.h"
 #include "tensor/rng.h"
@@ -23,33 +23,15 @@ bool parallel_rows(int64_t R, int64_t D) { return R > 1 && R * D >= iter::kParal
 
 // ---- softmax / log_softmax over the last dim ----
 
-// y (R, D) = softmax or log_softmax of x (R, D). A row of all -inf gives 0 (softmax) or -inf
-// (log_softmax) rather than NaN.
+// y (R, D) = softmax or log_softmax of x (R, D) (tensor/kernels/softmax.h). A row of all -inf gives
+// 0 (softmax) or -inf (log_softmax) rather than NaN.
 void softmax_rows(const float* x, float* y, int64_t R, int64_t D, bool log_out) {
 #pragma omp parallel for schedule(static) if (parallel_rows(R, D)) num_threads(num_threads())
   for (int64_t r = 0; r < R; ++r) {
-    const float* xr = x + r * D;
-    float* yr = y + r * D;
-    float m = -std::numeric_limits<float>::infinity();
-    for (int64_t i = 0; i < D; ++i) m = std::max(m, xr[i]);
-    if (m == -std::numeric_limits<float>::infinity()) {
-      for (int64_t i = 0; i < D; ++i) yr[i] = log_out ? m : 0.0f;
-      continue;
-    }
-    float s = 0.0f;
-#pragma omp simd reduction(+ : s)
-    for (int64_t i = 0; i < D; ++i) {
-      const float e = vmath::vexp(xr[i] - m);
-      yr[i] = e;
-      s += e;
-    }
-    if (log_out) {
-      const float ls = m + std::log(s);
-      for (int64_t i = 0; i < D; ++i) yr[i] = xr[i] - ls;
-    } else {
-      const float inv = 1.0f / s;
-      for (int64_t i = 0; i < D; ++i) yr[i] *= inv;
-    }
+    if (log_out)
+      kernels::log_softmax_row(x + r * D, y + r * D, D);
+    else
+      kernels::softmax_row(x + r * D, y + r * D, D);
   }
 }
 

@@ -31,6 +31,7 @@
 #include "tensor/autograd.h"
 #include "tensor/error.h"
 #include "tensor/kernels/gemm.h"
+#include "tensor/kernels/softmax.h"
 #include "tensor/rng.h"
 #include "tensor/threads.h"
 
@@ -151,7 +152,7 @@ void core_forward(const MhaDims& d, const KeyPlan& plan, float* qkv, float* kv, 
     float* tmp = scratch.defined() ? scratch.data() + omp_get_thread_num() * per : nullptr;
     float* s = p ? p + off : tmp;
     kernels::gemm(false, true, d.Lq, c, dh, d.scale, o.q, o.ldq, o.k, o.ldkv, 0.0f, s, c);  // (Lq, c)
-    detail::softmax_rows(s, d.Lq, c);
+    kernels::softmax_rows(s, s, d.Lq, c);
     const float* w = s;  // what weights the values
     if (drop) {
       detail::dropout_probs(d, t, s, d.Lq, c, tmp);

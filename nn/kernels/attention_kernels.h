@@ -1,13 +1,13 @@
 #pragma once
 // Small kernels shared by the fused attention (nn/kernels/attention.cpp) and the view attention
-// (nn/kernels/view_attention.cpp). Internal to nn/. Every loop here either runs on one thread or splits
-// work so that each output element is computed by one thread in a fixed order: results do not
-// depend on the thread count.
+// (nn/kernels/view_attention.cpp); their forward row softmax is the tensor library's
+// (kernels::softmax_rows, tensor/kernels/softmax.h). Internal to nn/. Every loop here either runs on one
+// thread or splits work so that each output element is computed by one thread in a fixed order: results do
+// not depend on the thread count.
 #include <algorithm>
 #include <cstdint>
 #include <cstring>
 
-#include "tensor/kernels/vmath.h"
 #include "tensor/threads.h"
 
 namespace m23::nn::detail {
@@ -46,26 +46,6 @@ inline void colsum(const float* a, int64_t R, int64_t C, int64_t lda, float* out
     const int64_t j0 = c * kChunk, w = std::min(kChunk, C - j0);
     std::fill(out + j0, out + j0 + w, 0.0f);
     colsum_acc(a + j0, R, w, lda, out + j0);
-  }
-}
-
-// Softmax of each row of s (rows, c), in place, contiguous rows; c >= 1 and no -inf entries.
-inline void softmax_rows(float* s, int64_t rows, int64_t c) {
-  for (int64_t r = 0; r < rows; ++r) {
-    float* sr = s + r * c;
-    float m = sr[0];
-#pragma omp simd reduction(max : m)
-    for (int64_t j = 1; j < c; ++j) m = std::max(m, sr[j]);
-    float sum = 0.0f;
-#pragma omp simd reduction(+ : sum)
-    for (int64_t j = 0; j < c; ++j) {
-      const float e = vmath::vexp(sr[j] - m);
-      sr[j] = e;
-      sum += e;
-    }
-    const float inv = 1.0f / sum;
-#pragma omp simd
-    for (int64_t j = 0; j < c; ++j) sr[j] *= inv;
   }
 }
 

@@ -22,6 +22,7 @@
 #include "nn/kernels/attention_kernels.h"
 #include "tensor/autograd.h"
 #include "tensor/kernels/gemm.h"
+#include "tensor/kernels/softmax.h"
 #include "tensor/threads.h"
 
 namespace m23::nn {
@@ -112,7 +113,7 @@ void view_forward(const ViewDims& d, const float* qkv, const float* b_in, float*
         load_head<VT>(d, V, qkv, b_in, t, h, q, k, v);
         float* s = p ? p + (t * H + h) * V * V : s_local;
         scores<VT>(V, dh, d.scale, q, k, s);
-        detail::softmax_rows(s, V, V);
+        kernels::softmax_rows(s, s, V, V);
         // The V output rows of this head are rows d.row(t, i), at stride L*D apart.
         float* a = attn + d.row(t, 0) * d.D + h * dh;
         mix_rows<VT>(V, dh, s, v, a, d.L * d.D);
