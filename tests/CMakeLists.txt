@@ -100,3 +100,13 @@ add_test(NAME layering_refuses_upward
                  ${PROJECT_SOURCE_DIR}/scripts/layering.cmake)
 set_tests_properties(layering_refuses_upward PROPERTIES PASS_REGULAR_EXPRESSION
                      "tensor/upward.h: #include \"nn/module.h\": tensor may not use nn")
+# Inside nn the rooms are layered too (kernels < modules < models): a fixture tree with nn/kernels
+# including nn/modules, refused, beside downward includes between the rooms, accepted.
+add_test(NAME layering_refuses_upward_room
+         COMMAND ${CMAKE_COMMAND} -DROOT=${CMAKE_CURRENT_SOURCE_DIR}/fixtures/layering_rooms -P
+                 ${PROJECT_SOURCE_DIR}/scripts/layering.cmake)
+set_tests_properties(
+  layering_refuses_upward_room PROPERTIES
+  PASS_REGULAR_EXPRESSION
+  "nn/kernels/upward.h: #include \"nn/modules/module.h\":[ \n]+nn/kernels[ \n]+may[ \n]+not[ \n]+use[ \n]+nn/modules"
+  FAIL_REGULAR_EXPRESSION "downward\\.(h|cpp):")
