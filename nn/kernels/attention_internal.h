@@ -1,6 +1,6 @@
 #pragma once
 // The fused multi-head attention's node and the helpers its forward (nn/kernels/attention.cpp) and
-// backward (nn/kernels/attention_backward.cpp) share. Internal to nn/.
+// backward (nn/kernels/attention_backward.cpp) share. Internal to nn/kernels/.
 //
 // Letters: N sequences, Lq query tokens, Lk key tokens, D width, H heads, dh = D / H,
 // Kc = number of unmasked keys over all sequences.

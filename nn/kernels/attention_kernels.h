@@ -1,9 +1,9 @@
 #pragma once
 // Small kernels shared by the fused attention (nn/kernels/attention.cpp) and the view attention
 // (nn/kernels/view_attention.cpp); their forward row softmax is the tensor library's
-// (kernels::softmax_rows, tensor/kernels/softmax.h). Internal to nn/. Every loop here either runs on one
-// thread or splits work so that each output element is computed by one thread in a fixed order: results do
-// not depend on the thread count.
+// (kernels::softmax_rows, tensor/kernels/softmax.h). Internal to nn/kernels/. Every loop here either
+// runs on one thread or splits work so that each output element is computed by one thread in a fixed
+// order: results do not depend on the thread count.
 #include <algorithm>
 #include <cstdint>
 #include <cstring>

@@ -4,7 +4,7 @@
 // Linear(512 -> 512), which is the denoiser's, not the encoder's). The null condition of
 // classifier-free guidance is the empty caption "".
 //
-//   TextEncoder         the interface (a CLIP encoder can implement it later: D 512, M 77).
+//   TextEncoder         the interface (a CLIP encoder would implement it too: D 512, M 77).
 //   LearnedTextEncoder  the default: token embedding + learned positional embedding + pre-norm
 //                       Transformer encoder layers + final LayerNorm, trained with the denoiser.
 //   GloveTextEncoder    (nn/models/word_vectors.h) fixed GloVe word vectors under a learned projection.

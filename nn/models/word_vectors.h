@@ -48,7 +48,7 @@ WordVectors read_wink_embeddings(const std::filesystem::path& path, int64_t max_
 // Either, by what `path` is: a directory or a .json file -> wink, anything else -> GloVe text.
 WordVectors read_word_vectors(const std::filesystem::path& path, int64_t max_words = 0);
 
-// The GloVe encoder (the option): for the vocabulary's words,
+// The GloVe encoder: for the vocabulary's words,
 //   embed(id) = glove[word]               a fixed vector, no gradient, not a parameter (rebuilt from
 //                                          the vocabulary and the vectors file; not in checkpoints)
 //             = special_embedding[id]     for <pad> <unk> <sos> <eos>: learned (4, D_w) ~ N(0, 0.1);
