@@ -4,27 +4,22 @@
 #include <doctest/doctest.h>
 
 #include <cmath>
-#include <filesystem>
 #include <string>
 
 #include "tensor/error.h"
-#include "tensor/io_npy.h"
 #include "tensor/tensor.h"
 #include "tests/check_close.h"
+#include "tests/fixture.h"
 
 namespace m23_nn_test {
 
-inline const std::filesystem::path& fixture_dir() {
-  static const std::filesystem::path dir = std::filesystem::path(M23_FIXTURES_DIR) / "nn";
-  return dir;
-}
-
+// Tensor `key` of the nn fixture case `c` (tests/fixtures/nn/<c>.safetensors).
 inline m23::Tensor fixture(const std::string& c, const std::string& key) {
-  return m23::load_npy(fixture_dir() / (c + "__" + key + ".npy"));
+  return m23::testing::Fixture("nn", c)(key);
 }
 
 inline std::vector<int64_t> fixture_int(const std::string& c, const std::string& key) {
-  return m23::read_npy(fixture_dir() / (c + "__" + key + ".npy")).to_int64();
+  return m23::testing::Fixture("nn", c).ints(key);
 }
 
 // |got - want| <= atol + rtol * |want| elementwise (tests/check_close.h).

@@ -6,7 +6,6 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
-#include <filesystem>
 #include <map>
 
 #include "nn/attention.h"
@@ -14,11 +13,11 @@
 #include "nn/view_attention.h"
 #include "tensor/autograd.h"
 #include "tensor/error.h"
-#include "tensor/io_npy.h"
 #include "tensor/ops.h"
 #include "tensor/rng.h"
 #include "tensor/threads.h"
 #include "tests/check_close.h"
+#include "tests/fixture.h"
 #include "tests/gradcheck.h"
 
 using namespace m23;
@@ -342,10 +341,8 @@ TEST_CASE("attention: clear errors for wrong shapes") {
 
 namespace {
 
-const std::filesystem::path kFixtures = std::filesystem::path(M23_FIXTURES_DIR) / "attention";
-
 Tensor load_fixture(const std::string& c, const std::string& k) {
-  return load_npy(kFixtures / (c + "__" + k + ".npy"));
+  return m23::testing::Fixture("attention", c)(k);
 }
 
 void check_fixture(const std::string& c, bool self) {

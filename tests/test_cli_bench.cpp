@@ -11,9 +11,9 @@
 #include <sstream>
 #include <string>
 
-#include "tensor/io_npy.h"
 #include "tensor/io_safetensors.h"
 #include "tests/check_close.h"
+#include "tests/fixture.h"
 #include "tests/test_io_util.h"
 
 using m23_test::TempDir;
@@ -62,7 +62,8 @@ TEST_CASE("m23-bench forward reproduces the peer's MDM2DMV and MDM2D outputs") {
     REQUIRE(r.code == 0);
     const auto out = load_safetensors(dir / (c + ".safetensors"));
     REQUIRE(out.count("x0") == 1);
-    m23::testing::expect_close(out.at("x0"), load_npy(kDir / (c + "__out.npy")), c + " x0", 1e-4, 1e-4);
+    m23::testing::expect_close(out.at("x0"), m23::testing::Fixture("denoiser", c)("out"), c + " x0", 1e-4,
+                               1e-4);
   }
 }
 

@@ -15,18 +15,16 @@
 #include "nn/transformer.h"
 #include "tensor/autograd.h"
 #include "tensor/error.h"
-#include "tensor/io_npy.h"
 #include "tensor/ops.h"
+#include "tests/fixture.h"
 
 using namespace m23;
 
 namespace {
 
-const std::filesystem::path kDir = std::filesystem::path(M23_FIXTURES_DIR) / "layers";
+using m23::testing::Fixture;
 
-Tensor fixture(const std::string& c, const std::string& key) {
-  return load_npy(kDir / (c + "__" + key + ".npy"));
-}
+Tensor fixture(const std::string& c, const std::string& key) { return Fixture("layers", c)(key); }
 
 // max |got - want| <= rel * max |want| + 1e-7: relative to the tensor's scale, so that elements
 // that cancel to ~0 do not demand more digits than fp32 sums have.
@@ -91,8 +89,9 @@ const nn::DecoderLayerConfig kSmall{16, 4, 24, 0.0f};
 
 template <class Layer>
 void check_parity(Layer& layer, const std::string& c, const std::vector<std::string>& names) {
-  if (!std::filesystem::exists(kDir / (c + "__out.npy"))) {
-    MESSAGE("skipped: fixtures missing in ", kDir.string(), " (tests/fixtures/gen_layer_fixtures.py)");
+  if (!Fixture::exists("layers", c)) {
+    MESSAGE("skipped: fixture missing: ", Fixture::path("layers", c).string(),
+            " (tests/fixtures/gen_layer_fixtures.py)");
     return;
   }
   load_params(layer, c, names);

@@ -11,8 +11,8 @@
 
 #include "nn/denoiser.h"
 #include "tensor/autograd.h"
-#include "tensor/io_npy.h"
 #include "tensor/ops.h"
+#include "tests/fixture.h"
 #include "tests/nn_test_util.h"
 
 using namespace m23;
@@ -21,9 +21,9 @@ using namespace m23::nn;
 namespace {
 
 const std::filesystem::path kDir = std::filesystem::path(M23_FIXTURES_DIR) / "denoiser";
-Tensor fx(const std::string& c, const std::string& k) { return load_npy(kDir / (c + "__" + k + ".npy")); }
+Tensor fx(const std::string& c, const std::string& k) { return m23::testing::Fixture("denoiser", c)(k); }
 std::vector<int64_t> fxi(const std::string& c, const std::string& k) {
-  return read_npy(kDir / (c + "__" + k + ".npy")).to_int64();
+  return m23::testing::Fixture("denoiser", c).ints(k);
 }
 
 DenoiserConfig tiny(bool mv) {

@@ -11,15 +11,14 @@
 #include <doctest/doctest.h>
 
 #include <cmath>
-#include <filesystem>
 #include <set>
 #include <string>
 #include <vector>
 
 #include "eval/metrics.h"
 #include "tensor/error.h"
-#include "tensor/io_npy.h"
 #include "tensor/rng.h"
+#include "tests/fixture.h"
 
 using namespace m23;
 using namespace m23::eval;
@@ -355,10 +354,10 @@ TEST_CASE("summarize: mean, population std, 1.96 std / sqrt(reps)") {
 
 TEST_CASE("parity: FID, R-Precision and MM Dist against an independent numpy implementation") {
   // tests/fixtures/gen_eval_fixtures.py: 106 paired rows (3 whole batches, 10 dropped), D = 16.
-  const auto dir = std::filesystem::path(M23_FIXTURES_DIR) / "eval";
-  const Tensor text = load_npy(dir / "parity__text.npy"), motion = load_npy(dir / "parity__motion.npy");
-  const Tensor gen = load_npy(dir / "parity__gen.npy");
-  const auto expected = load_npy(dir / "parity__expected.npy").to_vector();
+  const m23::testing::Fixture fx("eval", "parity");
+  const Tensor text = fx("text"), motion = fx("motion");
+  const Tensor gen = fx("gen");
+  const auto expected = fx("expected").to_vector();
   REQUIRE(expected.size() == 5);
   CHECK(fid(motion, gen) == doctest::Approx(expected[0]).epsilon(1e-5));
   const MatchingScores s = matching_scores(text, motion);

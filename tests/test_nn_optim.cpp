@@ -20,7 +20,7 @@ using m23_nn_test::fixture;
 namespace {
 
 AdamWOptions fixture_options() {
-  const auto h = read_npy(m23_nn_test::fixture_dir() / "adamw__hyper.npy").to_double();
+  const auto h = m23::testing::Fixture("nn", "adamw").array("hyper").to_double();
   REQUIRE(h.size() == 5);
   return AdamWOptions{h[0], h[1], h[2], h[3], h[4]};
 }

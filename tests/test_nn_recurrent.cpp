@@ -17,9 +17,9 @@
 #include "nn/t2m_evaluator.h"
 #include "tensor/autograd.h"
 #include "tensor/error.h"
-#include "tensor/io_npy.h"
 #include "tensor/ops.h"
 #include "tests/check_close.h"
+#include "tests/fixture.h"
 #include "tests/nn_test_util.h"
 
 using namespace m23;
@@ -31,14 +31,10 @@ using V = std::vector<Tensor>;
 
 namespace {
 
-const std::filesystem::path kDir = std::filesystem::path(M23_FIXTURES_DIR) / "t2m";
-
-Tensor fixture(const std::string& c, const std::string& key) {
-  return load_npy(kDir / (c + "__" + key + ".npy"));
-}
+Tensor fixture(const std::string& c, const std::string& key) { return m23::testing::Fixture("t2m", c)(key); }
 
 std::vector<int64_t> fixture_int(const std::string& c, const std::string& key) {
-  return read_npy(kDir / (c + "__" + key + ".npy")).to_int64();
+  return m23::testing::Fixture("t2m", c).ints(key);
 }
 
 Tensor leaf(const Tensor& t) {
@@ -65,10 +61,8 @@ std::vector<std::string> load_params(nn::Module& m, const std::string& c) {
     names.push_back(name);
   }
   size_t files = 0;
-  for (const auto& e : std::filesystem::directory_iterator(kDir)) {
-    const std::string f = e.path().filename().string();
-    if (f.rfind(c + "__param.", 0) == 0) ++files;
-  }
+  for (const std::string& key : m23::testing::Fixture("t2m", c).keys())
+    if (key.rfind("param.", 0) == 0) ++files;
   CHECK_MESSAGE(files == names.size(), c, ": ", files, " torch parameters, m23 has ", names.size());
   return names;
 }

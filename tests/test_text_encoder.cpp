@@ -12,9 +12,9 @@
 #include "nn/text_encoder.h"
 #include "nn/word_vectors.h"
 #include "tensor/autograd.h"
-#include "tensor/io_npy.h"
 #include "tensor/ops.h"
 #include "tests/check_close.h"
+#include "tests/fixture.h"
 #include "tests/gradcheck.h"
 #include "tests/nn_test_util.h"
 
@@ -154,14 +154,14 @@ TEST_CASE("LearnedTextEncoder: as the memory of a decoder layer (joint training 
 }
 
 TEST_CASE("LearnedTextEncoder: torch's parameter names and order, PyTorch parity (tiny config)") {
-  if (!std::filesystem::exists(kDir / "tiny__out.npy")) {
-    MESSAGE("skipped: fixtures missing in ", kDir.string(), " (tests/fixtures/text/gen_text_fixtures.py)");
+  if (!m23::testing::Fixture::exists("text", "tiny")) {
+    MESSAGE("skipped: fixture missing: ", m23::testing::Fixture::path("text", "tiny").string(),
+            " (tests/fixtures/text/gen_text_fixtures.py)");
     return;
   }
-  const auto fx = [](const std::string& key) { return load_npy(kDir / ("tiny__" + key + ".npy")); };
-  const auto fx_int = [](const std::string& key) {
-    return read_npy(kDir / ("tiny__" + key + ".npy")).to_int64();
-  };
+  const m23::testing::Fixture tiny("text", "tiny");
+  const auto fx = [&](const std::string& key) { return tiny(key); };
+  const auto fx_int = [&](const std::string& key) { return tiny.ints(key); };
   // A vocabulary of 20 tokens: the 4 specials + 16 words.
   std::vector<std::string> words;
   for (char c = 'a'; c < 'a' + 16; ++c) words.push_back(std::string(1, c));

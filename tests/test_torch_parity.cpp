@@ -1,27 +1,24 @@
 // Parity with PyTorch: op compositions against fixtures made by tests/fixtures/gen_fixtures.py
-// (Debian's python3-torch, written with numpy's np.save). Forward outputs and the gradients of
-// every input for loss = sum(out * R).
+// (Debian's python3-torch; one safetensors file per case, read through tests/fixture.h). Forward
+// outputs and the gradients of every input for loss = sum(out * R).
 #include <doctest/doctest.h>
 
 #include <cmath>
-#include <filesystem>
 #include <map>
 
-#include "tensor/io_npy.h"
 #include "tensor/ops.h"
 #include "tests/check_close.h"
+#include "tests/fixture.h"
 
 using namespace m23;
 
 namespace {
 
-const std::filesystem::path kDir = std::filesystem::path(M23_FIXTURES_DIR) / "parity";
-
 struct Case {
   std::string name;
-  Tensor load(const std::string& key) const { return load_npy(kDir / (name + "__" + key + ".npy")); }
+  Tensor load(const std::string& key) const { return m23::testing::Fixture("parity", name)(key); }
   std::vector<int64_t> load_index(const std::string& key) const {
-    return read_npy(kDir / (name + "__" + key + ".npy")).to_int64();
+    return m23::testing::Fixture("parity", name).ints(key);
   }
   Tensor leaf(const std::string& key) const {
     Tensor t = load(key);
