@@ -2,7 +2,8 @@
 # find it through M23_SHARED_DATA (set here) and report "skipped" when it is absent.
 set(M23_SHARED_DIR "${PROJECT_SOURCE_DIR}/../shared" CACHE PATH "The team's shared folder (data, peer); optional")
 
-add_library(m23_test_main STATIC test_main.cpp gradcheck.cpp check_close.cpp fixture.cpp)
+add_library(m23_test_main STATIC test_main.cpp gradcheck.cpp check_close.cpp fixture.cpp test_util.cpp
+            cli.cpp)
 target_link_libraries(m23_test_main PUBLIC m23_tensor m23_nn m23_geometry m23_data m23_render m23_diffusion m23_pipeline doctest::doctest)
 target_compile_definitions(m23_test_main PUBLIC
   M23_FIXTURES_DIR="${CMAKE_CURRENT_SOURCE_DIR}/fixtures"

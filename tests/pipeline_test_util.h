@@ -14,7 +14,7 @@
 #include "pipeline/trainer.h"
 #include "tests/test_geometry_cameras_util.h"
 
-namespace m23::pipeline::test {
+namespace m23::testing {
 
 // A denoiser of width `dim` (2 heads, ff 2 dim, text width dim, no dropout).
 inline nn::DenoiserConfig tiny_denoiser(int64_t dim, int64_t layers, bool multiview) {
@@ -50,7 +50,7 @@ inline data::Batch3D synthetic_batch(const std::vector<int64_t>& lengths, const 
   b.joints = Tensor::zeros({B, F, 22, 3});
   for (int64_t s = 0; s < B; ++s) {
     const int64_t L = lengths[static_cast<size_t>(s)], f0 = first[static_cast<size_t>(s)];
-    const Tensor j = geometry::test::synthetic_joints(f0 + L);
+    const Tensor j = synthetic_joints(f0 + L);
     std::copy(j.data() + f0 * 66, j.data() + (f0 + L) * 66, b.joints.data() + s * F * 66);
     b.names.push_back("clip" + std::to_string(s));
   }
@@ -70,8 +70,8 @@ inline std::vector<data::Clip3D> procedural_clips(int64_t clips, uint64_t seed) 
 }
 
 // A small, quick trainer run: the small model on batches of 3 crops of 30-48 frames.
-inline TrainerConfig tiny_trainer_config() {
-  TrainerConfig c;
+inline pipeline::TrainerConfig tiny_trainer_config() {
+  pipeline::TrainerConfig c;
   c.model = "small";
   c.batch = 3;
   c.min_frames = 30;
@@ -88,4 +88,4 @@ inline std::map<std::string, std::vector<float>> parameter_values(const nn::Modu
   return out;
 }
 
-}  // namespace m23::pipeline::test
+}  // namespace m23::testing

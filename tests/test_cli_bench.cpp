@@ -4,50 +4,31 @@
 // and --help work.
 #include <doctest/doctest.h>
 #include <fmt/format.h>
-#include <sys/wait.h>
 
-#include <cstdlib>
 #include <fstream>
-#include <sstream>
 #include <string>
 
 #include "tensor/io_safetensors.h"
 #include "tests/check_close.h"
+#include "tests/cli.h"
 #include "tests/fixture.h"
 #include "tests/test_io_util.h"
 
-using m23_test::TempDir;
+using m23::testing::CliRun;
+using m23::testing::quote;
+using m23::testing::slurp;
+using m23::testing::TempDir;
 
 namespace {
 
 const fs::path kDir = fs::path(M23_FIXTURES_DIR) / "denoiser";
 
-std::string slurp(const fs::path& p) {
-  std::ifstream f(p, std::ios::binary);
-  std::stringstream s;
-  s << f.rdbuf();
-  return s.str();
-}
-
-struct Run {
-  int code = -1;
-  std::string out, err;
-};
-
-Run bench(const TempDir& dir, const std::string& args) {
-  const fs::path out = dir / "stdout.txt", err = dir / "stderr.txt";
-  const std::string cmd =
-      fmt::format("'{}' --threads 2 {} >'{}' 2>'{}'", M23_BENCH_EXE, args, out.string(), err.string());
-  const int status = std::system(cmd.c_str());
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, slurp(out), slurp(err)};
-}
-
-std::string q(const fs::path& p) { return fmt::format("'{}'", p.string()); }
+CliRun bench(const std::string& args) { return m23::testing::run_cli(M23_BENCH_EXE, "--threads 2 " + args); }
 
 std::string forward_args(const std::string& model, const fs::path& w, const fs::path& in,
                          const fs::path& out) {
-  return fmt::format("forward --model {} --heads 2 --checkpoint {} --inputs {} -o {}", model, q(w), q(in),
-                     q(out));
+  return fmt::format("forward --model {} --heads 2 --checkpoint {} --inputs {} -o {}", model, quote(w),
+                     quote(in), quote(out));
 }
 
 }  // namespace
@@ -56,8 +37,8 @@ TEST_CASE("m23-bench forward reproduces the peer's MDM2DMV and MDM2D outputs") {
   TempDir dir;
   for (const std::string c : {"mv", "2d"}) {
     INFO("case ", c);
-    const Run r = bench(dir, forward_args(c, kDir / (c + "__weights.safetensors"),
-                                          kDir / (c + "__inputs.safetensors"), dir / (c + ".safetensors")));
+    const CliRun r = bench(forward_args(c, kDir / (c + "__weights.safetensors"),
+                                        kDir / (c + "__inputs.safetensors"), dir / (c + ".safetensors")));
     INFO("stderr: ", r.err);
     REQUIRE(r.code == 0);
     const auto out = load_safetensors(dir / (c + ".safetensors"));
@@ -73,7 +54,7 @@ TEST_CASE("m23-bench forward: unknown, missing or misshapen keys and bad inputs 
   std::ofstream(out) << "keep me";
   const SafeTensorsFile w = read_safetensors(kDir / "mv__weights.safetensors");
   auto refused = [&](const std::string& args, const std::string& needle) {
-    const Run r = bench(dir, args);
+    const CliRun r = bench(args);
     INFO("args: ", args, "\nstderr: ", r.err);
     CHECK(r.code == 1);
     CHECK(r.err.find(needle) != std::string::npos);
@@ -113,16 +94,15 @@ TEST_CASE("m23-bench forward: unknown, missing or misshapen keys and bad inputs 
             "'t' must be 1-D int64");
   }
   refused(forward_args("mv", dir / "absent.safetensors", in, out), "absent.safetensors");
-  const Run bad_model = bench(dir, forward_args("3d", kDir / "mv__weights.safetensors", in, out));
+  const CliRun bad_model = bench(forward_args("3d", kDir / "mv__weights.safetensors", in, out));
   CHECK(bad_model.code != 0);
 }
 
 TEST_CASE("m23-bench: --list and --help") {
-  TempDir dir;
-  const Run list = bench(dir, "--list");
+  const CliRun list = bench("--list");
   CHECK(list.code == 0);
   CHECK(list.out.find("gemm") != std::string::npos);
-  const Run help = bench(dir, "forward --help");
+  const CliRun help = bench("forward --help");
   CHECK(help.code == 0);
   CHECK(help.out.find("--checkpoint") != std::string::npos);
 }

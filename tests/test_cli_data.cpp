@@ -5,14 +5,11 @@
 // line naming the file, and leaves an existing output untouched.
 #include <doctest/doctest.h>
 #include <fmt/format.h>
-#include <sys/wait.h>
 
 #include <cmath>
-#include <cstdlib>
 #include <fstream>
 #include <limits>
 #include <random>
-#include <sstream>
 #include <string>
 
 #include "geometry/humanml3d.h"
@@ -21,42 +18,25 @@
 #include "geometry/rotation.h"
 #include "geometry/skeleton.h"
 #include "tensor/io_npy.h"
+#include "tests/cli.h"
 #include "tests/test_geometry_formats_util.h"
 
 using namespace m23;
 using namespace m23::geometry;
-using m23_test::TempDir;
+using m23::testing::CliRun;
+using m23::testing::quote;
+using m23::testing::slurp;
+using m23::testing::TempDir;
 
 namespace {
 
-struct Run {
-  int code = -1;
-  std::string out, err;
-};
-
-std::string slurp(const fs::path& p) {
-  std::ifstream f(p, std::ios::binary);
-  std::stringstream s;
-  s << f.rdbuf();
-  return s.str();
-}
-
-// Runs `m23-data ARGS` (ARGS already quoted where needed) with stdout/stderr captured in `dir`.
-Run m23_data(const TempDir& dir, const std::string& args) {
-  const fs::path out = dir / "stdout.txt", err = dir / "stderr.txt";
-  const std::string cmd =
-      fmt::format("'{}' --threads 2 {} >'{}' 2>'{}'", M23_DATA_EXE, args, out.string(), err.string());
-  const int status = std::system(cmd.c_str());
-  Run r;
-  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  r.out = slurp(out);
-  r.err = slurp(err);
+// Runs `m23-data --threads 2 ARGS` (ARGS already quoted where needed).
+CliRun m23_data(const std::string& args) {
+  const CliRun r = m23::testing::run_cli(M23_DATA_EXE, "--threads 2 " + args);
   INFO("command: m23-data ", args);
   INFO("stderr: ", r.err);
   return r;
 }
-
-std::string q(const fs::path& p) { return fmt::format("'{}'", p.string()); }
 
 // F frames of a skeleton motion with HumanML3D's bone lengths: smooth local rotations by forward
 // kinematics, the root walking along +z. Constant bones, so IK -> FK (the BVH writer) is exact.
@@ -87,20 +67,19 @@ bool untouched(const fs::path& p) { return slurp(p) == "keep me"; }
 }  // namespace
 
 TEST_CASE("m23-data: --help lists every subcommand, each subcommand has --help") {
-  TempDir dir;
-  const Run r = m23_data(dir, "--help");
+  const CliRun r = m23_data("--help");
   CHECK(r.code == 0);
   for (const char* sub : {"features", "recover", "project", "triangulate", "bvh2joints", "joints2bvh",
                           "amc2joints", "render"}) {
     INFO("subcommand ", sub);
     CHECK(r.out.find(sub) != std::string::npos);
-    const Run h = m23_data(dir, std::string(sub) + " --help");
+    const CliRun h = m23_data(std::string(sub) + " --help");
     CHECK(h.code == 0);
     CHECK(h.out.find("-o") != std::string::npos);
   }
-  const Run none = m23_data(dir, "");
+  const CliRun none = m23_data("");
   CHECK(none.code != 0);
-  const Run unknown = m23_data(dir, "no-such-command");
+  const CliRun unknown = m23_data("no-such-command");
   CHECK(unknown.code != 0);
 }
 
@@ -108,17 +87,17 @@ TEST_CASE("m23-data features / recover: the files hold the library's results") {
   TempDir dir;
   const Tensor joints = skeleton_motion(60);
   save_npy(dir / "j.npy", joints);
-  const Run f = m23_data(dir, "features " + q(dir / "j.npy") + " -o " + q(dir / "f.npy"));
+  const CliRun f = m23_data("features " + quote(dir / "j.npy") + " -o " + quote(dir / "f.npy"));
   REQUIRE(f.code == 0);
   const Tensor feat = load_npy(dir / "f.npy");
   CHECK(feat.shape() == Shape{59, 263});
-  CHECK(m23_test::max_abs_diff(feat, joints_to_features(joints)) == 0);
+  CHECK(m23::testing::max_abs_diff(feat, joints_to_features(joints)) == 0);
 
-  const Run r = m23_data(dir, "recover " + q(dir / "f.npy") + " -o " + q(dir / "r.npy"));
+  const CliRun r = m23_data("recover " + quote(dir / "f.npy") + " -o " + quote(dir / "r.npy"));
   REQUIRE(r.code == 0);
   const Tensor rec = load_npy(dir / "r.npy");
   CHECK(rec.shape() == Shape{59, 22, 3});
-  CHECK(m23_test::max_abs_diff(rec, recover_from_ric(feat)) == 0);
+  CHECK(m23::testing::max_abs_diff(rec, recover_from_ric(feat)) == 0);
   // HumanML3D's processing puts the clip on the floor facing +z with uniform bones; the recovered
   // root still travels ~1.2 m/s along the facing direction over the 59 frames (2.95 s).
   const double travelled =
@@ -130,27 +109,30 @@ TEST_CASE("m23-data project -> triangulate returns the joints; cameras JSON besi
   TempDir dir;
   const Tensor joints = skeleton_motion(40);
   save_npy(dir / "j.npy", joints);
-  const Run p = m23_data(dir, "project " + q(dir / "j.npy") + " --views 4 --seed 5 -o " + q(dir / "p.npy"));
+  const CliRun p =
+      m23_data("project " + quote(dir / "j.npy") + " --views 4 --seed 5 -o " + quote(dir / "p.npy"));
   REQUIRE(p.code == 0);
   CHECK(load_npy(dir / "p.npy").shape() == Shape{4, 40, 22, 2});
   REQUIRE(fs::exists(dir / "p.cameras.json"));
-  const Run t = m23_data(dir, "triangulate " + q(dir / "p.npy") + " --cameras " + q(dir / "p.cameras.json") +
-                                  " -o " + q(dir / "t.npy"));
+  const CliRun t = m23_data("triangulate " + quote(dir / "p.npy") + " --cameras " +
+                            quote(dir / "p.cameras.json") + " -o " + quote(dir / "t.npy"));
   REQUIRE(t.code == 0);
   const Tensor back = load_npy(dir / "t.npy");
   REQUIRE(back.shape() == joints.shape());
   // Through float32 files and normalised coordinates: ~1e-6 relative to metres-sized coordinates.
-  CHECK(m23_test::max_abs_diff(back, joints) < 1e-4);
+  CHECK(m23::testing::max_abs_diff(back, joints) < 1e-4);
   // Another seed gives other cameras.
-  REQUIRE(m23_data(dir, "project " + q(dir / "j.npy") + " --views 4 --seed 6 -o " + q(dir / "p6.npy")).code ==
-          0);
-  CHECK(m23_test::max_abs_diff(load_npy(dir / "p6.npy"), load_npy(dir / "p.npy")) > 1e-3);
+  REQUIRE(
+      m23_data("project " + quote(dir / "j.npy") + " --views 4 --seed 6 -o " + quote(dir / "p6.npy")).code ==
+      0);
+  CHECK(m23::testing::max_abs_diff(load_npy(dir / "p6.npy"), load_npy(dir / "p.npy")) > 1e-3);
   // A cameras file for another number of views is refused.
-  REQUIRE(m23_data(dir, "project " + q(dir / "j.npy") + " --views 3 --seed 5 -o " + q(dir / "p3.npy")).code ==
-          0);
+  REQUIRE(
+      m23_data("project " + quote(dir / "j.npy") + " --views 3 --seed 5 -o " + quote(dir / "p3.npy")).code ==
+      0);
   plant(dir / "t3.npy");
-  const Run bad = m23_data(dir, "triangulate " + q(dir / "p.npy") + " --cameras " +
-                                    q(dir / "p3.cameras.json") + " -o " + q(dir / "t3.npy"));
+  const CliRun bad = m23_data("triangulate " + quote(dir / "p.npy") + " --cameras " +
+                              quote(dir / "p3.cameras.json") + " -o " + quote(dir / "t3.npy"));
   CHECK(bad.code == 1);
   CHECK(untouched(dir / "t3.npy"));
 }
@@ -159,18 +141,19 @@ TEST_CASE("m23-data joints2bvh -> bvh2joints round trip, and resampling by --fps
   TempDir dir;
   const Tensor joints = skeleton_motion(45);
   save_npy(dir / "j.npy", joints);
-  REQUIRE(m23_data(dir, "joints2bvh " + q(dir / "j.npy") + " --fps 20 -o " + q(dir / "m.bvh")).code == 0);
+  REQUIRE(m23_data("joints2bvh " + quote(dir / "j.npy") + " --fps 20 -o " + quote(dir / "m.bvh")).code == 0);
   const std::string bvh = slurp(dir / "m.bvh");
   CHECK(bvh.rfind("HIERARCHY", 0) == 0);
   CHECK(bvh.find("Frames: 45") != std::string::npos);
   CHECK(bvh.find("Frame Time: 0.05") != std::string::npos);
-  REQUIRE(m23_data(dir, "bvh2joints " + q(dir / "m.bvh") + " -o " + q(dir / "b.npy")).code == 0);
+  REQUIRE(m23_data("bvh2joints " + quote(dir / "m.bvh") + " -o " + quote(dir / "b.npy")).code == 0);
   // bvh2joints gives HumanML3D's conventions (floor at 0, frame 0 at the origin facing +z).
   const Tensor expected = to_humanml3d_convention(joints);
-  CHECK(m23_test::max_abs_diff(expected, joints) > 0.1);  // the convention does change this clip
-  CHECK(m23_test::max_abs_diff(load_npy(dir / "b.npy"), expected) < 1e-4);
+  CHECK(m23::testing::max_abs_diff(expected, joints) > 0.1);  // the convention does change this clip
+  CHECK(m23::testing::max_abs_diff(load_npy(dir / "b.npy"), expected) < 1e-4);
   // 45 frames at 20 fps (2.2 s) -> 30 fps: 67 frames, the first and last equal.
-  REQUIRE(m23_data(dir, "bvh2joints " + q(dir / "m.bvh") + " --fps 30 -o " + q(dir / "b30.npy")).code == 0);
+  REQUIRE(m23_data("bvh2joints " + quote(dir / "m.bvh") + " --fps 30 -o " + quote(dir / "b30.npy")).code ==
+          0);
   const Tensor b30 = load_npy(dir / "b30.npy");
   CHECK(b30.size(0) == 67);
   CHECK(std::abs(b30.at({66, 0, 2}) - expected.at({44, 0, 2})) < 1e-4);
@@ -179,9 +162,9 @@ TEST_CASE("m23-data joints2bvh -> bvh2joints round trip, and resampling by --fps
 TEST_CASE("m23-data render writes a GIF and a PNG") {
   TempDir dir;
   save_npy(dir / "j.npy", skeleton_motion(12));
-  REQUIRE(m23_data(dir, "render " + q(dir / "j.npy") + " --views 2 -o " + q(dir / "m.gif")).code == 0);
+  REQUIRE(m23_data("render " + quote(dir / "j.npy") + " --views 2 -o " + quote(dir / "m.gif")).code == 0);
   CHECK(slurp(dir / "m.gif").rfind("GIF89a", 0) == 0);
-  REQUIRE(m23_data(dir, "render " + q(dir / "j.npy") + " --frame 3 -o " + q(dir / "m.png")).code == 0);
+  REQUIRE(m23_data("render " + quote(dir / "j.npy") + " --frame 3 -o " + quote(dir / "m.png")).code == 0);
   CHECK(slurp(dir / "m.png").rfind("\x89PNG", 0) == 0);
 }
 
@@ -189,7 +172,7 @@ TEST_CASE("m23-data: bad input gives exit code 1, one line naming the file, and 
   TempDir dir;
   plant(dir / "out.npy");
   auto expect_refused = [&](const std::string& args, const std::string& needle) {
-    const Run r = m23_data(dir, args);
+    const CliRun r = m23_data(args);
     INFO("args: ", args, "\nstderr: ", r.err);
     CHECK(r.code == 1);
     CHECK(r.err.find(needle) != std::string::npos);
@@ -197,47 +180,47 @@ TEST_CASE("m23-data: bad input gives exit code 1, one line naming the file, and 
     CHECK(untouched(dir / "out.npy"));
   };
   // A missing file.
-  expect_refused("features " + q(dir / "missing.npy") + " -o " + q(dir / "out.npy"), "missing.npy");
+  expect_refused("features " + quote(dir / "missing.npy") + " -o " + quote(dir / "out.npy"), "missing.npy");
   // A wrong shape.
   save_npy(dir / "wrong.npy", Tensor::zeros({10, 21, 3}));
-  expect_refused("features " + q(dir / "wrong.npy") + " -o " + q(dir / "out.npy"), "wrong.npy");
+  expect_refused("features " + quote(dir / "wrong.npy") + " -o " + quote(dir / "out.npy"), "wrong.npy");
   // NaN.
   Tensor nan = skeleton_motion(10);
   nan.set({4, 7, 1}, std::numeric_limits<float>::quiet_NaN());
   save_npy(dir / "nan.npy", nan);
-  expect_refused("features " + q(dir / "nan.npy") + " -o " + q(dir / "out.npy"), "nan.npy");
-  expect_refused("joints2bvh " + q(dir / "nan.npy") + " -o " + q(dir / "out.npy"), "nan.npy");
+  expect_refused("features " + quote(dir / "nan.npy") + " -o " + quote(dir / "out.npy"), "nan.npy");
+  expect_refused("joints2bvh " + quote(dir / "nan.npy") + " -o " + quote(dir / "out.npy"), "nan.npy");
   // A truncated .npy.
   save_npy(dir / "whole.npy", skeleton_motion(10));
   const std::string bytes = slurp(dir / "whole.npy");
   std::ofstream(dir / "cut.npy", std::ios::binary) << bytes.substr(0, bytes.size() - 100);
-  expect_refused("recover " + q(dir / "cut.npy") + " -o " + q(dir / "out.npy"), "cut.npy");
+  expect_refused("recover " + quote(dir / "cut.npy") + " -o " + quote(dir / "out.npy"), "cut.npy");
   // A malformed BVH names the file and the line.
   std::ofstream(dir / "bad.bvh") << "HIERARCHY\nROOT hips\n{\n  OFFSET 0 zero 0\n";
-  expect_refused("bvh2joints " + q(dir / "bad.bvh") + " -o " + q(dir / "out.npy"), "bad.bvh:4");
+  expect_refused("bvh2joints " + quote(dir / "bad.bvh") + " -o " + quote(dir / "out.npy"), "bad.bvh:4");
   // Cameras JSON that is not JSON.
   save_npy(dir / "p.npy", Tensor::zeros({2, 5, 22, 2}));
   std::ofstream(dir / "cams.json") << "{ not json";
-  expect_refused(
-      "triangulate " + q(dir / "p.npy") + " --cameras " + q(dir / "cams.json") + " -o " + q(dir / "out.npy"),
-      "cams.json");
+  expect_refused("triangulate " + quote(dir / "p.npy") + " --cameras " + quote(dir / "cams.json") + " -o " +
+                     quote(dir / "out.npy"),
+                 "cams.json");
   // An option out of range.
   save_npy(dir / "j.npy", skeleton_motion(10));
-  const Run r = m23_data(dir, "project " + q(dir / "j.npy") + " --views 0 -o " + q(dir / "out.npy"));
+  const CliRun r = m23_data("project " + quote(dir / "j.npy") + " --views 0 -o " + quote(dir / "out.npy"));
   CHECK(r.code != 0);
   CHECK(untouched(dir / "out.npy"));
 }
 
 TEST_CASE("m23-data amc2joints on the HDM05 sample") {
-  const fs::path hdm = m23_test::shared_data("hdm05_sample");
+  const fs::path hdm = m23::testing::shared_data("hdm05_sample");
   if (hdm.empty()) return;
   TempDir dir;
   fs::path amc;
   for (const auto& e : fs::directory_iterator(hdm))
     if (e.path().extension() == ".amc") amc = e.path();
   REQUIRE(!amc.empty());
-  const Run r = m23_data(
-      dir, "amc2joints " + q(hdm / "HDM_bd.asf") + " " + q(amc) + " --fps 20 -o " + q(dir / "a.npy"));
+  const CliRun r = m23_data("amc2joints " + quote(hdm / "HDM_bd.asf") + " " + quote(amc) + " --fps 20 -o " +
+                            quote(dir / "a.npy"));
   REQUIRE(r.code == 0);
   const Tensor j = load_npy(dir / "a.npy");
   CHECK(j.size(1) == 22);

@@ -4,7 +4,6 @@
 // one line, exit code 1, and leave an existing results file as it was.
 #include <doctest/doctest.h>
 #include <fmt/format.h>
-#include <sys/wait.h>
 
 #include <algorithm>
 #include <fstream>
@@ -12,23 +11,20 @@
 
 #include "data/layout.h"
 #include "data/procedural.h"
+#include "tests/cli.h"
 #include "tests/test_io_util.h"
 
-using m23_test::TempDir;
+using m23::testing::slurp;
+using m23::testing::TempDir;
 
 namespace {
 
-// A file's bytes (test_io_util.h).
-std::string slurp(const fs::path& p) { return m23_test::read_raw(p); }
-
-int run(const char* exe, const TempDir& dir, const std::string& args, std::string* err = nullptr,
-        std::string* out = nullptr) {
-  const std::string cmd = fmt::format("'{}' --threads 2 {} >'{}' 2>'{}'", exe, args,
-                                      (dir / "out.txt").string(), (dir / "err.txt").string());
-  const int status = std::system(cmd.c_str());
-  if (err) *err = slurp(dir / "err.txt");
-  if (out) *out = slurp(dir / "out.txt");
-  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+// `EXE --threads 2 ARGS`: its exit code; its stderr and stdout in *err and *out if given.
+int run(const char* exe, const std::string& args, std::string* err = nullptr, std::string* out = nullptr) {
+  const m23::testing::CliRun r = m23::testing::run_cli(exe, "--threads 2 " + args);
+  if (err) *err = r.err;
+  if (out) *out = r.out;
+  return r.code;
 }
 
 // 40 procedural clips of 2-3 s: 30 train, 10 test (one caption each is drawn per replication).
@@ -53,13 +49,13 @@ TEST_CASE(
   write_data(data);
   std::string err, out;
   // --help of both tools.
-  CHECK(run(M23_EVAL_EXE, dir, "--help", &err, &out) == 0);
+  CHECK(run(M23_EVAL_EXE, "--help", &err, &out) == 0);
   CHECK(out.find("--evaluator") != std::string::npos);
   CHECK(out.find("--replications") != std::string::npos);
 
   // The evaluator: tiny, 40 steps, batch 8.
   const fs::path ev = dir / "ev";
-  REQUIRE(run(M23_TRAIN_EXE, dir,
+  REQUIRE(run(M23_TRAIN_EXE,
               fmt::format("--data '{}' --stage evaluator --evaluator-size tiny --batch 8 --min-frames 24 "
                           "--max-frames 60 --lr 3e-3 --steps 40 --save-every 20 --seed 1 -o '{}'",
                           data.string(), ev.string()),
@@ -71,13 +67,13 @@ TEST_CASE(
   CHECK(std::count(log.begin(), log.end(), '\n') == 41);
   // It does not resume: a second run into the same directory is refused, the file unchanged.
   const std::string ckpt = slurp(ev / "evaluator.safetensors");
-  CHECK(run(M23_TRAIN_EXE, dir,
+  CHECK(run(M23_TRAIN_EXE,
             fmt::format("--data '{}' --stage evaluator --evaluator-size tiny --steps 2 -o '{}'",
                         data.string(), ev.string()),
             &err) == 1);
   CHECK(err.find("does not resume") != std::string::npos);
   CHECK(slurp(ev / "evaluator.safetensors") == ckpt);
-  CHECK(run(M23_TRAIN_EXE, dir,
+  CHECK(run(M23_TRAIN_EXE,
             fmt::format("--data '{}' --stage evaluator --init x --steps 2 -o '{}'", data.string(),
                         (dir / "ev2").string()),
             &err) == 1);
@@ -85,7 +81,7 @@ TEST_CASE(
 
   // A tiny 2d model to evaluate (MAS: 2 views with the consistency block).
   const fs::path run2d = dir / "run2d";
-  REQUIRE(run(M23_TRAIN_EXE, dir,
+  REQUIRE(run(M23_TRAIN_EXE,
               fmt::format("--data '{}' --stage 2d --batch 3 --min-frames 30 --max-frames 48 --steps 2 "
                           "--save-every 2 --seed 3 -o '{}'",
                           data.string(), run2d.string()),
@@ -97,11 +93,11 @@ TEST_CASE(
       "--markdown '{}'",
       (ev / "evaluator.safetensors").string(), data.string(), table.string(), md.string());
   // 10 test items: batches of 32 are too many, so --all-captions (several captions per clip) is needed.
-  CHECK(run(M23_EVAL_EXE, dir, base + " --real", &err) == 1);
+  CHECK(run(M23_EVAL_EXE, base + " --real", &err) == 1);
   CHECK(err.find("fewer than one R-Precision batch") != std::string::npos);
   CHECK(!fs::exists(table));
-  REQUIRE(run(M23_EVAL_EXE, dir, base + " --real --all-captions", &err, &out) == 0);
-  REQUIRE(run(M23_EVAL_EXE, dir,
+  REQUIRE(run(M23_EVAL_EXE, base + " --real --all-captions", &err, &out) == 0);
+  REQUIRE(run(M23_EVAL_EXE,
               base + fmt::format(
                          " --all-captions --checkpoint '{}' --views 2 --sampler ddim --steps 3 --name MAS",
                          (run2d / "checkpoint.safetensors").string()),
@@ -128,7 +124,7 @@ TEST_CASE(
   CHECK(out == mdtext);                                                    // the table on stdout too
   // The same name again replaces the row (deterministic: the same values).
   const std::string before = slurp(table);
-  REQUIRE(run(M23_EVAL_EXE, dir, base + " --real --all-captions", &err) == 0);
+  REQUIRE(run(M23_EVAL_EXE, base + " --real --all-captions", &err) == 0);
   auto j2 = nlohmann::json::parse(slurp(table));
   CHECK(j2["methods"].size() == 2);
   CHECK(j2["methods"][1]["name"] == "Real");
@@ -157,7 +153,7 @@ TEST_CASE(
   };
   for (const auto& b : bad) {
     CAPTURE(b.args);
-    CHECK(run(M23_EVAL_EXE, dir, b.args, &err) == 1);
+    CHECK(run(M23_EVAL_EXE, b.args, &err) == 1);
     CHECK(err.find(b.says) != std::string::npos);
     CHECK(std::count(err.begin(), err.end(), '\n') == 1);
     CHECK(slurp(table) == kept);
@@ -167,14 +163,14 @@ TEST_CASE(
     std::ofstream f(dir / "bad.json");
     f << "{\"format\": 3";
   }
-  CHECK(run(M23_EVAL_EXE, dir,
+  CHECK(run(M23_EVAL_EXE,
             fmt::format("--evaluator '{}' --data '{}' --split test --real --all-captions -o '{}'",
                         (ev / "evaluator.safetensors").string(), data.string(), (dir / "bad.json").string()),
             &err) == 1);
   CHECK(slurp(dir / "bad.json") == "{\"format\": 3");
   // --merge joins files.
   REQUIRE(
-      run(M23_EVAL_EXE, dir,
+      run(M23_EVAL_EXE,
           fmt::format("--merge '{}' '{}' -o '{}'", table.string(), table.string(), (dir / "m.json").string()),
           &err) == 0);
   auto jm = nlohmann::json::parse(slurp(dir / "m.json"));

@@ -6,10 +6,8 @@
 // figures (eval/physics.h) are printed.
 #include <doctest/doctest.h>
 #include <fmt/format.h>
-#include <sys/wait.h>
 
 #include <cmath>
-#include <cstdlib>
 #include <filesystem>
 #include <string>
 
@@ -17,20 +15,22 @@
 #include "geometry/bvh.h"
 #include "geometry/bvh_smpl.h"
 #include "tensor/io_npy.h"
+#include "tests/cli.h"
 #include "tests/test_io_util.h"
 
 using namespace m23;
 namespace fs = std::filesystem;
 
 TEST_CASE("m23-sample, the quickstart's command: feet on the floor at frame 0, one skeleton, BVH = npy") {
-  m23_test::TempDir dir;
-  const std::string cmd = fmt::format(
-      "'{}' --text 'a person walks forward' --text 'a person waves with the right hand' --text 'a person "
-      "raises both hands' --seconds 4 --seed 1 --no-gif --threads 2 -o '{}' >/dev/null 2>'{}'",
-      M23_SAMPLE_EXE, (dir / "out").string(), (dir / "err.txt").string());
-  const int status = std::system(cmd.c_str());
-  REQUIRE(WIFEXITED(status));
-  REQUIRE(WEXITSTATUS(status) == 0);
+  m23::testing::TempDir dir;
+  const m23::testing::CliRun r = m23::testing::run_cli(
+      M23_SAMPLE_EXE,
+      fmt::format("--text 'a person walks forward' --text 'a person waves with the right hand' "
+                  "--text 'a person raises both hands' --seconds 4 --seed 1 --no-gif --threads 2 "
+                  "-o '{}'",
+                  (dir / "out").string()));
+  INFO("stderr: ", r.err);
+  REQUIRE(r.code == 0);
   int samples = 0;
   for (const auto& e : fs::directory_iterator(dir / "out")) {
     if (e.path().extension() != ".npy") continue;

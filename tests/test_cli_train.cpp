@@ -5,14 +5,11 @@
 #include <doctest/doctest.h>
 #include <fmt/format.h>
 #include <gif_lib.h>
-#include <sys/wait.h>
 
 #include <algorithm>
 #include <cmath>
-#include <cstdlib>
 #include <fstream>
 #include <nlohmann/json.hpp>
-#include <sstream>
 
 #include "data/layout.h"
 #include "data/procedural.h"
@@ -20,26 +17,22 @@
 #include "pipeline/trainer.h"
 #include "tensor/io_npy.h"
 #include "tensor/io_safetensors.h"
+#include "tests/cli.h"
 #include "tests/pipeline_test_util.h"
 #include "tests/test_io_util.h"
 
-using m23_test::TempDir;
+using m23::testing::run_cli;
+using m23::testing::slurp;
+using m23::testing::TempDir;
 
 namespace {
 
-std::string slurp(const fs::path& p) {
-  std::ifstream f(p, std::ios::binary);
-  std::stringstream s;
-  s << f.rdbuf();
-  return s.str();
-}
-
-int train(const TempDir& dir, const std::string& args, std::string* err = nullptr) {
-  const std::string cmd = fmt::format("'{}' --threads 2 {} >'{}' 2>'{}'", M23_TRAIN_EXE, args,
-                                      (dir / "out.txt").string(), (dir / "err.txt").string());
-  const int status = std::system(cmd.c_str());
-  if (err) *err = slurp(dir / "err.txt");
-  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+// `m23-train --threads 2 ARGS`: its exit code; its stderr and stdout in *err and *out if given.
+int train(const std::string& args, std::string* err = nullptr, std::string* out = nullptr) {
+  const m23::testing::CliRun r = run_cli(M23_TRAIN_EXE, "--threads 2 " + args);
+  if (err) *err = r.err;
+  if (out) *out = r.out;
+  return r.code;
 }
 
 // The built-in default data: 6 procedural clips of 2-3 s (walk, jog, run, turn around, stand, squat).
@@ -85,14 +78,12 @@ TEST_CASE("m23-train: trains, logs, plots; stopped and resumed equals straight t
   TempDir dir;
   write_data(dir / "data");
   std::string err;
-  REQUIRE(train(dir, common(dir / "data") + fmt::format(" --steps 4 -o '{}'", (dir / "straight").string()),
+  REQUIRE(train(common(dir / "data") + fmt::format(" --steps 4 -o '{}'", (dir / "straight").string()),
                 &err) == 0);
   INFO("stderr: ", err);
   CHECK(err.find("it/s") != std::string::npos);
-  REQUIRE(train(dir, common(dir / "data") + fmt::format(" --steps 2 -o '{}'", (dir / "split").string())) ==
-          0);
-  REQUIRE(train(dir,
-                fmt::format("--data '{}' --resume '{}' --steps 4 -o '{}'", (dir / "data").string(),
+  REQUIRE(train(common(dir / "data") + fmt::format(" --steps 2 -o '{}'", (dir / "split").string())) == 0);
+  REQUIRE(train(fmt::format("--data '{}' --resume '{}' --steps 4 -o '{}'", (dir / "data").string(),
                             (dir / "split" / "checkpoint.safetensors").string(), (dir / "split").string()),
                 &err) == 0);
   const auto a = m23::read_safetensors(dir / "straight" / "checkpoint.safetensors");
@@ -118,18 +109,16 @@ TEST_CASE("m23-train: trains, logs, plots; stopped and resumed equals straight t
 TEST_CASE("m23-sample on a checkpoint of m23-train: the four files per sample, deterministic for a seed") {
   TempDir dir;
   write_data(dir / "data");
-  REQUIRE(train(dir, common(dir / "data") + fmt::format(" --steps 2 -o '{}'", (dir / "run").string())) == 0);
+  REQUIRE(train(common(dir / "data") + fmt::format(" --steps 2 -o '{}'", (dir / "run").string())) == 0);
   const std::string ckpt = (dir / "run" / "checkpoint.safetensors").string();
   auto sample = [&](const std::string& out, std::string* err, const std::string& extra = "") {
-    const std::string cmd = fmt::format(
-        "'{}' --threads 2 --checkpoint '{}' --text 'a person walks forward' --text 'someone sways' --frames "
-        "30 "
-        "--views 3 --sampler ddim --steps 4 --num 2 --seed 7 {} -o '{}' >'{}' 2>'{}'",
-        M23_SAMPLE_EXE, ckpt, extra, (dir / out).string(), (dir / "so.txt").string(),
-        (dir / "se.txt").string());
-    const int status = std::system(cmd.c_str());
-    *err = slurp(dir / "se.txt");
-    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+    const m23::testing::CliRun r = run_cli(
+        M23_SAMPLE_EXE, fmt::format("--threads 2 --checkpoint '{}' --text 'a person walks forward' --text "
+                                    "'someone sways' --frames 30 --views 3 --sampler ddim --steps 4 --num 2 "
+                                    "--seed 7 {} -o '{}'",
+                                    ckpt, extra, (dir / out).string()));
+    *err = r.err;
+    return r.code;
   };
   std::string err;
   REQUIRE(sample("a", &err) == 0);
@@ -169,26 +158,24 @@ TEST_CASE("m23-sample on a checkpoint of m23-train: the four files per sample, d
   CHECK(slurp(dir / "a" / "01_00_someone_sways.npy") != slurp(dir / "a" / "01_01_someone_sways.npy"));
   // A checkpoint that is not one.
   std::ofstream(dir / "bad.safetensors") << "x";
-  const std::string cmd =
-      fmt::format("'{}' --checkpoint '{}' --text x -o '{}' 2>'{}'", M23_SAMPLE_EXE,
-                  (dir / "bad.safetensors").string(), (dir / "c").string(), (dir / "se.txt").string());
-  const int status = std::system(cmd.c_str());
-  CHECK(WEXITSTATUS(status) == 1);
-  CHECK(slurp(dir / "se.txt").find("bad.safetensors") != std::string::npos);
+  const m23::testing::CliRun bad =
+      run_cli(M23_SAMPLE_EXE, fmt::format("--checkpoint '{}' --text x -o '{}'",
+                                          (dir / "bad.safetensors").string(), (dir / "c").string()));
+  CHECK(bad.code == 1);
+  CHECK(bad.err.find("bad.safetensors") != std::string::npos);
 }
 
 TEST_CASE("m23-train: bad input") {
   TempDir dir;
   std::string err;
-  CHECK(train(dir,
-              fmt::format("--data '{}' --steps 2 -o '{}'", (dir / "absent").string(), (dir / "o").string()),
+  CHECK(train(fmt::format("--data '{}' --steps 2 -o '{}'", (dir / "absent").string(), (dir / "o").string()),
               &err) == 1);
   CHECK(err.find("absent") != std::string::npos);
   write_data(dir / "data");
-  CHECK(train(dir, common(dir / "data") + fmt::format(" --stage mv --steps 2 -o '{}'", (dir / "o").string()),
+  CHECK(train(common(dir / "data") + fmt::format(" --stage mv --steps 2 -o '{}'", (dir / "o").string()),
               &err) == 1);
   CHECK(err.find("--init") != std::string::npos);
-  CHECK(train(dir, "--help") == 0);
+  CHECK(train("--help") == 0);
 }
 
 namespace {
@@ -216,24 +203,23 @@ TEST_CASE("m23-train: stage 2d on video keypoints and on both; fine-tune from --
   TempDir dir;
   write_data(dir / "data");
   write_data2d(dir / "video");
-  std::string err;
+  std::string err, out;
   // Video only, straight and stopped + resumed (the data directory read again from the checkpoint).
-  REQUIRE(train(dir, common2d(dir / "video") + fmt::format(" --steps 4 -o '{}'", (dir / "v1").string()),
-                &err) == 0);
+  REQUIRE(train(common2d(dir / "video") + fmt::format(" --steps 4 -o '{}'", (dir / "v1").string()), &err) ==
+          0);
   INFO("stderr: ", err);
-  REQUIRE(train(dir, common2d(dir / "video") + fmt::format(" --steps 2 -o '{}'", (dir / "v2").string()),
-                &err) == 0);
-  REQUIRE(train(dir, fmt::format("--resume --steps 4 -o '{}'", (dir / "v2").string()), &err) == 0);
+  REQUIRE(train(common2d(dir / "video") + fmt::format(" --steps 2 -o '{}'", (dir / "v2").string()), &err) ==
+          0);
+  REQUIRE(train(fmt::format("--resume --steps 4 -o '{}'", (dir / "v2").string()), &err, &out) == 0);
   check_same_tensors(dir / "v1" / "checkpoint.safetensors", dir / "v2" / "checkpoint.safetensors");
-  CHECK(slurp(dir / "out.txt") == (dir / "v2" / "checkpoint.safetensors").string() + "\n");
+  CHECK(out == (dir / "v2" / "checkpoint.safetensors").string() + "\n");
   const m23::pipeline::TrainerConfig vc =
       m23::pipeline::read_trainer_config(dir / "v1" / "checkpoint.safetensors");
   CHECK(vc.data2d == fs::absolute(dir / "video").lexically_normal().string());
   CHECK(vc.data.empty());
   CHECK(vc.clips2d == 5);
   // Both sources in every batch.
-  REQUIRE(train(dir,
-                common(dir / "data") + fmt::format(" --data2d '{}' --video-fraction 0.34 --steps 2 -o '{}'",
+  REQUIRE(train(common(dir / "data") + fmt::format(" --data2d '{}' --video-fraction 0.34 --steps 2 -o '{}'",
                                                    (dir / "video").string(), (dir / "mix").string()),
                 &err) == 0);
   const m23::pipeline::TrainerConfig mc =
@@ -242,9 +228,8 @@ TEST_CASE("m23-train: stage 2d on video keypoints and on both; fine-tune from --
   CHECK(mc.clips2d == 5);
   CHECK(mc.video_fraction == doctest::Approx(0.34));
   // The SPEC's recipe in steps: 2d on 3D, then 2d on video from it (lr 1e-5 by default).
-  REQUIRE(train(dir, common(dir / "data") + fmt::format(" --steps 2 -o '{}'", (dir / "pre").string())) == 0);
-  REQUIRE(train(dir,
-                common2d(dir / "video") + fmt::format(" --init '{}' --steps 2 -o '{}'",
+  REQUIRE(train(common(dir / "data") + fmt::format(" --steps 2 -o '{}'", (dir / "pre").string())) == 0);
+  REQUIRE(train(common2d(dir / "video") + fmt::format(" --init '{}' --steps 2 -o '{}'",
                                                       (dir / "pre" / "checkpoint.safetensors").string(),
                                                       (dir / "ft").string()),
                 &err) == 0);
@@ -272,10 +257,10 @@ TEST_CASE("m23-train --stage all: 2d, video, mv; the mv checkpoint samples; --re
         (dir / "data").string(), (dir / "video").string(), steps_mv, out.string());
   };
   const std::string args = all_args(2);
-  std::string err;
-  REQUIRE(train(dir, args, &err) == 0);
+  std::string err, stdout_text;
+  REQUIRE(train(args, &err, &stdout_text) == 0);
   INFO("stderr: ", err);
-  CHECK(slurp(dir / "out.txt") == (out / "mv" / "checkpoint.safetensors").string() + "\n");
+  CHECK(stdout_text == (out / "mv" / "checkpoint.safetensors").string() + "\n");
   const char* stages[] = {"2d", "video", "mv"};
   const int64_t steps[] = {3, 2, 2};
   for (int i = 0; i < 3; ++i) {
@@ -308,37 +293,34 @@ TEST_CASE("m23-train --stage all: 2d, video, mv; the mv checkpoint samples; --re
   CHECK(tm.config.stage == "mv");
   CHECK(tm.model->config().multiview);
   CHECK(tm.step == 2);
-  const std::string cmd = fmt::format(
-      "'{}' --threads 2 --checkpoint '{}' --text 'a person walks forward' --frames 30 --views 3 --sampler "
-      "ddim "
-      "--steps 3 --seed 7 -o '{}' >'{}' 2>'{}'",
-      M23_SAMPLE_EXE, (out / "mv" / "checkpoint.safetensors").string(), (dir / "samples").string(),
-      (dir / "so.txt").string(), (dir / "se.txt").string());
-  const int status = std::system(cmd.c_str());
-  INFO("m23-sample: ", slurp(dir / "se.txt"));
-  REQUIRE(WEXITSTATUS(status) == 0);
+  const m23::testing::CliRun s =
+      run_cli(M23_SAMPLE_EXE,
+              fmt::format("--threads 2 --checkpoint '{}' --text 'a person walks forward' --frames "
+                          "30 --views 3 --sampler ddim --steps 3 --seed 7 -o '{}'",
+                          (out / "mv" / "checkpoint.safetensors").string(), (dir / "samples").string()));
+  INFO("m23-sample: ", s.err);
+  REQUIRE(s.code == 0);
   const m23::Tensor j = m23::load_npy(dir / "samples" / "00_00_a_person_walks_forward.npy");
   CHECK(j.shape() == m23::Shape{30, 22, 3});
   // m23-sample says under which licences the model's data are, and records them in the JSON.
-  CHECK(slurp(dir / "se.txt").find("trained on data under: L2: the video data's licence") !=
-        std::string::npos);
+  CHECK(s.err.find("trained on data under: L2: the video data's licence") != std::string::npos);
   const auto settings = nlohmann::json::parse(slurp(dir / "samples" / "00_00_a_person_walks_forward.json"));
   CHECK(settings.at("data_licences").get<Ls>() == mvc.licences);
   // Re-running without --resume is refused; with it, complete stages are skipped (byte-identical),
   // and a longer mv stage continues from its checkpoint.
   const std::string before2d = slurp(out / "2d" / "checkpoint.safetensors");
   const std::string beforemv = slurp(out / "mv" / "checkpoint.safetensors");
-  CHECK(train(dir, args, &err) == 1);
+  CHECK(train(args, &err) == 1);
   CHECK(err.find("--resume") != std::string::npos);
   CHECK(slurp(out / "mv" / "checkpoint.safetensors") == beforemv);
-  REQUIRE(train(dir, args + " --resume", &err) == 0);
+  REQUIRE(train(args + " --resume", &err) == 0);
   CHECK(err.find("skipped") != std::string::npos);
   CHECK(slurp(out / "2d" / "checkpoint.safetensors") == before2d);
   CHECK(slurp(out / "mv" / "checkpoint.safetensors") == beforemv);
-  CHECK(train(dir, all_args(2) + " --resume --model paper", &err) == 1);  // stage 2d is small
+  CHECK(train(all_args(2) + " --resume --model paper", &err) == 1);  // stage 2d is small
   CHECK(err.find("--model small, not paper") != std::string::npos);
   CHECK(slurp(out / "mv" / "checkpoint.safetensors") == beforemv);
-  REQUIRE(train(dir, all_args(3) + " --resume", &err) == 0);
+  REQUIRE(train(all_args(3) + " --resume", &err) == 0);
   CHECK(slurp(out / "2d" / "checkpoint.safetensors") == before2d);
   CHECK(m23::read_safetensors(out / "mv" / "checkpoint.safetensors").metadata.at("step") == "3");
   const std::string log = slurp(out / "mv" / "log.csv");
@@ -349,17 +331,16 @@ TEST_CASE("m23-train --stage all: 2d, video, mv; the mv checkpoint samples; --re
       "--data '{}' --stage all --batch 3 --min-frames 30 --max-frames 48 --seed 3 --views 3 --steps-2d 3 "
       "--steps-mv 2 --save-every 1 -o '{}'",
       (dir / "data").string(), out2.string());
-  REQUIRE(train(dir, args2, &err) == 0);
+  REQUIRE(train(args2, &err) == 0);
   CHECK(!fs::exists(out2 / "video"));  // no video data: 2d -> mv
   CHECK(m23::pipeline::read_trainer_config(out2 / "mv" / "checkpoint.safetensors").init ==
         fs::absolute(out2 / "2d" / "checkpoint.safetensors").lexically_normal().string());
   const fs::path out3 = dir / "all3";
   fs::create_directories(out3 / "2d");
-  REQUIRE(train(dir, fmt::format("--data '{}' --batch 3 --min-frames 30 --max-frames 48 --seed 3 --steps 1 "
-                                 "--save-every 1 -o '{}'",
-                                 (dir / "data").string(), (out3 / "2d").string())) == 0);
-  REQUIRE(train(dir,
-                fmt::format("--data '{}' --stage all --batch 3 --min-frames 30 --max-frames 48 --seed 3 "
+  REQUIRE(train(fmt::format("--data '{}' --batch 3 --min-frames 30 --max-frames 48 --seed 3 --steps 1 "
+                            "--save-every 1 -o '{}'",
+                            (dir / "data").string(), (out3 / "2d").string())) == 0);
+  REQUIRE(train(fmt::format("--data '{}' --stage all --batch 3 --min-frames 30 --max-frames 48 --seed 3 "
                             "--views 3 --steps-2d 3 --steps-mv 2 --save-every 1 --resume -o '{}'",
                             (dir / "data").string(), out3.string()),
                 &err) == 0);
@@ -373,9 +354,9 @@ TEST_CASE(
   write_data(dir / "data");
   write_data2d(dir / "video");
   const fs::path run = dir / "run", ckpt = run / "checkpoint.safetensors";
-  REQUIRE(train(dir, common(dir / "data") + fmt::format(" --steps 2 -o '{}'", run.string())) == 0);
-  REQUIRE(train(dir, common(dir / "data") + fmt::format(" --stage mv --views 2 --init '{}' --steps 1 -o '{}'",
-                                                        ckpt.string(), (dir / "mvrun").string())) == 0);
+  REQUIRE(train(common(dir / "data") + fmt::format(" --steps 2 -o '{}'", run.string())) == 0);
+  REQUIRE(train(common(dir / "data") + fmt::format(" --stage mv --views 2 --init '{}' --steps 1 -o '{}'",
+                                                   ckpt.string(), (dir / "mvrun").string())) == 0);
   const std::string kept = slurp(ckpt), kept_log = slurp(run / "log.csv");
   // Bad data: NaN in a 3D clip and in a 2D clip, an empty split.
   fs::copy(dir / "data", dir / "nan3d", fs::copy_options::recursive);
@@ -445,7 +426,7 @@ TEST_CASE(
   };
   for (const Case& c : cases) {
     std::string err;
-    const int code = train(dir, c.args + o, &err);
+    const int code = train(c.args + o, &err);
     INFO(c.args);
     INFO("stderr: ", err);
     CHECK(code != 0);
@@ -459,30 +440,27 @@ TEST_CASE(
 TEST_CASE("m23-train --export: a weights-only file that m23-sample samples exactly as the checkpoint") {
   TempDir dir;
   write_data(dir / "data");
-  REQUIRE(train(dir, common(dir / "data") + fmt::format(" --steps 2 -o '{}'", (dir / "run").string())) == 0);
+  REQUIRE(train(common(dir / "data") + fmt::format(" --steps 2 -o '{}'", (dir / "run").string())) == 0);
   const fs::path ckpt = dir / "run" / "checkpoint.safetensors", model = dir / "model.safetensors";
   std::string err;
-  REQUIRE(train(dir,
-                fmt::format("--export '{}' -o '{}' --licence 'L: added' --licence 'L: added'", ckpt.string(),
+  REQUIRE(train(fmt::format("--export '{}' -o '{}' --licence 'L: added' --licence 'L: added'", ckpt.string(),
                             model.string()),
                 &err) == 0);
   INFO("stderr: ", err);
   // The data had no licence.txt: only the one given to --export (once) is recorded.
   CHECK(m23::pipeline::read_trainer_config(ckpt).licences.empty());
   CHECK(m23::pipeline::load_trained(model).config.licences == std::vector<std::string>{"L: added"});
-  CHECK(train(dir,
-              common(dir / "data") + fmt::format(" --steps 1 --licence x -o '{}'", (dir / "r1").string()),
+  CHECK(train(common(dir / "data") + fmt::format(" --steps 1 --licence x -o '{}'", (dir / "r1").string()),
               &err) == 1);
   CHECK(err.find("--licence is for --export") != std::string::npos);
   CHECK(fs::file_size(model) * 3 < fs::file_size(ckpt));
   auto sample = [&](const fs::path& from, const std::string& out) {
-    const std::string cmd = fmt::format(
-        "'{}' --threads 2 --checkpoint '{}' --text 'a person walks forward' --frames 24 --views 2 --sampler "
-        "ddim "
-        "--steps 3 --seed 5 --no-gif -o '{}' >/dev/null 2>'{}'",
-        M23_SAMPLE_EXE, from.string(), (dir / out).string(), (dir / "se.txt").string());
-    const int status = std::system(cmd.c_str());
-    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+    return run_cli(M23_SAMPLE_EXE,
+                   fmt::format("--threads 2 --checkpoint '{}' --text 'a person walks forward' "
+                               "--frames 24 --views 2 --sampler ddim --steps 3 --seed 5 --no-gif "
+                               "-o '{}'",
+                               from.string(), (dir / out).string()))
+        .code;
   };
   REQUIRE(sample(ckpt, "a") == 0);
   REQUIRE(sample(model, "b") == 0);
@@ -491,19 +469,17 @@ TEST_CASE("m23-train --export: a weights-only file that m23-sample samples exact
   // An exported file cannot be resumed, or exported again; -o must be a .safetensors file. Each is one
   // line, exit 1, and an existing output stays as it was.
   const std::string before = slurp(model);
-  CHECK(train(dir,
-              fmt::format("--data '{}' --resume '{}' --steps 4 -o '{}'", (dir / "data").string(),
+  CHECK(train(fmt::format("--data '{}' --resume '{}' --steps 4 -o '{}'", (dir / "data").string(),
                           model.string(), (dir / "run2").string()),
               &err) == 1);
   CHECK(err.find("cannot be resumed") != std::string::npos);
-  CHECK(train(dir, fmt::format("--export '{}' -o '{}'", model.string(), (dir / "again.safetensors").string()),
+  CHECK(train(fmt::format("--export '{}' -o '{}'", model.string(), (dir / "again.safetensors").string()),
               &err) == 1);
   CHECK(err.find("already an exported model") != std::string::npos);
   CHECK_FALSE(fs::exists(dir / "again.safetensors"));
-  CHECK(train(dir, fmt::format("--export '{}' -o '{}'", ckpt.string(), (dir / "run").string()), &err) == 1);
+  CHECK(train(fmt::format("--export '{}' -o '{}'", ckpt.string(), (dir / "run").string()), &err) == 1);
   CHECK(err.find("must name a .safetensors file") != std::string::npos);
-  CHECK(train(dir,
-              fmt::format("--export '{}' -o '{}'", (dir / "missing.safetensors").string(), model.string()),
+  CHECK(train(fmt::format("--export '{}' -o '{}'", (dir / "missing.safetensors").string(), model.string()),
               &err) == 1);
   CHECK(slurp(model) == before);
 }
@@ -512,24 +488,21 @@ TEST_CASE("m23-train --stage mdm3d: trains and resumes bit for bit; m23-sample d
   TempDir dir;
   write_data(dir / "data");
   const std::string args = common(dir / "data") + " --stage mdm3d";
-  REQUIRE(train(dir, args + fmt::format(" --steps 4 -o '{}'", (dir / "straight").string())) == 0);
+  REQUIRE(train(args + fmt::format(" --steps 4 -o '{}'", (dir / "straight").string())) == 0);
   const fs::path ckpt = dir / "straight" / "checkpoint.safetensors";
   CHECK(m23::pipeline::read_trainer_config(ckpt).stage == "mdm3d");
   CHECK(fs::exists(dir / "straight" / "log.csv"));
-  REQUIRE(train(dir, args + fmt::format(" --steps 2 -o '{}'", (dir / "half").string())) == 0);
-  REQUIRE(train(dir, fmt::format("--resume --steps 4 -o '{}'", (dir / "half").string())) == 0);
+  REQUIRE(train(args + fmt::format(" --steps 2 -o '{}'", (dir / "half").string())) == 0);
+  REQUIRE(train(fmt::format("--resume --steps 4 -o '{}'", (dir / "half").string())) == 0);
   check_same_tensors(ckpt, dir / "half" / "checkpoint.safetensors");
 
   auto sample = [&](const std::string& out, const std::string& extra, std::string* err) {
-    const std::string cmd = fmt::format(
-        "'{}' --threads 2 --checkpoint '{}' --text 'a person walks forward' --sampler ddim --steps 4 --seed "
-        "7 "
-        "{} -o '{}' >'{}' 2>'{}'",
-        M23_SAMPLE_EXE, ckpt.string(), extra, (dir / out).string(), (dir / "so.txt").string(),
-        (dir / "se.txt").string());
-    const int status = std::system(cmd.c_str());
-    *err = slurp(dir / "se.txt");
-    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+    const m23::testing::CliRun r =
+        run_cli(M23_SAMPLE_EXE, fmt::format("--threads 2 --checkpoint '{}' --text 'a person walks forward' "
+                                            "--sampler ddim --steps 4 --seed 7 {} -o '{}'",
+                                            ckpt.string(), extra, (dir / out).string()));
+    *err = r.err;
+    return r.code;
   };
   std::string err;
   REQUIRE(sample("a", "--frames 30", &err) == 0);
@@ -571,7 +544,7 @@ TEST_CASE("m23-train --stage mdm3d: bad commands are one line, exit 1, nothing w
   TempDir dir;
   write_data(dir / "data");
   write_data2d(dir / "video");
-  REQUIRE(train(dir, common(dir / "data") + fmt::format(" --steps 1 -o '{}'", (dir / "2d").string())) == 0);
+  REQUIRE(train(common(dir / "data") + fmt::format(" --steps 1 -o '{}'", (dir / "2d").string())) == 0);
   const std::string out = fmt::format(" --stage mdm3d --steps 2 -o '{}'", (dir / "o").string());
   struct Case {
     std::string args, needle;
@@ -586,14 +559,14 @@ TEST_CASE("m23-train --stage mdm3d: bad commands are one line, exit 1, nothing w
   for (const Case& c : cases) {
     INFO(c.args);
     std::string err;
-    CHECK(train(dir, c.args, &err) == 1);
+    CHECK(train(c.args, &err) == 1);
     CHECK(err.find(c.needle) != std::string::npos);
     CHECK(std::count(err.begin(), err.end(), '\n') == 1);
     CHECK(!fs::exists(dir / "o"));
   }
   // A resumed mdm3d run keeps its stage.
-  REQUIRE(train(dir, common(dir / "data") + out) == 0);
+  REQUIRE(train(common(dir / "data") + out) == 0);
   std::string err;
-  CHECK(train(dir, fmt::format("--resume --stage 2d --steps 3 -o '{}'", (dir / "o").string()), &err) == 1);
+  CHECK(train(fmt::format("--resume --stage 2d --steps 3 -o '{}'", (dir / "o").string()), &err) == 1);
   CHECK(err.find("--stage") != std::string::npos);
 }

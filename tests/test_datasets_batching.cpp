@@ -28,18 +28,18 @@ namespace {
 std::vector<Clip3D> some_clips() {
   std::vector<Clip3D> clips;
   for (int i = 0; i < 7; ++i)
-    clips.push_back(m23_test::clip3d(fmt::format("c{}", i), 40 + 23 * i, 20,
-                                     {{fmt::format("a person walks and turns left {}", i), "", 0, 0},
-                                      {"raises the right hand", "", 0, 0},
-                                      {"only a part", "", 0.5, 2.0}}));
-  clips.push_back(m23_test::clip3d("nocap", 60));
-  clips.push_back(m23_test::clip3d("short", 20));  // 30 frames at 30 fps < 40: left out
+    clips.push_back(m23::testing::clip3d(fmt::format("c{}", i), 40 + 23 * i, 20,
+                                         {{fmt::format("a person walks and turns left {}", i), "", 0, 0},
+                                          {"raises the right hand", "", 0, 0},
+                                          {"only a part", "", 0.5, 2.0}}));
+  clips.push_back(m23::testing::clip3d("nocap", 60));
+  clips.push_back(m23::testing::clip3d("short", 20));  // 30 frames at 30 fps < 40: left out
   return clips;
 }
 
 bool same(const Batch3D& a, const Batch3D& b) {
-  return a.index == b.index && m23_test::same_values(a.joints, b.joints) && a.lengths == b.lengths &&
-         m23_test::same_values(a.mask, b.mask) && a.captions == b.captions && a.names == b.names &&
+  return a.index == b.index && m23::testing::same_values(a.joints, b.joints) && a.lengths == b.lengths &&
+         m23::testing::same_values(a.mask, b.mask) && a.captions == b.captions && a.names == b.names &&
          a.starts == b.starts && a.mirrored == b.mirrored;
 }
 
@@ -110,7 +110,7 @@ TEST_CASE("batching: crops, lengths and masks; 20 -> 30 fps; epochs visit every 
       // The crop is frames [s, s + L) of the clip resampled to 30 fps (mirrored when flagged).
       Tensor want = resample_fps(to_tensor(c.joints), 20, 30).slice(0, s, s + L);
       if (batch.mirrored[static_cast<size_t>(i)]) want = mirror_points(want);
-      CHECK(m23_test::same_values(batch.joints.select(0, i).slice(0, 0, L), want));
+      CHECK(m23::testing::same_values(batch.joints.select(0, i).slice(0, 0, L), want));
       if (L < fmax)
         CHECK(batch.joints.select(0, i).slice(0, L, fmax).to_vector() ==
               std::vector<float>((fmax - L) * 66, 0.0f));
@@ -129,14 +129,15 @@ TEST_CASE("batching: crops, lengths and masks; 20 -> 30 fps; epochs visit every 
   full.min_frames = 151;
   full.max_frames = 151;
   full.batch_size = 16;
-  const Batch3D b = Batcher3D({m23_test::clip3d("x", 101)}, full).batch(0);
+  const Batch3D b = Batcher3D({m23::testing::clip3d("x", 101)}, full).batch(0);
   for (int i = 0; i < 16; ++i) CHECK(b.starts[static_cast<size_t>(i)] <= 1);
   CHECK(b.joints.size(1) == 151);
   full.min_frames = 152;
   full.max_frames = 160;
-  CHECK_ERROR(Batcher3D({m23_test::clip3d("x", 101)}, full), "batcher", "no clips of at least 152 frames");
+  CHECK_ERROR(Batcher3D({m23::testing::clip3d("x", 101)}, full), "batcher",
+              "no clips of at least 152 frames");
   full.min_frames = 200;
-  CHECK_ERROR(Batcher3D({m23_test::clip3d("x", 101)}, full), "Batcher3D", "min_frames <= max_frames");
+  CHECK_ERROR(Batcher3D({m23::testing::clip3d("x", 101)}, full), "Batcher3D", "min_frames <= max_frames");
 }
 
 TEST_CASE("batching: captions drawn per clip; sub-clip captions ignored; none -> \"\"") {
@@ -156,9 +157,9 @@ TEST_CASE("batching: captions drawn per clip; sub-clip captions ignored; none ->
 }
 
 TEST_CASE("mirroring: twice is the identity, x negated, left/right joints and words swapped") {
-  const Tensor j = to_tensor(m23_test::walking_clip(30));
+  const Tensor j = to_tensor(m23::testing::walking_clip(30));
   const Tensor m = mirror_points(j);
-  CHECK(m23_test::same_values(mirror_points(m), j));
+  CHECK(m23::testing::same_values(mirror_points(m), j));
   // Mirrored left hip (1) = original right hip (2) with x negated; the pelvis (0) keeps y, z.
   CHECK(m.at({5, 1, 0}) == -j.at({5, 2, 0}));
   CHECK(m.at({5, 1, 1}) == j.at({5, 2, 1}));
@@ -173,13 +174,13 @@ TEST_CASE("mirroring: twice is the identity, x negated, left/right joints and wo
   CHECK(mirror_joint_values(conf).at({0, 16}) == 17);
   CHECK(mirror_caption("A man waves his Left hand, then turns right.") ==
         "A man waves his Right hand, then turns left.");
-  const Clip3D c =
-      m23_test::clip3d("000007", 40, 20, {{"steps to the left", "step/VERB to/ADP the/DET left/NOUN", 0, 0}});
+  const Clip3D c = m23::testing::clip3d("000007", 40, 20,
+                                        {{"steps to the left", "step/VERB to/ADP the/DET left/NOUN", 0, 0}});
   const Clip3D mc = mirror_clip(c);
   CHECK(mc.name == "M000007");
   CHECK(mc.captions[0].text == "steps to the right");
   CHECK(mc.captions[0].tokens == "step/VERB to/ADP the/DET right/NOUN");
-  CHECK(m23_test::same_values(to_tensor(mc.joints), mirror_points(to_tensor(c.joints))));
+  CHECK(m23::testing::same_values(to_tensor(mc.joints), mirror_points(to_tensor(c.joints))));
   CHECK_ERROR(mirror_points(Tensor::zeros({3, 21, 3})), "mirror_points", "(..., 22, C)");
 
   // In batches: p = 1 mirrors every sample of the p = 0 batch of the same seed (same crops).
@@ -192,7 +193,7 @@ TEST_CASE("mirroring: twice is the identity, x negated, left/right joints and wo
   o.mirror_probability = 1;
   const Batch3D mirrored = Batcher3D(clips, o).batch(2);
   CHECK(mirrored.starts == plain.starts);
-  CHECK(m23_test::same_values(mirrored.joints, mirror_points(plain.joints)));
+  CHECK(m23::testing::same_values(mirrored.joints, mirror_points(plain.joints)));
   for (size_t i = 0; i < plain.captions.size(); ++i) {
     CHECK(mirrored.mirrored[i] == 1);
     CHECK(mirrored.captions[i] == mirror_caption(plain.captions[i]));
@@ -209,8 +210,8 @@ TEST_CASE("mirroring: twice is the identity, x negated, left/right joints and wo
 }
 
 TEST_CASE("batching: 2D batches in SMPL-22 order with confidence, mirrored in image x") {
-  std::vector<Clip2D> clips = {m23_test::clip2d("p1", 60, 0, {{"jumps to the left", "", 0, 0}}),
-                               m23_test::clip2d("p2", 45, 5, {{"squats", "", 0, 0}})};
+  std::vector<Clip2D> clips = {m23::testing::clip2d("p1", 60, 0, {{"jumps to the left", "", 0, 0}}),
+                               m23::testing::clip2d("p2", 45, 5, {{"squats", "", 0, 0}})};
   BatchOptions o;
   o.batch_size = 3;
   o.prefetch = 2;
@@ -234,8 +235,8 @@ TEST_CASE("batching: 2D batches in SMPL-22 order with confidence, mirrored in im
   o.mirror_probability = 1;
   o.prefetch = 0;
   const Batch2D m = Batcher2D(clips, o).batch(0);
-  CHECK(m23_test::same_values(m.keypoints, mirror_points(b.keypoints)));
-  CHECK(m23_test::same_values(m.confidence, mirror_joint_values(b.confidence)));
+  CHECK(m23::testing::same_values(m.keypoints, mirror_points(b.keypoints)));
+  CHECK(m23::testing::same_values(m.confidence, mirror_joint_values(b.confidence)));
   for (size_t i = 0; i < 3; ++i) CHECK(m.captions[i] == mirror_caption(b.captions[i]));
 }
 

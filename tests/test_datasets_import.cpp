@@ -21,7 +21,7 @@
 using namespace m23;
 using namespace m23::geometry;
 using namespace m23::data;
-using m23_test::TempDir;
+using m23::testing::TempDir;
 
 namespace {
 
@@ -127,7 +127,7 @@ TEST_CASE("import: long clips split into <= 10 s segments, each placed again") {
 }
 
 TEST_CASE("import: Bandai clips import, read back, holdout contents absent from train/val/test") {
-  const auto dir = m23_test::shared_data("bandai");
+  const auto dir = m23::testing::shared_data("bandai");
   if (dir.empty()) return;
   BandaiImportOptions o;
   o.only = {"dataset-1_walk_happy_001", "dataset-1_walk_proud_002", "dataset-1_kick_normal_001",
@@ -213,7 +213,7 @@ TEST_CASE("import: HDM05 class names and captions, labels files") {
 }
 
 TEST_CASE("import: the HDM05 sample imports with the built-in classes; unknown classes are errors") {
-  const auto dir = m23_test::shared_data("hdm05_sample");
+  const auto dir = m23::testing::shared_data("hdm05_sample");
   if (dir.empty()) return;
   AmcImportOptions o;
   o.val_fraction = o.test_fraction = 0;
@@ -290,7 +290,7 @@ TEST_CASE("import: the HDM05 sample imports with the built-in classes; unknown c
 }
 
 TEST_CASE("import: Penn Action's stored left joints are the subject's right (front/back views)") {
-  const auto dir = m23_test::shared_data("penn_action");
+  const auto dir = m23::testing::shared_data("penn_action");
   if (dir.empty()) return;
   const PennAction data(dir);
   const PennSideReport r = penn_side_analysis(data);
@@ -309,7 +309,7 @@ TEST_CASE("import: Penn Action's stored left joints are the subject's right (fro
 }
 
 TEST_CASE("import: Penn Action clips import with the subject's sides, confidence = visibility") {
-  const auto dir = m23_test::shared_data("penn_action");
+  const auto dir = m23::testing::shared_data("penn_action");
   if (dir.empty()) return;
   PennImportOptions o;
   o.only = {"0001", "0979", "1605", "2326"};
@@ -347,7 +347,7 @@ TEST_CASE("import: Penn Action clips import with the subject's sides, confidence
   const auto back = read_clips2d(tmp / "penn");
   REQUIRE(back.size() == 4);
   CHECK(back[2].keypoints.set == KeypointSet::Penn13);
-  CHECK(m23_test::max_abs_diff(back[2].keypoints.confidence, c.keypoints.confidence) == 0);
+  CHECK(m23::testing::max_abs_diff(back[2].keypoints.confidence, c.keypoints.confidence) == 0);
 }
 
 TEST_CASE("synth2d: deterministic for a seed; noise-free output re-projects the 3D joints exactly") {
@@ -355,10 +355,10 @@ TEST_CASE("synth2d: deterministic for a seed; noise-free output re-projects the 
   Synth2DOptions o;
   o.seed = 7;
   const Synth2DView a = synth2d_view(clip, 0, o), b = synth2d_view(clip, 0, o);
-  CHECK(m23_test::max_abs_diff(a.clip.keypoints.xy, b.clip.keypoints.xy) == 0);
-  CHECK(m23_test::max_abs_diff(a.clip.keypoints.confidence, b.clip.keypoints.confidence) == 0);
+  CHECK(m23::testing::max_abs_diff(a.clip.keypoints.xy, b.clip.keypoints.xy) == 0);
+  CHECK(m23::testing::max_abs_diff(a.clip.keypoints.confidence, b.clip.keypoints.confidence) == 0);
   o.seed = 8;
-  CHECK(m23_test::max_abs_diff(synth2d_view(clip, 0, o).clip.keypoints.xy, a.clip.keypoints.xy) > 1);
+  CHECK(m23::testing::max_abs_diff(synth2d_view(clip, 0, o).clip.keypoints.xy, a.clip.keypoints.xy) > 1);
 
   o.detector_errors = false;
   const Synth2DView v = synth2d_view(clip, 0, o);
@@ -376,7 +376,7 @@ TEST_CASE("synth2d: deterministic for a seed; noise-free output re-projects the 
     }
   CHECK(err < 1e-3);
   CHECK(box_err < 1e-3);
-  CHECK(m23_test::max_abs_diff(v.pixels, v.clean) == 0);
+  CHECK(m23::testing::max_abs_diff(v.pixels, v.clean) == 0);
   // A real camera: 50 mm on 1920 px, the person filling 40-70 % of the 1080-px height at the start.
   CHECK(v.cameras[0].intrinsics().focal == doctest::Approx(50.0 / 36 * 1920));
   const double h0 = v.clean.at({0, 15, 1}) - v.clean.at({0, 10, 1});
@@ -473,5 +473,5 @@ TEST_CASE("synth2d: noise statistics, dropped joints, coco17, read-back") {
   CHECK(back[0].keypoints.set == KeypointSet::Coco17);
   CHECK(back[0].keypoints.fps == 30);
   CHECK(back[0].captions[0].text == "a person walks forward.");
-  CHECK(m23_test::max_abs_diff(back[1].keypoints.xy, out.clips[3].keypoints.xy) == 0);
+  CHECK(m23::testing::max_abs_diff(back[1].keypoints.xy, out.clips[3].keypoints.xy) == 0);
 }

@@ -20,7 +20,8 @@
 using namespace m23;
 using namespace m23::geometry;
 using namespace m23::data;
-using m23_test::TempDir;
+using m23::testing::slurp;
+using m23::testing::TempDir;
 namespace fs = std::filesystem;
 
 namespace {
@@ -28,11 +29,6 @@ namespace {
 void write_file(const fs::path& p, const std::string& s) {
   fs::create_directories(p.parent_path());
   std::ofstream(p, std::ios::binary) << s;
-}
-
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  return std::string(std::istreambuf_iterator<char>(in), {});
 }
 
 // Positions rounded to float32, as the layout stores them.
@@ -43,12 +39,13 @@ Tensor as_f32(const Positions& p) { return to_tensor(p); }
 TEST_CASE("layout: 3D write -> read round trip (joints, captions, splits, features, Mean/Std)") {
   TempDir tmp;
   std::vector<Clip3D> clips = {
-      m23_test::clip3d("000001", 80, 20,
-                       {{"a man walks forward.", "a/DET man/NOUN walk/VERB forward/ADV", 0, 0},
-                        {"he turns to the left", "he/PRON turn/VERB to/ADP the/DET left/NOUN", 1.5, 3.25}}),
-      m23_test::clip3d("000002", 90, 30, {{"a person strolls", "a/DET person/NOUN stroll/VERB", 0, 0}}),
-      m23_test::clip3d("M000001", 60, 20),
-      m23_test::clip3d("x_3", 45, 20, {{"caption with # inside", "caption/NOUN", 0, 0}})};
+      m23::testing::clip3d(
+          "000001", 80, 20,
+          {{"a man walks forward.", "a/DET man/NOUN walk/VERB forward/ADV", 0, 0},
+           {"he turns to the left", "he/PRON turn/VERB to/ADP the/DET left/NOUN", 1.5, 3.25}}),
+      m23::testing::clip3d("000002", 90, 30, {{"a person strolls", "a/DET person/NOUN stroll/VERB", 0, 0}}),
+      m23::testing::clip3d("M000001", 60, 20),
+      m23::testing::clip3d("x_3", 45, 20, {{"caption with # inside", "caption/NOUN", 0, 0}})};
   const Splits splits{{"000001", "M000001"}, {"000002"}, {"x_3"}};
   const fs::path dir = tmp / "ds";
   write_dataset3d(dir, clips, splits);
@@ -69,10 +66,10 @@ TEST_CASE("layout: 3D write -> read round trip (joints, captions, splits, featur
   REQUIRE(back.size() == 4);
   CHECK(back[0].name == "000001");
   CHECK(back[0].fps == 20);
-  CHECK(m23_test::same_values(as_f32(back[0].joints), as_f32(clips[0].joints)));  // float precision
+  CHECK(m23::testing::same_values(as_f32(back[0].joints), as_f32(clips[0].joints)));  // float precision
   // The 30 fps clip is stored at 20 fps: int(90 · 20 / 30) = 60 frames, equal to resample_fps.
   CHECK(back[1].joints.frames == 60);
-  CHECK(m23_test::same_values(as_f32(back[1].joints), resample_fps(as_f32(clips[1].joints), 30, 20)));
+  CHECK(m23::testing::same_values(as_f32(back[1].joints), resample_fps(as_f32(clips[1].joints), 30, 20)));
   REQUIRE(back[0].captions.size() == 2);
   CHECK(back[0].captions[1].text == "he turns to the left");
   CHECK(back[0].captions[1].tokens == "he/PRON turn/VERB to/ADP the/DET left/NOUN");
@@ -90,7 +87,7 @@ TEST_CASE("layout: 3D write -> read round trip (joints, captions, splits, featur
   for (const Clip3D& c : back) {
     const Tensor feat = load_npy(dir / "new_joint_vecs" / (c.name + ".npy"));
     CHECK(feat.shape() == Shape{c.joints.frames - 1, 263});
-    CHECK(m23_test::same_values(feat, joints_to_features(as_f32(c.joints))));
+    CHECK(m23::testing::same_values(feat, joints_to_features(as_f32(c.joints))));
     if (c.name == "000001" || c.name == "M000001") train_rows.push_back(feat);
   }
   const Tensor mean = load_npy(dir / "Mean.npy"), sd = load_npy(dir / "Std.npy");
@@ -133,8 +130,8 @@ TEST_CASE("layout: feature_mean_std blocks and the clamp of a constant block") {
 
 TEST_CASE("layout: 2D write -> read round trip and meta.json") {
   TempDir tmp;
-  const std::vector<Clip2D> clips = {m23_test::clip2d("a1", 50, 0, {{"a person waves", "", 0, 0}}),
-                                     m23_test::clip2d("a2", 7, 3)};
+  const std::vector<Clip2D> clips = {m23::testing::clip2d("a1", 50, 0, {{"a person waves", "", 0, 0}}),
+                                     m23::testing::clip2d("a2", 7, 3)};
   write_dataset2d(tmp / "kp", clips, Splits{{"a1"}, {}, {"a2"}});
   const std::string meta = slurp(tmp / "kp/meta.json");
   CHECK(meta.find("\"joint_set\": \"penn13\"") != std::string::npos);
@@ -143,8 +140,8 @@ TEST_CASE("layout: 2D write -> read round trip and meta.json") {
   REQUIRE(back.size() == 2);
   CHECK(back[0].keypoints.set == KeypointSet::Penn13);
   CHECK(back[0].keypoints.fps == 30);
-  CHECK(m23_test::same_values(back[0].keypoints.xy, clips[0].keypoints.xy));
-  CHECK(m23_test::same_values(back[1].keypoints.confidence, clips[1].keypoints.confidence));
+  CHECK(m23::testing::same_values(back[0].keypoints.xy, clips[0].keypoints.xy));
+  CHECK(m23::testing::same_values(back[1].keypoints.confidence, clips[1].keypoints.confidence));
   REQUIRE(back[0].captions.size() == 1);
   CHECK(back[0].captions[0].text == "a person waves");
   CHECK(read_clips2d(tmp / "kp", "test").at(0).name == "a2");
@@ -156,11 +153,11 @@ TEST_CASE("layout: a mini HumanML3D tree with sub-clip captions") {
   // CRLF line ends in one file, no all.txt.
   TempDir tmp;
   const fs::path d = tmp.path();
-  const Tensor j100 = as_f32(m23_test::walking_clip(100)), j150 = as_f32(m23_test::walking_clip(150));
+  const Tensor j100 = as_f32(m23::testing::walking_clip(100)), j150 = as_f32(m23::testing::walking_clip(150));
   fs::create_directories(d / "new_joints");
   save_npy(d / "new_joints/000010.npy", j150);
   save_npy(d / "new_joints/000011.npy", j100);
-  save_npy(d / "new_joints/000012.npy", as_f32(m23_test::walking_clip(30)));  // too short for HumanML3D
+  save_npy(d / "new_joints/000012.npy", as_f32(m23::testing::walking_clip(30)));  // too short for HumanML3D
   write_file(d / "texts/000010.txt",
              "a man walks.#a/DET man/NOUN walk/VERB#0.0#0.0\n"
              "then he runs#then/ADV he/PRON run/VERB#1.0#4.0\n"        // frames [20, 80)
@@ -198,13 +195,13 @@ TEST_CASE("layout: a mini HumanML3D tree with sub-clip captions") {
   CHECK(clips[1].captions[0].text == "then he runs");
   CHECK(clips[1].captions[0].start == 0);
   // Frame 0 of the sub-clip is frame 20 of the clip.
-  CHECK(m23_test::same_values(as_f32(clips[1].joints), j150.slice(0, 20, 80)));
+  CHECK(m23::testing::same_values(as_f32(clips[1].joints), j150.slice(0, 20, 80)));
   CHECK(clips[2].name == "000011#2-52");
-  CHECK(m23_test::same_values(as_f32(clips[2].joints), j100.slice(0, 2, 52)));
+  CHECK(m23::testing::same_values(as_f32(clips[2].joints), j100.slice(0, 2, 52)));
 }
 
 TEST_CASE("layout: the HumanML3D reference sample loads (one clip, no texts)") {
-  const fs::path dir = m23_test::shared_data("humanml3d_sample");
+  const fs::path dir = m23::testing::shared_data("humanml3d_sample");
   if (dir.empty()) return;
   // Its split files list all 29,228 names but it holds one clip: a clear error, or skip with a count.
   CHECK_ERROR(read_clips3d(dir, "train"), "new_joints/000001.npy", "missing (listed in train.txt");
@@ -249,36 +246,39 @@ TEST_CASE("layout: make_splits is deterministic, follows the fractions and keeps
 TEST_CASE("layout: errors name the file and what is wrong; a failed write leaves nothing") {
   TempDir tmp;
   const fs::path d = tmp / "ds";
-  write_dataset3d(d, {m23_test::clip3d("c1", 50)}, Splits{{"c1"}, {}, {}});
+  write_dataset3d(d, {m23::testing::clip3d("c1", 50)}, Splits{{"c1"}, {}, {}});
 
   // Non-empty output directory: refused, untouched.
   const std::string before = slurp(d / "all.txt");
-  CHECK_ERROR(write_dataset3d(d, {m23_test::clip3d("c2", 50)}, Splits{}), "write_dataset3d",
+  CHECK_ERROR(write_dataset3d(d, {m23::testing::clip3d("c2", 50)}, Splits{}), "write_dataset3d",
               "exists and is not empty");
   CHECK(slurp(d / "all.txt") == before);
   // An empty directory is fine.
   fs::create_directories(tmp / "empty");
-  write_dataset3d(tmp / "empty", {m23_test::clip3d("c2", 50)}, Splits{});
+  write_dataset3d(tmp / "empty", {m23::testing::clip3d("c2", 50)}, Splits{});
   CHECK(read_clips3d(tmp / "empty").size() == 1);
 
   // Bad clips: nothing is left behind.
-  Clip3D nan_clip = m23_test::clip3d("c3", 50);
+  Clip3D nan_clip = m23::testing::clip3d("c3", 50);
   nan_clip.joints(7, 3).x() = std::numeric_limits<double>::quiet_NaN();
   CHECK_ERROR(write_dataset3d(tmp / "w1", {nan_clip}, Splits{}), "clip 'c3'",
               "frame 7 joint 3 is not finite");
-  CHECK_ERROR(write_dataset3d(tmp / "w2", {m23_test::clip3d("c4", 50)}, Splits{{"nope"}, {}, {}}),
+  CHECK_ERROR(write_dataset3d(tmp / "w2", {m23::testing::clip3d("c4", 50)}, Splits{{"nope"}, {}, {}}),
               "train split", "'nope', which is not one of the clips");
-  CHECK_ERROR(write_dataset3d(tmp / "w3", {m23_test::clip3d("a/b", 50)}, Splits{}), "write_dataset3d",
+  CHECK_ERROR(write_dataset3d(tmp / "w3", {m23::testing::clip3d("a/b", 50)}, Splits{}), "write_dataset3d",
               "character other than");
-  CHECK_ERROR(write_dataset3d(tmp / "w4", {m23_test::clip3d("c5", 50, 20, {{"x\ny", "", 0, 0}})}, Splits{}),
-              "clip 'c5'", "line break");
-  CHECK_ERROR(write_dataset3d(tmp / "w5", {m23_test::clip3d("c6", 50), m23_test::clip3d("c6", 40)}, Splits{}),
-              "write_dataset3d", "not unique");
-  CHECK_ERROR(write_dataset3d(tmp / "w6", {m23_test::clip3d("c7", 50)}, Splits{{"c7"}, {"c7"}, {}}),
+  CHECK_ERROR(
+      write_dataset3d(tmp / "w4", {m23::testing::clip3d("c5", 50, 20, {{"x\ny", "", 0, 0}})}, Splits{}),
+      "clip 'c5'", "line break");
+  CHECK_ERROR(
+      write_dataset3d(tmp / "w5", {m23::testing::clip3d("c6", 50), m23::testing::clip3d("c6", 40)}, Splits{}),
+      "write_dataset3d", "not unique");
+  CHECK_ERROR(write_dataset3d(tmp / "w6", {m23::testing::clip3d("c7", 50)}, Splits{{"c7"}, {"c7"}, {}}),
               "clip 'c7'", "in both the train and the val split");
   // A failure after the staging directory exists (too few frames for the features) removes it too.
-  CHECK_ERROR(write_dataset3d(tmp / "w7", {m23_test::clip3d("c8", 50), m23_test::clip3d("c9", 1)}, Splits{}),
-              "clip 'c9'", "need at least 2");
+  CHECK_ERROR(
+      write_dataset3d(tmp / "w7", {m23::testing::clip3d("c8", 50), m23::testing::clip3d("c9", 1)}, Splits{}),
+      "clip 'c9'", "need at least 2");
   CHECK(tmp.files() == std::vector<std::string>{"ds", "empty"});
 
   // Reading: missing file, wrong shape, NaN, malformed texts line.
@@ -304,7 +304,7 @@ TEST_CASE("layout: errors name the file and what is wrong; a failed write leaves
   CHECK_ERROR(read_clips3d(tmp.path()), "read_clips3d", "no new_joints/ directory");
 
   // 2D: unknown joint set, bad confidence, mixed sets.
-  write_dataset2d(tmp / "kp", {m23_test::clip2d("k1", 5, 0)}, Splits{});
+  write_dataset2d(tmp / "kp", {m23::testing::clip2d("k1", 5, 0)}, Splits{});
   write_file(tmp / "kp/meta.json", "{\"joint_set\": \"coco18\", \"fps\": 30}");
   CHECK_ERROR(read_clips2d(tmp / "kp"), "meta.json", "unknown joint set 'coco18'");
   write_file(tmp / "kp/meta.json", "{\"joint_set\": \"penn13\", \"fps\": 30");
@@ -314,10 +314,10 @@ TEST_CASE("layout: errors name the file and what is wrong; a failed write leaves
   CHECK_ERROR(read_clips2d(tmp / "kp"), "confidence/k1.npy", "outside [0, 1]");
   save_npy(tmp / "kp/confidence/k1.npy", Tensor::full({4, 13}, 1.0f));
   CHECK_ERROR(read_clips2d(tmp / "kp"), "confidence/k1.npy", "expected shape (5, 13)");
-  Clip2D coco = m23_test::clip2d("k2", 5, 0);
+  Clip2D coco = m23::testing::clip2d("k2", 5, 0);
   coco.keypoints.fps = 25;
-  CHECK_ERROR(write_dataset2d(tmp / "kp2", {m23_test::clip2d("k1", 5, 0), coco}, Splits{}), "write_dataset2d",
-              "one joint set and fps per dataset");
+  CHECK_ERROR(write_dataset2d(tmp / "kp2", {m23::testing::clip2d("k1", 5, 0), coco}, Splits{}),
+              "write_dataset2d", "one joint set and fps per dataset");
 }
 
 TEST_CASE("licence.txt: written atomically, read back trimmed, absent is empty, bad ones are errors") {

@@ -1,6 +1,6 @@
 #pragma once
 // Helpers of the dataset tests: small synthetic clips (a walking skeleton with HumanML3D's bone
-// lengths, 2D keypoints with known values) and exact tensor comparison.
+// lengths, 2D keypoints with known values); exact tensor comparison is tests/test_util.h's same_values.
 #include <doctest/doctest.h>
 
 #include <cmath>
@@ -13,7 +13,7 @@
 #include "geometry/skeleton.h"
 #include "tests/test_geometry_formats_util.h"
 
-namespace m23_test {
+namespace m23::testing {
 
 // F frames of walking at `fps`: the root advances 0.02·20/fps m per frame along its facing, which
 // turns by yaw_rate rad per second; legs and arms swing. Frame 0 faces +z; the floor is at y = 0.
@@ -70,8 +70,4 @@ inline m23::data::Clip2D clip2d(const std::string& name, int64_t frames, float s
   return c;
 }
 
-inline bool same_values(const m23::Tensor& a, const m23::Tensor& b) {
-  return a.shape() == b.shape() && a.to_vector() == b.to_vector();
-}
-
-}  // namespace m23_test
+}  // namespace m23::testing

@@ -68,11 +68,11 @@ TEST_CASE("Denoiser matches the peer's MDM2DMV and MDM2D: names, output, every g
     const Tensor cam = c == "mv" ? fx(c, "cam") : Tensor();
     const Tensor out =
         model.forward(x, fxi(c, "t"), fx(c, "text"), fxi(c, "text_len"), fxi(c, "length"), cam);
-    m23_nn_test::expect_close(out, fx(c, "out"), c + " out", 2e-5, 2e-5);
+    m23::testing::expect_close(out, fx(c, "out"), c + " out", 2e-5, 2e-5);
     sum(out * fx(c, "R")).backward();
-    m23_nn_test::expect_close(x.grad(), fx(c, "grad_x"), c + " grad_x", 2e-5, 2e-4);
+    m23::testing::expect_close(x.grad(), fx(c, "grad_x"), c + " grad_x", 2e-5, 2e-4);
     for (const auto& [n, p] : model.named_parameters())
-      m23_nn_test::expect_close(p.grad(), fx(c, "grad." + n), c + " grad." + n, 2e-5, 2e-4);
+      m23::testing::expect_close(p.grad(), fx(c, "grad." + n), c + " grad." + n, 2e-5, 2e-4);
   }
 }
 
@@ -88,7 +88,7 @@ TEST_CASE("Denoiser: masks, the zero-initialised camera embedding, the frozen ba
   const Tensor base = mv.forward(x, t, text, tl, len, cam);
   CHECK(base.shape() == Shape{B, V, 44, F});
   // A fresh camera embedding is zero: with or without cameras, the same output.
-  CHECK(m23_nn_test::equal(base, mv.forward(x, t, text, tl, len)));
+  CHECK(m23::testing::same_values(base, mv.forward(x, t, text, tl, len)));
   // Padded frames (>= length) and padded text tokens (>= text_len) do not change valid outputs.
   Tensor x2 = x.clone(), text2 = text.clone();
   for (int64_t v = 0; v < V; ++v)
@@ -123,21 +123,21 @@ TEST_CASE("Denoiser: presets and errors") {
   CHECK(paper.heads == 4);
   CHECK(paper.ff == 1024);
   CHECK(paper.str() == "mv 8x512 h4 ff1024 dropout 0.1");
-  CHECK_NN_ERROR(DenoiserConfig::preset("huge", false), "huge", "paper", "small");
+  CHECK_ERROR(DenoiserConfig::preset("huge", false), "huge", "paper", "small");
   Generator gen(1);
   Denoiser m(tiny(false), gen);
   Generator data(2);
   const Tensor x = randn({1, 1, 44, 4}, data), text = randn({1, 3, 512}, data);
   const std::vector<int64_t> t{1}, tl{3}, len{4};
   NoGradGuard g;
-  CHECK_NN_ERROR(m.forward(randn({1, 1, 40, 4}, data), t, text, tl, len), "x must be (B, V, 44, F)");
-  CHECK_NN_ERROR(m.forward(x, t, text, tl, std::vector<int64_t>{5}), "length[0] = 5");
-  CHECK_NN_ERROR(m.forward(x, t, text, std::vector<int64_t>{4}, len), "text_len[0] = 4");
-  CHECK_NN_ERROR(m.forward(x, std::vector<int64_t>{1, 2}, text, tl, len), "entries");
-  CHECK_NN_ERROR(m.forward(x, t, text, tl, len, randn({1, 1, 5}, data)), "no camera");
-  CHECK_NN_ERROR(m.forward(x, std::vector<int64_t>{500}, text, tl, len), "500");
-  CHECK_NN_ERROR(m.freeze_base(), "multi-view");
+  CHECK_ERROR(m.forward(randn({1, 1, 40, 4}, data), t, text, tl, len), "x must be (B, V, 44, F)");
+  CHECK_ERROR(m.forward(x, t, text, tl, std::vector<int64_t>{5}), "length[0] = 5");
+  CHECK_ERROR(m.forward(x, t, text, std::vector<int64_t>{4}, len), "text_len[0] = 4");
+  CHECK_ERROR(m.forward(x, std::vector<int64_t>{1, 2}, text, tl, len), "entries");
+  CHECK_ERROR(m.forward(x, t, text, tl, len, randn({1, 1, 5}, data)), "no camera");
+  CHECK_ERROR(m.forward(x, std::vector<int64_t>{500}, text, tl, len), "500");
+  CHECK_ERROR(m.freeze_base(), "multi-view");
   DenoiserConfig bad = tiny(true);
   bad.heads = 3;
-  CHECK_NN_ERROR(Denoiser(bad, gen), "invalid config");
+  CHECK_ERROR(Denoiser(bad, gen), "invalid config");
 }

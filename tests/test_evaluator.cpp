@@ -40,7 +40,7 @@ fs::path temp_dir(const std::string& name) {
 
 // One tiny evaluator trained on procedural clips, shared by the protocol tests.
 struct Trained {
-  std::vector<data::Clip3D> clips = test::procedural_clips(48, 5);
+  std::vector<data::Clip3D> clips = m23::testing::procedural_clips(48, 5);
   std::unique_ptr<EvaluatorTrainer> trainer;
   std::vector<double> losses;
   Trained() {
@@ -77,7 +77,7 @@ TEST_CASE("crop_features: the evaluation loader's lengths and starts") {
 }
 
 TEST_CASE("evaluator: features of 30 fps joints are those of the 20 fps resampling; bad input is an error") {
-  const auto clips = test::procedural_clips(1, 2);
+  const auto clips = m23::testing::procedural_clips(1, 2);
   const Tensor j = geometry::to_tensor(clips[0].joints);
   const Tensor f = evaluator_features(j, 20.0);
   CHECK(f.size(0) == j.size(0) - 1);
@@ -274,7 +274,7 @@ TEST_CASE("evaluation protocol: real vs real, mismatched motions, frozen motions
 }
 
 TEST_CASE("views_round_trip: a real motion seen by 4 cameras and recovered keeps its features") {
-  const auto clips = test::procedural_clips(2, 9);
+  const auto clips = m23::testing::procedural_clips(2, 9);
   for (const auto& c : clips) {
     const Tensor f = evaluator_features(c.joints, c.fps);
     for (geometry::HeightNorm hn :

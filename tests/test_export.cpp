@@ -19,10 +19,10 @@ using namespace m23::pipeline;
 
 namespace {
 
-std::vector<data::Clip3D> export_clips() { return test::procedural_clips(4, 9); }
+std::vector<data::Clip3D> export_clips() { return m23::testing::procedural_clips(4, 9); }
 
 TrainerConfig export_config(const std::string& stage) {
-  TrainerConfig c = test::tiny_trainer_config();
+  TrainerConfig c = m23::testing::tiny_trainer_config();
   c.stage = stage;
   c.views = 3;
   c.batch = 2;
@@ -48,7 +48,7 @@ std::vector<float> predict(const TrainedModel& tm, int views) {
 
 TEST_CASE("export_trained: the exported weights sample as the checkpoint does, in a smaller file") {
   const auto data = export_clips();
-  m23_test::TempDir dir;
+  m23::testing::TempDir dir;
   Trainer t2(export_config("2d"), data);
   for (int i = 0; i < 3; ++i) (void)t2.step();
   t2.save(dir / "2d.safetensors");
@@ -85,7 +85,7 @@ TEST_CASE("export_trained: the exported weights sample as the checkpoint does, i
 
 TEST_CASE("export_trained: exported files cannot be resumed or exported again; bad paths are errors") {
   const auto data = export_clips();
-  m23_test::TempDir dir;
+  m23::testing::TempDir dir;
   Trainer t2(export_config("2d"), data);
   (void)t2.step();
   t2.save(dir / "2d.safetensors");

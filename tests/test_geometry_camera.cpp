@@ -16,8 +16,8 @@
 
 using namespace m23;
 using namespace m23::geometry;
-using m23::geometry::test::max_abs_diff;
-using m23::geometry::test::synthetic_joints;
+using m23::testing::max_abs_diff;
+using m23::testing::synthetic_joints;
 namespace fs = std::filesystem;
 
 namespace {
@@ -50,11 +50,10 @@ TEST_CASE("camera pose: the formula of SPEC §2, looking at its target") {
       CHECK((c.project(target, p) - Eigen::Vector2d(kPrincipal, kPrincipal)).norm() < 1e-9);
   }
   CHECK(std::abs(kFocal - 224.0 * std::sqrt(2.0)) < 1e-12);
-  GEO_CHECK_ERROR(Camera(0, 0, 0.0), "distance");
-  GEO_CHECK_ERROR(Camera(0, kPi / 2, 1.0), "elevation");
-  GEO_CHECK_ERROR(Camera(NAN, 0, 1.0), "not finite");
-  GEO_CHECK_ERROR(Camera(0, 0, 1.0).project(Eigen::Vector3d(0, 0, -5), Projection::Perspective),
-                  "not in front");
+  CHECK_ERROR(Camera(0, 0, 0.0), "distance");
+  CHECK_ERROR(Camera(0, kPi / 2, 1.0), "elevation");
+  CHECK_ERROR(Camera(NAN, 0, 1.0), "not finite");
+  CHECK_ERROR(Camera(0, 0, 1.0).project(Eigen::Vector3d(0, 0, -5), Projection::Perspective), "not in front");
 }
 
 TEST_CASE("camera sampling: uniform multi-view ring and the 2D-pretraining camera, deterministic") {
@@ -110,7 +109,7 @@ TEST_CASE("camera embedding: [dtheta, sin dphi, cos dphi, dr, 1] relative to vie
   CHECK(e2.at({1, 3}) == doctest::Approx(1.5).epsilon(1e-6));
   CHECK(e2.at({1, 2}) == doctest::Approx(1.0).epsilon(1e-6));
   CHECK(camera_embedding(cams, 2.5f).at({3, 4}) == 2.5f);
-  GEO_CHECK_ERROR(camera_embedding({}), "no cameras");
+  CHECK_ERROR(camera_embedding({}), "no cameras");
 }
 
 TEST_CASE("cameras JSON: round trip and malformed files") {
@@ -144,28 +143,25 @@ TEST_CASE("cameras JSON: round trip and malformed files") {
   auto bad = [](std::string from, const std::string& to) {
     return from.replace(from.find(to.substr(0, to.find('|'))), to.find('|'), to.substr(to.find('|') + 1));
   };
-  GEO_CHECK_ERROR(cameras_from_json("{not json", "x.json"), "x.json: parse");
-  GEO_CHECK_ERROR(cameras_from_json("[1, 2]", "x.json"), "not a JSON object");
-  GEO_CHECK_ERROR(cameras_from_json(bad(ok, "m23-cameras|other"), "x.json"), "format");
-  GEO_CHECK_ERROR(cameras_from_json(bad(ok, "\"version\": 1|\"version\": 2"), "x.json"),
-                  "unsupported version 2");
-  GEO_CHECK_ERROR(cameras_from_json(bad(ok, "orthographic|fisheye"), "x.json"),
-                  "unknown projection 'fisheye'");
-  GEO_CHECK_ERROR(cameras_from_json(bad(ok, "\"distance\": 4.5|\"distance\": -1"), "x.json"),
-                  "cameras[0]: Camera: distance");
-  GEO_CHECK_ERROR(cameras_from_json(bad(ok, "\"distance\": 4.5|\"distance\": \"far\""), "x.json"),
-                  "cameras[0].distance: expected a number");
-  GEO_CHECK_ERROR(cameras_from_json(bad(ok, ", \"distance\": 4.5|"), "x.json"),
-                  "cameras[0]: missing field 'distance'");
-  GEO_CHECK_ERROR(
+  CHECK_ERROR(cameras_from_json("{not json", "x.json"), "x.json: parse");
+  CHECK_ERROR(cameras_from_json("[1, 2]", "x.json"), "not a JSON object");
+  CHECK_ERROR(cameras_from_json(bad(ok, "m23-cameras|other"), "x.json"), "format");
+  CHECK_ERROR(cameras_from_json(bad(ok, "\"version\": 1|\"version\": 2"), "x.json"), "unsupported version 2");
+  CHECK_ERROR(cameras_from_json(bad(ok, "orthographic|fisheye"), "x.json"), "unknown projection 'fisheye'");
+  CHECK_ERROR(cameras_from_json(bad(ok, "\"distance\": 4.5|\"distance\": -1"), "x.json"),
+              "cameras[0]: Camera: distance");
+  CHECK_ERROR(cameras_from_json(bad(ok, "\"distance\": 4.5|\"distance\": \"far\""), "x.json"),
+              "cameras[0].distance: expected a number");
+  CHECK_ERROR(cameras_from_json(bad(ok, ", \"distance\": 4.5|"), "x.json"),
+              "cameras[0]: missing field 'distance'");
+  CHECK_ERROR(
       cameras_from_json(bad(ok, "\"azimuth_deg\": 10|\"azimuth_deg\": 10, \"target\": [1, 2]"), "x.json"),
       "cameras[0].target: expected [x, y, z]");
-  GEO_CHECK_ERROR(
-      cameras_from_json(
-          R"({"format": "m23-cameras", "version": 1, "projection": "orthographic", "cameras": []})",
-          "x.json"),
-      "non-empty array");
-  GEO_CHECK_ERROR(load_cameras(dir / "missing.json"), "missing.json: cannot open");
+  CHECK_ERROR(cameras_from_json(
+                  R"({"format": "m23-cameras", "version": 1, "projection": "orthographic", "cameras": []})",
+                  "x.json"),
+              "non-empty array");
+  CHECK_ERROR(load_cameras(dir / "missing.json"), "missing.json: cannot open");
   fs::remove_all(dir);
 }
 
@@ -206,11 +202,11 @@ TEST_CASE("projection: orthographic and perspective against the camera's own for
   CHECK(var == doctest::Approx(1.0).epsilon(0.15));  // a rotation keeps N(0, I)
   Tensor bad = pts.clone();
   bad.set({1, 2, 0}, NAN);
-  GEO_CHECK_ERROR(project_points(bad, cams, Projection::Orthographic), "point 24 coordinate 0 is not finite");
-  GEO_CHECK_ERROR(project_points(Tensor::zeros({4, 2}), cams, Projection::Orthographic), "(..., 3)");
-  GEO_CHECK_ERROR(project_points(Tensor::from_vector({1, 3}, {0.0f, 0.0f, -5.0f}), {Camera(0, 0, 1.0)},
-                                 Projection::Perspective),
-                  "behind");
+  CHECK_ERROR(project_points(bad, cams, Projection::Orthographic), "point 24 coordinate 0 is not finite");
+  CHECK_ERROR(project_points(Tensor::zeros({4, 2}), cams, Projection::Orthographic), "(..., 3)");
+  CHECK_ERROR(project_points(Tensor::from_vector({1, 3}, {0.0f, 0.0f, -5.0f}), {Camera(0, 0, 1.0)},
+                             Projection::Perspective),
+              "behind");
 }
 
 TEST_CASE("local motion with next root: 3D layout, root-following projection, normalize_kp_2d") {
@@ -225,7 +221,7 @@ TEST_CASE("local motion with next root: 3D layout, root-following projection, no
       CHECK(l.at({t, 22, k}) == doctest::Approx(j.at({nt, 0, k}) - j.at({t, 0, k})));
     }
   CHECK(l.at({39, 22, 0}) == 0.0f);  // last frame: next root repeated
-  GEO_CHECK_ERROR(local_motion_3d(Tensor::zeros({4, 21, 3})), "(F >= 1, 22, 3)");
+  CHECK_ERROR(local_motion_3d(Tensor::zeros({4, 21, 3})), "(F >= 1, 22, 3)");
 
   Generator g(9);
   const auto cams = sample_multiview_cameras(g);
@@ -263,6 +259,6 @@ TEST_CASE("local motion with next root: 3D layout, root-following projection, no
   Generator ga(1), gb(1);
   CHECK(local_motion_2d(j, cams, Projection::Orthographic, ga).ref_view ==
         local_motion_2d(j, cams, Projection::Orthographic, gb).ref_view);
-  GEO_CHECK_ERROR(normalize_kp_2d(Tensor::full({2, 3, 4, 2}, 112.0f), 0), "box has size 0");
-  GEO_CHECK_ERROR(normalize_kp_2d(Tensor::zeros({2, 3, 4, 2}), 5), "reference view 5 out of range");
+  CHECK_ERROR(normalize_kp_2d(Tensor::full({2, 3, 4, 2}, 112.0f), 0), "box has size 0");
+  CHECK_ERROR(normalize_kp_2d(Tensor::zeros({2, 3, 4, 2}), 5), "reference view 5 out of range");
 }

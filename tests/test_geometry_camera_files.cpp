@@ -12,8 +12,8 @@
 
 using namespace m23;
 using namespace m23::geometry;
-using m23::geometry::test::max_abs_diff;
-using m23::geometry::test::synthetic_joints;
+using m23::testing::max_abs_diff;
+using m23::testing::synthetic_joints;
 namespace fs = std::filesystem;
 
 namespace {
@@ -75,35 +75,35 @@ TEST_CASE("project/triangulate files: bad input is an error and writes nothing")
   nan.set({2, 3, 1}, NAN);
   save_npy(d.path / "nan.npy", nan);
   ProjectOptions opt;
-  GEO_CHECK_ERROR(project_file(d.path / "bad_shape.npy", d.path / "o.npy", opt),
-                  "expected joints (F, 22, 3), got (10, 21, 3)");
-  GEO_CHECK_ERROR(project_file(d.path / "nan.npy", d.path / "o.npy", opt), "element 142 is not finite");
-  GEO_CHECK_ERROR(project_file(d.path / "missing.npy", d.path / "o.npy", opt), "missing.npy");
+  CHECK_ERROR(project_file(d.path / "bad_shape.npy", d.path / "o.npy", opt),
+              "expected joints (F, 22, 3), got (10, 21, 3)");
+  CHECK_ERROR(project_file(d.path / "nan.npy", d.path / "o.npy", opt), "element 142 is not finite");
+  CHECK_ERROR(project_file(d.path / "missing.npy", d.path / "o.npy", opt), "missing.npy");
   opt.mode = "pixels";
   save_npy(d.path / "j.npy", synthetic_joints(5));
-  GEO_CHECK_ERROR(project_file(d.path / "j.npy", d.path / "o.npy", opt), "mode 'pixels'");
+  CHECK_ERROR(project_file(d.path / "j.npy", d.path / "o.npy", opt), "mode 'pixels'");
   opt = ProjectOptions();
   opt.projection = Projection::Perspective;
   opt.mode = "joints";
   opt.distance = 0.01;  // the cameras sit inside the body
-  GEO_CHECK_ERROR(project_file(d.path / "j.npy", d.path / "o.npy", opt), "behind perspective camera");
+  CHECK_ERROR(project_file(d.path / "j.npy", d.path / "o.npy", opt), "behind perspective camera");
   CHECK(!fs::exists(d.path / "o.npy"));
   CHECK(!fs::exists(d.path / "o.cameras.json"));
 
   project_file(d.path / "j.npy", d.path / "p.npy", ProjectOptions());
   save_npy(d.path / "three_views.npy", load_npy(d.path / "p.npy").slice(0, 0, 3));
-  GEO_CHECK_ERROR(triangulate_file(d.path / "three_views.npy", d.path / "p.cameras.json", d.path / "t.npy"),
-                  "has 3 views but");
+  CHECK_ERROR(triangulate_file(d.path / "three_views.npy", d.path / "p.cameras.json", d.path / "t.npy"),
+              "has 3 views but");
   save_npy(d.path / "flat.npy", Tensor::zeros({4, 5, 44}));
-  GEO_CHECK_ERROR(triangulate_file(d.path / "flat.npy", d.path / "p.cameras.json", d.path / "t.npy"),
-                  "expected 2D points (V, F, P, 2)");
+  CHECK_ERROR(triangulate_file(d.path / "flat.npy", d.path / "p.cameras.json", d.path / "t.npy"),
+              "expected 2D points (V, F, P, 2)");
   std::ofstream(d.path / "broken.json") << "{\"format\": \"m23-cameras\", \"version\": 1, \"cameras\": []}";
-  GEO_CHECK_ERROR(triangulate_file(d.path / "p.npy", d.path / "broken.json", d.path / "t.npy"),
-                  "broken.json: top level: missing field 'projection'");
+  CHECK_ERROR(triangulate_file(d.path / "p.npy", d.path / "broken.json", d.path / "t.npy"),
+              "broken.json: top level: missing field 'projection'");
   Tensor nan2d = load_npy(d.path / "p.npy");
   nan2d.set({1, 2, 3, 0}, NAN);
   save_npy(d.path / "nan2d.npy", nan2d);
-  GEO_CHECK_ERROR(triangulate_file(d.path / "nan2d.npy", d.path / "p.cameras.json", d.path / "t.npy"),
-                  "is not finite");
+  CHECK_ERROR(triangulate_file(d.path / "nan2d.npy", d.path / "p.cameras.json", d.path / "t.npy"),
+              "is not finite");
   CHECK(!fs::exists(d.path / "t.npy"));
 }

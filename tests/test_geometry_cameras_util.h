@@ -1,34 +1,18 @@
 #pragma once
 // Shared by the camera and triangulation tests (test_geometry_camera*.cpp,
-// test_geometry_triangulation.cpp): a synthetic SMPL-22-like motion and an error-message matcher.
+// test_geometry_triangulation.cpp): a synthetic SMPL-22-like motion; error messages and tensor
+// differences are tests/test_util.h's.
 #include <doctest/doctest.h>
 
 #include <cmath>
-#include <functional>
 #include <string>
 
 #include "geometry/camera.h"
 #include "tensor/error.h"
 #include "tensor/tensor.h"
+#include "tests/test_util.h"
 
-namespace m23::geometry::test {
-
-// The message of the m23::Error that fn throws ("" if it throws nothing).
-inline std::string error_of(const std::function<void()>& fn) {
-  try {
-    fn();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
-}
-
-#define GEO_CHECK_ERROR(expr, problem)                                               \
-  do {                                                                               \
-    const std::string msg_ = ::m23::geometry::test::error_of([&] { (void)(expr); }); \
-    INFO("error message: ", msg_);                                                   \
-    CHECK(msg_.find(std::string(problem)) != std::string::npos);                     \
-  } while (0)
+namespace m23::testing {
 
 // (F, 22, 3): a rest pose of the SMPL-22 joints (y up, facing +z) that sways joint by joint, with
 // the root walking along +z and turning slowly. Deterministic.
@@ -57,12 +41,4 @@ inline Tensor synthetic_joints(int64_t frames) {
   return j;
 }
 
-inline double max_abs_diff(const Tensor& a, const Tensor& b) {
-  REQUIRE(a.shape() == b.shape());
-  const std::vector<float> x = a.to_vector(), y = b.to_vector();
-  double m = 0;
-  for (size_t i = 0; i < x.size(); ++i) m = std::max(m, std::abs(double(x[i]) - double(y[i])));
-  return m;
-}
-
-}  // namespace m23::geometry::test
+}  // namespace m23::testing

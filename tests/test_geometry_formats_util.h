@@ -9,7 +9,7 @@
 #include "tensor/tensor.h"
 #include "tests/test_io_util.h"
 
-namespace m23_test {
+namespace m23::testing {
 
 // ../shared/data/<sub>, or an empty path (with a MESSAGE "skipped: ...") when it is absent.
 inline std::filesystem::path shared_data(const std::string& sub) {
@@ -31,13 +31,4 @@ inline double distance(const std::array<double, 3>& a, const std::array<double, 
                    (a[2] - b[2]) * (a[2] - b[2]));
 }
 
-// max |a - b| over all elements of two tensors of the same shape.
-inline double max_abs_diff(const m23::Tensor& a, const m23::Tensor& b) {
-  REQUIRE(a.shape() == b.shape());
-  const auto x = a.to_vector(), y = b.to_vector();
-  double m = 0;
-  for (size_t i = 0; i < x.size(); ++i) m = std::max(m, std::abs(static_cast<double>(x[i]) - y[i]));
-  return m;
-}
-
-}  // namespace m23_test
+}  // namespace m23::testing

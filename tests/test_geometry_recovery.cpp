@@ -16,8 +16,8 @@
 
 using namespace m23;
 using namespace m23::geometry;
-using m23::geometry::test::max_abs_diff;
-using m23::geometry::test::synthetic_joints;
+using m23::testing::max_abs_diff;
+using m23::testing::synthetic_joints;
 
 namespace {
 
@@ -109,7 +109,7 @@ TEST_CASE("height normalisation: frame scales each frame, clip one median scale 
   CHECK(jump > 3.5 * clean_jump);
   CHECK(max_root_diff(bf, clean_frame) > 0.05);
   CHECK(height_norm(height_norm_name(HeightNorm::Clip)) == HeightNorm::Clip);
-  CHECK(test::error_of([] { (void)height_norm("per-frame"); }).find("clip") != std::string::npos);
+  CHECK(m23::testing::error_of([] { (void)height_norm("per-frame"); }).find("clip") != std::string::npos);
 }
 
 TEST_CASE("floor envelope: a clip on the floor is unchanged, a drift is taken out, a jump stays airborne") {
@@ -155,7 +155,7 @@ TEST_CASE("floor envelope: a clip on the floor is unchanged, a drift is taken ou
   CHECK(floor_envelope(walk.slice(0, 0, 1)).size(0) == 1);
   CHECK(max_abs_diff(put_on_floor_envelope(walk, 1), walk) < 0.021);  // a 1-frame window pins every frame
   CHECK(floor_mode(floor_mode_name(FloorMode::Envelope)) == FloorMode::Envelope);
-  CHECK(test::error_of([] {
+  CHECK(m23::testing::error_of([] {
           (void)floor_envelope(Tensor::zeros({4, 22, 3}), 0);
         }).find("window") != std::string::npos);
   // recover_joints applies it after the root is integrated.

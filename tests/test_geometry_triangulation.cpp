@@ -24,8 +24,8 @@
 
 using namespace m23;
 using namespace m23::geometry;
-using m23::geometry::test::max_abs_diff;
-using m23::geometry::test::synthetic_joints;
+using m23::testing::max_abs_diff;
+using m23::testing::synthetic_joints;
 
 namespace {
 
@@ -147,25 +147,24 @@ TEST_CASE("triangulate: degenerate inputs are clear errors") {
   const Tensor pts = random_points(10, g);
   const Tensor kp = project_points(pts, cams, Projection::Orthographic);
   for (Projection p : {Projection::Orthographic, Projection::Perspective}) {
-    GEO_CHECK_ERROR(triangulate(kp.slice(0, 0, 1), {cams[0]}, p), "1 view(s): at least 2");
-    GEO_CHECK_ERROR(triangulate(kp, {cams[0], cams[1]}, p), "4 views but there are 2 cameras");
+    CHECK_ERROR(triangulate(kp.slice(0, 0, 1), {cams[0]}, p), "1 view(s): at least 2");
+    CHECK_ERROR(triangulate(kp, {cams[0], cams[1]}, p), "4 views but there are 2 cameras");
     const std::vector<Camera> same(4, cams[1]);
-    GEO_CHECK_ERROR(triangulate(kp, same, p),
-                    p == Projection::Orthographic ? "parallel directions" : "share one centre");
+    CHECK_ERROR(triangulate(kp, same, p),
+                p == Projection::Orthographic ? "parallel directions" : "share one centre");
     Tensor bad = kp.clone();
     bad.set({3, 7, 1}, NAN);
-    GEO_CHECK_ERROR(triangulate(bad, cams, p), "view 3 point 7 is not finite");
+    CHECK_ERROR(triangulate(bad, cams, p), "view 3 point 7 is not finite");
     Tensor w = Tensor::zeros({4, 10});
     for (int64_t i = 0; i < 10; ++i) w.set({0, i}, 1.0f);
-    GEO_CHECK_ERROR(triangulate(kp, cams, p, w), "point 0: fewer than 2 views with weight > 0");
-    GEO_CHECK_ERROR(triangulate(kp, cams, p, Tensor::ones({4, 9})), "weights must be (4, 10)");
-    GEO_CHECK_ERROR(triangulate(kp, cams, p, Tensor::full({4, 10}, -1.0f)), "must be finite and >= 0");
+    CHECK_ERROR(triangulate(kp, cams, p, w), "point 0: fewer than 2 views with weight > 0");
+    CHECK_ERROR(triangulate(kp, cams, p, Tensor::ones({4, 9})), "weights must be (4, 10)");
+    CHECK_ERROR(triangulate(kp, cams, p, Tensor::full({4, 10}, -1.0f)), "must be finite and >= 0");
   }
   // Two orthographic cameras opposite each other see the same rows: depth is undetermined.
-  GEO_CHECK_ERROR(
-      triangulate(kp.slice(0, 0, 2), {Camera(0.2, 0, 4.5), Camera(0.2 + 3.141592653589793, 0, 4.5)},
-                  Projection::Orthographic),
-      "parallel directions");
+  CHECK_ERROR(triangulate(kp.slice(0, 0, 2), {Camera(0.2, 0, 4.5), Camera(0.2 + 3.141592653589793, 0, 4.5)},
+                          Projection::Orthographic),
+              "parallel directions");
 }
 
 TEST_CASE("triangulate: the same result on 1 and 2 threads") {
@@ -213,7 +212,7 @@ TEST_CASE("global motion from next-root offsets, and height normalisation, by ha
   CHECK(h.scale.at({0}) == doctest::Approx(1.6787 / 1.3).epsilon(1e-6));
   CHECK(h.scale.at({1}) == 5.0f);
   CHECK(h.points.at({0, 22, 0}) == doctest::Approx(0.3 * 1.6787 / 1.3).epsilon(1e-6));
-  GEO_CHECK_ERROR(height_normalize(Tensor::zeros({2, 10, 3})), "(F, P >= 16, 3)");
+  CHECK_ERROR(height_normalize(Tensor::zeros({2, 10, 3})), "(F, P >= 16, 3)");
 }
 
 TEST_CASE("recover_joints: the 2D local motion of 4 views gives the joints back") {
@@ -249,8 +248,8 @@ TEST_CASE("recover_joints: the 2D local motion of 4 views gives the joints back"
   hn.height_norm = HeightNorm::Frame;
   const Tensor normed = recover_joints(lm.x, cams, Projection::Orthographic, hn);
   CHECK(height_normalize(local_motion_3d(normed)).scale.at({100}) == doctest::Approx(1.0).epsilon(2e-2));
-  GEO_CHECK_ERROR(recover_joints(lm.x, cams, Projection::Perspective), "need the normalisation box size");
-  GEO_CHECK_ERROR(recover_joints(lm.x.slice(2, 0, 21), cams, Projection::Orthographic), "(V, F, 22, 2)");
+  CHECK_ERROR(recover_joints(lm.x, cams, Projection::Perspective), "need the normalisation box size");
+  CHECK_ERROR(recover_joints(lm.x.slice(2, 0, 21), cams, Projection::Orthographic), "(V, F, 22, 2)");
 }
 
 TEST_CASE("consistency block: noisy views become consistent and closer to the truth") {
@@ -327,8 +326,9 @@ TEST_CASE("chirality: a mirror-image body is found and reflected, its labels kep
     }
   CHECK(chirality("feet") == Chirality::Feet);
   CHECK(std::string(chirality_name(Chirality::None)) == "none");
-  CHECK(test::error_of([] { (void)chirality("hands"); }).find("known: feet, none") != std::string::npos);
-  CHECK(test::error_of([] {
+  CHECK(m23::testing::error_of([] { (void)chirality("hands"); }).find("known: feet, none") !=
+        std::string::npos);
+  CHECK(m23::testing::error_of([] {
           (void)mirrored_share(Tensor::zeros({4, 21, 3}));
         }).find("(F, 22, 3)") != std::string::npos);
   CHECK(mirrored_share(Tensor::zeros({4, 22, 3})) == 0.0);  // no facing, no feet: nothing counted

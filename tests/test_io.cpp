@@ -70,7 +70,7 @@ TEST_CASE("npy: the f4 writer is byte-identical to numpy") {
 
   TempDir dir;
   save_npy(dir / "x.npy", Tensor::from_vector({2, 3}, v));
-  CHECK(read_raw(dir / "x.npy") == expect);
+  CHECK(slurp(dir / "x.npy") == expect);
   CHECK(as_string(encode_npy(HostArray::from_values<float>({2, 3}, v))) == expect);
 
   // Other ranks, as numpy writes them: "(5,)", "()", and a long axis 0 that eats the spare room.
@@ -109,7 +109,7 @@ TEST_CASE("npy: every dtype round-trips through files and buffers") {
     CHECK(b.dtype == a.dtype);
     CHECK(b.shape == a.shape);
     CHECK(b.bytes == a.bytes);
-    CHECK(as_string(encode_npy(a)) == read_raw(p));
+    CHECK(as_string(encode_npy(a)) == slurp(p));
     const HostArray c = decode_npy(encode_npy(a));
     CHECK(c.bytes == a.bytes);
     CHECK(load_npy(p).to_vector() == a.to_float());
@@ -137,7 +137,7 @@ TEST_CASE("npy: save_npy/load_npy of tensors: views, 0-d, zero-size") {
   save_npy(dir / "empty.npy", Tensor::zeros({4, 0}));
   const Tensor e = load_npy(dir / "empty.npy");
   CHECK(e.shape() == Shape{4, 0});
-  CHECK(read_raw(dir / "empty.npy").size() == 128);
+  CHECK(slurp(dir / "empty.npy").size() == 128);
 
   // Other dtypes load as float32.
   write_raw(dir / "i8.npy", npy_file(npy_dict("<i8", "(3,)"), le_bytes<int64_t>({1, -2, 300})));
@@ -282,7 +282,7 @@ TEST_CASE("writes are atomic: a failed write replaces nothing and leaves no temp
   TempDir dir;
   const fs::path p = dir / "x.npy";
   save_npy(p, Tensor::from_vector({2}, {1, 2}));
-  const std::string before = read_raw(p);
+  const std::string before = slurp(p);
 
   SUBCASE("target directory does not exist") {
     CHECK_ERROR(save_npy(dir / "no/such/dir/y.npy", Tensor::zeros({2})), "y.npy",
@@ -294,7 +294,7 @@ TEST_CASE("writes are atomic: a failed write replaces nothing and leaves no temp
   SUBCASE("text: written whole, replacing the old file") {
     write_text_atomic(dir / "t.json", "{\"a\": 1}\n", "m23-tool");
     write_text_atomic(dir / "t.json", "{\"a\": 2}\n", "m23-tool");
-    CHECK(read_raw(dir / "t.json") == "{\"a\": 2}\n");
+    CHECK(slurp(dir / "t.json") == "{\"a\": 2}\n");
     fs::remove(dir / "t.json");
   }
   SUBCASE("text: the target is a directory") {
@@ -327,6 +327,6 @@ TEST_CASE("writes are atomic: a failed write replaces nothing and leaves no temp
     CHECK(fs::is_directory(dir / "d.npy"));
     fs::remove(dir / "d.npy");
   }
-  CHECK(read_raw(p) == before);
+  CHECK(slurp(p) == before);
   CHECK(dir.files() == std::vector<std::string>{"x.npy"});
 }

@@ -21,10 +21,10 @@ TEST_CASE("safetensors: writer output matches the reference layout byte for byte
   CHECK(as_string(encode_safetensors(f)) == expect);
   TempDir dir;
   write_safetensors(dir / "a.safetensors", f);
-  CHECK(read_raw(dir / "a.safetensors") == expect);
+  CHECK(slurp(dir / "a.safetensors") == expect);
   save_safetensors(dir / "b.safetensors", {{"a", Tensor::from_vector({2}, {1.5f, -2.f})}},
                    {{"format", "pt"}});
-  CHECK(read_raw(dir / "b.safetensors") == expect);
+  CHECK(slurp(dir / "b.safetensors") == expect);
 
   // No tensors, no metadata: "{}" and six spaces.
   CHECK(as_string(encode_safetensors(SafeTensorsFile{})) == u64le(8) + "{}      ");
@@ -60,7 +60,7 @@ TEST_CASE("safetensors: every dtype, order, metadata, 0-d and zero-size round-tr
   CHECK(g.find("nope") == nullptr);
   CHECK_ERROR(g.at("nope"), "SafeTensorsFile", "no tensor named 'nope'");
   const auto bytes = encode_safetensors(f);
-  CHECK(as_string(bytes) == read_raw(dir / "f.safetensors"));
+  CHECK(as_string(bytes) == slurp(dir / "f.safetensors"));
   CHECK(decode_safetensors(bytes).tensors.size() == f.tensors.size());
   uint64_t n = 0;
   std::memcpy(&n, bytes.data(), 8);

@@ -23,10 +23,10 @@ using namespace m23::pipeline;
 
 namespace {
 
-std::vector<data::Clip3D> clips() { return test::procedural_clips(6, 4); }
+std::vector<data::Clip3D> clips() { return m23::testing::procedural_clips(6, 4); }
 
 TrainerConfig mdm3d_config() {
-  TrainerConfig c = test::tiny_trainer_config();
+  TrainerConfig c = m23::testing::tiny_trainer_config();
   c.stage = "mdm3d";
   return c;
 }
@@ -104,7 +104,7 @@ TEST_CASE("mdm3d: training lowers the loss; resuming continues bit for bit") {
   INFO("first 8 steps ", first, ", last 8 ", last);
   CHECK(last < 0.7 * first);
 
-  m23_test::TempDir dir;
+  m23::testing::TempDir dir;
   Trainer straight(mdm3d_config(), data);
   std::vector<double> ref;
   for (int i = 0; i < 4; ++i) ref.push_back(straight.step().loss);
@@ -117,8 +117,8 @@ TEST_CASE("mdm3d: training lowers the loss; resuming continues bit for bit") {
   CHECK(resumed->stats().mean.to_vector() == straight.stats().mean.to_vector());
   CHECK(resumed->stats().std.to_vector() == straight.stats().std.to_vector());
   for (int i = 2; i < 4; ++i) CHECK(resumed->step().loss == ref[static_cast<size_t>(i)]);
-  CHECK(test::parameter_values(resumed->model()) == test::parameter_values(straight.model()));
-  CHECK(test::parameter_values(resumed->text()) == test::parameter_values(straight.text()));
+  CHECK(m23::testing::parameter_values(resumed->model()) == m23::testing::parameter_values(straight.model()));
+  CHECK(m23::testing::parameter_values(resumed->text()) == m23::testing::parameter_values(straight.text()));
   for (const auto& [n, v] : straight.ema().shadow()) {
     INFO(n);
     CHECK(resumed->ema().shadow().at(n).to_vector() == v.to_vector());
@@ -127,7 +127,7 @@ TEST_CASE("mdm3d: training lowers the loss; resuming continues bit for bit") {
 
 TEST_CASE("mdm3d: the checkpoint loads, exports and samples motions of the asked lengths") {
   const auto data = clips();
-  m23_test::TempDir dir;
+  m23::testing::TempDir dir;
   Trainer t(mdm3d_config(), data);
   for (int i = 0; i < 2; ++i) (void)t.step();
   t.save(dir / "m.safetensors");
@@ -141,7 +141,7 @@ TEST_CASE("mdm3d: the checkpoint loads, exports and samples motions of the asked
   CHECK(model_fps(tm) == 20);
   const TrainedModel te = load_trained(dir / "e.safetensors");
   CHECK(te.config.stage == "mdm3d");
-  CHECK(test::parameter_values(*te.model) == test::parameter_values(*tm.model));
+  CHECK(m23::testing::parameter_values(*te.model) == m23::testing::parameter_values(*tm.model));
 
   const diffusion::SamplerOptions ddim{diffusion::SamplerKind::Ddim, 4, 0.0};
   Generator g1(7), g2(7), g3(8);
@@ -177,17 +177,17 @@ TEST_CASE("mdm3d: the checkpoint loads, exports and samples motions of the asked
   // Guidance 1 (no unconditional rows) is another motion.
   o.guidance = 1.0;
   CHECK(generate_motions(tm, {"walk"}, {30}, o)[0].joints.to_vector() != m1[0].joints.to_vector());
-  CHECK(geometry::test::error_of([&] { (void)generate_motions(tm, {"walk"}, {1}, o); }).find("request 0") !=
+  CHECK(m23::testing::error_of([&] { (void)generate_motions(tm, {"walk"}, {1}, o); }).find("request 0") !=
         std::string::npos);
-  CHECK(geometry::test::error_of([&] {
+  CHECK(m23::testing::error_of([&] {
           (void)generate_motions(tm, {"walk", "x"}, {30}, o);
         }).find("2 captions but 1 lengths") != std::string::npos);
 }
 
 TEST_CASE("generate_motions: a 2d model's motions for mixed lengths, at 30 fps, deterministic") {
   const auto data = clips();
-  m23_test::TempDir dir;
-  Trainer t(test::tiny_trainer_config(), data);
+  m23::testing::TempDir dir;
+  Trainer t(m23::testing::tiny_trainer_config(), data);
   (void)t.step();
   t.save(dir / "2d.safetensors");
   const TrainedModel tm = load_trained(dir / "2d.safetensors");
@@ -218,32 +218,32 @@ TEST_CASE("generate_motions: a 2d model's motions for mixed lengths, at 30 fps, 
     CHECK(geometry::max_bone_length_range(geometry::positions_from_tensor(a[i].joints)) > 1e-4);
   }
   Generator g(0);
-  CHECK(geometry::test::error_of([&] {
+  CHECK(m23::testing::error_of([&] {
           (void)sample_features(tm, {"walk"}, {20}, o.sampler, 1.0, g);
         }).find("mdm3d") != std::string::npos);
 }
 
 TEST_CASE("mdm3d: errors") {
   const auto data = clips();
-  m23_test::TempDir dir;
-  Trainer base(test::tiny_trainer_config(), data);
+  m23::testing::TempDir dir;
+  Trainer base(m23::testing::tiny_trainer_config(), data);
   base.save(dir / "2d.safetensors");
-  CHECK(geometry::test::error_of([&] {
+  CHECK(m23::testing::error_of([&] {
           Trainer t(mdm3d_config(), data, dir / "2d.safetensors");
         }).find("from scratch") != std::string::npos);
   TrainData both{data, {}};
   data::Synth2DOptions so;
   both.clips2d.push_back(data::synth2d_view(data[0], 0, so).clip);
-  CHECK(geometry::test::error_of([&] { Trainer t(mdm3d_config(), both); }).find("3D clips only") !=
+  CHECK(m23::testing::error_of([&] { Trainer t(mdm3d_config(), both); }).find("3D clips only") !=
         std::string::npos);
   // A clip whose features cannot be computed is named (the first such, whatever the threads).
   auto broken = data;
   broken[2].joints(5, 3)[1] = std::nan("");
   broken[4].joints(1, 0)[0] = std::nan("");
-  CHECK(geometry::test::error_of([&] { Trainer t(mdm3d_config(), broken); }).find(broken[2].name) !=
+  CHECK(m23::testing::error_of([&] { Trainer t(mdm3d_config(), broken); }).find(broken[2].name) !=
         std::string::npos);
   TrainerConfig c = mdm3d_config();
   c.min_frames = 100;
   c.max_frames = 196;
-  CHECK(geometry::test::error_of([&] { Trainer t(c, data); }).find("feature rows") != std::string::npos);
+  CHECK(m23::testing::error_of([&] { Trainer t(c, data); }).find("feature rows") != std::string::npos);
 }

@@ -15,7 +15,7 @@
 
 using namespace m23;
 using namespace m23::nn;
-using m23_nn_test::equal;
+using m23::testing::same_values;
 
 namespace {
 
@@ -103,10 +103,10 @@ TEST_CASE("checkpoint: round trip of model, AdamW state, EMA and metadata") {
   REQUIRE(opt_b.state().size() == opt.state().size());
   for (const auto& [n, s] : opt.state()) {
     CHECK(opt_b.state().at(n).step == 3);
-    CHECK(equal(opt_b.state().at(n).exp_avg, s.exp_avg));
-    CHECK(equal(opt_b.state().at(n).exp_avg_sq, s.exp_avg_sq));
+    CHECK(same_values(opt_b.state().at(n).exp_avg, s.exp_avg));
+    CHECK(same_values(opt_b.state().at(n).exp_avg_sq, s.exp_avg_sq));
   }
-  for (const auto& [n, e] : ema.shadow()) CHECK(equal(ema_b.shadow().at(n), e));
+  for (const auto& [n, e] : ema.shadow()) CHECK(same_values(ema_b.shadow().at(n), e));
   // Both continue identically.
   train_step(a, opt);
   train_step(b, opt_b);
@@ -120,17 +120,17 @@ TEST_CASE("checkpoint: round trip of model, AdamW state, EMA and metadata") {
   load_checkpoint(dir / "rng.safetensors", b, {.generators = {{"dropout", &other}}});
   CHECK(other.seed() == 0xfedcba9876543210ull);
   CHECK(other.offset() == drop.offset());
-  CHECK_NN_ERROR(load_checkpoint(path, b, {.generators = {{"dropout", &other}}}), "ckpt.safetensors",
-                 "no state for generator 'dropout'");
+  CHECK_ERROR(load_checkpoint(path, b, {.generators = {{"dropout", &other}}}), "ckpt.safetensors",
+              "no state for generator 'dropout'");
 
   // A model-only checkpoint loads into a model, but not into a model + optimizer.
   save_checkpoint(dir / "model_only.safetensors", a, {});
   load_checkpoint(dir / "model_only.safetensors", b);
-  CHECK_NN_ERROR(load_checkpoint(dir / "model_only.safetensors", b, {.optim = &opt_b}),
-                 "model_only.safetensors", "no optimizer state");
-  CHECK_NN_ERROR(load_checkpoint(dir / "model_only.safetensors", b, {.ema = &ema_b}), "no EMA weights");
-  CHECK_NN_ERROR(save_checkpoint(dir / "x.safetensors", a, CheckpointInfo{0, "", {{"step", "1"}}}), "'step'",
-                 "reserved");
+  CHECK_ERROR(load_checkpoint(dir / "model_only.safetensors", b, {.optim = &opt_b}), "model_only.safetensors",
+              "no optimizer state");
+  CHECK_ERROR(load_checkpoint(dir / "model_only.safetensors", b, {.ema = &ema_b}), "no EMA weights");
+  CHECK_ERROR(save_checkpoint(dir / "x.safetensors", a, CheckpointInfo{0, "", {{"step", "1"}}}), "'step'",
+              "reserved");
 }
 
 TEST_CASE("checkpoint: strict loading names the key and the file, and changes nothing on failure") {
@@ -142,22 +142,22 @@ TEST_CASE("checkpoint: strict loading names the key and the file, and changes no
   SUBCASE("missing keys") {
     ToyModel mv(3, true);
     const auto before = values_of(mv);
-    CHECK_NN_ERROR(load_checkpoint(path2d, mv), "m2d.safetensors", "missing keys",
-                   "seqTransDecoder.layers.0.mv_norm.weight");
+    CHECK_ERROR(load_checkpoint(path2d, mv), "m2d.safetensors", "missing keys",
+                "seqTransDecoder.layers.0.mv_norm.weight");
     CHECK(values_of(mv) == before);
   }
   SUBCASE("unexpected keys") {
     ToyModel m2(3, false);
     const auto before = values_of(m2);
-    CHECK_NN_ERROR(load_checkpoint(pathmv, m2), "mmv.safetensors", "unexpected keys",
-                   "seqTransDecoder.layers.0.mv_linear.bias");
+    CHECK_ERROR(load_checkpoint(pathmv, m2), "mmv.safetensors", "unexpected keys",
+                "seqTransDecoder.layers.0.mv_linear.bias");
     CHECK(values_of(m2) == before);
   }
   SUBCASE("shape mismatch") {
     ToyModel wide(3, false, 6);
     const auto before = values_of(wide);
-    CHECK_NN_ERROR(load_checkpoint(path2d, wide), "m2d.safetensors", "'input_process.poseEmbedding.weight'",
-                   "(4, 3) in the file but (6, 3) in the model");
+    CHECK_ERROR(load_checkpoint(path2d, wide), "m2d.safetensors", "'input_process.poseEmbedding.weight'",
+                "(4, 3) in the file but (6, 3) in the model");
     CHECK(values_of(wide) == before);
   }
   SUBCASE("optimizer state for another model") {
@@ -170,16 +170,15 @@ TEST_CASE("checkpoint: strict loading names the key and the file, and changes no
                         ? std::vector<std::pair<std::string, Tensor>>{other.named_parameters().front()}
                         : std::vector<std::pair<std::string, Tensor>>{});
     const auto before = values_of(other);
-    CHECK_NN_ERROR(load_checkpoint(dir / "with_optim.safetensors", other, {.optim = &opt_other}),
-                   "with_optim.safetensors", "not a parameter of this optimizer");
+    CHECK_ERROR(load_checkpoint(dir / "with_optim.safetensors", other, {.optim = &opt_other}),
+                "with_optim.safetensors", "not a parameter of this optimizer");
     CHECK(values_of(other) == before);
     CHECK(opt_other.state().empty());
   }
   SUBCASE("not a checkpoint") {
     save_safetensors(dir / "plain.safetensors", {{"w", Tensor::zeros({2})}});
     ToyModel m2(3, false);
-    CHECK_NN_ERROR(load_checkpoint(dir / "plain.safetensors", m2), "plain.safetensors",
-                   "not an m23 checkpoint");
+    CHECK_ERROR(load_checkpoint(dir / "plain.safetensors", m2), "plain.safetensors", "not an m23 checkpoint");
   }
 }
 
@@ -215,8 +214,8 @@ TEST_CASE("checkpoint: partial load initialises a multi-view model from a 2D one
   save_checkpoint(pathmv, mv, {});
   ToyModel back(3, false);
   const auto back_before = values_of(back);
-  CHECK_NN_ERROR(load_checkpoint_partial(pathmv, back), "mmv.safetensors", "unexpected keys",
-                 "seqTransDecoder.layers.0.mv_norm.weight", "ignore_unexpected");
+  CHECK_ERROR(load_checkpoint_partial(pathmv, back), "mmv.safetensors", "unexpected keys",
+              "seqTransDecoder.layers.0.mv_norm.weight", "ignore_unexpected");
   CHECK(values_of(back) == back_before);
   const auto rep2 = load_checkpoint_partial(pathmv, back, PartialLoadOptions{.ignore_unexpected = true});
   CHECK(rep2.unexpected.size() == 8);
@@ -230,8 +229,8 @@ TEST_CASE("checkpoint: partial load initialises a multi-view model from a 2D one
   sd["sequence_pos_encoder.pe"] = Tensor::zeros({5, 4});
   save_safetensors(dir / "torch.safetensors", sd, {{"source", "torch"}});
   ToyModel fresh(4, true);
-  CHECK_NN_ERROR(load_checkpoint_partial(dir / "torch.safetensors", fresh), "torch.safetensors",
-                 "not an m23 checkpoint");
+  CHECK_ERROR(load_checkpoint_partial(dir / "torch.safetensors", fresh), "torch.safetensors",
+              "not an m23 checkpoint");
   const auto rep3 = load_checkpoint_partial(
       dir / "torch.safetensors", fresh, PartialLoadOptions{.ignore_unexpected = true, .allow_foreign = true});
   CHECK(rep3.unexpected == std::vector<std::string>{"sequence_pos_encoder.pe"});
@@ -243,26 +242,26 @@ TEST_CASE("checkpoint: partial load initialises a multi-view model from a 2D one
 
   // Shape mismatches are errors in partial mode too.
   ToyModel wide(3, true, 6);
-  CHECK_NN_ERROR(load_checkpoint_partial(path2d, wide), "m2d.safetensors",
-                 "input_process.poseEmbedding.weight", "(4, 3) in the file but (6, 3) in the model");
+  CHECK_ERROR(load_checkpoint_partial(path2d, wide), "m2d.safetensors", "input_process.poseEmbedding.weight",
+              "(4, 3) in the file but (6, 3) in the model");
 }
 
 TEST_CASE("checkpoint: truncated and corrupted files are clear errors") {
   TempDir dir;
   const auto path = dir / "c.safetensors";
   save_checkpoint(path, ToyModel(1, true), {});
-  const std::string bytes = read_raw(path);
+  const std::string bytes = slurp(path);
   ToyModel m(2, true);
   const auto before = values_of(m);
   write_raw(path, bytes.substr(0, bytes.size() / 2));
-  CHECK_NN_ERROR(load_checkpoint(path, m), "c.safetensors");
+  CHECK_ERROR(load_checkpoint(path, m), "c.safetensors");
   write_raw(path, bytes.substr(0, 5));
-  CHECK_NN_ERROR(load_checkpoint(path, m), "c.safetensors");
+  CHECK_ERROR(load_checkpoint(path, m), "c.safetensors");
   std::string flipped = bytes;
   flipped[10] = '\x01';  // inside the JSON header
   write_raw(path, flipped);
-  CHECK_NN_ERROR(load_checkpoint(path, m), "c.safetensors");
-  CHECK_NN_ERROR(load_checkpoint(dir / "absent.safetensors", m), "absent.safetensors");
+  CHECK_ERROR(load_checkpoint(path, m), "c.safetensors");
+  CHECK_ERROR(load_checkpoint(dir / "absent.safetensors", m), "absent.safetensors");
   CHECK(values_of(m) == before);
 }
 
@@ -270,7 +269,7 @@ TEST_CASE("checkpoint: a failed save leaves the existing file untouched") {
   TempDir dir;
   const auto path = dir / "ckpt.safetensors";
   save_checkpoint(path, ToyModel(1, false), CheckpointInfo{1, "", {}});
-  const std::string before = read_raw(path);
+  const std::string before = slurp(path);
   ToyModel big(2, false, 48);  // ~20 KB of parameters
   struct rlimit old {};
   REQUIRE(getrlimit(RLIMIT_FSIZE, &old) == 0);
@@ -284,12 +283,12 @@ TEST_CASE("checkpoint: a failed save leaves the existing file untouched") {
   INFO(msg);
   CHECK(msg.find("ckpt.safetensors") != std::string::npos);
   CHECK(msg.find("write failed") != std::string::npos);
-  CHECK(read_raw(path) == before);
+  CHECK(slurp(path) == before);
   CHECK(dir.files() == std::vector<std::string>{"ckpt.safetensors"});
   CHECK(read_checkpoint_info(path).step == 1);
 
   // Reserved prefixes cannot be parameter names.
   Module bad("Bad");
   bad.register_module("optim", std::make_shared<LayerNorm>(2));
-  CHECK_NN_ERROR(save_checkpoint(dir / "bad.safetensors", bad, {}), "'optim.weight'", "reserved");
+  CHECK_ERROR(save_checkpoint(dir / "bad.safetensors", bad, {}), "'optim.weight'", "reserved");
 }

@@ -13,9 +13,9 @@
 using namespace m23;
 using namespace m23::nn;
 using m23::testing::check_gradients;
+using m23::testing::expect_close;
+using m23::testing::fixture;
 using m23::testing::randn_leaf;
-using m23_nn_test::expect_close;
-using m23_nn_test::fixture;
 
 namespace {
 
@@ -60,9 +60,9 @@ TEST_CASE("Linear: parameters, initialisation bounds, forward, shape errors") {
   for (int64_t k = 0; k < 6; ++k) s += static_cast<double>(x.at({1, 4, k})) * lin.weight().at({2, k});
   CHECK(y.at({1, 4, 2}) == doctest::Approx(s).epsilon(1e-5));
 
-  CHECK_NN_ERROR(lin.forward(Tensor::zeros({2, 5})), "Linear(6 -> 3)", "(2, 5)", "last dim 6");
-  CHECK_NN_ERROR(lin.forward(Tensor()), "Linear(6 -> 3)", "undefined");
-  CHECK_NN_ERROR(Linear(0, 3, gen), "Linear", "positive");
+  CHECK_ERROR(lin.forward(Tensor::zeros({2, 5})), "Linear(6 -> 3)", "(2, 5)", "last dim 6");
+  CHECK_ERROR(lin.forward(Tensor()), "Linear(6 -> 3)", "undefined");
+  CHECK_ERROR(Linear(0, 3, gen), "Linear", "positive");
 
   Linear nb(4, 2, gen, /*bias=*/false);
   CHECK(nb.named_parameters().size() == 1);
@@ -113,8 +113,8 @@ TEST_CASE("LayerNorm: normalises rows, eps, shape errors") {
     CHECK(m == doctest::Approx(0).epsilon(1e-5).scale(1));
     CHECK(v / 8 == doctest::Approx(1).epsilon(1e-4));
   }
-  CHECK_NN_ERROR(ln.forward(Tensor::zeros({3, 7})), "LayerNorm(8)", "(3, 7)");
-  CHECK_NN_ERROR(LayerNorm(8, 0.0f), "eps");
+  CHECK_ERROR(ln.forward(Tensor::zeros({3, 7})), "LayerNorm(8)", "(3, 7)");
+  CHECK_ERROR(LayerNorm(8, 0.0f), "eps");
 }
 
 TEST_CASE("Dropout: identity in eval and at p = 0, masks and gradient in training") {
@@ -128,7 +128,7 @@ TEST_CASE("Dropout: identity in eval and at p = 0, masks and gradient in trainin
   CHECK(d0.forward(x).storage() == x.storage());
 
   const Tensor y1 = d.forward(x), y2 = d.forward(x);
-  CHECK(!m23_nn_test::equal(y1, y2));  // the shared generator advanced
+  CHECK(!m23::testing::same_values(y1, y2));  // the shared generator advanced
   const auto xv = x.to_vector(), yv = y1.to_vector();
   int dropped = 0;
   for (size_t i = 0; i < xv.size(); ++i) {
@@ -150,16 +150,16 @@ TEST_CASE("Dropout: identity in eval and at p = 0, masks and gradient in trainin
                                    {randn_leaf({50}, 9)});
   CHECK_MESSAGE(res.ok, res.message);
 
-  CHECK_NN_ERROR(Dropout(0.1f), "Generator is required");
-  CHECK_NN_ERROR(Dropout(1.0f, gen), "[0, 1)");
-  CHECK_NN_ERROR(Dropout(-0.1f, gen), "[0, 1)");
+  CHECK_ERROR(Dropout(0.1f), "Generator is required");
+  CHECK_ERROR(Dropout(1.0f, gen), "[0, 1)");
+  CHECK_ERROR(Dropout(-0.1f, gen), "[0, 1)");
 }
 
 TEST_CASE("PositionalEncoding: PyTorch's table, forward, buffer not a parameter, errors") {
   PositionalEncoding pe(64, 5000, 0.0f);
   CHECK(pe.pe().shape() == Shape{5000, 64});
   CHECK(pe.named_parameters().empty());
-  const auto pos = m23_nn_test::fixture_int("pe", "pos");
+  const auto pos = m23::testing::fixture_int("pe", "pos");
   const Tensor rows = pe.rows(pos);
   // Arguments up to 4999 rad: one float ulp of pos * div is ~5e-4 there, so compare the early
   // positions tightly and the far ones at the float resolution of their argument.
@@ -187,11 +187,11 @@ TEST_CASE("PositionalEncoding: PyTorch's table, forward, buffer not a parameter,
   CHECK_MESSAGE(res.ok, res.message);
 
   PositionalEncoding small(8, 4, 0.0f);
-  CHECK_NN_ERROR(small.forward(Tensor::zeros({5, 1, 8})), "PositionalEncoding(D=8, max_len=4)",
-                 "sequence length 5");
-  CHECK_NN_ERROR(small.forward(Tensor::zeros({3, 1, 6})), "PositionalEncoding", "(3, 1, 6)", "last dim 8");
-  CHECK_NN_ERROR(small.rows(std::vector<int64_t>{1, 4}), "t[1] = 4", "[0, 4)");
-  CHECK_NN_ERROR(PositionalEncoding(7), "even");
+  CHECK_ERROR(small.forward(Tensor::zeros({5, 1, 8})), "PositionalEncoding(D=8, max_len=4)",
+              "sequence length 5");
+  CHECK_ERROR(small.forward(Tensor::zeros({3, 1, 6})), "PositionalEncoding", "(3, 1, 6)", "last dim 8");
+  CHECK_ERROR(small.rows(std::vector<int64_t>{1, 4}), "t[1] = 4", "[0, 4)");
+  CHECK_ERROR(PositionalEncoding(7), "even");
 }
 
 TEST_CASE("TimestepEmbedder: published parameter names, PyTorch parity, gradcheck") {
@@ -210,7 +210,7 @@ TEST_CASE("TimestepEmbedder: published parameter names, PyTorch parity, gradchec
       p.copy_(fixture("timestep", key));
     }
   }
-  const auto t = m23_nn_test::fixture_int("timestep", "t");
+  const auto t = m23::testing::fixture_int("timestep", "t");
   const Tensor out = te.forward(t);
   expect_close(out, fixture("timestep", "out"), "timestep out", 1e-5, 1e-4);
   sum(mul(out, fixture("timestep", "R"))).backward();
@@ -226,6 +226,6 @@ TEST_CASE("TimestepEmbedder: published parameter names, PyTorch parity, gradchec
       "TimestepEmbedder", [&](const std::vector<Tensor>&) { return te.forward(steps); }, inputs);
   CHECK_MESSAGE(res.ok, res.message);
 
-  CHECK_NN_ERROR(te.forward(std::vector<int64_t>{5000}), "5000", "[0, 5000)");
-  CHECK_NN_ERROR(TimestepEmbedder(8, pe, gen), "dim 8", "dim 16");
+  CHECK_ERROR(te.forward(std::vector<int64_t>{5000}), "5000", "[0, 5000)");
+  CHECK_ERROR(TimestepEmbedder(8, pe, gen), "dim 8", "dim 16");
 }

@@ -10,7 +10,7 @@
 
 using namespace m23;
 using namespace m23::nn;
-using m23_nn_test::equal;
+using m23::testing::same_values;
 
 namespace {
 
@@ -89,9 +89,9 @@ TEST_CASE("Module: dotted parameter names in torch's order, lookup, counts") {
   CHECK(m.has_parameter("layers.0.norm.bias"));
   CHECK(!m.has_parameter("layers.0.norm.gamma"));
   CHECK(!m.has_parameter("layers.7.norm.bias"));
-  CHECK_NN_ERROR(m.parameter("layers.0.lin.gamma"), "layers.0.lin.gamma");
-  CHECK_NN_ERROR(m.submodule("layers.2.lin"), "no sub-module 'layers.2'", "layers.2.lin");
-  CHECK_NN_ERROR(m.submodule("layers..lin"), "malformed path");
+  CHECK_ERROR(m.parameter("layers.0.lin.gamma"), "layers.0.lin.gamma");
+  CHECK_ERROR(m.submodule("layers.2.lin"), "no sub-module 'layers.2'", "layers.2.lin");
+  CHECK_ERROR(m.submodule("layers..lin"), "malformed path");
 }
 
 TEST_CASE("Module: registration errors") {
@@ -99,21 +99,21 @@ TEST_CASE("Module: registration errors") {
   Module m("Parent");
   m.register_parameter("w", Tensor::zeros({2}));
   auto child = m.register_module("child", std::make_shared<Linear>(2, 2, gen));
-  CHECK_NN_ERROR(m.register_parameter("w", Tensor::zeros({2})), "Parent", "'w'", "already exists");
-  CHECK_NN_ERROR(m.register_module("w", std::make_shared<Module>()), "'w'", "parameter of that name");
-  CHECK_NN_ERROR(m.register_parameter("child", Tensor::zeros({2})), "'child'", "sub-module of that name");
-  CHECK_NN_ERROR(m.register_parameter("", Tensor::zeros({2})), "empty name");
-  CHECK_NN_ERROR(m.register_module("", std::make_shared<Module>()), "empty name");
-  CHECK_NN_ERROR(m.register_parameter("a.b", Tensor::zeros({2})), "'a.b'", "contains '.'");
-  CHECK_NN_ERROR(m.register_module("a.b", std::make_shared<Module>()), "'a.b'", "contains '.'");
-  CHECK_NN_ERROR(m.register_parameter("u", Tensor()), "'u'", "undefined");
-  CHECK_NN_ERROR(m.register_module("n", std::shared_ptr<Module>()), "'n'", "null");
-  CHECK_NN_ERROR(m.register_module("again", child), "already registered as 'child'");
+  CHECK_ERROR(m.register_parameter("w", Tensor::zeros({2})), "Parent", "'w'", "already exists");
+  CHECK_ERROR(m.register_module("w", std::make_shared<Module>()), "'w'", "parameter of that name");
+  CHECK_ERROR(m.register_parameter("child", Tensor::zeros({2})), "'child'", "sub-module of that name");
+  CHECK_ERROR(m.register_parameter("", Tensor::zeros({2})), "empty name");
+  CHECK_ERROR(m.register_module("", std::make_shared<Module>()), "empty name");
+  CHECK_ERROR(m.register_parameter("a.b", Tensor::zeros({2})), "'a.b'", "contains '.'");
+  CHECK_ERROR(m.register_module("a.b", std::make_shared<Module>()), "'a.b'", "contains '.'");
+  CHECK_ERROR(m.register_parameter("u", Tensor()), "'u'", "undefined");
+  CHECK_ERROR(m.register_module("n", std::shared_ptr<Module>()), "'n'", "null");
+  CHECK_ERROR(m.register_module("again", child), "already registered as 'child'");
   Tensor leaf = Tensor::ones({2});
   leaf.requires_grad_();
-  CHECK_NN_ERROR(m.register_parameter("nonleaf", mul(leaf, 2.0f)), "'nonleaf'", "leaf");
-  CHECK_NN_ERROR(m.register_parameter("strided", Tensor::zeros({2, 3}).t()), "'strided'", "(3, 2)",
-                 "contiguous");
+  CHECK_ERROR(m.register_parameter("nonleaf", mul(leaf, 2.0f)), "'nonleaf'", "leaf");
+  CHECK_ERROR(m.register_parameter("strided", Tensor::zeros({2, 3}).t()), "'strided'", "(3, 2)",
+              "contiguous");
   // Nothing of the failed registrations stuck.
   CHECK(names_of(m.named_parameters()) == std::vector<std::string>{"w", "child.weight", "child.bias"});
 }
@@ -181,7 +181,7 @@ TEST_CASE("Module: train / eval propagate to the whole subtree") {
   const Tensor x = Tensor::ones({1000});
   Dropout& d = *late->drop;
   d.eval();
-  CHECK(equal(d.forward(x), x));
+  CHECK(same_values(d.forward(x), x));
   d.train();
   const auto y = d.forward(x).to_vector();
   int zeros = 0;
@@ -202,9 +202,9 @@ TEST_CASE("Sequential: children named by index, applied in order") {
   CHECK(s.size() == 3);
   CHECK(names_of(s.named_parameters()) == std::vector<std::string>{"0.weight", "0.bias", "2.weight"});
   CHECK(&s[2] == c.get());
-  CHECK_NN_ERROR(s[3], "index 3");
+  CHECK_ERROR(s[3], "index 3");
   Generator g2(7);
   const Tensor x = randn({4, 3}, g2);
   const Tensor want = linear(silu(linear(x, a->weight(), a->bias())), c->weight());
-  CHECK(equal(s.forward(x), want));
+  CHECK(same_values(s.forward(x), want));
 }

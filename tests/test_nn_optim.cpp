@@ -14,8 +14,8 @@
 
 using namespace m23;
 using namespace m23::nn;
-using m23_nn_test::expect_close;
-using m23_nn_test::fixture;
+using m23::testing::expect_close;
+using m23::testing::fixture;
 
 namespace {
 
@@ -58,7 +58,7 @@ TEST_CASE("AdamW: three steps equal torch.optim.AdamW (weight decay, a skipped p
   }
   for (int i = 0; i < 3; ++i) {
     const AdamState& s = opt.state().at(fmt::format("p{}", i));
-    CHECK(s.step == m23_nn_test::fixture_int("adamw", fmt::format("step_{}", i))[0]);
+    CHECK(s.step == m23::testing::fixture_int("adamw", fmt::format("step_{}", i))[0]);
     expect_close(s.exp_avg, fixture("adamw", fmt::format("exp_avg_{}", i)), "exp_avg", 1e-9, 5e-6);
     expect_close(s.exp_avg_sq, fixture("adamw", fmt::format("exp_avg_sq_{}", i)), "exp_avg_sq", 1e-12, 5e-6);
   }
@@ -83,18 +83,18 @@ TEST_CASE("AdamW: exported state resumes exactly; bad state is refused") {
                  fmt::format("resumed p{}", i), 1e-7, 1e-6);
   // load_state deep-copies: stepping did not change the exported tensors.
   CHECK(saved.at("p0").step == 2);
-  CHECK(!m23_nn_test::equal(saved.at("p0").exp_avg, resumed.state().at("p0").exp_avg));
+  CHECK(!m23::testing::same_values(saved.at("p0").exp_avg, resumed.state().at("p0").exp_avg));
 
   auto bad = saved;
   bad["nope"] = saved.at("p0");
-  CHECK_NN_ERROR(resumed.load_state(bad), "'nope'", "not a parameter");
+  CHECK_ERROR(resumed.load_state(bad), "'nope'", "not a parameter");
   bad = saved;
   bad["p1"].exp_avg = Tensor::zeros({4});
-  CHECK_NN_ERROR(resumed.load_state(bad), "exp_avg of 'p1'", "(4)", "(5)");
+  CHECK_ERROR(resumed.load_state(bad), "exp_avg of 'p1'", "(4)", "(5)");
   bad = saved;
   bad["p1"].step = 0;
-  CHECK_NN_ERROR(resumed.load_state(bad), "'p1'", "step 0");
-  CHECK_NN_ERROR(AdamW({{"a", Tensor::zeros({2})}, {"a", Tensor::zeros({2})}}), "'a' given twice");
+  CHECK_ERROR(resumed.load_state(bad), "'p1'", "step 0");
+  CHECK_ERROR(AdamW({{"a", Tensor::zeros({2})}, {"a", Tensor::zeros({2})}}), "'a' given twice");
 }
 
 TEST_CASE("AdamW: frozen parameters and parameters without a gradient are skipped") {
@@ -103,7 +103,7 @@ TEST_CASE("AdamW: frozen parameters and parameters without a gradient are skippe
   AdamW opt(lin, AdamWOptions{.lr = 0.1, .weight_decay = 0.5});
   const Tensor w0 = lin.weight().clone(), b0 = lin.bias().clone();
   opt.step();  // no gradients at all: nothing changes, not even by weight decay
-  CHECK(m23_nn_test::equal(lin.weight(), w0));
+  CHECK(m23::testing::same_values(lin.weight(), w0));
   CHECK(opt.state().empty());
 
   lin.set_parameter_trainable("bias", false);
@@ -111,15 +111,15 @@ TEST_CASE("AdamW: frozen parameters and parameters without a gradient are skippe
   sum(lin.forward(randn({4, 3}, g2))).backward();
   CHECK(!lin.bias().grad().defined());
   opt.step();
-  CHECK(!m23_nn_test::equal(lin.weight(), w0));
-  CHECK(m23_nn_test::equal(lin.bias(), b0));
+  CHECK(!m23::testing::same_values(lin.weight(), w0));
+  CHECK(m23::testing::same_values(lin.bias(), b0));
   CHECK(opt.state().size() == 1);
   CHECK(opt.state().contains("weight"));
   // A gradient left on a parameter frozen by requires_grad_(false) directly is not applied either.
   Tensor b = lin.bias();
   b.set_grad(Tensor::ones({2}));
   opt.step();
-  CHECK(m23_nn_test::equal(lin.bias(), b0));
+  CHECK(m23::testing::same_values(lin.bias(), b0));
   opt.zero_grad();
   CHECK(!lin.weight().grad().defined());
 }
@@ -205,9 +205,9 @@ TEST_CASE("EMA: ema = decay * ema + (1 - decay) * w; copy_to; frozen excluded by
   }
   ema.update(lin, 0.5);
   CHECK(ema.shadow().at("weight").at({0, 1}) == doctest::Approx(0.5 * e0 + 0.5).epsilon(1e-6));
-  CHECK_NN_ERROR(ema.update(lin, 1.2), "decay must be in [0, 1]");
-  CHECK_NN_ERROR(EMA(lin, 1.5), "decay 1.5");
-  CHECK_NN_ERROR(ema.load_shadow({{"weight", Tensor::zeros({3})}}), "'weight'", "(3)");
+  CHECK_ERROR(ema.update(lin, 1.2), "decay must be in [0, 1]");
+  CHECK_ERROR(EMA(lin, 1.5), "decay 1.5");
+  CHECK_ERROR(ema.load_shadow({{"weight", Tensor::zeros({3})}}), "'weight'", "(3)");
 }
 
 TEST_CASE("learning-rate schedules: linear warm-up and cosine decay") {
@@ -227,12 +227,12 @@ TEST_CASE("learning-rate schedules: linear warm-up and cosine decay") {
   CHECK(cosine_lr(10000, 1e-3, 10, 110, 1e-5) == doctest::Approx(1e-5));
   // Monotone after the warm-up.
   for (int64_t s = 10; s < 110; ++s) CHECK(cosine_lr(s + 1, 1e-3, 10, 110) <= cosine_lr(s, 1e-3, 10, 110));
-  CHECK_NN_ERROR(cosine_lr(0, 1e-3, 10, 10), "total_steps > warmup_steps");
+  CHECK_ERROR(cosine_lr(0, 1e-3, 10, 10), "total_steps > warmup_steps");
 
   AdamW opt({{"w", Tensor::zeros({1})}});
   opt.set_lr(cosine_lr(35, 1e-3, 10, 110));
   CHECK(opt.lr() == doctest::Approx(cosine_lr(35, 1e-3, 10, 110)));
-  CHECK_NN_ERROR(opt.set_lr(-1.0), "learning rate");
+  CHECK_ERROR(opt.set_lr(-1.0), "learning rate");
 }
 
 TEST_CASE("AdamW, clip_grad_norm_ and EMA give the same bits on 1 and 2 threads") {

@@ -24,9 +24,9 @@
 
 using namespace m23;
 using m23::testing::check_gradients;
+using m23::testing::error_of;
 using m23::testing::GradCheckOptions;
 using m23::testing::randn_leaf;
-using m23_nn_test::error_of;
 using V = std::vector<Tensor>;
 
 namespace {

@@ -22,7 +22,7 @@ namespace {
 
 // Two clips of 30 and 22 frames padded to 30.
 data::Batch3D batch3d() {
-  return test::synthetic_batch({30, 22}, {0, 0}, {"a person walks", "a person turns"});
+  return m23::testing::synthetic_batch({30, 22}, {0, 0}, {"a person walks", "a person turns"});
 }
 
 // (V, L, 22, 2) of sample b.
@@ -49,7 +49,7 @@ TEST_CASE("views_from_3d: the views triangulate back to the clip; masks, cameras
     opt.origin = Eigen::Vector3d(clip.at({0, 0, 0}), clip.at({0, 0, 1}), clip.at({0, 0, 2}));
     const Tensor back = geometry::recover_joints(views_of(vb, s), vb.cameras[static_cast<size_t>(s)],
                                                  geometry::Projection::Orthographic, opt);
-    CHECK(geometry::test::max_abs_diff(back, clip) < 1e-4);
+    CHECK(m23::testing::max_abs_diff(back, clip) < 1e-4);
     // Padded frames are zero and masked.
     for (int64_t f = L; f < 30; ++f) {
       CHECK(vb.frame_mask.at({s, 0, 0, f}) == 0.f);
@@ -74,7 +74,7 @@ TEST_CASE("views_from_3d: the views triangulate back to the clip; masks, cameras
 }
 
 TEST_CASE("views_from_2d: video keypoints by a camera equal its local motion; the confidence mask") {
-  const Tensor clip = geometry::test::synthetic_joints(20);
+  const Tensor clip = m23::testing::synthetic_joints(20);
   const geometry::Camera cam(0.7, 0.1, 4.5);
   data::Batch2D b;
   b.keypoints = Tensor::zeros({1, 24, 22, 2});
@@ -97,7 +97,7 @@ TEST_CASE("views_from_2d: video keypoints by a camera equal its local motion; th
   ViewBatch vb = views_from_2d(b);
   CHECK(vb.x0.shape() == Shape{1, 1, 44, 24});
   CHECK(vb.box_sizes[0] == doctest::Approx(want.box_size).epsilon(1e-5));
-  CHECK(geometry::test::max_abs_diff(views_of(vb, 0), want.x) < 1e-5);
+  CHECK(m23::testing::max_abs_diff(views_of(vb, 0), want.x) < 1e-5);
   CHECK(vb.loss_mask.at({0, 0, 10, 5}) == 1.f);
   CHECK(vb.loss_mask.at({0, 0, 10, 21}) == 0.f);  // beyond the length
 
@@ -159,13 +159,13 @@ TEST_CASE("ChannelStats: masked estimate, round trip, constant channels, files")
   CHECK(s.mean.at({40}) == doctest::Approx(0.25));
   const Tensor y = s.normalize(x);
   CHECK(y.at({0, 1, 40, 3}) == doctest::Approx(0.0));
-  CHECK(geometry::test::max_abs_diff(s.denormalize(y), x) < 1e-2);
-  m23_test::TempDir dir;
+  CHECK(m23::testing::max_abs_diff(s.denormalize(y), x) < 1e-2);
+  m23::testing::TempDir dir;
   s.save(dir / "stats.npy");
   const ChannelStats back = ChannelStats::load(dir / "stats.npy");
   CHECK(back.mean.to_vector() == s.mean.to_vector());
   CHECK(back.std.to_vector() == s.std.to_vector());
   save_npy(dir / "bad.npy", Tensor::zeros({2, 44}));
-  CHECK(geometry::test::error_of([&] { (void)ChannelStats::load(dir / "bad.npy"); }).find("std 0") !=
+  CHECK(m23::testing::error_of([&] { (void)ChannelStats::load(dir / "bad.npy"); }).find("std 0") !=
         std::string::npos);
 }

@@ -20,7 +20,7 @@ using namespace m23::pipeline;
 
 namespace {
 
-std::vector<data::Clip3D> clips3d(uint64_t seed = 4) { return test::procedural_clips(6, seed); }
+std::vector<data::Clip3D> clips3d(uint64_t seed = 4) { return m23::testing::procedural_clips(6, seed); }
 
 // The 3D clips filmed by synth2d's hand-held camera with its detector errors (SMPL-22).
 std::vector<data::Clip2D> clips2d(uint64_t seed = 7) {
@@ -32,7 +32,7 @@ std::vector<data::Clip2D> clips2d(uint64_t seed = 7) {
 }
 
 TrainerConfig config() {
-  TrainerConfig c = test::tiny_trainer_config();
+  TrainerConfig c = m23::testing::tiny_trainer_config();
   c.dropout = 0;
   return c;
 }
@@ -96,7 +96,7 @@ TEST_CASE("Trainer on video keypoints: a joint with confidence 0 has no part in 
     Trainer t(config(), TrainData{{}, data(joint, shift, true)});
     std::vector<double> out;
     for (int i = 0; i < 3; ++i) out.push_back(t.step().loss);
-    return std::make_pair(out, test::parameter_values(t.model()));
+    return std::make_pair(out, m23::testing::parameter_values(t.model()));
   };
   const auto base = losses(20, 0);
   const auto hidden = losses(20, 37.5f);
@@ -122,7 +122,7 @@ TEST_CASE("Trainer on video keypoints: a joint with confidence 0 has no part in 
 }
 
 TEST_CASE("Trainer: video-only and mixed runs resume bit for bit; the config records the data") {
-  m23_test::TempDir dir;
+  m23::testing::TempDir dir;
   for (const bool mixed : {false, true}) {
     INFO("mixed ", mixed);
     TrainData d{mixed ? clips3d() : std::vector<data::Clip3D>{}, clips2d()};
@@ -153,18 +153,19 @@ TEST_CASE("Trainer: video-only and mixed runs resume bit for bit; the config rec
     CHECK(rc.data_id == straight.config().data_id);
     const auto resumed = Trainer::resume(path, d);
     for (int i = 2; i < 4; ++i) CHECK(resumed->step().loss == losses[static_cast<size_t>(i)]);
-    CHECK(test::parameter_values(resumed->model()) == test::parameter_values(straight.model()));
+    CHECK(m23::testing::parameter_values(resumed->model()) ==
+          m23::testing::parameter_values(straight.model()));
     for (const auto& [n, t] : straight.ema().shadow())
       CHECK(resumed->ema().shadow().at(n).to_vector() == t.to_vector());
     // Other clips are refused: the run would not continue as it was.
     TrainData other{d.clips3d, clips2d(8)};
-    CHECK(geometry::test::error_of([&] { (void)Trainer::resume(path, other); }).find("not the ones") !=
+    CHECK(m23::testing::error_of([&] { (void)Trainer::resume(path, other); }).find("not the ones") !=
           std::string::npos);
   }
 }
 
 TEST_CASE("Trainer: statistics from the 2D data from scratch, from the checkpoint in a fine-tune") {
-  m23_test::TempDir dir;
+  m23::testing::TempDir dir;
   Trainer pre(config(), clips3d());
   (void)pre.step();
   pre.save(dir / "2d.safetensors");
@@ -175,7 +176,7 @@ TEST_CASE("Trainer: statistics from the 2D data from scratch, from the checkpoin
   CHECK(ft.stats().mean.to_vector() == pre.stats().mean.to_vector());
   CHECK(ft.stats().std.to_vector() == pre.stats().std.to_vector());
   CHECK(ft.vocabulary() == pre.vocabulary());
-  CHECK(test::parameter_values(ft.model()) == test::parameter_values(pre.model()));
+  CHECK(m23::testing::parameter_values(ft.model()) == m23::testing::parameter_values(pre.model()));
   CHECK(ft.config().init.find("2d.safetensors") != std::string::npos);
   (void)ft.step();
   ft.save(dir / "video.safetensors");
@@ -200,24 +201,24 @@ TEST_CASE("Trainer: statistics from the 2D data from scratch, from the checkpoin
   mc.views = 2;
   Trainer mv(mc, clips3d(), dir / "2d.safetensors");
   mv.save(dir / "mv.safetensors");
-  CHECK(geometry::test::error_of([&] {
+  CHECK(m23::testing::error_of([&] {
           Trainer t(fc, TrainData{{}, clips2d()}, dir / "mv.safetensors");
         }).find("mv checkpoint") != std::string::npos);
-  CHECK(geometry::test::error_of([&] {
+  CHECK(m23::testing::error_of([&] {
           Trainer t(mc, clips3d(), dir / "mv.safetensors");
         }).find("mv checkpoint") != std::string::npos);
-  CHECK(geometry::test::error_of([&] {
+  CHECK(m23::testing::error_of([&] {
           Trainer t(mc, TrainData{clips3d(), clips2d()}, dir / "2d.safetensors");
         }).find("3D clips only") != std::string::npos);
   TrainerConfig one = config();
   one.batch = 1;
-  CHECK(geometry::test::error_of([&] {
+  CHECK(m23::testing::error_of([&] {
           Trainer t(one, TrainData{clips3d(), clips2d()});
         }).find("at least one") != std::string::npos);
 }
 
 TEST_CASE("Trainer: a checkpoint without the video-data keys (the earlier trainer's) resumes and loads") {
-  m23_test::TempDir dir;
+  m23::testing::TempDir dir;
   const auto data = clips3d();
   Trainer t(config(), data);
   (void)t.step();
@@ -235,7 +236,7 @@ TEST_CASE("Trainer: a checkpoint without the video-data keys (the earlier traine
   CHECK(rc.video_fraction == 0);
   const auto r = Trainer::resume(dir / "old.safetensors", data);
   CHECK(r->steps_done() == 1);
-  CHECK(test::parameter_values(r->model()) == test::parameter_values(t.model()));
+  CHECK(m23::testing::parameter_values(r->model()) == m23::testing::parameter_values(t.model()));
   CHECK(load_trained(dir / "old.safetensors").step == 1);
 }
 

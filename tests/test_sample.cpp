@@ -19,7 +19,7 @@ using namespace m23;
 using namespace m23::pipeline;
 
 TEST_CASE("sample_motions: an oracle's views come back as the clip") {
-  const Tensor clip = geometry::test::synthetic_joints(30);
+  const Tensor clip = m23::testing::synthetic_joints(30);
   Generator gen(3);
   const auto cams = sample_cameras(1, 4, gen);
   const geometry::LocalMotion2D lm =
@@ -55,8 +55,8 @@ TEST_CASE("sample_motions: an oracle's views come back as the clip") {
       const auto out = sample_motions(oracle, cams, stats, schedule, opt, g);
       REQUIRE(out.size() == 1);
       CHECK(calls == (steps == 0 ? 100 : 10));
-      CHECK(geometry::test::max_abs_diff(out[0].views, lm.x) < 1e-5);
-      CHECK(geometry::test::max_abs_diff(out[0].joints, want) < 1e-4);
+      CHECK(m23::testing::max_abs_diff(out[0].views, lm.x) < 1e-5);
+      CHECK(m23::testing::max_abs_diff(out[0].joints, want) < 1e-4);
     }
   // Height normalisation with an unknown box: a person of the neutral height, the same shape.
   opt.consistency_block = false;
@@ -72,7 +72,7 @@ TEST_CASE("sample_motions: an oracle's views come back as the clip") {
   // Errors.
   opt.views = 1;
   opt.consistency_block = true;
-  CHECK(geometry::test::error_of([&] {
+  CHECK(m23::testing::error_of([&] {
           Generator g2(0);
           (void)sample_motions(oracle, sample_cameras(1, 1, g2), stats, schedule, opt, g2);
         }).find("at least 2 views") != std::string::npos);
@@ -80,7 +80,7 @@ TEST_CASE("sample_motions: an oracle's views come back as the clip") {
 
 TEST_CASE("sample_motions: placement, then the skeleton fit, then the floor rule, once and last") {
   // A clip that rises 0.3 m over its 60 frames (the drift of a floating walk): the oracle's views.
-  Tensor clip = geometry::test::synthetic_joints(60).contiguous().clone();
+  Tensor clip = m23::testing::synthetic_joints(60).contiguous().clone();
   for (int64_t t = 0; t < 60; ++t)
     for (int64_t j = 0; j < 22; ++j) clip.data()[(t * 22 + j) * 3 + 1] += 0.3f * float(t) / 59.0f;
   Generator gen(5);
@@ -111,14 +111,14 @@ TEST_CASE("sample_motions: placement, then the skeleton fit, then the floor rule
   const Sample floored = draw(geometry::FloorMode::Envelope);
   // Without the floor rule: the placed clip fitted, its bones one length; the fit's record kept.
   const Tensor placed = geometry::to_humanml3d_convention(clip);
-  CHECK(geometry::test::max_abs_diff(fitted.joints,
-                                     geometry::to_tensor(geometry::fit_skeleton(placed).joints)) < 1e-4);
+  CHECK(m23::testing::max_abs_diff(fitted.joints,
+                                   geometry::to_tensor(geometry::fit_skeleton(placed).joints)) < 1e-4);
   REQUIRE(floored.fit.has_value());
   CHECK(floored.fit->bone_lengths.size() == 22);
   CHECK(floored.fit->joints.frames == 0);
   // The floor rule is the last step: exactly the envelope of the fitted joints; nothing after it
   // lifts the clip again.
-  CHECK(geometry::test::max_abs_diff(floored.joints, geometry::put_on_floor_envelope(fitted.joints)) < 1e-6);
+  CHECK(m23::testing::max_abs_diff(floored.joints, geometry::put_on_floor_envelope(fitted.joints)) < 1e-6);
   // Its lowest joint stays at the floor (the synthetic walk's own bounce of a
   // few cm aside), while without the rule it rises with the drift.
   auto lowest = [](const Tensor& j, int64_t t) {
@@ -145,8 +145,8 @@ TEST_CASE("sample_motions: placement, then the skeleton fit, then the floor rule
 
 TEST_CASE("denoiser_model: guidance 1 is the conditional model; g mixes cond and uncond") {
   Generator init(2);
-  nn::Denoiser model(test::tiny_denoiser(16, 1, true), init);
-  nn::LearnedTextEncoder text(text::Vocabulary::build({"a person jumps"}), test::tiny_text(16), init);
+  nn::Denoiser model(m23::testing::tiny_denoiser(16, 1, true), init);
+  nn::LearnedTextEncoder text(text::Vocabulary::build({"a person jumps"}), m23::testing::tiny_text(16), init);
   // A nonzero camera embedding, so that the camera path is exercised.
   {
     NoGradGuard g;
@@ -165,14 +165,14 @@ TEST_CASE("denoiser_model: guidance 1 is the conditional model; g mixes cond and
   const Tensor mixed = denoiser_model(model, text, caps, cam, 2.5)(x, 40);
   const Tensor mixed_zero = denoiser_model(model, text, caps, cam, 2.5, UncondCamera::Zero)(x, 40);
   const Tensor mixed_keep = denoiser_model(model, text, caps, cam, 2.5, UncondCamera::Keep)(x, 40);
-  CHECK(geometry::test::max_abs_diff(cond, uncond) > 1e-3);
-  CHECK(geometry::test::max_abs_diff(uncond, uncond0) > 1e-3);  // the camera path matters
-  CHECK(geometry::test::max_abs_diff(mixed, mixed_zero) == 0);
-  CHECK(geometry::test::max_abs_diff(mixed_zero, uncond0 + (cond - uncond0) * 2.5f) < 1e-4);
-  CHECK(geometry::test::max_abs_diff(mixed_keep, uncond + (cond - uncond) * 2.5f) < 1e-4);
+  CHECK(m23::testing::max_abs_diff(cond, uncond) > 1e-3);
+  CHECK(m23::testing::max_abs_diff(uncond, uncond0) > 1e-3);  // the camera path matters
+  CHECK(m23::testing::max_abs_diff(mixed, mixed_zero) == 0);
+  CHECK(m23::testing::max_abs_diff(mixed_zero, uncond0 + (cond - uncond0) * 2.5f) < 1e-4);
+  CHECK(m23::testing::max_abs_diff(mixed_keep, uncond + (cond - uncond) * 2.5f) < 1e-4);
   // Guidance 1 runs the conditional rows only: the option does not apply.
-  CHECK(geometry::test::max_abs_diff(denoiser_model(model, text, caps, cam, 1.0, UncondCamera::Zero)(x, 40),
-                                     cond) == 0);
+  CHECK(m23::testing::max_abs_diff(denoiser_model(model, text, caps, cam, 1.0, UncondCamera::Zero)(x, 40),
+                                   cond) == 0);
   CHECK(uncond_camera(uncond_camera_name(UncondCamera::Keep)) == UncondCamera::Keep);
-  CHECK(geometry::test::error_of([] { (void)uncond_camera("none"); }).find("zero") != std::string::npos);
+  CHECK(m23::testing::error_of([] { (void)uncond_camera("none"); }).find("zero") != std::string::npos);
 }

@@ -19,7 +19,7 @@
 #include "tests/nn_test_util.h"
 
 using namespace m23;
-using m23_nn_test::error_of;
+using m23::testing::error_of;
 using text::Vocabulary;
 
 namespace {
@@ -251,7 +251,7 @@ TEST_CASE("LearnedTextEncoder: finite-difference gradients of the embeddings and
 TEST_CASE("LearnedTextEncoder: dropout in training mode only, needs a generator; errors") {
   const Vocabulary vocab = Vocabulary::build(kCaptions);
   Generator gen(5);
-  CHECK_NN_ERROR(nn::LearnedTextEncoder(vocab, tiny_config(1, 0.2f), gen), "dropout", "Generator");
+  CHECK_ERROR(nn::LearnedTextEncoder(vocab, tiny_config(1, 0.2f), gen), "dropout", "Generator");
   auto dgen = std::make_shared<Generator>(9);
   Generator gen1(5), gen2(5);
   nn::LearnedTextEncoder with(vocab, tiny_config(1, 0.2f), gen1, dgen), without(vocab, tiny_config(1), gen2);
@@ -264,16 +264,16 @@ TEST_CASE("LearnedTextEncoder: dropout in training mode only, needs a generator;
   CHECK(t1 != without.encode(batch).tokens.to_vector());
   CHECK(t1 != with.encode(batch).tokens.to_vector());  // a fresh mask each call
 
-  CHECK_NN_ERROR(without.forward_ids({2, 99, 3}, {3}), "id 99", "vocabulary");
-  CHECK_NN_ERROR(without.forward_ids({2, 4, 3}, {4}), "lengths[0] = 4");
-  CHECK_NN_ERROR(without.forward_ids({2, 4, 3}, {0}), "lengths[0] = 0");
-  CHECK_NN_ERROR(without.forward_ids({2, 4, 3, 3}, {2, 2, 2}), "4 ids for 3 captions");
-  CHECK_NN_ERROR(without.forward_ids(std::vector<int64_t>(13, 4), {13}), "13 tokens per caption");
-  CHECK_NN_ERROR(without.encode({}), "at least one caption");
+  CHECK_ERROR(without.forward_ids({2, 99, 3}, {3}), "id 99", "vocabulary");
+  CHECK_ERROR(without.forward_ids({2, 4, 3}, {4}), "lengths[0] = 4");
+  CHECK_ERROR(without.forward_ids({2, 4, 3}, {0}), "lengths[0] = 0");
+  CHECK_ERROR(without.forward_ids({2, 4, 3, 3}, {2, 2, 2}), "4 ids for 3 captions");
+  CHECK_ERROR(without.forward_ids(std::vector<int64_t>(13, 4), {13}), "13 tokens per caption");
+  CHECK_ERROR(without.encode({}), "at least one caption");
   nn::TextEncoderConfig bad = tiny_config();
   bad.heads = 3;
-  CHECK_NN_ERROR(nn::LearnedTextEncoder(vocab, bad, gen), "heads=3");
-  CHECK_NN_ERROR(nn::padding_mask({3, 5}, 4), "lengths[1] = 5");
+  CHECK_ERROR(nn::LearnedTextEncoder(vocab, bad, gen), "heads=3");
+  CHECK_ERROR(nn::padding_mask({3, 5}, 4), "lengths[1] = 5");
 }
 
 TEST_CASE("read_glove_text: the sample file, max_words, malformed files name file:line") {

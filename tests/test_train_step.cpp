@@ -20,8 +20,9 @@ namespace {
 
 // Four clips of up to 24 frames, two captions.
 data::Batch3D batch() {
-  return test::synthetic_batch({24, 24, 20, 24}, {0, 10, 20, 30},
-                               {"a person walks", "a person sways", "a person walks", "a person sways"});
+  return m23::testing::synthetic_batch(
+      {24, 24, 20, 24}, {0, 10, 20, 30},
+      {"a person walks", "a person sways", "a person walks", "a person sways"});
 }
 
 struct Rig {
@@ -117,5 +118,5 @@ TEST_CASE("train_step: errors") {
   Rig rig(true, vb);
   rig.make_optim();
   vb.cameras.clear();  // video data have no cameras: no world noise
-  CHECK(geometry::test::error_of([&] { (void)rig.step(vb); }).find("world noise") != std::string::npos);
+  CHECK(m23::testing::error_of([&] { (void)rig.step(vb); }).find("world noise") != std::string::npos);
 }

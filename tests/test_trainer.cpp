@@ -14,15 +14,15 @@ using namespace m23::pipeline;
 
 namespace {
 
-std::vector<data::Clip3D> clips() { return test::procedural_clips(6, 4); }
+std::vector<data::Clip3D> clips() { return m23::testing::procedural_clips(6, 4); }
 
-TrainerConfig config() { return test::tiny_trainer_config(); }
+TrainerConfig config() { return m23::testing::tiny_trainer_config(); }
 
 }  // namespace
 
 TEST_CASE("Trainer: resuming from a checkpoint continues bit for bit") {
   const auto data = clips();
-  m23_test::TempDir dir;
+  m23::testing::TempDir dir;
   Trainer straight(config(), data);
   std::vector<double> losses;
   for (int i = 0; i < 4; ++i) losses.push_back(straight.step().loss);
@@ -34,8 +34,8 @@ TEST_CASE("Trainer: resuming from a checkpoint continues bit for bit") {
   CHECK(resumed->vocabulary() == straight.vocabulary());
   CHECK(resumed->stats().std.to_vector() == straight.stats().std.to_vector());
   for (int i = 2; i < 4; ++i) CHECK(resumed->step().loss == losses[static_cast<size_t>(i)]);
-  CHECK(test::parameter_values(resumed->model()) == test::parameter_values(straight.model()));
-  CHECK(test::parameter_values(resumed->text()) == test::parameter_values(straight.text()));
+  CHECK(m23::testing::parameter_values(resumed->model()) == m23::testing::parameter_values(straight.model()));
+  CHECK(m23::testing::parameter_values(resumed->text()) == m23::testing::parameter_values(straight.text()));
   for (const auto& [n, t] : straight.ema().shadow()) {
     INFO(n);
     CHECK(resumed->ema().shadow().at(n).to_vector() == t.to_vector());
@@ -45,7 +45,7 @@ TEST_CASE("Trainer: resuming from a checkpoint continues bit for bit") {
 TEST_CASE(
     "Trainer: the mv stage starts from the 2D checkpoint and trains only mv_*, embed_cam, root_process") {
   const auto data = clips();
-  m23_test::TempDir dir;
+  m23::testing::TempDir dir;
   Trainer base(config(), data);
   (void)base.step();
   base.save(dir / "2d.safetensors");
@@ -54,12 +54,12 @@ TEST_CASE(
   mc.views = 3;
   mc.init_ema = false;  // the raw weights, compared below (the EMA start: test_trainer_switches)
   Trainer mv(mc, data, dir / "2d.safetensors");
-  const auto before = test::parameter_values(mv.model());
-  const auto base_params = test::parameter_values(base.model());
+  const auto before = m23::testing::parameter_values(mv.model());
+  const auto base_params = m23::testing::parameter_values(base.model());
   for (const auto& [n, v] : before)
     if (base_params.count(n)) CHECK(v == base_params.at(n));  // taken over from the 2D model
   for (int i = 0; i < 2; ++i) (void)mv.step();
-  for (const auto& [n, v] : test::parameter_values(mv.model())) {
+  for (const auto& [n, v] : m23::testing::parameter_values(mv.model())) {
     const bool trains = n.find(".mv_") != std::string::npos || n.rfind("embed_cam.", 0) == 0 ||
                         n.rfind("root_process.", 0) == 0;
     INFO(n);
@@ -71,18 +71,18 @@ TEST_CASE(
 
 TEST_CASE("Trainer: the mv stage from scratch (w/o pretrain) trains every parameter, also after a resume") {
   const auto data = clips();
-  m23_test::TempDir dir;
+  m23::testing::TempDir dir;
   TrainerConfig mc = config();
   mc.stage = "mv";
   mc.views = 3;
   Trainer mv(mc, data);
   CHECK(mv.model().num_parameters(true) == mv.model().num_parameters());
   CHECK(mv.text().num_parameters(true) == mv.text().num_parameters());
-  const auto before = test::parameter_values(mv.model());
+  const auto before = m23::testing::parameter_values(mv.model());
   for (int i = 0; i < 2; ++i) (void)mv.step();
   mv.save(dir / "mv.safetensors");
   int64_t changed = 0;
-  for (const auto& [n, v] : test::parameter_values(mv.model())) changed += v != before.at(n);
+  for (const auto& [n, v] : m23::testing::parameter_values(mv.model())) changed += v != before.at(n);
   // Every parameter moves (AdamW with weight decay moves even those whose gradient is zero).
   CHECK(changed == static_cast<int64_t>(before.size()));
   const auto r = Trainer::resume(dir / "mv.safetensors", data);
@@ -97,7 +97,7 @@ TEST_CASE("Trainer: the mv stage from scratch (w/o pretrain) trains every parame
 
 TEST_CASE("Trainer: fixed word vectors under a learned projection; resumed and loaded for sampling") {
   const auto data = clips();
-  m23_test::TempDir dir;
+  m23::testing::TempDir dir;
   TrainerConfig c = config();
   c.word_vectors = (std::filesystem::path(M23_FIXTURES_DIR) / "text" / "glove_sample.txt").string();
   Trainer t(c, data);
@@ -107,25 +107,25 @@ TEST_CASE("Trainer: fixed word vectors under a learned projection; resumed and l
   t.save(dir / "g.safetensors");
   const auto r = Trainer::resume(dir / "g.safetensors", data);
   CHECK(r->config().word_vectors == c.word_vectors);
-  CHECK(test::parameter_values(r->text()) == test::parameter_values(t.text()));
+  CHECK(m23::testing::parameter_values(r->text()) == m23::testing::parameter_values(t.text()));
   const TrainedModel tm = load_trained(dir / "g.safetensors");
   CHECK(tm.text->type_name() == "GloveTextEncoder");
   c.word_vectors = (dir / "absent.txt").string();
-  CHECK(geometry::test::error_of([&] { Trainer bad(c, data); }).find("absent.txt") != std::string::npos);
+  CHECK(m23::testing::error_of([&] { Trainer bad(c, data); }).find("absent.txt") != std::string::npos);
 }
 
 TEST_CASE("Trainer: errors") {
   const auto data = clips();
   TrainerConfig c = config();
   c.model = "huge";
-  CHECK(geometry::test::error_of([&] { Trainer t(c, data); }).find("huge") != std::string::npos);
+  CHECK(m23::testing::error_of([&] { Trainer t(c, data); }).find("huge") != std::string::npos);
   c = config();
   c.min_frames = 500;
   c.max_frames = 600;
-  CHECK(geometry::test::error_of([&] { Trainer t(c, data); }).find("no clip") != std::string::npos);
-  m23_test::TempDir dir;
+  CHECK(m23::testing::error_of([&] { Trainer t(c, data); }).find("no clip") != std::string::npos);
+  m23::testing::TempDir dir;
   std::ofstream(dir / "bad.safetensors") << "not a checkpoint";
-  CHECK(geometry::test::error_of([&] {
+  CHECK(m23::testing::error_of([&] {
           (void)Trainer::resume(dir / "bad.safetensors", data);
         }).find("bad.safetensors") != std::string::npos);
 }

@@ -20,10 +20,10 @@ using namespace m23::pipeline;
 
 namespace {
 
-std::vector<data::Clip3D> clips() { return test::procedural_clips(6, 4); }
+std::vector<data::Clip3D> clips() { return m23::testing::procedural_clips(6, 4); }
 
 TrainerConfig mv_config() {
-  TrainerConfig c = test::tiny_trainer_config();
+  TrainerConfig c = m23::testing::tiny_trainer_config();
   c.stage = "mv";
   c.views = 3;
   return c;
@@ -32,7 +32,7 @@ TrainerConfig mv_config() {
 // A 2D run of `steps` steps saved as DIR/2d.safetensors.
 std::unique_ptr<Trainer> base_run(const std::vector<data::Clip3D>& data, const std::filesystem::path& dir,
                                   int steps = 3) {
-  auto base = std::make_unique<Trainer>(test::tiny_trainer_config(), data);
+  auto base = std::make_unique<Trainer>(m23::testing::tiny_trainer_config(), data);
   for (int i = 0; i < steps; ++i) (void)base->step();
   base->save(dir / "2d.safetensors");
   return base;
@@ -50,9 +50,9 @@ bool is_mv_part(const std::string& n) {
 
 TEST_CASE("Trainer mv: the frozen base and text encoder come from the 2D EMA (init_ema) or the raw weights") {
   const auto data = clips();
-  m23_test::TempDir dir;
+  m23::testing::TempDir dir;
   const auto base = base_run(data, dir.path());
-  const auto raw = test::parameter_values(base->model());
+  const auto raw = m23::testing::parameter_values(base->model());
   const auto& shadow = base->ema().shadow();
   int64_t differ = 0;  // the EMA after 3 steps is not the raw weights
   for (const auto& [n, v] : raw) differ += shadow.at(n).to_vector() != v;
@@ -62,28 +62,29 @@ TEST_CASE("Trainer mv: the frozen base and text encoder come from the 2D EMA (in
     c.init_ema = ema;
     Trainer mv(c, data, dir / "2d.safetensors");
     INFO("init_ema ", ema);
-    for (const auto& [n, v] : test::parameter_values(mv.model())) {
+    for (const auto& [n, v] : m23::testing::parameter_values(mv.model())) {
       if (!raw.count(n)) continue;
       INFO(n);
       CHECK(v == (ema ? shadow.at(n).to_vector() : raw.at(n)));
     }
-    for (const auto& [n, v] : test::parameter_values(mv.text())) {
+    for (const auto& [n, v] : m23::testing::parameter_values(mv.text())) {
       INFO("text.", n);
-      CHECK(v == (ema ? shadow.at("text." + n).to_vector() : test::parameter_values(base->text()).at(n)));
+      CHECK(v ==
+            (ema ? shadow.at("text." + n).to_vector() : m23::testing::parameter_values(base->text()).at(n)));
     }
   }
 }
 
 TEST_CASE("Trainer mv: the root head starts as the 2D output's next-root rows (root_from_2d) or at random") {
   const auto data = clips();
-  m23_test::TempDir dir;
+  m23::testing::TempDir dir;
   (void)base_run(data, dir.path());
   for (bool from2d : {true, false}) {
     TrainerConfig c = mv_config();
     c.root_from_2d = from2d;
     c.init_ema = true;  // compared below with the 2D model as it samples (its EMA)
     Trainer mv(c, data, dir / "2d.safetensors");
-    const auto p = test::parameter_values(mv.model());
+    const auto p = m23::testing::parameter_values(mv.model());
     const std::vector<float>& w = p.at("output_process.poseFinal.weight");
     const std::vector<float>& b = p.at("output_process.poseFinal.bias");
     const int64_t D = mv.model().config().dim, C = mv.model().config().channels;
@@ -115,19 +116,19 @@ TEST_CASE("Trainer mv: the root head starts as the 2D output's next-root rows (r
 
 TEST_CASE("Trainer mv: train_text trains the text encoder, embed_text and the cross-attention too") {
   const auto data = clips();
-  m23_test::TempDir dir;
+  m23::testing::TempDir dir;
   (void)base_run(data, dir.path());
   TrainerConfig c = mv_config();
   c.train_text = true;
   Trainer mv(c, data, dir / "2d.safetensors");
-  const auto before = test::parameter_values(mv.model());
-  const auto text_before = test::parameter_values(mv.text());
+  const auto before = m23::testing::parameter_values(mv.model());
+  const auto text_before = m23::testing::parameter_values(mv.text());
   for (int i = 0; i < 2; ++i) (void)mv.step();
-  for (const auto& [n, v] : test::parameter_values(mv.model())) {
+  for (const auto& [n, v] : m23::testing::parameter_values(mv.model())) {
     INFO(n);
     CHECK((v != before.at(n)) == (is_mv_part(n) || is_text_path(n)));
   }
-  for (const auto& [n, v] : test::parameter_values(mv.text())) {
+  for (const auto& [n, v] : m23::testing::parameter_values(mv.text())) {
     INFO("text.", n);
     CHECK(v != text_before.at(n));
   }
@@ -137,15 +138,15 @@ TEST_CASE("Trainer mv: train_text trains the text encoder, embed_text and the cr
   CHECK(r->config().train_text);
   CHECK(r->text().num_parameters(true) == r->text().num_parameters());
   CHECK(r->step().loss == mv.step().loss);
-  CHECK(test::parameter_values(r->model()) == test::parameter_values(mv.model()));
+  CHECK(m23::testing::parameter_values(r->model()) == m23::testing::parameter_values(mv.model()));
   const TrainedModel tm = load_trained(dir / "mv.safetensors");
   CHECK(tm.model->config().multiview);
   // Without the switch the text path stays frozen.
   TrainerConfig f = mv_config();
   Trainer frozen(f, data, dir / "2d.safetensors");
-  const auto fb = test::parameter_values(frozen.model());
+  const auto fb = m23::testing::parameter_values(frozen.model());
   (void)frozen.step();
-  for (const auto& [n, v] : test::parameter_values(frozen.model()))
+  for (const auto& [n, v] : m23::testing::parameter_values(frozen.model()))
     if (is_text_path(n)) CHECK(v == fb.at(n));
 }
 
@@ -153,16 +154,17 @@ TEST_CASE("Trainer: the learning-rate warm-up scales the first AdamW steps and r
   const auto data = clips();
   // AdamW's first update (and its weight decay) is proportional to the learning rate, so with a
   // warm-up over 10 steps the first step moves every parameter by a tenth of the full-lr step.
-  TrainerConfig c = test::tiny_trainer_config();
+  TrainerConfig c = m23::testing::tiny_trainer_config();
   Trainer full(c, data);
   c.warmup_steps = 10;
   Trainer warm(c, data);
-  const auto p0 = test::parameter_values(full.model());
-  REQUIRE(p0 == test::parameter_values(warm.model()));
+  const auto p0 = m23::testing::parameter_values(full.model());
+  REQUIRE(p0 == m23::testing::parameter_values(warm.model()));
   (void)full.step();
   (void)warm.step();
   double dfull = 0, dwarm = 0;
-  const auto pf = test::parameter_values(full.model()), pw = test::parameter_values(warm.model());
+  const auto pf = m23::testing::parameter_values(full.model()),
+             pw = m23::testing::parameter_values(warm.model());
   for (const auto& [n, v] : p0)
     for (size_t i = 0; i < v.size(); ++i) {
       dfull += std::abs(pf.at(n)[i] - v[i]);
@@ -171,7 +173,7 @@ TEST_CASE("Trainer: the learning-rate warm-up scales the first AdamW steps and r
   REQUIRE(dfull > 0);
   CHECK(dwarm / dfull == doctest::Approx(0.1).epsilon(0.02));
   // Resumed in the middle of the warm-up: the same losses as straight through.
-  m23_test::TempDir dir;
+  m23::testing::TempDir dir;
   Trainer straight(c, data);
   std::vector<double> losses;
   for (int i = 0; i < 5; ++i) losses.push_back(straight.step().loss);
@@ -210,7 +212,7 @@ TEST_CASE("Sampler: whole clips are taken whole up to max_frames, longer ones cr
   CHECK(long_starts > 0);      // a longer clip's window starts anywhere
   CHECK(cropped_shorter > 0);  // random crops are shorter than the clip at times; whole clips never
   // The trainer passes the switch on.
-  TrainerConfig tc = test::tiny_trainer_config();
+  TrainerConfig tc = m23::testing::tiny_trainer_config();
   tc.whole_clips = true;
   CHECK(TrainerConfig::from_json(tc.to_json()).whole_clips);
   Trainer t(tc, clips());
