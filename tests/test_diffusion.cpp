@@ -12,9 +12,11 @@
 #include "diffusion/schedule.h"
 #include "tensor/error.h"
 #include "tensor/ops.h"
+#include "tests/test_util.h"
 
 using namespace m23;
 using namespace m23::diffusion;
+using m23::testing::error_of;
 
 namespace {
 
@@ -42,15 +44,6 @@ Model gaussian_oracle(const NoiseSchedule& s, double m, double sd) {
     const double gain = v * std::sqrt(ab) / (ab * v + 1 - ab);
     return (x - static_cast<float>(std::sqrt(ab) * m)) * static_cast<float>(gain) + static_cast<float>(m);
   };
-}
-
-std::string error_of(const std::function<void()>& fn) {
-  try {
-    fn();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
 }
 
 }  // namespace

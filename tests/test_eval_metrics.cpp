@@ -19,9 +19,11 @@
 #include "tensor/error.h"
 #include "tensor/rng.h"
 #include "tests/fixture.h"
+#include "tests/test_util.h"
 
 using namespace m23;
 using namespace m23::eval;
+using m23::testing::error_of;
 
 namespace {
 
@@ -46,15 +48,6 @@ Eigen::MatrixXd random_spd(int d, Generator& gen) {
   Eigen::VectorXd ev(d);
   for (int i = 0; i < d; ++i) ev[i] = 0.5 + i;
   return q * ev.asDiagonal() * q.transpose();
-}
-
-std::string error_of(auto&& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "(no error)";
 }
 
 // Gaussian samples (n, d): mean + z·diag(sd).

@@ -12,9 +12,11 @@
 #include "eval/physics.h"
 #include "eval/report.h"
 #include "tensor/error.h"
+#include "tests/test_util.h"
 
 using namespace m23;
 using namespace m23::eval;
+using m23::testing::error_of;
 
 namespace {
 
@@ -61,15 +63,6 @@ Tensor motion(int64_t F, const std::function<P(int64_t, int, P)>& f) {
 
 Tensor shifted(int64_t F, double dy) {
   return motion(F, [dy](int64_t, int, P p) { return P{p.x, p.y + dy, p.z}; });
-}
-
-std::string error_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "(no error)";
 }
 
 }  // namespace
@@ -229,7 +222,7 @@ TEST_CASE("physics: bad input is a clear error naming the function") {
         std::string::npos);
   CHECK(error_of([] { clip_physics(shifted(3, 0), 20.0); }).find("clip_physics: 3 frames, jerk needs") !=
         std::string::npos);
-  CHECK(error_of([] { clip_physics(shifted(4, 0), 20.0); }) == "(no error)");
+  CHECK(error_of([] { clip_physics(shifted(4, 0), 20.0); }) == m23::testing::kNoError);
   Tensor nan = shifted(6, 0).contiguous();
   nan.data()[(2 * 22 + 5) * 3 + 1] = std::nanf("");
   CHECK(error_of([&] { clip_physics(nan, 20.0); }).find("clip_physics: frame 2, joint 5 is not finite") !=

@@ -10,20 +10,13 @@
 
 #include "eval/report.h"
 #include "tensor/error.h"
+#include "tests/test_util.h"
 
 using namespace m23;
 using namespace m23::eval;
+using m23::testing::error_of;
 
 namespace {
-
-std::string report_error(auto&& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "(no error)";
-}
 
 ResultsTable small_table() {
   ResultsTable t;
@@ -71,7 +64,8 @@ TEST_CASE("report: the physics metrics as a second Markdown table, only when a m
   const std::string expected =
       hml +
       "\n| Method | Foot skating ↓ | Penetration (m) ↓ | Floating (m) → | Floating share → | Jerk (m/s³) → | "
-      "Bone-length CV ↓ | Bone-length CV max ↓ | First-frame feet (m) → | Backward locomotion → | Mirrored body → |\n"
+      "Bone-length CV ↓ | Bone-length CV max ↓ | First-frame feet (m) → | Backward locomotion → | Mirrored "
+      "body → |\n"
       "|:---|:---:|:---:|:---:|:---:|:---:|:---:|:---:|:---:|:---:|:---:|\n"
       "| Real | – | – | – | – | 12.500 | – | – | -0.012 | – | – |\n"
       "| Motion-2-to-3 (ours, 50 steps) | 0.300 ± 0.069 | – | – | – | – | – | – | – | – | – |\n";
@@ -119,49 +113,48 @@ TEST_CASE("report: merging runs appends replications and methods") {
 }
 
 TEST_CASE("report: errors on malformed input") {
-  CHECK(report_error([] {
+  CHECK(error_of([] {
           MethodResult m;
           m.add("fidd", 1.0);
         }).find("unknown metric 'fidd'") != std::string::npos);
-  CHECK(report_error([] {
+  CHECK(error_of([] {
           MethodResult m;
           m.add("fid", NAN);
         }).find("non-finite") != std::string::npos);
 
   ResultsTable direct = small_table();
   direct.methods[0].values["recall"] = {0.1};  // bypassing add(): to_json still refuses it
-  CHECK(report_error([&] { to_json(direct); }).find("unknown metric 'recall'") != std::string::npos);
+  CHECK(error_of([&] { to_json(direct); }).find("unknown metric 'recall'") != std::string::npos);
 
   nlohmann::json good = to_json(small_table());
   auto bad = good;
   bad["format"] = "something";
-  CHECK(report_error([&] { results_from_json(bad); }).find("not an m23 results file") != std::string::npos);
+  CHECK(error_of([&] { results_from_json(bad); }).find("not an m23 results file") != std::string::npos);
   bad = good;
   bad["methods"][0]["metrics"]["top1"]["values"] = nlohmann::json::array();
-  CHECK(report_error([&] { results_from_json(bad); }).find("method 'Real', metric 'top1'") !=
-        std::string::npos);
+  CHECK(error_of([&] { results_from_json(bad); }).find("method 'Real', metric 'top1'") != std::string::npos);
   bad = good;
   bad["methods"][0]["metrics"]["top1"]["values"][1] = "high";
-  CHECK(report_error([&] { results_from_json(bad); }).find("not a number") != std::string::npos);
+  CHECK(error_of([&] { results_from_json(bad); }).find("not a number") != std::string::npos);
   bad = good;
   bad["methods"][1]["metrics"]["recall"] = good["methods"][1]["metrics"]["top3"];
-  CHECK(report_error([&] { results_from_json(bad); }).find("unknown metric 'recall'") != std::string::npos);
+  CHECK(error_of([&] { results_from_json(bad); }).find("unknown metric 'recall'") != std::string::npos);
   bad = good;
   bad["methods"][1]["name"] = "Real";
-  CHECK(report_error([&] { results_from_json(bad); }).find("appears twice") != std::string::npos);
+  CHECK(error_of([&] { results_from_json(bad); }).find("appears twice") != std::string::npos);
   bad = good;
   bad.erase("methods");
-  CHECK(report_error([&] { results_from_json(bad); }).find("\"methods\"") != std::string::npos);
+  CHECK(error_of([&] { results_from_json(bad); }).find("\"methods\"") != std::string::npos);
 
   const auto path = temp_file("broken.json");
   {
     std::ofstream f(path);
     f << "{\"format\": \"m23-eval-results\", ";
   }
-  const std::string e = report_error([&] { read_results_json(path.string()); });
+  const std::string e = error_of([&] { read_results_json(path.string()); });
   std::filesystem::remove(path);
   CHECK(e.find("not valid JSON") != std::string::npos);
   CHECK(e.find("broken.json") != std::string::npos);
-  CHECK(report_error([] { read_results_json("/nonexistent/m23.json"); }).find("cannot open") !=
+  CHECK(error_of([] { read_results_json("/nonexistent/m23.json"); }).find("cannot open") !=
         std::string::npos);
 }

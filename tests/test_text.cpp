@@ -8,10 +8,12 @@
 #include <vector>
 
 #include "tensor/error.h"
+#include "tests/test_util.h"
 #include "text/t2m_tokens.h"
 #include "text/tokenize.h"
 #include "text/vocabulary.h"
 
+using m23::testing::error_of;
 using m23::text::mirror_left_right;
 using m23::text::pos_tokens;
 using m23::text::tokenize;
@@ -29,15 +31,6 @@ std::filesystem::path temp_dir(const std::string& name) {
 
 void write_text(const std::filesystem::path& p, const std::string& content) {
   std::ofstream(p, std::ios::binary) << content;
-}
-
-std::string error_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const m23::Error& e) {
-    return e.what();
-  }
-  return "(no error)";
 }
 
 }  // namespace
