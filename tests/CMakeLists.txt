@@ -2,89 +2,106 @@
 # find it through M23_SHARED_DATA (set here) and report "skipped" when it is absent.
 set(M23_SHARED_DIR "${PROJECT_SOURCE_DIR}/../shared" CACHE PATH "The team's shared folder (data, peer); optional")
 
-add_library(m23_test_main STATIC test_main.cpp gradcheck.cpp check_close.cpp fixture.cpp test_util.cpp
-            cli.cpp)
-target_link_libraries(m23_test_main PUBLIC m23_tensor m23_nn m23_geometry m23_data m23_render m23_diffusion m23_pipeline doctest::doctest)
+# The helpers every test shares (namespace m23::testing, tests/*.h) and doctest's main: they need
+# only m23_tensor, so that each test links just the libraries it tests.
+add_library(m23_test_main STATIC test_main.cpp gradcheck.cpp check_close.cpp fixture.cpp test_util.cpp cli.cpp)
+target_link_libraries(m23_test_main PUBLIC m23_tensor doctest::doctest)
 target_compile_definitions(m23_test_main PUBLIC
   M23_FIXTURES_DIR="${CMAKE_CURRENT_SOURCE_DIR}/fixtures"
   M23_SHARED_DIR="${M23_SHARED_DIR}")
 
+# m23_add_test(NAME LIBRARY... SOURCE...): one executable, registered with CTest, linked with the
+# libraries it tests (the m23_* arguments; each brings the libraries below it) and the helpers.
 function(m23_add_test name)
-  add_executable(${name} ${ARGN})
-  target_link_libraries(${name} PRIVATE m23_test_main m23_options)
+  set(libs "")
+  set(sources "")
+  foreach(arg ${ARGN})
+    if(arg MATCHES "^m23_")
+      list(APPEND libs ${arg})
+    else()
+      list(APPEND sources ${arg})
+    endif()
+  endforeach()
+  add_executable(${name} ${sources})
+  target_link_libraries(${name} PRIVATE ${libs} m23_test_main m23_options)
   add_test(NAME ${name} COMMAND ${name})
   set_tests_properties(${name} PROPERTIES TIMEOUT 600)
 endfunction()
 
-# m23_add_test(test_NAME test_NAME.cpp ...) lines, one per area:
-m23_add_test(test_grad test_grad.cpp)
-m23_add_test(test_tensor test_tensor.cpp)
-m23_add_test(test_torch_parity test_torch_parity.cpp)
-m23_add_test(test_io test_io.cpp test_io_safetensors.cpp)
-m23_add_test(test_vmath test_vmath.cpp)
-m23_add_test(test_gemm test_gemm.cpp)
-m23_add_test(test_decoder_layers test_decoder_layers.cpp)
-m23_add_test(test_attention test_attention.cpp)
-m23_add_test(test_nn_core test_nn_module.cpp test_nn_layers.cpp test_nn_optim.cpp test_nn_checkpoint.cpp)
-m23_add_test(test_nn_recurrent test_nn_recurrent.cpp)
-m23_add_test(test_geometry_formats test_geometry_formats_bvh.cpp test_geometry_formats_retarget.cpp test_geometry_formats_amc.cpp test_geometry_formats_keypoints.cpp test_geometry_formats_render.cpp test_geometry_formats_bvh_smpl.cpp)
-m23_add_test(test_geometry_core test_geometry_skeleton.cpp test_geometry_humanml3d.cpp)
-m23_add_test(test_geometry_skeleton_fit test_geometry_skeleton_fit.cpp)
-m23_add_test(test_geometry_cameras test_geometry_camera.cpp test_geometry_triangulation.cpp test_geometry_camera_files.cpp
-             test_geometry_recovery.cpp)
-m23_add_test(test_diffusion test_diffusion.cpp)
-m23_add_test(test_denoiser test_denoiser.cpp)
-m23_add_test(test_pipeline test_pipeline.cpp test_train_step.cpp test_sample.cpp test_trainer.cpp test_export.cpp
-             test_pipeline_train2d.cpp test_mdm3d.cpp test_trainer_switches.cpp)
+# The table: test, the library (or libraries) it tests, its sources. One line per area, by layer
+# (scripts/layering.cmake: tensor, text, nn, geometry, data, render, diffusion, eval, pipeline).
+#            test                        library              sources
+m23_add_test(test_grad                   m23_tensor           test_grad.cpp)
+m23_add_test(test_tensor                 m23_tensor           test_tensor.cpp)
+m23_add_test(test_torch_parity           m23_tensor           test_torch_parity.cpp)
+m23_add_test(test_io                     m23_tensor           test_io.cpp test_io_safetensors.cpp)
+m23_add_test(test_vmath                  m23_tensor           test_vmath.cpp)
+m23_add_test(test_gemm                   m23_tensor           test_gemm.cpp)
+m23_add_test(test_text                   m23_text             test_text.cpp)
+m23_add_test(test_decoder_layers         m23_nn               test_decoder_layers.cpp)
+m23_add_test(test_attention              m23_nn               test_attention.cpp)
+m23_add_test(test_nn_core                m23_nn               test_nn_module.cpp test_nn_layers.cpp test_nn_optim.cpp
+                                                              test_nn_checkpoint.cpp)
+m23_add_test(test_nn_recurrent           m23_nn               test_nn_recurrent.cpp)
+m23_add_test(test_denoiser               m23_nn               test_denoiser.cpp)
+m23_add_test(test_text_encoder           m23_nn               test_text_encoder.cpp)
+m23_add_test(test_geometry_formats       m23_geometry m23_render
+                                                              test_geometry_formats_bvh.cpp test_geometry_formats_retarget.cpp
+                                                              test_geometry_formats_amc.cpp test_geometry_formats_keypoints.cpp
+                                                              test_geometry_formats_render.cpp test_geometry_formats_bvh_smpl.cpp)
+m23_add_test(test_geometry_core          m23_geometry         test_geometry_skeleton.cpp test_geometry_humanml3d.cpp)
+m23_add_test(test_geometry_skeleton_fit  m23_geometry m23_data test_geometry_skeleton_fit.cpp)
+m23_add_test(test_geometry_cameras       m23_geometry         test_geometry_camera.cpp test_geometry_triangulation.cpp
+                                                              test_geometry_camera_files.cpp test_geometry_recovery.cpp)
+m23_add_test(test_datasets_layout        m23_data             test_datasets_layout.cpp test_datasets_batching.cpp)
+m23_add_test(test_datasets_import        m23_data             test_datasets_import.cpp)
+m23_add_test(test_datasets_procedural    m23_data             test_datasets_procedural.cpp)
+m23_add_test(test_diffusion              m23_diffusion        test_diffusion.cpp)
+# eval/: the HumanML3D metrics and the results table.
+m23_add_test(test_eval_metrics           m23_eval             test_eval_metrics.cpp test_eval_report.cpp)
+m23_add_test(test_eval_physics           m23_eval             test_eval_physics.cpp)
+m23_add_test(test_pipeline               m23_pipeline         test_pipeline.cpp test_train_step.cpp test_sample.cpp
+                                                              test_trainer.cpp test_export.cpp test_pipeline_train2d.cpp
+                                                              test_mdm3d.cpp test_trainer_switches.cpp)
+m23_add_test(test_evaluator              m23_pipeline         test_evaluator.cpp)
 # The shipped checkpoint's motions do what their prompts say (a model check, not a code check: left out
 # of the sanitizer build, whose sampling paths test_pipeline covers).
 if(NOT M23_SANITIZE)
-  m23_add_test(test_shipped_model test_shipped_model.cpp)
+  m23_add_test(test_shipped_model        m23_pipeline         test_shipped_model.cpp)
   target_compile_definitions(test_shipped_model PRIVATE M23_SHIPPED_CHECKPOINT="${M23_SHIPPED_CHECKPOINT}"
                                                         M23_PROCEDURAL_CHECKPOINT="${M23_PROCEDURAL_CHECKPOINT}")
-  target_link_libraries(test_shipped_model PRIVATE m23_eval)
 endif()
-# The command-line tools as people run them (only when they are built; the asan preset leaves them out).
+# The command-line tools as people run them (only when they are built; the asan preset leaves them out),
+# through tests/cli.h; each links the libraries whose results it compares with the tool's.
 if(TARGET m23-data)
-  m23_add_test(test_cli_data test_cli_data.cpp)
+  m23_add_test(test_cli_data             m23_geometry         test_cli_data.cpp)
   target_compile_definitions(test_cli_data PRIVATE M23_DATA_EXE="$<TARGET_FILE:m23-data>")
   add_dependencies(test_cli_data m23-data)
 endif()
 if(TARGET m23-train)
-  m23_add_test(test_cli_train test_cli_train.cpp)
+  m23_add_test(test_cli_train            m23_pipeline         test_cli_train.cpp)
   target_compile_definitions(test_cli_train PRIVATE M23_TRAIN_EXE="$<TARGET_FILE:m23-train>"
                                                     M23_SAMPLE_EXE="$<TARGET_FILE:m23-sample>")
   add_dependencies(test_cli_train m23-train m23-sample)
+  find_package(GIF 5 REQUIRED)  # it decodes m23-sample's preview GIF itself
+  target_link_libraries(test_cli_train PRIVATE GIF::GIF)
   if(NOT M23_SANITIZE)  # samples the shipped model (as test_shipped_model, left out of the sanitizer build)
-    m23_add_test(test_cli_sample_outputs test_cli_sample_outputs.cpp)
-    target_link_libraries(test_cli_sample_outputs PRIVATE m23_eval m23_geometry)
+    m23_add_test(test_cli_sample_outputs m23_eval m23_geometry test_cli_sample_outputs.cpp)
     target_compile_definitions(test_cli_sample_outputs PRIVATE M23_SAMPLE_EXE="$<TARGET_FILE:m23-sample>")
     add_dependencies(test_cli_sample_outputs m23-sample)
   endif()
 endif()
 if(TARGET m23-eval)
-  m23_add_test(test_cli_eval test_cli_eval.cpp)
+  m23_add_test(test_cli_eval             m23_data             test_cli_eval.cpp)
   target_compile_definitions(test_cli_eval PRIVATE M23_TRAIN_EXE="$<TARGET_FILE:m23-train>"
                                                    M23_EVAL_EXE="$<TARGET_FILE:m23-eval>")
   add_dependencies(test_cli_eval m23-train m23-eval)
 endif()
 if(TARGET m23-bench)
-  m23_add_test(test_cli_bench test_cli_bench.cpp)
+  m23_add_test(test_cli_bench            m23_tensor           test_cli_bench.cpp)
   target_compile_definitions(test_cli_bench PRIVATE M23_BENCH_EXE="$<TARGET_FILE:m23-bench>")
   add_dependencies(test_cli_bench m23-bench)
 endif()
-# datasets and text (one line per area):
-m23_add_test(test_text test_text.cpp)
-m23_add_test(test_text_encoder test_text_encoder.cpp)
-m23_add_test(test_datasets_layout test_datasets_layout.cpp test_datasets_batching.cpp)
-m23_add_test(test_datasets_import test_datasets_import.cpp)
-m23_add_test(test_datasets_procedural test_datasets_procedural.cpp)
-# eval/: the HumanML3D metrics and the results table.
-m23_add_test(test_eval_metrics test_eval_metrics.cpp test_eval_report.cpp)
-target_link_libraries(test_eval_metrics PRIVATE m23_eval)
-m23_add_test(test_eval_physics test_eval_physics.cpp)
-target_link_libraries(test_eval_physics PRIVATE m23_eval)
-m23_add_test(test_evaluator test_evaluator.cpp)
 # Blender's BVH importer on an m23-sample BVH: its joints equal the .npy within 1 cm (passes with
 # "skipped" when blender is not installed; tests/blender/check_sample_in_blender.sh).
 if(TARGET m23-sample AND NOT M23_SANITIZE)
