@@ -11,18 +11,19 @@
 #include <doctest/doctest.h>
 
 #include <cmath>
-#include <filesystem>
 #include <set>
 #include <string>
 #include <vector>
 
 #include "eval/metrics.h"
 #include "tensor/error.h"
-#include "tensor/io_npy.h"
 #include "tensor/rng.h"
+#include "tests/fixture.h"
+#include "tests/test_util.h"
 
 using namespace m23;
 using namespace m23::eval;
+using m23::testing::error_of;
 
 namespace {
 
@@ -47,15 +48,6 @@ Eigen::MatrixXd random_spd(int d, Generator& gen) {
   Eigen::VectorXd ev(d);
   for (int i = 0; i < d; ++i) ev[i] = 0.5 + i;
   return q * ev.asDiagonal() * q.transpose();
-}
-
-std::string error_of(auto&& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "(no error)";
 }
 
 // Gaussian samples (n, d): mean + z·diag(sd).
@@ -355,10 +347,10 @@ TEST_CASE("summarize: mean, population std, 1.96 std / sqrt(reps)") {
 
 TEST_CASE("parity: FID, R-Precision and MM Dist against an independent numpy implementation") {
   // tests/fixtures/gen_eval_fixtures.py: 106 paired rows (3 whole batches, 10 dropped), D = 16.
-  const auto dir = std::filesystem::path(M23_FIXTURES_DIR) / "eval";
-  const Tensor text = load_npy(dir / "parity__text.npy"), motion = load_npy(dir / "parity__motion.npy");
-  const Tensor gen = load_npy(dir / "parity__gen.npy");
-  const auto expected = load_npy(dir / "parity__expected.npy").to_vector();
+  const m23::testing::Fixture fx("eval", "parity");
+  const Tensor text = fx("text"), motion = fx("motion");
+  const Tensor gen = fx("gen");
+  const auto expected = fx("expected").to_vector();
   REQUIRE(expected.size() == 5);
   CHECK(fid(motion, gen) == doctest::Approx(expected[0]).epsilon(1e-5));
   const MatchingScores s = matching_scores(text, motion);
