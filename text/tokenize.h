@@ -1,5 +1,5 @@
 #pragma once
-// Caption text processing shared by the datasets (geometry/datasets) and the text encoders (nn/):
+// Caption text processing shared by the datasets (data/) and the text encoders (nn/):
 // a word tokenizer, left/right mirroring of captions (for mirrored motion clips) and a lexicon
 // part-of-speech tagger producing HumanML3D's `lemma/UPOS` token field.
 //
