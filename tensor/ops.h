@@ -1,7 +1,9 @@
 #pragma once
 // Differentiable ops on Tensors. Every op accepts strided inputs (views) and returns a fresh
 // contiguous tensor; binary ops broadcast (NumPy rules). Each op's forward and backward sit side
-// by side in one of tensor/ops_*.cpp, with its saved state as named members of its Node.
+// by side in one of tensor/ops_*.cpp, with its saved state as named members of its Node; the unary
+// elementwise ops (and the scalar forms) are wrappers of pointwise<Op> (tensor/pointwise.h), where
+// each is one struct with its forward, its derivative and what backward saves.
 #include <cstdint>
 #include <span>
 #include <vector>
@@ -20,7 +22,7 @@ Tensor div(const Tensor& a, const Tensor& b);
 Tensor pow(const Tensor& a, const Tensor& b);  // a > 0 where b is not an integer
 Tensor maximum(const Tensor& a, const Tensor& b);
 Tensor minimum(const Tensor& a, const Tensor& b);
-// Scalar forms.
+// Scalar forms (pointwise.h).
 Tensor add(const Tensor& a, float s);
 Tensor mul(const Tensor& a, float s);
 Tensor pow(const Tensor& a, float exponent);
@@ -28,7 +30,7 @@ Tensor rsub(float s, const Tensor& a);  // s - a
 Tensor rdiv(float s, const Tensor& a);  // s / a
 Tensor clamp(const Tensor& a, float lo, float hi);
 
-// ---- elementwise, unary (ops_elementwise.cpp) ----
+// ---- elementwise, unary (pointwise.h) ----
 Tensor neg(const Tensor& x);
 Tensor exp(const Tensor& x);
 Tensor log(const Tensor& x);

@@ -1,11 +1,12 @@
-// Elementwise ops: forward and backward side by side. Broadcasting binary ops reduce their
-// gradients back to each input's shape with sum_to.
+// Elementwise ops: the unary ones are pointwise<Op> of tensor/pointwise.h; the binary ones
+// broadcast, with forward and backward side by side, and reduce their gradients back to each
+// input's shape with sum_to.
 #include <cmath>
 
 #include "tensor/autograd.h"
 #include "tensor/iter.h"
-#include "tensor/kernels/vmath.h"
 #include "tensor/ops.h"
+#include "tensor/pointwise.h"
 
 namespace m23 {
 
@@ -16,119 +17,6 @@ using iter::map_unary;
 namespace {
 
 void check_defined(const Tensor& t, const char* op) { M23_CHECK(t.defined(), "{}: undefined tensor", op); }
-
-// ---------------------------------------------------------------------------------------------
-// Unary ops. Each node saves the input x or the output y, whichever its derivative needs.
-
-struct NegNode final : Node {
-  const char* name() const override { return "neg"; }
-  void backward(const Tensor& g) override {
-    accumulate(0, map_unary(g, [](float v) { return -v; }));
-  }
-};
-
-// d/dx = f'(saved) computed by Deriv from the saved tensor.
-template <class Deriv>
-struct PointwiseNode final : Node {
-  const char* op = "";
-  Saved s;  // x or y, as the op documents
-  float p = 0.0f;
-  const char* name() const override { return op; }
-  void backward(const Tensor& g) override {
-    const float pp = p;
-    accumulate(0, map_binary(g, s.get(op), g.shape(), op,
-                             [pp](float gv, float sv) { return gv * Deriv::d(sv, pp); }));
-  }
-  void release() override { s.reset(); }
-};
-
-template <class Deriv, class Fwd>
-Tensor pointwise(const Tensor& x, const char* op, bool save_output, float p, Fwd f) {
-  check_defined(x, op);
-  auto node = make_node<PointwiseNode<Deriv>>({&x});
-  Tensor y = map_unary(x, f);
-  if (node) {
-    node->op = op;
-    node->p = p;
-    node->s = save_output ? y : x;
-    attach(y, node);
-  }
-  return y;
-}
-
-struct DExp {
-  [[gnu::always_inline]] static float d(float y, float) { return y; }
-};  // saves y
-struct DLog {
-  [[gnu::always_inline]] static float d(float x, float) { return 1.0f / x; }
-};  // saves x
-struct DSqrt {
-  [[gnu::always_inline]] static float d(float y, float) { return 0.5f / y; }
-};  // saves y
-struct DRsqrt {
-  [[gnu::always_inline]] static float d(float y, float) { return -0.5f * y * y * y; }
-};  // saves y
-struct DAbs {
-  [[gnu::always_inline]] static float d(float x, float) { return x > 0 ? 1.0f : (x < 0 ? -1.0f : 0.0f); }
-};
-struct DSquare {
-  [[gnu::always_inline]] static float d(float x, float) { return 2.0f * x; }
-};
-struct DSin {
-  [[gnu::always_inline]] static float d(float x, float) { return std::cos(x); }
-};
-struct DCos {
-  [[gnu::always_inline]] static float d(float x, float) { return -std::sin(x); }
-};
-struct DTanh {
-  [[gnu::always_inline]] static float d(float y, float) { return 1.0f - y * y; }
-};  // saves y
-struct DSigmoid {
-  [[gnu::always_inline]] static float d(float y, float) { return y * (1.0f - y); }
-};  // saves y
-struct DRelu {
-  [[gnu::always_inline]] static float d(float x, float) { return x > 0 ? 1.0f : 0.0f; }
-};
-struct DLeakyRelu {  // p = negative slope; saves x
-  [[gnu::always_inline]] static float d(float x, float p) { return x > 0 ? 1.0f : p; }
-};
-struct DGelu {
-  [[gnu::always_inline]] static float d(float x, float) { return vmath::vgelu_grad(x); }
-};  // Phi(x) + x phi(x)
-struct DSilu {
-  [[gnu::always_inline]] static float d(float x, float) {
-    const float s = vmath::vsigmoid(x);
-    return s * (1.0f + x * (1.0f - s));
-  }
-};
-struct DPowScalar {  // d/dx x^p = p x^(p-1)
-  [[gnu::always_inline]] static float d(float x, float p) {
-    return p == 0.0f ? 0.0f : p * std::pow(x, p - 1.0f);
-  }
-};
-struct DScale {
-  [[gnu::always_inline]] static float d(float, float p) { return p; }
-};
-struct DRdiv {
-  [[gnu::always_inline]] static float d(float x, float s) { return -s / (x * x); }
-};  // saves x
-
-struct ClampNode final : Node {
-  Saved x;
-  float lo = 0, hi = 0;
-  const char* name() const override { return "clamp"; }
-  void backward(const Tensor& g) override {
-    const float l = lo, h = hi;
-    accumulate(0, map_binary(g, x.get("clamp"), g.shape(), "clamp",
-                             [l, h](float gv, float xv) { return (xv >= l && xv <= h) ? gv : 0.0f; }));
-  }
-  void release() override { x.reset(); }
-};
-
-struct AddScalarNode final : Node {
-  const char* name() const override { return "add_scalar"; }
-  void backward(const Tensor& g) override { accumulate(0, g); }
-};
 
 // ---------------------------------------------------------------------------------------------
 // Binary ops with broadcasting.
@@ -241,94 +129,32 @@ struct WhereNode final : Node {
 
 }  // namespace
 
-// ---- unary ----
+// ---- unary (the ops of tensor/pointwise.h) ----
 
-Tensor neg(const Tensor& x) {
-  check_defined(x, "neg");
-  auto node = make_node<NegNode>({&x});
-  Tensor y = map_unary(x, [](float v) { return -v; });
-  attach(y, node);
-  return y;
-}
-
-Tensor exp(const Tensor& x) {
-  return pointwise<DExp>(x, "exp", true, 0, [](float v) { return vmath::vexp(v); });
-}
-Tensor log(const Tensor& x) {
-  return pointwise<DLog>(x, "log", false, 0, [](float v) { return std::log(v); });
-}
-Tensor sqrt(const Tensor& x) {
-  return pointwise<DSqrt>(x, "sqrt", true, 0, [](float v) { return std::sqrt(v); });
-}
-Tensor rsqrt(const Tensor& x) {
-  return pointwise<DRsqrt>(x, "rsqrt", true, 0, [](float v) { return 1.0f / std::sqrt(v); });
-}
-Tensor abs(const Tensor& x) {
-  return pointwise<DAbs>(x, "abs", false, 0, [](float v) { return std::fabs(v); });
-}
-Tensor square(const Tensor& x) {
-  return pointwise<DSquare>(x, "square", false, 0, [](float v) { return v * v; });
-}
-Tensor sin(const Tensor& x) {
-  return pointwise<DSin>(x, "sin", false, 0, [](float v) { return std::sin(v); });
-}
-Tensor cos(const Tensor& x) {
-  return pointwise<DCos>(x, "cos", false, 0, [](float v) { return std::cos(v); });
-}
-Tensor tanh(const Tensor& x) {
-  return pointwise<DTanh>(x, "tanh", true, 0, [](float v) { return vmath::vtanh(v); });
-}
-Tensor sigmoid(const Tensor& x) {
-  return pointwise<DSigmoid>(x, "sigmoid", true, 0, [](float v) { return vmath::vsigmoid(v); });
-}
-Tensor relu(const Tensor& x) {
-  return pointwise<DRelu>(x, "relu", false, 0, [](float v) { return v > 0 ? v : 0.0f; });
-}
-Tensor leaky_relu(const Tensor& x, float negative_slope) {
-  return pointwise<DLeakyRelu>(x, "leaky_relu", false, negative_slope,
-                               [negative_slope](float v) { return v > 0 ? v : v * negative_slope; });
-}
-Tensor gelu(const Tensor& x) {
-  return pointwise<DGelu>(x, "gelu", false, 0, [](float v) { return vmath::vgelu(v); });
-}
-Tensor silu(const Tensor& x) {
-  return pointwise<DSilu>(x, "silu", false, 0, [](float v) { return v * vmath::vsigmoid(v); });
-}
-
-Tensor pow(const Tensor& a, float p) {
-  return pointwise<DPowScalar>(a, "pow_scalar", false, p, [p](float v) { return std::pow(v, p); });
-}
-
-Tensor mul(const Tensor& a, float s) {
-  return pointwise<DScale>(a, "mul_scalar", false, s, [s](float v) { return v * s; });
-}
-
-Tensor add(const Tensor& a, float s) {
-  check_defined(a, "add_scalar");
-  auto node = make_node<AddScalarNode>({&a});
-  Tensor y = map_unary(a, [s](float v) { return v + s; });
-  attach(y, node);
-  return y;
-}
-
+Tensor neg(const Tensor& x) { return pointwise<Neg>(x); }
+Tensor exp(const Tensor& x) { return pointwise<Exp>(x); }
+Tensor log(const Tensor& x) { return pointwise<Log>(x); }
+Tensor sqrt(const Tensor& x) { return pointwise<Sqrt>(x); }
+Tensor rsqrt(const Tensor& x) { return pointwise<Rsqrt>(x); }
+Tensor abs(const Tensor& x) { return pointwise<Abs>(x); }
+Tensor square(const Tensor& x) { return pointwise<Square>(x); }
+Tensor sin(const Tensor& x) { return pointwise<Sin>(x); }
+Tensor cos(const Tensor& x) { return pointwise<Cos>(x); }
+Tensor tanh(const Tensor& x) { return pointwise<Tanh>(x); }
+Tensor sigmoid(const Tensor& x) { return pointwise<Sigmoid>(x); }
+Tensor relu(const Tensor& x) { return pointwise<Relu>(x); }
+Tensor leaky_relu(const Tensor& x, float negative_slope) { return pointwise<LeakyRelu>(x, {negative_slope}); }
+Tensor gelu(const Tensor& x) { return pointwise<Gelu>(x); }
+Tensor silu(const Tensor& x) { return pointwise<Silu>(x); }
+Tensor pow(const Tensor& a, float p) { return pointwise<PowScalar>(a, {p}); }
+Tensor mul(const Tensor& a, float s) { return pointwise<MulScalar>(a, {s}); }
+Tensor add(const Tensor& a, float s) { return pointwise<AddScalar>(a, {s}); }
 Tensor rsub(float s, const Tensor& a) { return add(neg(a), s); }
-
-Tensor rdiv(float s, const Tensor& a) {
-  return pointwise<DRdiv>(a, "rdiv", false, s, [s](float v) { return s / v; });
-}
+Tensor rdiv(float s, const Tensor& a) { return pointwise<Rdiv>(a, {s}); }
 
 Tensor clamp(const Tensor& a, float lo, float hi) {
-  check_defined(a, "clamp");
   M23_CHECK(lo <= hi, "clamp: lo {} > hi {}", lo, hi);
-  auto node = make_node<ClampNode>({&a});
-  Tensor y = map_unary(a, [lo, hi](float v) { return v < lo ? lo : (v > hi ? hi : v); });
-  if (node) {
-    node->x = a;
-    node->lo = lo;
-    node->hi = hi;
-    attach(y, node);
-  }
-  return y;
+  return pointwise<Clamp>(a, {lo, hi});
 }
 
 // ---- binary ----
