@@ -97,7 +97,7 @@ void MhaNode::backward(const Tensor& g_in) {
   const bool need_win = needs_grad(1 + o), need_bin = needs_grad(2 + o), need_wout = needs_grad(3 + o),
              need_bout = needs_grad(4 + o);
   const char* nm = name();
-  M23_CHECK(!released_ && p.defined(),
+  M23_CHECK(!released && p.defined(),
             "{} backward: the saved state was already freed (second backward without retain_graph?)", nm);
 
   if (need_bout) {

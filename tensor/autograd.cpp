@@ -83,7 +83,7 @@ void accumulate_into(Tensor& buf, Tensor g, bool must_own) {
 Node::~Node() {
   std::vector<std::shared_ptr<Node>> orphans;
   auto adopt = [&orphans](Node& n) {
-    for (Edge& e : n.inputs_)
+    for (Edge& e : n.inputs)
       if (e.fn && e.fn.use_count() == 1) orphans.push_back(std::move(e.fn));
   };
   adopt(*this);
@@ -96,14 +96,14 @@ Node::~Node() {
 
 void Node::accumulate(size_t i, Tensor g) {
   if (!needs_grad(i)) return;
-  Edge& e = inputs_[i];
+  Edge& e = inputs[i];
   M23_CHECK(g.defined(), "{} backward: undefined gradient for input {}", name(), i);
   M23_CHECK(g.shape() == e.shape,
             "{} backward: gradient for input {} has shape {} but the input has shape {}", name(), i,
             g.shape(), e.shape);
   if (e.fn) {
     // Node buffers are only read by their node's backward, so they may alias other tensors.
-    accumulate_into(e.fn->grad_, std::move(g), /*must_own=*/false);
+    accumulate_into(e.fn->grad, std::move(g), /*must_own=*/false);
   } else {
     // A leaf's .grad is the user's (optimizers scale it in place): it must own its memory.
     accumulate_into(e.leaf->grad, std::move(g), /*must_own=*/true);
@@ -144,7 +144,7 @@ void run_backward(const Tensor& root, const Tensor& seed_in, bool retain_graph) 
   while (!stack.empty()) {
     Node* n = stack.back();
     stack.pop_back();
-    for (Edge& e : n->inputs_) {
+    for (Edge& e : n->inputs) {
       if (!e.fn) continue;
       auto [it, fresh] = consumers.try_emplace(e.fn.get(), 0);
       ++it->second;
@@ -154,26 +154,26 @@ void run_backward(const Tensor& root, const Tensor& seed_in, bool retain_graph) 
 
   // Walk in reverse topological order: a node runs once all its consumers have sent their part.
   Node* top = root.grad_fn().get();
-  top->grad_ = Tensor();
-  accumulate_into(top->grad_, seed, /*must_own=*/false);
+  top->grad = Tensor();
+  accumulate_into(top->grad, seed, /*must_own=*/false);
   std::vector<Node*> ready{top};
   while (!ready.empty()) {
     Node* n = ready.back();
     ready.pop_back();
-    M23_CHECK(!n->released_,
+    M23_CHECK(!n->released,
               "backward: the graph through node '{}' was already freed by an earlier backward; pass "
               "retain_graph=true to the first backward to run it twice",
               n->name());
-    if (n->grad_.defined()) {
-      Tensor g = std::move(n->grad_);
-      n->grad_ = Tensor();
+    if (n->grad.defined()) {
+      Tensor g = std::move(n->grad);
+      n->grad = Tensor();
       n->backward(g);
     }
     if (!retain_graph) {
       n->release();
-      n->released_ = true;
+      n->released = true;
     }
-    for (Edge& e : n->inputs_) {
+    for (Edge& e : n->inputs) {
       if (!e.fn) continue;
       if (--consumers[e.fn.get()] == 0) ready.push_back(e.fn.get());
     }

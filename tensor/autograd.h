@@ -74,14 +74,14 @@ class Node {
   // Frees saved state. Default: nothing saved.
   virtual void release() {}
 
-  bool needs_grad(size_t i) const { return i < inputs_.size() && inputs_[i].active(); }
+  bool needs_grad(size_t i) const { return i < inputs.size() && inputs[i].active(); }
   // Adds g (shape must equal input i's shape; any strides) to input i's gradient.
   void accumulate(size_t i, Tensor g);
 
   // ---- engine bookkeeping ----
-  std::vector<Edge> inputs_;
-  Tensor grad_;  // dL/d(output), accumulated by consumers during backward
-  bool released_ = false;
+  std::vector<Edge> inputs;
+  Tensor grad;  // dL/d(output), accumulated by consumers during backward
+  bool released = false;
 };
 
 // Whether an op with these inputs must record a node (grad mode on and some input requires grad).
@@ -113,8 +113,8 @@ template <class N>
 std::shared_ptr<N> make_node(std::initializer_list<const Tensor*> inputs) {
   if (!any_requires_grad(inputs)) return nullptr;
   auto n = std::make_shared<N>();
-  n->inputs_.reserve(inputs.size());
-  for (const Tensor* t : inputs) n->inputs_.push_back(detail::edge_of(*t));
+  n->inputs.reserve(inputs.size());
+  for (const Tensor* t : inputs) n->inputs.push_back(detail::edge_of(*t));
   return n;
 }
 
@@ -122,8 +122,8 @@ template <class N>
 std::shared_ptr<N> make_node(const std::vector<Tensor>& inputs) {
   if (!any_requires_grad(inputs)) return nullptr;
   auto n = std::make_shared<N>();
-  n->inputs_.reserve(inputs.size());
-  for (const Tensor& t : inputs) n->inputs_.push_back(detail::edge_of(t));
+  n->inputs.reserve(inputs.size());
+  for (const Tensor& t : inputs) n->inputs.push_back(detail::edge_of(t));
   return n;
 }
 

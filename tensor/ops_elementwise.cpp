@@ -25,8 +25,8 @@ struct AddNode final : Node {
   float sign_b = 1.0f;  // add: +1, sub: -1
   const char* name() const override { return sign_b > 0 ? "add" : "sub"; }
   void backward(const Tensor& g) override {
-    if (needs_grad(0)) accumulate(0, sum_to(g, inputs_[0].shape));
-    if (needs_grad(1)) accumulate(1, sum_to(sign_b > 0 ? g : neg(g), inputs_[1].shape));
+    if (needs_grad(0)) accumulate(0, sum_to(g, inputs[0].shape));
+    if (needs_grad(1)) accumulate(1, sum_to(sign_b > 0 ? g : neg(g), inputs[1].shape));
   }
 };
 
@@ -34,8 +34,8 @@ struct MulNode final : Node {
   Saved a, b;  // each saved only if the other input needs grad
   const char* name() const override { return "mul"; }
   void backward(const Tensor& g) override {
-    if (needs_grad(0)) accumulate(0, sum_to(mul(g, b.get("mul")), inputs_[0].shape));
-    if (needs_grad(1)) accumulate(1, sum_to(mul(g, a.get("mul")), inputs_[1].shape));
+    if (needs_grad(0)) accumulate(0, sum_to(mul(g, b.get("mul")), inputs[0].shape));
+    if (needs_grad(1)) accumulate(1, sum_to(mul(g, a.get("mul")), inputs[1].shape));
   }
   void release() override {
     a.reset();
@@ -48,11 +48,11 @@ struct DivNode final : Node {
   const char* name() const override { return "div"; }
   void backward(const Tensor& g) override {
     const Tensor& bb = b.get("div");
-    if (needs_grad(0)) accumulate(0, sum_to(div(g, bb), inputs_[0].shape));
+    if (needs_grad(0)) accumulate(0, sum_to(div(g, bb), inputs[0].shape));
     if (needs_grad(1)) {
       const Tensor gy =
           map_binary(g, y.get("div"), g.shape(), "div", [](float gv, float yv) { return -gv * yv; });
-      accumulate(1, sum_to(div(gy, bb), inputs_[1].shape));
+      accumulate(1, sum_to(div(gy, bb), inputs[1].shape));
     }
   }
   void release() override {
@@ -71,13 +71,13 @@ struct PowNode final : Node {
       const Tensor d = map_binary(aa, bb, s, "pow", [](float av, float bv) {
         return bv == 0.0f ? 0.0f : bv * std::pow(av, bv - 1.0f);
       });
-      accumulate(0, sum_to(mul(g, d), inputs_[0].shape));
+      accumulate(0, sum_to(mul(g, d), inputs[0].shape));
     }
     if (needs_grad(1)) {  // a^b ln a, taken as 0 where a == 0 and b >= 0 (as PyTorch)
       const Tensor d = map_ternary(aa, bb, y.get("pow"), s, "pow", [](float av, float bv, float yv) {
         return (av == 0.0f && bv >= 0.0f) ? 0.0f : yv * std::log(av);
       });
-      accumulate(1, sum_to(mul(g, d), inputs_[1].shape));
+      accumulate(1, sum_to(mul(g, d), inputs[1].shape));
     }
   }
   void release() override {
@@ -100,9 +100,9 @@ struct MinMaxNode final : Node {
       return ((av > bv) == mx) ? gv : 0.0f;
     };
     if (needs_grad(0))
-      accumulate(0, sum_to(map_ternary(g, aa, bb, g.shape(), name(), share), inputs_[0].shape));
+      accumulate(0, sum_to(map_ternary(g, aa, bb, g.shape(), name(), share), inputs[0].shape));
     if (needs_grad(1))
-      accumulate(1, sum_to(map_ternary(g, bb, aa, g.shape(), name(), share), inputs_[1].shape));
+      accumulate(1, sum_to(map_ternary(g, bb, aa, g.shape(), name(), share), inputs[1].shape));
   }
   void release() override {
     a.reset();
@@ -118,11 +118,11 @@ struct WhereNode final : Node {
     if (needs_grad(1))
       accumulate(1, sum_to(map_binary(c, g, g.shape(), "where",
                                       [](float cv, float gv) { return cv != 0.0f ? gv : 0.0f; }),
-                           inputs_[1].shape));
+                           inputs[1].shape));
     if (needs_grad(2))
       accumulate(2, sum_to(map_binary(c, g, g.shape(), "where",
                                       [](float cv, float gv) { return cv != 0.0f ? 0.0f : gv; }),
-                           inputs_[2].shape));
+                           inputs[2].shape));
   }
   void release() override { cond.reset(); }
 };
@@ -271,7 +271,7 @@ Tensor where(const Tensor& cond, const Tensor& a, const Tensor& b) {
   auto node = make_node<WhereNode>({&cond, &a, &b});
   Tensor y = map_ternary(cond, a, b, s, "where", [](float c, float x, float z) { return c != 0.0f ? x : z; });
   if (node) {
-    node->inputs_[0] = Edge{};  // the condition gets no gradient
+    node->inputs[0] = Edge{};  // the condition gets no gradient
     node->cond = cond;
     attach(y, node);
   }

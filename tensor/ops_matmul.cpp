@@ -125,16 +125,16 @@ struct MatmulNode final : Node {
   void backward(const Tensor& g) override {  // g (..., M, N)
     if (needs_grad(0)) {
       const Tensor& bb = b.get("matmul");
-      accumulate(0, sum_to(matmul(g, bb.transpose(-2, -1)), inputs_[0].shape));
+      accumulate(0, sum_to(matmul(g, bb.transpose(-2, -1)), inputs[0].shape));
     }
     if (needs_grad(1)) {
       const Tensor& aa = a.get("matmul");
-      if (aa.ndim() > 2 && inputs_[1].shape.ndim() == 2) {
+      if (aa.ndim() > 2 && inputs[1].shape.ndim() == 2) {
         // dB = sum over the batch of A_i^T G_i = A_flat^T G_flat, one GEMM.
         const int64_t K = aa.size(-1), N = g.size(-1);
         accumulate(1, matmul(aa.reshape({-1, K}).t(), g.reshape({-1, N})));
       } else {
-        accumulate(1, sum_to(matmul(aa.transpose(-2, -1), g), inputs_[1].shape));
+        accumulate(1, sum_to(matmul(aa.transpose(-2, -1), g), inputs[1].shape));
       }
     }
   }

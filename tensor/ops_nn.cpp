@@ -185,7 +185,7 @@ struct LayerNormNode final : Node {
         }
       }
     }
-    if (need_x) accumulate(0, gx.view(inputs_[0].shape));
+    if (need_x) accumulate(0, gx.view(inputs[0].shape));
     if (need_wb) {
       Tensor gw = Tensor::zeros({D}), gb = Tensor::zeros({D});
       float *gwp = gw.data(), *gbp = gb.data();

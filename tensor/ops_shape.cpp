@@ -39,7 +39,7 @@ struct IndexSelectNode final : Node {
   std::vector<int64_t> index;
   const char* name() const override { return "index_select"; }
   void backward(const Tensor& g_in) override {
-    const Shape& xs = inputs_[0].shape;
+    const Shape& xs = inputs[0].shape;
     const Tensor g = g_in.contiguous();
     Tensor gx = Tensor::zeros(xs);
     const Around ax = around(xs, dim);
@@ -65,7 +65,7 @@ struct GatherNode final : Node {
   const char* name() const override { return "gather"; }
   void backward(const Tensor& g_in) override {
     const Tensor g = g_in.contiguous();
-    Tensor gx = Tensor::zeros(inputs_[0].shape);
+    Tensor gx = Tensor::zeros(inputs[0].shape);
     float* o = gx.data();
     const float* gp = g.data();
     for (size_t i = 0; i < x_offsets.size(); ++i) o[x_offsets[i]] += gp[i];
