@@ -8,6 +8,10 @@ target_compile_definitions(m23_test_main PUBLIC
   M23_FIXTURES_DIR="${CMAKE_CURRENT_SOURCE_DIR}/fixtures"
   M23_SHARED_DIR="${M23_SHARED_DIR}")
 
+# The op table (op_cases.h), without doctest: test_ops_table checks it, benchmarks/bench_ops times it.
+add_library(m23_op_cases STATIC op_cases.cpp)
+target_link_libraries(m23_op_cases PUBLIC m23_tensor m23_options)
+
 function(m23_add_test name)
   add_executable(${name} ${ARGN})
   target_link_libraries(${name} PRIVATE m23_test_main m23_options)
@@ -17,6 +21,8 @@ endfunction()
 
 # m23_add_test(test_NAME test_NAME.cpp ...) lines, one per area:
 m23_add_test(test_grad test_grad.cpp)
+m23_add_test(test_ops_table test_ops_table.cpp)
+target_link_libraries(test_ops_table PRIVATE m23_op_cases)
 m23_add_test(test_tensor test_tensor.cpp)
 m23_add_test(test_torch_parity test_torch_parity.cpp)
 m23_add_test(test_io test_io.cpp test_io_safetensors.cpp)

@@ -101,13 +101,11 @@ nn::T2MEvaluatorConfig fixture_config() {
 
 }  // namespace
 
-TEST_CASE("leaky_relu: values, gradient, module") {
+TEST_CASE("leaky_relu: values, module (its gradient: the op table)") {
   const Tensor x = Tensor::from_vector({4}, {-2.0f, -0.5f, 0.25f, 3.0f});
   CHECK(leaky_relu(x, 0.2f).to_vector() == std::vector<float>{-0.4f, -0.1f, 0.25f, 3.0f});
   nn::LeakyReLU m(0.2f);
   CHECK(m(x).to_vector() == leaky_relu(x, 0.2f).to_vector());
-  expect_ok("leaky_relu", [](const V& v) { return leaky_relu(v[0], 0.2f); },
-            {m23::testing::randn_leaf_away_from_zero({3, 5}, 11, 0.05f)});
 }
 
 TEST_CASE("Conv1d: PyTorch parity (stride 2 padding 1, stride 1 no padding)") {
