@@ -3,6 +3,10 @@
 #   build/release/benchmarks/bench_gemm --benchmark_counters_tabular=true
 add_executable(bench_gemm bench_gemm.cpp)
 target_link_libraries(bench_gemm PRIVATE m23_tensor m23_options benchmark::benchmark)
-#   build/release/benchmarks/bench_ops      elementwise, softmax, layer_norm kernels with autodiff
+#   build/release/benchmarks/bench_ops      every case of the op table (tests/op_cases.h), forward and backward
+if(NOT TARGET m23_op_cases)  # defined by tests/ unless M23_BUILD_TESTS is off
+  add_library(m23_op_cases STATIC ${PROJECT_SOURCE_DIR}/tests/op_cases.cpp)
+  target_link_libraries(m23_op_cases PUBLIC m23_tensor m23_options)
+endif()
 add_executable(bench_ops bench_ops.cpp)
-target_link_libraries(bench_ops PRIVATE m23_tensor m23_options benchmark::benchmark)
+target_link_libraries(bench_ops PRIVATE m23_op_cases m23_tensor m23_options benchmark::benchmark)

@@ -12,7 +12,7 @@
 #   diffusion  schedules and samplers (the model is a callback)
 #   eval       the HumanML3D metrics and the physics metrics
 #   pipeline   training, sampling, evaluation protocols over all of the above
-#   apps / benchmarks / tests: anything below them.
+#   apps / benchmarks / tests: anything below them (benchmarks also the op table, tests/op_cases.h).
 # It also reads each library's CMakeLists.txt and fails when target_link_libraries(m23_LIB ...) names
 # an m23 library that LIB may not use.
 set(M23_LAYERS tensor text nn geometry data render diffusion eval pipeline)
@@ -25,7 +25,7 @@ set(M23_USES_render tensor geometry)
 set(M23_USES_diffusion tensor)
 set(M23_USES_eval tensor geometry)
 set(M23_USES_pipeline tensor text nn geometry data diffusion eval)
-set(M23_USES_benchmarks tensor text nn geometry data render diffusion eval pipeline benchmarks)
+set(M23_USES_benchmarks tensor text nn geometry data render diffusion eval pipeline benchmarks tests)
 set(M23_USES_apps tensor text nn geometry data render diffusion eval pipeline apps benchmarks)
 
 if(NOT DEFINED ROOT)
