@@ -5,8 +5,8 @@
 #include "tensor/autograd.h"
 #include "tensor/iter.h"
 #include "tensor/kernels/gemm.h"
-#include "tensor/kernels/vmath.h"
 #include "tensor/ops.h"
+#include "tensor/pointwise.h"
 #include "tensor/threads.h"
 
 namespace m23 {
@@ -173,14 +173,14 @@ struct GeluLinearNode final : Node {
     if (needs_grad(2)) accumulate(2, sum(g2, {0}));
     const Tensor& hh = h.get("gelu_linear");
     if (needs_grad(1)) {
-      const Tensor a = iter::map_unary(hh, [](float v) { return vmath::vgelu(v); });
+      const Tensor a = iter::map_unary(hh, [](float v) { return Gelu::f(v); });
       accumulate(1, matmul(g2.t(), a));
     }
     if (needs_grad(0)) {
-      // d(gelu output) = g w, then times GELU' as gelu's own backward computes it.
+      // d(gelu output) = g w, then times GELU' (Gelu::df, as gelu's own backward).
       const Tensor da = matmul(g2, w.get("gelu_linear"));  // (R, K)
       accumulate(0, iter::map_binary(da, hh, da.shape(), "gelu_linear", [](float gv, float hv) {
-                      return gv * vmath::vgelu_grad(hv);
+                      return gv * Gelu::df(hv);
                     }).reshape(h_shape));
     }
   }
