@@ -1,9 +1,9 @@
 #pragma once
 // Reverse-mode autodiff. Every differentiable op (or fused kernel) that sees an input requiring
 // grad records one Node: a small struct with the op's saved state as named members and a
-// backward() beside the forward (tinygrad's mlops style). The output tensor points at its node,
-// the node at its inputs' nodes (or leaf metas); Tensor::backward() orders the reachable nodes
-// topologically and walks them in reverse, each node accumulating (+=) into its inputs' gradients.
+// backward() beside the forward. The output tensor points at its node, the node at its inputs'
+// nodes (or leaf metas); Tensor::backward() orders the reachable nodes topologically and walks
+// them in reverse, each node accumulating (+=) into its inputs' gradients.
 //
 // Memory: a node keeps only what its backward needs (Saved members), never its inputs' data by
 // default. After backward the saved state is released unless retain_graph; a second backward over
