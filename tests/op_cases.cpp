@@ -298,15 +298,8 @@ const std::vector<OpCase>& op_cases() {
 }
 
 const char* layout_name(Layout l) {
-  switch (l) {
-    case Layout::kContiguous:
-      return "contiguous";
-    case Layout::kTransposed:
-      return "transposed";
-    case Layout::kStrided:
-      return "strided";
-  }
-  return "?";
+  static constexpr const char* kNames[] = {"contiguous", "transposed", "strided"};
+  return kNames[static_cast<int>(l)];
 }
 
 std::vector<Tensor> make_values(const OpCase& c, const std::vector<Shape>& shapes) {
