@@ -1,7 +1,9 @@
 #include "tests/op_cases.h"
 
+#include <algorithm>
 #include <cmath>
 #include <set>
+#include <utility>
 
 #include "tensor/ops.h"
 #include "tensor/rng.h"
