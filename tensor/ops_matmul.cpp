@@ -5,8 +5,8 @@
 #include "tensor/autograd.h"
 #include "tensor/iter.h"
 #include "tensor/kernels/gemm.h"
-#include "tensor/kernels/vmath.h"
 #include "tensor/ops.h"
+#include "tensor/pointwise.h"
 #include "tensor/threads.h"
 
 namespace m23 {
@@ -125,16 +125,16 @@ struct MatmulNode final : Node {
   void backward(const Tensor& g) override {  // g (..., M, N)
     if (needs_grad(0)) {
       const Tensor& bb = b.get("matmul");
-      accumulate(0, sum_to(matmul(g, bb.transpose(-2, -1)), inputs_[0].shape));
+      accumulate(0, sum_to(matmul(g, bb.transpose(-2, -1)), inputs[0].shape));
     }
     if (needs_grad(1)) {
       const Tensor& aa = a.get("matmul");
-      if (aa.ndim() > 2 && inputs_[1].shape.ndim() == 2) {
+      if (aa.ndim() > 2 && inputs[1].shape.ndim() == 2) {
         // dB = sum over the batch of A_i^T G_i = A_flat^T G_flat, one GEMM.
         const int64_t K = aa.size(-1), N = g.size(-1);
         accumulate(1, matmul(aa.reshape({-1, K}).t(), g.reshape({-1, N})));
       } else {
-        accumulate(1, sum_to(matmul(aa.transpose(-2, -1), g), inputs_[1].shape));
+        accumulate(1, sum_to(matmul(aa.transpose(-2, -1), g), inputs[1].shape));
       }
     }
   }
@@ -173,14 +173,14 @@ struct GeluLinearNode final : Node {
     if (needs_grad(2)) accumulate(2, sum(g2, {0}));
     const Tensor& hh = h.get("gelu_linear");
     if (needs_grad(1)) {
-      const Tensor a = iter::map_unary(hh, [](float v) { return vmath::vgelu(v); });
+      const Tensor a = iter::map_unary(hh, [](float v) { return Gelu::f(v); });
       accumulate(1, matmul(g2.t(), a));
     }
     if (needs_grad(0)) {
-      // d(gelu output) = g w, then times GELU' as gelu's own backward computes it.
+      // d(gelu output) = g w, then times GELU' (Gelu::df, as gelu's own backward).
       const Tensor da = matmul(g2, w.get("gelu_linear"));  // (R, K)
       accumulate(0, iter::map_binary(da, hh, da.shape(), "gelu_linear", [](float gv, float hv) {
-                      return gv * vmath::vgelu_grad(hv);
+                      return gv * Gelu::df(hv);
                     }).reshape(h_shape));
     }
   }

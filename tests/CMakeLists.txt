@@ -10,6 +10,10 @@ target_compile_definitions(m23_test_main PUBLIC
   M23_FIXTURES_DIR="${CMAKE_CURRENT_SOURCE_DIR}/fixtures"
   M23_SHARED_DIR="${M23_SHARED_DIR}")
 
+# The op table (op_cases.h), without doctest: test_ops_table checks it, benchmarks/bench_ops times it.
+add_library(m23_op_cases STATIC op_cases.cpp)
+target_link_libraries(m23_op_cases PUBLIC m23_tensor m23_options)
+
 # m23_add_test(NAME LIBRARY... SOURCE...): one executable, registered with CTest, linked with the
 # libraries it tests (the m23_* arguments; each brings the libraries below it) and the helpers.
 function(m23_add_test name)
@@ -32,6 +36,7 @@ endfunction()
 # (scripts/layering.cmake: tensor, text, nn, geometry, data, render, diffusion, eval, pipeline).
 #            test                        library              sources
 m23_add_test(test_grad                   m23_tensor           test_grad.cpp)
+m23_add_test(test_ops_table              m23_op_cases         test_ops_table.cpp)
 m23_add_test(test_tensor                 m23_tensor           test_tensor.cpp)
 m23_add_test(test_torch_parity           m23_tensor           test_torch_parity.cpp)
 m23_add_test(test_io                     m23_tensor           test_io.cpp test_io_safetensors.cpp)
