@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "data/import_common.h"
 #include "data/layout.h"
 #include "geometry/resample.h"
 #include "tensor/error.h"
@@ -244,6 +245,22 @@ TEST_CASE("layout: make_splits is deterministic, follows the fractions and keeps
   CHECK(make_splits(names, 0.1, 0.2, 8).test != a.test);
   CHECK(make_splits(names, 0, 0, 1).train.size() == names.size());
   CHECK_ERROR(make_splits(names, 0.6, 0.5, 1), "make_splits", "sum <= 1");
+}
+
+// Pinned with the code before the hashes were shared (one FNV-1a for splits, per-clip choices and the
+// trainer's data fingerprint): existing datasets' splits and captions must not move.
+TEST_CASE("layout: the split and per-clip hashes are pinned (splits and captions never move)") {
+  std::vector<std::string> names;
+  for (int i = 0; i < 12; ++i) names.push_back(fmt::format("clip{}", i));
+  names.push_back("Mclip3");
+  const Splits s = make_splits(names, 0.25, 0.25, 5);
+  CHECK(s.test == std::vector<std::string>{"clip0", "clip3", "clip8", "Mclip3"});
+  CHECK(s.val == std::vector<std::string>{"clip1", "clip2", "clip5", "clip6", "clip11"});
+  CHECK(s.train == std::vector<std::string>{"clip4", "clip7", "clip9", "clip10"});
+  CHECK(name_hash("") == 0x552d3fb62b3c344fULL);
+  CHECK(name_hash("walk_001") == 0xd71e94d8ce8e9e48ULL);
+  CHECK(name_hash("walk_001", 0x6361707469) == 0x86cb233db0e23185ULL);
+  CHECK(name_hash("clip#3", 42) == 0x2366466cf3a9cce3ULL);
 }
 
 TEST_CASE("layout: errors name the file and what is wrong; a failed write leaves nothing") {
