@@ -4,6 +4,7 @@
 # generator. Above geometry (skeletons, formats, cameras) and text (caption tokens).
 add_library(m23_data STATIC
   # layouts, loaders, batching
+  stager.cpp
   layout.cpp
   mirror.cpp
   batching.cpp

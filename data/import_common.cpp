@@ -2,7 +2,6 @@
 
 #include <fmt/format.h>
 #include <omp.h>
-#include <unistd.h>
 
 #include <atomic>
 #include <chrono>
@@ -13,6 +12,8 @@
 #include <set>
 #include <unordered_map>
 
+#include "data/layout_detail.h"
+#include "data/stager.h"
 #include "geometry/retarget.h"
 #include "tensor/error.h"
 #include "tensor/io_common.h"
@@ -109,27 +110,6 @@ std::vector<Clip3D> split_long_clip(Clip3D clip, double max_seconds) {
   return out;
 }
 
-void write_dataset_dir(const fs::path& dir, const std::function<void(const fs::path&)>& write) {
-  M23_CHECK(!dir.empty(), "write_dataset_dir: empty output directory name");
-  std::error_code ec;
-  if (fs::exists(dir, ec)) {
-    M23_CHECK(fs::is_directory(dir, ec) && fs::is_empty(dir, ec),
-              "{}: the output exists and is not an empty directory (nothing was written)", dir.string());
-  }
-  fs::path clean = dir;
-  if (!clean.has_filename()) clean = clean.parent_path();  // "out/" -> "out"
-  const fs::path tmp = clean.string() + fmt::format(".tmp.{}", static_cast<long>(::getpid()));
-  fs::remove_all(tmp, ec);
-  try {
-    write(tmp);
-    if (fs::exists(clean, ec)) fs::remove(clean);  // the empty directory checked above
-    fs::rename(tmp, clean);
-  } catch (...) {
-    fs::remove_all(tmp, ec);
-    throw;
-  }
-}
-
 void write_name_list(const fs::path& path, const std::vector<std::string>& names) {
   std::string text;
   for (const auto& n : names) text += n + "\n";
@@ -137,18 +117,18 @@ void write_name_list(const fs::path& path, const std::vector<std::string>& names
 }
 
 void write_imported(const fs::path& dir, const Imported3D& data) {
-  write_dataset_dir(dir, [&](const fs::path& tmp) {
-    write_dataset3d(tmp, data.clips, data.splits);
-    if (!data.holdout.empty()) write_name_list(tmp / "holdout.txt", data.holdout);
-    if (!data.licence.empty()) write_licence(tmp, data.licence);
-  });
+  StagingDir stage(dir, "write_imported");
+  detail::write_dataset3d_files(stage.path(), data.clips, data.splits);
+  if (!data.holdout.empty()) write_name_list(stage.path() / "holdout.txt", data.holdout);
+  if (!data.licence.empty()) write_licence(stage.path(), data.licence);
+  stage.commit();
 }
 
 void write_imported(const fs::path& dir, const Imported2D& data) {
-  write_dataset_dir(dir, [&](const fs::path& tmp) {
-    write_dataset2d(tmp, data.clips, data.splits);
-    if (!data.licence.empty()) write_licence(tmp, data.licence);
-  });
+  StagingDir stage(dir, "write_imported");
+  detail::write_dataset2d_files(stage.path(), data.clips, data.splits);
+  if (!data.licence.empty()) write_licence(stage.path(), data.licence);
+  stage.commit();
 }
 
 uint64_t name_hash(std::string_view name, uint64_t seed) {

@@ -1,8 +1,8 @@
 #pragma once
 // Pieces shared by the dataset importers (import_bandai, import_amc, import_penn, synth2d): the
 // summary line every command ends with, an OpenMP loop over clips that reports errors (and
-// progress) from the threads, splitting long clips into HumanML3D-sized segments, and writing a
-// dataset directory atomically.
+// progress) from the threads, splitting long clips into HumanML3D-sized segments, and writing an
+// imported dataset (through the directory stager, data/stager.h).
 #include <cstdint>
 #include <filesystem>
 #include <functional>
@@ -42,8 +42,8 @@ struct Imported2D {
   ImportSummary summary;
   std::string licence;
 };
-// write_dataset3d / write_dataset2d (data/layout.h) plus holdout.txt and licence.txt, through
-// write_dataset_dir: `dir` must not exist or be empty, and a failure leaves nothing.
+// write_dataset3d / write_dataset2d (data/layout.h) plus holdout.txt and licence.txt, all in one
+// StagingDir (data/stager.h): `dir` must not exist or be empty, and a failure leaves nothing.
 void write_imported(const std::filesystem::path& dir, const Imported3D& data);
 void write_imported(const std::filesystem::path& dir, const Imported2D& data);
 
@@ -60,13 +60,6 @@ void for_each_clip(int64_t n, const std::function<void(int64_t)>& fn, std::strin
 // NAME_000, NAME_001, ...; a clip that fits is returned unchanged. max_seconds <= 0 keeps it whole.
 // Every segment keeps the clip's captions (the labels describe the whole take).
 std::vector<Clip3D> split_long_clip(Clip3D clip, double max_seconds);
-
-// Writes a dataset into `dir` so that a failure leaves nothing behind: `write` fills a sibling
-// temporary directory "<dir>.tmp.<pid>", which is then renamed to `dir`. `dir` must not exist, or
-// be an empty directory (removed first); otherwise the error names it. On any exception the
-// temporary directory is removed and the exception propagates.
-void write_dataset_dir(const std::filesystem::path& dir,
-                       const std::function<void(const std::filesystem::path&)>& write);
 
 // A text file of one name per line (a split list), written atomically.
 void write_name_list(const std::filesystem::path& path, const std::vector<std::string>& names);

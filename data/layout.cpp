@@ -1,9 +1,5 @@
 #include "data/layout.h"
 
-#include <fcntl.h>
-#include <unistd.h>
-
-#include <atomic>
 #include <cmath>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -17,6 +13,7 @@
 #include <xtensor/xview.hpp>
 
 #include "data/layout_detail.h"
+#include "data/stager.h"
 #include "geometry/humanml3d.h"
 #include "geometry/resample.h"
 #include "geometry/skeleton.h"
@@ -74,46 +71,6 @@ std::string read_text_file(const fs::path& path, std::string_view op) {
   std::ostringstream ss;
   ss << in.rdbuf();
   return ss.str();
-}
-
-StagingDir::StagingDir(const fs::path& dir, std::string_view op) : op_(op) {
-  M23_CHECK(!dir.empty(), "{}: empty output directory", op);
-  final_ = fs::absolute(dir).lexically_normal();
-  if (final_.filename().empty()) final_ = final_.parent_path();
-  std::error_code ec;
-  if (fs::exists(final_, ec)) {
-    M23_CHECK(fs::is_directory(final_), "{}: {}: exists and is not a directory", op, final_.string());
-    M23_CHECK(fs::is_empty(final_), "{}: {}: exists and is not empty (refusing to mix datasets)", op,
-              final_.string());
-  }
-  static std::atomic<int> counter{0};
-  tmp_ = final_;
-  tmp_ += fmt::format(".tmp.{}.{}", ::getpid(), counter++);
-  fs::create_directories(tmp_, ec);
-  M23_CHECK(!ec, "{}: {}: cannot create: {}", op, tmp_.string(), ec.message());
-}
-
-StagingDir::~StagingDir() {
-  if (committed_) return;
-  std::error_code ec;
-  fs::remove_all(tmp_, ec);  // a failed write leaves nothing behind
-}
-
-void StagingDir::commit() {
-  std::error_code ec;
-  // One flush of the file system for every file written, before the directory appears.
-  const int fd = ::open(tmp_.c_str(), O_RDONLY | O_DIRECTORY);
-  M23_CHECK(fd >= 0, "{}: {}: cannot open to flush", op_, tmp_.string());
-  const int rc = ::syncfs(fd);
-  ::close(fd);
-  M23_CHECK(rc == 0, "{}: {}: cannot flush to disk", op_, tmp_.string());
-  if (fs::exists(final_, ec)) {
-    M23_CHECK(fs::is_empty(final_), "{}: {}: became non-empty while writing", op_, final_.string());
-    fs::remove(final_, ec);
-  }
-  fs::rename(tmp_, final_, ec);
-  M23_CHECK(!ec, "{}: cannot rename {} to {}: {}", op_, tmp_.string(), final_.string(), ec.message());
-  committed_ = true;
 }
 
 void write_splits(const fs::path& dir, std::string_view op, const std::vector<std::string>& all,
@@ -340,6 +297,19 @@ Splits make_splits(const std::vector<std::string>& names, double val_fraction, d
 // ---- 3D ----
 
 void write_dataset3d(const fs::path& dir, const std::vector<Clip3D>& clips, const Splits& splits) {
+  StagingDir stage(dir, "write_dataset3d");
+  detail::write_dataset3d_files(stage.path(), clips, splits);
+  stage.commit();
+}
+
+void write_dataset2d(const fs::path& dir, const std::vector<Clip2D>& clips, const Splits& splits) {
+  StagingDir stage(dir, "write_dataset2d");
+  detail::write_dataset2d_files(stage.path(), clips, splits);
+  stage.commit();
+}
+
+void detail::write_dataset3d_files(const fs::path& tmp, const std::vector<Clip3D>& clips,
+                                   const Splits& splits) {
   const char* op = "write_dataset3d";
   std::vector<std::string> names;
   for (const Clip3D& c : clips) {
@@ -354,8 +324,6 @@ void write_dataset3d(const fs::path& dir, const std::vector<Clip3D>& clips, cons
                 i / kSmpl22Joints, i % kSmpl22Joints);
     names.push_back(c.name);
   }
-  StagingDir stage(dir, op);
-  const fs::path tmp = stage.path();
   for (const char* sub : {"new_joints", "new_joint_vecs", "texts"}) fs::create_directory(tmp / sub);
   write_splits(tmp, op, names, splits);
   const std::unordered_set<std::string> train(splits.train.begin(), splits.train.end());
@@ -377,7 +345,6 @@ void write_dataset3d(const fs::path& dir, const std::vector<Clip3D>& clips, cons
     write_npy_file(tmp / "Mean.npy", op, ms.mean);
     write_npy_file(tmp / "Std.npy", op, ms.std);
   }
-  stage.commit();
 }
 
 namespace {
@@ -453,7 +420,8 @@ std::vector<Clip3D> read_clips3d(const fs::path& dir, std::string_view split, co
 
 // ---- 2D ----
 
-void write_dataset2d(const fs::path& dir, const std::vector<Clip2D>& clips, const Splits& splits) {
+void detail::write_dataset2d_files(const fs::path& tmp, const std::vector<Clip2D>& clips,
+                                   const Splits& splits) {
   const char* op = "write_dataset2d";
   std::vector<std::string> names;
   for (const Clip2D& c : clips) {
@@ -473,8 +441,6 @@ void write_dataset2d(const fs::path& dir, const std::vector<Clip2D>& clips, cons
     M23_CHECK(k.xy.size(0) >= 1, "{}: clip '{}' has no frames", op, c.name);
     names.push_back(c.name);
   }
-  StagingDir stage(dir, op);
-  const fs::path tmp = stage.path();
   for (const char* sub : {"keypoints2d", "confidence", "texts"}) fs::create_directory(tmp / sub);
   write_splits(tmp, op, names, splits);
   for (const Clip2D& c : clips) {
@@ -488,7 +454,6 @@ void write_dataset2d(const fs::path& dir, const std::vector<Clip2D>& clips, cons
   meta["fps"] = clips.empty() ? 30.0 : clips[0].keypoints.fps;
   meta["clips"] = clips.size();
   write_text_file(tmp / "meta.json", op, meta.dump(2) + "\n");
-  stage.commit();
 }
 
 Meta2D read_meta2d(const fs::path& dir) {

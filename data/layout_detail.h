@@ -1,6 +1,6 @@
 #pragma once
 // Internals of the dataset layouts (data/layout.cpp), shared with the batcher and the
-// stats command: atomic dataset directories, text files, and the switch to m23::text.
+// stats command: the layouts written into a staging directory, text files, and the switch to m23::text.
 #include <filesystem>
 #include <string>
 #include <string_view>
@@ -10,26 +10,17 @@
 
 namespace m23::data::detail {
 
-// A dataset directory written atomically: everything goes to "<dir>.tmp.<pid>.<n>", which commit()
-// renames to `dir`; the destructor removes it unless committed. `dir` must not exist or be an empty
-// directory (checked in the constructor, before anything is written).
-class StagingDir {
- public:
-  StagingDir(const std::filesystem::path& dir, std::string_view op);
-  ~StagingDir();
-  StagingDir(const StagingDir&) = delete;
-  StagingDir& operator=(const StagingDir&) = delete;
-  const std::filesystem::path& path() const { return tmp_; }
-  void commit();
-
- private:
-  std::string op_;
-  std::filesystem::path final_, tmp_;
-  bool committed_ = false;
-};
+// The layouts' files written into `staging`, an empty directory of a StagingDir (data/stager.h),
+// after checking the clips and splits as write_dataset3d / write_dataset2d do (errors start with
+// "write_dataset3d" / "write_dataset2d"). write_dataset3d/2d are these inside one StagingDir; the
+// importers' write_imported adds holdout.txt and licence.txt inside the same one.
+void write_dataset3d_files(const std::filesystem::path& staging, const std::vector<Clip3D>& clips,
+                           const Splits& splits);
+void write_dataset2d_files(const std::filesystem::path& staging, const std::vector<Clip2D>& clips,
+                           const Splits& splits);
 
 void check_name(const std::string& name, std::string_view op);
-// Plain writes, for files inside a StagingDir (errors name the file).
+// Plain writes, for files inside a StagingDir (data/stager.h) (errors name the file).
 void write_text_file(const std::filesystem::path& path, std::string_view op, const std::string& content);
 void write_npy_file(const std::filesystem::path& path, std::string_view op, const Tensor& t);
 std::string read_text_file(const std::filesystem::path& path, std::string_view op);

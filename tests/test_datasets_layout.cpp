@@ -13,6 +13,7 @@
 
 #include "data/import_common.h"
 #include "data/layout.h"
+#include "data/stager.h"
 #include "geometry/resample.h"
 #include "tensor/error.h"
 #include "tensor/io_npy.h"
@@ -335,6 +336,40 @@ TEST_CASE("layout: errors name the file and what is wrong; a failed write leaves
   coco.keypoints.fps = 25;
   CHECK_ERROR(write_dataset2d(tmp / "kp2", {m23_test::clip2d("k1", 5, 0), coco}, Splits{}), "write_dataset2d",
               "one joint set and fps per dataset");
+}
+
+TEST_CASE("stager: one staged directory for the layouts and the importers; failures leave nothing") {
+  TempDir tmp;
+  {  // Not committed: nothing is left; committed: the directory appears (a trailing slash is fine).
+    StagingDir s(tmp / "a", "test");
+    CHECK(fs::is_directory(s.path()));
+  }
+  CHECK(tmp.files().empty());
+  {
+    StagingDir s(tmp.path() / "b" / "", "test");
+    std::ofstream(s.path() / "f.txt") << "x";
+    s.commit();
+  }
+  CHECK(tmp.files() == std::vector<std::string>{"b"});
+  CHECK_ERROR(StagingDir(tmp / "b", "test"), "test", "exists and is not empty");
+  write_file(tmp / "file", "x");
+  CHECK_ERROR(StagingDir(tmp / "file", "test"), "test", "exists and is not a directory");
+  fs::remove(tmp / "file");
+
+  // write_imported: the layout, holdout.txt and licence.txt in one staging directory.
+  Imported3D d;
+  d.clips = {m23_test::clip3d("c1", 50), m23_test::clip3d("c2", 50)};
+  d.splits = Splits{{"c1"}, {}, {}};
+  d.holdout = {"c2"};
+  d.licence = "CC0";
+  write_imported(tmp / "ok", d);
+  CHECK(read_clips3d(tmp / "ok", "holdout").size() == 1);
+  CHECK(read_licence(tmp / "ok") == "CC0");
+  CHECK_ERROR(write_imported(tmp / "ok", d), "write_imported", "not an empty directory");
+  // A failure after the layout's files were written (a bad licence) removes them too.
+  d.licence = "two\nlines";
+  CHECK_ERROR(write_imported(tmp / "bad", d), "licence.txt", "one line");
+  CHECK(tmp.files() == std::vector<std::string>{"b", "ok"});
 }
 
 TEST_CASE("licence.txt: written atomically, read back trimmed, absent is empty, bad ones are errors") {
