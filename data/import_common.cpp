@@ -16,6 +16,7 @@
 #include "data/stager.h"
 #include "geometry/retarget.h"
 #include "tensor/error.h"
+#include "tensor/hash.h"
 #include "tensor/io_common.h"
 
 namespace m23::data {
@@ -132,18 +133,9 @@ void write_imported(const fs::path& dir, const Imported2D& data) {
 }
 
 uint64_t name_hash(std::string_view name, uint64_t seed) {
-  uint64_t h = 1469598103934665603ull ^ (seed * 0x9E3779B97F4A7C15ull);
-  for (unsigned char c : name) {
-    h ^= c;
-    h *= 1099511628211ull;
-  }
-  // A final avalanche (splitmix64) so that names differing in the last byte differ in every bit.
-  h ^= h >> 30;
-  h *= 0xBF58476D1CE4E5B9ull;
-  h ^= h >> 27;
-  h *= 0x94D049BB133111EBull;
-  h ^= h >> 31;
-  return h;
+  // The offset basis is one digit short of FNV's (kept: the imported datasets' captions and cameras
+  // depend on it); the final avalanche makes names differing in the last byte differ in every bit.
+  return mix64(fnv1a(name, 1469598103934665603ull ^ (seed * 0x9E3779B97F4A7C15ull)));
 }
 
 Splits expand_splits(const Splits& by_clip,

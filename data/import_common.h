@@ -64,7 +64,7 @@ std::vector<Clip3D> split_long_clip(Clip3D clip, double max_seconds);
 // A text file of one name per line (a split list), written atomically.
 void write_name_list(const std::filesystem::path& path, const std::vector<std::string>& names);
 
-// 64-bit FNV-1a of a string, mixed with a seed: the deterministic per-clip choices (captions,
+// 64-bit FNV-1a of a string (tensor/hash.h), mixed with a seed: the deterministic per-clip choices (captions,
 // cameras) hash the clip's name, so they do not depend on the clip order or the thread count.
 uint64_t name_hash(std::string_view name, uint64_t seed = 0);
 

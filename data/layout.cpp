@@ -19,6 +19,7 @@
 #include "geometry/skeleton.h"
 #include "geometry/text_lines.h"
 #include "tensor/error.h"
+#include "tensor/hash.h"
 #include "tensor/io_common.h"
 #include "tensor/io_npy.h"
 
@@ -264,19 +265,6 @@ MeanStd feature_mean_std(const std::vector<Tensor>& features) {
 }
 
 // ---- splits ----
-
-namespace {
-uint64_t mix64(uint64_t z) {  // splitmix64's finaliser
-  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
-  z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
-  return z ^ (z >> 31);
-}
-uint64_t fnv1a(std::string_view s) {
-  uint64_t h = 0xcbf29ce484222325ULL;
-  for (char c : s) h = (h ^ static_cast<uint8_t>(c)) * 0x100000001b3ULL;
-  return h;
-}
-}  // namespace
 
 Splits make_splits(const std::vector<std::string>& names, double val_fraction, double test_fraction,
                    uint64_t seed) {

@@ -12,6 +12,7 @@
 #include "nn/word_vectors.h"
 #include "pipeline/features3d.h"
 #include "tensor/error.h"
+#include "tensor/hash.h"
 #include "tensor/ops.h"
 
 namespace m23::pipeline {
@@ -75,11 +76,8 @@ Meta read_meta(const std::filesystem::path& path) {
 
 // The names and lengths of the clips, hashed (FNV-1a 64, hex).
 std::string data_fingerprint(const TrainData& d) {
-  uint64_t h = 0xcbf29ce484222325ULL;
-  auto add = [&](const std::string& s) {
-    for (char c : s) h = (h ^ static_cast<uint8_t>(c)) * 0x100000001b3ULL;
-    h = (h ^ 0xffu) * 0x100000001b3ULL;  // a separator no name has
-  };
+  uint64_t h = kFnv1aOffset;
+  auto add = [&](const std::string& s) { h = fnv1a("\xff", fnv1a(s, h)); };  // 0xff: a separator no name has
   add("3d");
   for (const data::Clip3D& c : d.clips3d) add(fmt::format("{}:{}", c.name, c.joints.frames));
   add("2d");

@@ -16,6 +16,7 @@
 #include "data/stager.h"
 #include "geometry/resample.h"
 #include "tensor/error.h"
+#include "tensor/hash.h"
 #include "tensor/io_npy.h"
 #include "tests/test_datasets_util.h"
 
@@ -262,6 +263,24 @@ TEST_CASE("layout: the split and per-clip hashes are pinned (splits and captions
   CHECK(name_hash("walk_001") == 0xd71e94d8ce8e9e48ULL);
   CHECK(name_hash("walk_001", 0x6361707469) == 0x86cb233db0e23185ULL);
   CHECK(name_hash("clip#3", 42) == 0x2366466cf3a9cce3ULL);
+
+  // The shared hash itself (tensor/hash.h), against the values of the three copies it replaced:
+  // FNV-1a 64 (make_splits), the same continued with 0xff separators (the trainer's data
+  // fingerprint, stored in checkpoints) and splitmix64's finaliser.
+  CHECK(fnv1a("") == 0xcbf29ce484222325ULL);
+  CHECK(fnv1a("a") == 0xaf63dc4c8601ec8cULL);
+  CHECK(fnv1a("walk_001") == 0x8b5fdf06cd9da2fcULL);
+  CHECK(fnv1a("M012345") == 0x9e6c46f6cc238d43ULL);
+  CHECK(fnv1a("caf\xc3\xa9") == 0x48e8823acfa40d89ULL);  // bytes >= 0x80 taken as unsigned
+  CHECK(fnv1a("lk_001", fnv1a("wa")) == fnv1a("walk_001"));
+  CHECK(mix64(fnv1a("walk_001") ^ mix64(7)) == 0xf9480468fece84a3ULL);
+  const auto fingerprint = [](const std::vector<std::string>& parts) {
+    uint64_t h = kFnv1aOffset;
+    for (const auto& p : parts) h = fnv1a("\xff", fnv1a(p, h));
+    return h;
+  };
+  CHECK(fingerprint({"3d", "2d"}) == 0xb37f02c5a82b4f1aULL);
+  CHECK(fingerprint({"3d", "a:50", "b:40", "2d", "v:0"}) == 0x4be80cedd7a60e87ULL);
 }
 
 TEST_CASE("layout: errors name the file and what is wrong; a failed write leaves nothing") {
