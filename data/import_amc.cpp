@@ -209,10 +209,10 @@ Imported3D import_amc(const fs::path& tree, const AmcImportOptions& o) {
       what.push_back(cls.empty() ? unlabelled[i].relative
                                  : fmt::format("{} (class {})", unlabelled[i].relative, cls));
     }
-    throw Error(
-        fmt::format("import-amc: {} file(s) without captions: {}{}: give them captions in a --labels file "
-                    "(KEY<TAB>caption, KEY = the "
-                    "path or the class) or pass --skip-unlabelled",
+    throw OptionError(
+        "import-amc", "labels",
+        fmt::format("{} file(s) without captions: {}{}: give them captions in a labels file "
+                    "(KEY<TAB>caption, KEY = the path or the class) or skip the unlabelled files",
                     unlabelled.size(), fmt::join(what, ", "), unlabelled.size() > 5 ? ", ..." : ""));
   }
   M23_CHECK(!entries.empty(),

@@ -66,9 +66,9 @@ Imported3D import_bandai(const fs::path& dir, const BandaiImportOptions& o) {
   }
   for (const auto& h : o.holdout_contents) {
     const auto& contents = bandai_contents();
-    M23_CHECK(std::find(contents.begin(), contents.end(), h) != contents.end(),
-              "import-bandai: --holdout-contents: unknown content '{}' (known: {})", h,
-              fmt::join(contents, ", "));
+    if (std::find(contents.begin(), contents.end(), h) == contents.end())
+      throw OptionError("import-bandai", "holdout_contents",
+                        fmt::format("unknown content '{}' (known: {})", h, fmt::join(contents, ", ")));
   }
   const int64_t n = static_cast<int64_t>(clips.size());
   std::vector<std::vector<Clip3D>> parts(clips.size());

@@ -12,8 +12,27 @@
 #include <vector>
 
 #include "data/layout.h"
+#include "tensor/error.h"
 
 namespace m23::data {
+
+// A bad value of one field of an importer's options: what() is "OP: OPTION: PROBLEM" (OPTION the
+// options struct's field, e.g. "sides"). The libraries never name command-line flags; a tool
+// catches this and says which of its flags set the option (apps/data/cmd_import.cpp).
+class OptionError : public Error {
+ public:
+  OptionError(std::string op, std::string option, std::string problem)
+      : Error(op + ": " + option + ": " + problem),
+        op_(std::move(op)),
+        option_(std::move(option)),
+        problem_(std::move(problem)) {}
+  const std::string& op() const { return op_; }
+  const std::string& option() const { return option_; }
+  const std::string& problem() const { return problem_; }
+
+ private:
+  std::string op_, option_, problem_;
+};
 
 // What an import produced: clips, frames and hours of motion, and the clips skipped (or kept
 // with a remark) by reason. `line(op)` is the one-line summary printed at the end of a command.

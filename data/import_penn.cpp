@@ -129,17 +129,19 @@ PennSideReport penn_side_analysis(const PennAction& data) {
 
 Imported2D import_penn(const fs::path& dir, const PennImportOptions& o, PennSideReport* report) {
   const auto start = std::chrono::steady_clock::now();
-  M23_CHECK(o.sides == "auto" || o.sides == "stored" || o.sides == "swap",
-            "import-penn: --sides must be auto, stored or swap, not '{}'", o.sides);
+  if (o.sides != "auto" && o.sides != "stored" && o.sides != "swap")
+    throw OptionError("import-penn", "sides", fmt::format("must be auto, stored or swap, not '{}'", o.sides));
   const PennAction data(dir);
   const PennSideReport sides = penn_side_analysis(data);
   if (report) *report = sides;
   bool swap = o.sides == "swap";
   if (o.sides == "auto") {
-    M23_CHECK(sides.verdict() != 0,
-              "import-penn: {}: the left/right convention is not clear from the data (front/back views):\n{}"
-              "pass --sides stored or --sides swap",
-              dir.string(), sides.describe());
+    if (sides.verdict() == 0)
+      throw OptionError(
+          "import-penn", "sides",
+          fmt::format("auto: {}: the left/right convention is not clear from the data (front/back "
+                      "views):\n{}choose stored or swap",
+                      dir.string(), sides.describe()));
     swap = sides.verdict() < 0;
   }
   std::vector<size_t> idx;

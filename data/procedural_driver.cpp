@@ -237,7 +237,7 @@ Clip3D generate_clip(Family f, uint64_t index, const ProceduralOptions& o) {
 }
 
 std::vector<Clip3D> generate_procedural(const ProceduralOptions& o, void (*progress)(int, int)) {
-  M23_CHECK(o.clips >= 0 && o.clips <= 10000000, "procedural: --clips {} outside [0, 10000000]", o.clips);
+  M23_CHECK(o.clips >= 0 && o.clips <= 10000000, "procedural: {} clips is outside [0, 10000000]", o.clips);
   const std::vector<Family> fam = o.families.empty() ? all_families() : o.families;
   std::vector<Clip3D> clips(static_cast<size_t>(o.clips));
   std::string error;

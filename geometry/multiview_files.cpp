@@ -42,7 +42,7 @@ std::filesystem::path cameras_path_for(const std::filesystem::path& out_npy) {
 
 CameraSet project_file(const std::filesystem::path& in_npy, const std::filesystem::path& out_npy,
                        const ProjectOptions& opt) {
-  M23_CHECK(opt.views >= 1, "project: --views {} must be >= 1", opt.views);
+  M23_CHECK(opt.views >= 1, "project: {} views: must be >= 1", opt.views);
   M23_CHECK(opt.mode == "local_motion" || opt.mode == "joints",
             "project: mode '{}' is neither 'local_motion' nor 'joints'", opt.mode);
   const Tensor joints = load_npy(in_npy);

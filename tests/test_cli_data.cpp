@@ -221,6 +221,9 @@ TEST_CASE("m23-data: bad input gives exit code 1, one line naming the file, and 
   expect_refused(
       "triangulate " + q(dir / "p.npy") + " --cameras " + q(dir / "cams.json") + " -o " + q(dir / "out.npy"),
       "cams.json");
+  // A bad option value of an importer: the library names its option, the tool the flag.
+  expect_refused("import-penn " + q(dir / "penn") + " --sides bogus -o " + q(dir / "out.npy"),
+                 "import-penn: --sides: must be auto, stored or swap, not 'bogus'");
   // An option out of range.
   save_npy(dir / "j.npy", skeleton_motion(10));
   const Run r = m23_data(dir, "project " + q(dir / "j.npy") + " --views 0 -o " + q(dir / "out.npy"));

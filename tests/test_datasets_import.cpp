@@ -179,7 +179,20 @@ TEST_CASE("import: Bandai clips import, read back, holdout contents absent from 
   CHECK_ERROR(write_imported(tmp / "out", d), "out", "not an empty directory");
   BandaiImportOptions bad = o;
   bad.holdout_contents = {"dive"};
-  CHECK_ERROR(import_bandai(dir, bad), "--holdout-contents", "unknown content 'dive'");
+  CHECK_ERROR(import_bandai(dir, bad), "holdout_contents", "unknown content 'dive'");
+}
+
+TEST_CASE("import: a bad option value names the option, not a command-line flag") {
+  PennImportOptions o;
+  o.sides = "bogus";
+  try {
+    (void)import_penn("/nonexistent", o);
+    FAIL("no error");
+  } catch (const OptionError& e) {
+    CHECK(e.option() == "sides");
+    CHECK(std::string(e.what()) == "import-penn: sides: must be auto, stored or swap, not 'bogus'");
+    CHECK(std::string(e.what()).find("--") == std::string::npos);
+  }
 }
 
 TEST_CASE("import: HDM05 class names and captions, labels files") {

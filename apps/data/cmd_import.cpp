@@ -11,6 +11,7 @@
 #include <fmt/format.h>
 
 #include <chrono>
+#include <initializer_list>
 #include <memory>
 #include <string>
 #include <vector>
@@ -19,11 +20,32 @@
 #include "data/import_amc.h"
 #include "data/import_bandai.h"
 #include "data/import_penn.h"
+#include "tensor/error.h"
 
 namespace {
 
 using namespace m23;
 using namespace m23::data;
+
+// The importers say which of their options a bad value came from (OptionError); the command says
+// which flag set it.
+struct Flag {
+  const char* option;  // the options struct's field
+  const char* flag;
+  const char* hint = "";
+};
+
+template <class Import>
+auto naming_flags(Import&& import, std::initializer_list<Flag> flags) {
+  try {
+    return import();
+  } catch (const OptionError& e) {
+    for (const Flag& f : flags)
+      if (e.option() == f.option)
+        throw Error(fmt::format("{}: {}: {}{}", e.op(), f.flag, e.problem(), f.hint));
+    throw;
+  }
+}
 
 struct BandaiArgs {
   std::string in, out;
@@ -36,7 +58,8 @@ void run_bandai(BandaiArgs& a) {
   const auto start = std::chrono::steady_clock::now();
   a.opt.holdout_contents = a.holdout;
   a.opt.progress = !a.quiet;
-  Imported3D d = import_bandai(a.in, a.opt);
+  Imported3D d =
+      naming_flags([&] { return import_bandai(a.in, a.opt); }, {{"holdout_contents", "--holdout-contents"}});
   const double t_import = d.summary.wall_seconds;
   write_imported(a.out, d);
   d.summary.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
@@ -55,7 +78,8 @@ void run_amc(AmcArgs& a) {
   const auto start = std::chrono::steady_clock::now();
   a.opt.labels = a.labels;
   a.opt.progress = !a.quiet;
-  Imported3D d = import_amc(a.in, a.opt);
+  Imported3D d = naming_flags([&] { return import_amc(a.in, a.opt); },
+                              {{"labels", "--labels", " (--labels FILE, or --skip-unlabelled)"}});
   const double t_import = d.summary.wall_seconds;
   write_imported(a.out, d);
   d.summary.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
@@ -73,7 +97,7 @@ void run_penn(PennArgs& a) {
   const auto start = std::chrono::steady_clock::now();
   a.opt.progress = !a.quiet;
   PennSideReport sides;
-  Imported2D d = import_penn(a.in, a.opt, &sides);
+  Imported2D d = naming_flags([&] { return import_penn(a.in, a.opt, &sides); }, {{"sides", "--sides"}});
   const double t_import = d.summary.wall_seconds;
   if (!a.quiet)
     fmt::print("left/right (pose_view, frames with both shoulders and hips visible):\n{}", sides.describe());
