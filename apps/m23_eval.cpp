@@ -19,6 +19,7 @@
 #include <vector>
 
 #include "apps/progress.h"
+#include "apps/sampling_flags.h"
 #include "apps/tool_main.h"
 #include "data/layout.h"
 #include "eval/report.h"
@@ -37,17 +38,9 @@ namespace fs = std::filesystem;
 struct Args {
   std::string evaluator, data, split = "test", checkpoint, name, note, out, markdown;
   std::vector<std::string> merge;
-  bool real = false, consistency_block = false, raw = false, no_height_norm = false, skeleton_fit = false;
+  bool real = false, no_height_norm = false, skeleton_fit = false;
   int through_views = 0;
-  int views = 4;
-  std::optional<double> guidance;
-  std::string sampler = "ddpm";  // the published sampler (SPEC §4)
-  int steps = 0;                 // 0: all of the model's 100
-  double eta = 0;
-  std::string spacing = "trailing", uncond_camera = "zero";
-  std::string height_norm = geometry::height_norm_name(pipeline::SampleOptions{}.height_norm);
-  std::string floor = geometry::floor_mode_name(pipeline::SampleOptions{}.floor);
-  std::string chirality = geometry::chirality_name(pipeline::SampleOptions{}.chirality);
+  apps::SamplingFlags flags;  // --through-views uses its --height-norm and --floor too
   int64_t batch = 32;
   int threads = 0;
   pipeline::ProtocolOptions protocol;
@@ -83,53 +76,15 @@ int run(int argc, char** argv) {
                  "as a sample is (no model): what the 2D representation and the recovery cost")
       ->check(CLI::Range(2, 16));
   app.add_flag("--no-height-normalization", a.no_height_norm, "the same as --height-norm none");
-  app.add_option(
-         "--height-norm", a.height_norm,
-         "mv / 2d / --through-views: the 3D recovery's height normalisation: per frame (the published, "
-         "SPEC §5), one median scale per clip, or none")
-      ->capture_default_str()
-      ->check(CLI::IsMember({"frame", "clip", "none"}));
-  app.add_option("--floor", a.floor,
-                 "mv / 2d / --through-views: none (the published) or envelope (the lowest joint's lower "
-                 "envelope put on the floor, geometry/triangulation.h)")
-      ->capture_default_str()
-      ->check(CLI::IsMember({"none", "envelope"}));
-  app.add_option(
-         "--chirality", a.chirality,
-         "mv / 2d: feet (a recovered clip that is its own mirror image, hips facing against its feet, "
-         "is reflected back, its joints keeping their labels) or none")
-      ->capture_default_str()
-      ->check(CLI::IsMember({"feet", "none"}));
   app.add_flag("--skeleton-fit", a.skeleton_fit,
                "--checkpoint: evaluate the motions fitted to one skeleton with fixed bone lengths "
                "(geometry/skeleton_fit.h, what m23-sample writes by default) instead of the raw recovery");
   app.add_option("--name", a.name, "method name in the table (default: Real, or the checkpoint's stage)");
   app.add_option("--note", a.note, "a note shown after the name");
-  app.add_option("--views", a.views, "2d / mv: views drawn jointly")
-      ->capture_default_str()
-      ->check(CLI::Range(2, 16));
-  app.add_flag("--consistency-block", a.consistency_block,
-               "mv: triangulate and re-project x0 at every step (w/ CB); always on for a 2d model (MAS)");
-  app.add_option("--guidance", a.guidance,
-                 "classifier-free guidance (default: 2.5 for mdm3d, 1.0 otherwise)");
-  app.add_option("--sampler", a.sampler, "ddpm (the published, every step) or ddim")
-      ->capture_default_str()
-      ->check(CLI::IsMember({"ddim", "ddpm"}));
-  app.add_option("--steps", a.steps, "DDIM steps (0: all of the model's 100; ddpm: always all)")
-      ->capture_default_str()
-      ->check(CLI::Range(0, 1000));
-  app.add_option("--eta", a.eta, "DDIM eta")->capture_default_str()->check(CLI::Range(0.0, 1.0));
-  app.add_option("--spacing", a.spacing, "DDIM timestep spacing (diffusers'): trailing, linspace or leading")
-      ->capture_default_str()
-      ->check(CLI::IsMember({"leading", "linspace", "trailing"}));
-  app.add_option("--uncond-camera", a.uncond_camera,
-                 "guidance != 1: the unconditional rows' cameras, zero (the published) or keep")
-      ->capture_default_str()
-      ->check(CLI::IsMember({"zero", "keep"}));
+  a.flags.declare(app);
   app.add_option("--batch", a.batch, "samples per denoiser batch")
       ->capture_default_str()
       ->check(CLI::Range(1, 1024));
-  app.add_flag("--raw-weights", a.raw, "sample with a trainer checkpoint's raw weights instead of its EMA");
   app.add_option("--replications", a.protocol.replications, "replications (the paper: 20)")
       ->capture_default_str()
       ->check(CLI::Range(1, 1000));
@@ -156,6 +111,7 @@ int run(int argc, char** argv) {
   app.add_option("--threads", a.threads, "OpenMP threads (default: M23_THREADS or the cores)")
       ->check(CLI::Range(1, 1024));
   CLI11_PARSE(app, argc, argv);
+  a.flags.check();
   if (a.threads > 0) set_num_threads(a.threads);
 
   if (!a.merge.empty()) {
@@ -170,9 +126,9 @@ int run(int argc, char** argv) {
   M23_CHECK(!a.data.empty(), "--data is required");
   M23_CHECK(a.real != !a.checkpoint.empty(), "give exactly one of --checkpoint and --real");
   M23_CHECK(a.through_views == 0 || a.real, "--through-views is for --real");
-  M23_CHECK(!a.no_height_norm || !app.count("--height-norm") || a.height_norm == "none",
-            "--no-height-normalization contradicts --height-norm {}", a.height_norm);
-  if (a.no_height_norm) a.height_norm = "none";
+  M23_CHECK(!a.no_height_norm || !app.count("--height-norm") || a.flags.height_norm == "none",
+            "--no-height-normalization contradicts --height-norm {}", a.flags.height_norm);
+  if (a.no_height_norm) a.flags.height_norm = "none";
   M23_CHECK(fs::is_directory(a.data), "--data {}: no such directory", a.data);
   M23_CHECK(a.checkpoint.empty() || fs::is_regular_file(a.checkpoint), "--checkpoint {}: no such file",
             a.checkpoint);
@@ -192,20 +148,10 @@ int run(int argc, char** argv) {
   nlohmann::json meta = nlohmann::json::object();
   std::string name = a.name;
   if (!a.real) {
-    model = pipeline::load_trained(a.checkpoint, !a.raw);
+    model = pipeline::load_trained(a.checkpoint, !a.flags.raw_weights);
     pipeline::GenerateOptions g;
-    g.sampler.kind = diffusion::sampler_kind(a.sampler);
-    g.sampler.steps = a.sampler == "ddpm" ? 0 : a.steps;
-    g.sampler.eta = a.eta;
-    g.sampler.spacing = diffusion::timestep_spacing(a.spacing);
-    g.uncond_camera = pipeline::uncond_camera(a.uncond_camera);
-    g.height_norm = geometry::height_norm(a.height_norm);
-    g.floor = geometry::floor_mode(a.floor);
-    g.chirality = geometry::chirality(a.chirality);
+    a.flags.fill(g);
     g.skeleton_fit = a.skeleton_fit;
-    g.guidance = a.guidance;
-    g.views = a.views;
-    g.consistency_block = a.consistency_block;
     g.batch = a.batch;
     source = pipeline::model_source(*model, g);
     if (name.empty()) name = model->config.stage;
@@ -214,33 +160,34 @@ int run(int argc, char** argv) {
     meta["model"] = model->config.model;
     meta["train_step"] = model->step;
     meta["skeleton_fit"] = a.skeleton_fit;
-    const int visited = a.sampler == "ddpm" || a.steps == 0 ? 100 : a.steps;
-    meta["sampler"] = a.sampler == "ddpm" ? fmt::format("ddpm {}", visited)
-                                          : fmt::format("ddim {} {} eta {}", visited, a.spacing, a.eta);
-    meta["uncond_camera"] = a.uncond_camera;
+    const apps::SamplingFlags& f = a.flags;
+    const int visited = f.sampler == "ddpm" || f.steps == 0 ? 100 : f.steps;
+    meta["sampler"] = f.sampler == "ddpm" ? fmt::format("ddpm {}", visited)
+                                          : fmt::format("ddim {} {} eta {}", visited, f.spacing, f.eta);
+    meta["uncond_camera"] = f.uncond_camera;
     if (model->config.stage != "mdm3d") {
-      meta["height_norm"] = a.height_norm;
-      meta["floor"] = a.floor;
-      meta["chirality"] = a.chirality;
+      meta["height_norm"] = f.height_norm;
+      meta["floor"] = f.floor;
+      meta["chirality"] = f.chirality;
     }
-    meta["guidance"] = a.guidance ? *a.guidance : pipeline::default_guidance(*model);
-    if (model->config.stage != "mdm3d") meta["views"] = a.views;
-    meta["consistency_block"] = model->config.stage == "2d" || a.consistency_block;
+    meta["guidance"] = f.guidance ? *f.guidance : pipeline::default_guidance(*model);
+    if (model->config.stage != "mdm3d") meta["views"] = f.views;
+    meta["consistency_block"] = model->config.stage == "2d" || f.consistency_block;
   } else if (name.empty()) {
     name = a.through_views ? fmt::format("Real through {} views", a.through_views) : "Real";
   }
   pipeline::RealTransform transform;
   if (a.through_views) {
     const int v = a.through_views;
-    const geometry::HeightNorm hn = geometry::height_norm(a.height_norm);
-    const geometry::FloorMode fl = geometry::floor_mode(a.floor);
+    const geometry::HeightNorm hn = geometry::height_norm(a.flags.height_norm);
+    const geometry::FloorMode fl = geometry::floor_mode(a.flags.floor);
     transform = [v, hn, fl](const Tensor& f, uint64_t seed) {
       return pipeline::views_round_trip(f, v, seed, hn, fl);
     };
     meta["through_views"] = v;
     meta["height_normalization"] = hn != geometry::HeightNorm::None;  // the old key, kept
-    meta["height_norm"] = a.height_norm;
-    meta["floor"] = a.floor;
+    meta["height_norm"] = a.flags.height_norm;
+    meta["floor"] = a.flags.floor;
   }
   const auto t0 = std::chrono::steady_clock::now();
   eval::MethodResult res = pipeline::evaluate(

@@ -29,6 +29,7 @@
 #include <vector>
 
 #include "apps/progress.h"
+#include "apps/sampling_flags.h"
 #include "apps/tool_main.h"
 #include "geometry/bvh.h"
 #include "geometry/bvh_smpl.h"
@@ -95,15 +96,12 @@ int run(int argc, char** argv) {
       "m23-sample: text -> 3D human motion with a Motion-2-to-3 checkpoint (npy, BVH, GIF, JSON per sample)"};
   std::string checkpoint, out, text_file;
   std::vector<std::string> texts;
-  double seconds = 4, guidance = pipeline::kReleasedGuidance, eta = 0;
+  double seconds = 4;
   int64_t frames = 0;
-  int views = 4, steps = 0, num = 1, threads = 0;
+  int num = 1, threads = 0;
   uint64_t seed = 0;
-  std::string sampler = "ddpm", spacing = "trailing", uncond_cam = "zero";
-  std::string height_norm = geometry::height_norm_name(pipeline::SampleOptions{}.height_norm);
-  std::string floor_rule = geometry::floor_mode_name(pipeline::SampleOptions{}.floor);
-  std::string chirality = geometry::chirality_name(pipeline::SampleOptions{}.chirality);
-  bool cb = false, no_ema = false, no_gif = false, raw_joints = false;
+  apps::SamplingFlags flags;
+  bool no_gif = false, raw_joints = false;
   geometry::SkeletonFitOptions fit_options;
   checkpoint = M23_SHIPPED_CHECKPOINT;
   app.add_option(
@@ -119,47 +117,9 @@ int run(int argc, char** argv) {
   app.add_option("--frames", frames,
                  "length in frames at the model's rate, 30 fps (mdm3d: 20 fps), instead of --seconds")
       ->check(CLI::Range(2, 5000));
-  app.add_option("--views", views, "views drawn jointly (not mdm3d)")
-      ->capture_default_str()
-      ->check(CLI::Range(2, 16));
-  app.add_option("--sampler", sampler, "ddpm (every step) or ddim")
-      ->capture_default_str()
-      ->check(CLI::IsMember({"ddpm", "ddim"}));
-  app.add_option("--steps", steps, "DDIM steps (0: all)")
-      ->capture_default_str()
-      ->check(CLI::Range(0, 100000));
-  app.add_option("--eta", eta, "DDIM eta")->capture_default_str()->check(CLI::Range(0.0, 1.0));
-  app.add_option("--spacing", spacing,
-                 "DDIM timestep spacing (diffusers'): trailing and linspace start at t = 99, leading at "
-                 "100 - 100 / steps")
-      ->capture_default_str()
-      ->check(CLI::IsMember({"leading", "linspace", "trailing"}));
-  app.add_option("--uncond-camera", uncond_cam,
-                 "guidance != 1: the unconditional rows' cameras, zero (the published) or keep")
-      ->capture_default_str()
-      ->check(CLI::IsMember({"zero", "keep"}));
-  app.add_option("--height-norm", height_norm,
-                 "3D recovery: height normalisation per frame (the published), one median scale per clip, or "
-                 "none")
-      ->capture_default_str()
-      ->check(CLI::IsMember({"frame", "clip", "none"}));
-  app.add_option("--floor", floor_rule,
-                 "3D recovery: none (the published: the integrated root height as is) or envelope (the "
-                 "lowest joint's slowly varying lower envelope put on the floor)")
-      ->capture_default_str()
-      ->check(CLI::IsMember({"none", "envelope"}));
-  app.add_option("--chirality", chirality,
-                 "3D recovery: feet (a clip whose hips face against its feet, a mirror image, is reflected "
-                 "back, its joints keeping their labels) or none (as triangulated)")
-      ->capture_default_str()
-      ->check(CLI::IsMember({"feet", "none"}));
-  app.add_option("--guidance", guidance,
-                 "classifier-free guidance scale (1: none; default 1, the released run, and 2.5 for an "
-                 "mdm3d checkpoint, MDM's)");
+  flags.declare(app);
   app.add_option("--seed", seed, "seed of the noise and cameras")->capture_default_str();
   app.add_option("--num", num, "samples per prompt")->capture_default_str()->check(CLI::Range(1, 1000));
-  app.add_flag("--consistency-block", cb, "triangulate and re-project every x0 prediction (\"w/ CB\", MAS)");
-  app.add_flag("--no-ema", no_ema, "use the raw weights instead of the EMA average");
   app.add_flag("--no-gif", no_gif, "do not write the NAME.gif previews");
   app.add_flag("--raw-joints", raw_joints,
                "write the joints as sampled (triangulated / recovered, bones of varying length) instead of "
@@ -177,6 +137,7 @@ int run(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     return app.exit(e);
   }
+  flags.check();
   if (threads > 0) set_num_threads(threads);
   M23_CHECK(fs::exists(checkpoint), "m23-sample: checkpoint {} does not exist{}", checkpoint,
             checkpoint == M23_SHIPPED_CHECKPOINT ? " (the shipped default: pass --checkpoint FILE)" : "");
@@ -188,13 +149,14 @@ int run(int argc, char** argv) {
   }
   M23_CHECK(!texts.empty(), "m23-sample: no prompt (--text or --text-file)");
 
-  const pipeline::TrainedModel tm = pipeline::load_trained(checkpoint, !no_ema);
+  const pipeline::TrainedModel tm = pipeline::load_trained(checkpoint, !flags.raw_weights);
   const bool mdm3d = tm.config.stage == "mdm3d";
   const double fps = pipeline::model_fps(tm);
   if (frames == 0) frames = static_cast<int64_t>(std::lround(seconds * fps));
   M23_CHECK(frames >= 2, "m23-sample: --seconds {} is {} frames at {} fps; need at least 2", seconds, frames,
             fps);
-  if (!app.count("--guidance")) guidance = pipeline::default_guidance(tm);
+  const double guidance = flags.guidance.value_or(pipeline::default_guidance(tm));
+  bool cb = flags.consistency_block;
   M23_CHECK(!mdm3d || (!cb && !app.count("--views")),
             "m23-sample: {} is an mdm3d checkpoint (HumanML3D features, no views): --views and "
             "--consistency-block do not apply",
@@ -202,24 +164,21 @@ int run(int argc, char** argv) {
   const bool mv = tm.model->config().multiview;
   if (!mv && !mdm3d) cb = true;  // a 2D model's views agree only through the consistency block
   pipeline::SampleOptions so;
-  so.views = views;
+  flags.fill(so);
   so.frames = frames;
   so.consistency_block = cb;
-  so.sampler = {diffusion::sampler_kind(sampler), steps, eta, diffusion::timestep_spacing(spacing)};
-  so.height_norm = geometry::height_norm(height_norm);
-  so.floor = geometry::floor_mode(floor_rule);
-  so.chirality = geometry::chirality(chirality);
   if (!raw_joints) so.skeleton_fit = fit_options;  // recovery -> placement -> fit -> floor rule
-  const pipeline::UncondCamera ucam = pipeline::uncond_camera(uncond_cam);
+  const pipeline::UncondCamera ucam = pipeline::uncond_camera(flags.uncond_camera);
+  const int views = flags.views;
   const diffusion::NoiseSchedule schedule = diffusion::make_schedule();
   fs::create_directories(out);
   std::fprintf(stderr,
                "m23-sample: %s (stage %s, %s, step %lld, %s), %zu prompt(s) x %d, %lld frames at %g fps, %s, "
                "%s, guidance %g%s\n",
                checkpoint.c_str(), tm.config.stage.c_str(), tm.model->config().str().c_str(),
-               static_cast<long long>(tm.step), no_ema ? "raw weights" : "EMA weights", texts.size(), num,
-               static_cast<long long>(frames), fps,
-               mdm3d ? "HumanML3D features" : fmt::format("{} views", views).c_str(), sampler.c_str(),
+               static_cast<long long>(tm.step), flags.raw_weights ? "raw weights" : "EMA weights",
+               texts.size(), num, static_cast<long long>(frames), fps,
+               mdm3d ? "HumanML3D features" : fmt::format("{} views", views).c_str(), flags.sampler.c_str(),
                guidance, cb ? ", consistency block" : "");
   // The licences of the data the model learned from travel with it (and into every sample's JSON).
   for (const std::string& l : tm.config.licences)
@@ -277,20 +236,20 @@ int run(int argc, char** argv) {
       if (!mdm3d) settings["views"] = views;
       settings["data_licences"] = tm.config.licences;
       if (!mdm3d) settings["view_disagreement"] = view_disagreement;
-      settings["sampler"] = sampler;
-      settings["steps"] = steps;
-      settings["eta"] = eta;
-      settings["spacing"] = spacing;
+      settings["sampler"] = flags.sampler;
+      settings["steps"] = flags.steps;
+      settings["eta"] = flags.eta;
+      settings["spacing"] = flags.spacing;
       settings["guidance"] = guidance;
       if (!mdm3d) {
-        settings["uncond_camera"] = uncond_cam;
+        settings["uncond_camera"] = flags.uncond_camera;
         settings["consistency_block"] = cb;
-        settings["height_norm"] = height_norm;
-        settings["floor"] = floor_rule;
-        settings["chirality"] = chirality;
+        settings["height_norm"] = flags.height_norm;
+        settings["floor"] = flags.floor;
+        settings["chirality"] = flags.chirality;
         settings["chirality_reflected"] = chirality_reflected;
       }
-      settings["ema"] = !no_ema;
+      settings["ema"] = !flags.raw_weights;
       settings["seed"] = seed;
       settings["sample"] = k;
       settings["skeleton_fit"] = oj.record;

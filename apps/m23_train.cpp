@@ -273,7 +273,9 @@ int run(int argc, char** argv) {
          "settings (a differing --stage, --model, --batch, ... is an error) and, without --data / "
          "--data2d, reads the data directories it recorded")
       ->expected(0, 1);
-  app.add_option("--steps", a.steps, "train until this many steps in all (--stage all: each stage's default)")
+  app.add_option("--steps", a.steps,
+                 "training steps: optimiser steps to train until, in all (--stage all: each stage's default; "
+                 "not sampling steps, which are m23-sample / m23-eval --steps)")
       ->capture_default_str()
       ->check(CLI::Range(int64_t{1}, int64_t{100000000}));
   app.add_option("--steps-2d", a.steps_2d, "--stage all: steps of the 2d stage (default --steps)")

@@ -64,8 +64,9 @@ endif()
 if(TARGET m23-eval)
   m23_add_test(test_cli_eval test_cli_eval.cpp)
   target_compile_definitions(test_cli_eval PRIVATE M23_TRAIN_EXE="$<TARGET_FILE:m23-train>"
-                                                   M23_EVAL_EXE="$<TARGET_FILE:m23-eval>")
-  add_dependencies(test_cli_eval m23-train m23-eval)
+                                                   M23_EVAL_EXE="$<TARGET_FILE:m23-eval>"
+                                                   M23_SAMPLE_EXE="$<TARGET_FILE:m23-sample>")
+  add_dependencies(test_cli_eval m23-train m23-eval m23-sample)
 endif()
 if(TARGET m23-bench)
   m23_add_test(test_cli_bench test_cli_bench.cpp)

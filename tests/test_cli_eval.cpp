@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <sstream>
 
 #include "data/layout.h"
 #include "data/procedural.h"
@@ -180,4 +181,63 @@ TEST_CASE(
   auto jm = nlohmann::json::parse(slurp(dir / "m.json"));
   CHECK(jm["methods"][0]["metrics"]["fid"]["values"].size() == 4);
   (void)before;
+}
+
+namespace {
+
+// The lines of one option in a CLI11 --help text (the line naming it and its continuation lines).
+std::string option_help(const std::string& help, const std::string& flag) {
+  std::istringstream in(help);
+  std::string line, block;
+  bool on = false;
+  while (std::getline(in, line)) {
+    if (line.rfind("  -", 0) == 0) {
+      const size_t end = 2 + flag.size();
+      on = line.compare(2, flag.size(), flag) == 0 &&
+           (line.size() == end || line[end] == ' ' || line[end] == ',');
+    } else if (line.empty() || line[0] != ' ') {
+      on = false;
+    }
+    if (on) block += line + "\n";
+  }
+  return block;
+}
+
+}  // namespace
+
+TEST_CASE("m23-sample and m23-eval: one declaration of the sampling flags, the same help and errors") {
+  TempDir dir;
+  std::string sample_help, eval_help, err;
+  REQUIRE(run(M23_SAMPLE_EXE, dir, "--help", &err, &sample_help) == 0);
+  REQUIRE(run(M23_EVAL_EXE, dir, "--help", &err, &eval_help) == 0);
+  for (const char* flag :
+       {"--sampler", "--steps", "--eta", "--spacing", "--guidance", "--uncond-camera", "--views",
+        "--consistency-block", "--height-norm", "--floor", "--chirality", "--raw-weights"}) {
+    INFO(flag);
+    const std::string s = option_help(sample_help, flag);
+    CHECK(!s.empty());
+    CHECK(s == option_help(eval_help, flag));
+  }
+  // --no-ema is --raw-weights' other spelling, listed with it; --steps says which steps it counts.
+  CHECK(option_help(eval_help, "--raw-weights").find("--no-ema") != std::string::npos);
+  CHECK(option_help(eval_help, "--steps").find("sampling steps") != std::string::npos);
+
+  // The same error from both: a value out of range, an unknown sampler, --steps with ddpm (either
+  // spelling of the raw-weights flag accepted).
+  const fs::path o = dir / "o";
+  for (const std::string args : {"--steps 5000", "--sampler dpm", "--sampler ddpm --steps 25 --no-ema",
+                                 "--sampler ddpm --steps 25 --raw-weights"}) {
+    INFO(args);
+    std::string se, ee;
+    const int sr = run(M23_SAMPLE_EXE, dir, args + fmt::format(" -o '{}'", o.string()), &se);
+    const int er = run(M23_EVAL_EXE, dir, args, &ee);
+    CHECK(sr != 0);
+    CHECK(sr == er);
+    const auto body = [](const std::string& e, const std::string& tool) {
+      return e.rfind(tool + ": error: ", 0) == 0 ? e.substr(tool.size() + 9) : e;
+    };
+    CHECK(!se.empty());
+    CHECK(body(se, "m23-sample") == body(ee, "m23-eval"));
+  }
+  CHECK(!fs::exists(o));
 }
