@@ -1,8 +1,8 @@
 #pragma once
 // Pieces shared by the dataset importers (import_bandai, import_amc, import_penn, synth2d): the
 // summary line every command ends with, an OpenMP loop over clips that reports errors (and
-// progress) from the threads, splitting long clips into HumanML3D-sized segments, and writing a
-// dataset directory atomically.
+// progress) from the threads, splitting long clips into HumanML3D-sized segments, and writing an
+// imported dataset (through the directory stager, data/stager.h).
 #include <cstdint>
 #include <filesystem>
 #include <functional>
@@ -12,8 +12,27 @@
 #include <vector>
 
 #include "data/layout.h"
+#include "tensor/error.h"
 
 namespace m23::data {
+
+// A bad value of one field of an importer's options: what() is "OP: OPTION: PROBLEM" (OPTION the
+// options struct's field, e.g. "sides"). The libraries never name command-line flags; a tool
+// catches this and says which of its flags set the option (apps/data/cmd_import.cpp).
+class OptionError : public Error {
+ public:
+  OptionError(std::string op, std::string option, std::string problem)
+      : Error(op + ": " + option + ": " + problem),
+        op_(std::move(op)),
+        option_(std::move(option)),
+        problem_(std::move(problem)) {}
+  const std::string& op() const { return op_; }
+  const std::string& option() const { return option_; }
+  const std::string& problem() const { return problem_; }
+
+ private:
+  std::string op_, option_, problem_;
+};
 
 // What an import produced: clips, frames and hours of motion, and the clips skipped (or kept
 // with a remark) by reason. `line(op)` is the one-line summary printed at the end of a command.
@@ -42,8 +61,8 @@ struct Imported2D {
   ImportSummary summary;
   std::string licence;
 };
-// write_dataset3d / write_dataset2d (data/layout.h) plus holdout.txt and licence.txt, through
-// write_dataset_dir: `dir` must not exist or be empty, and a failure leaves nothing.
+// write_dataset3d / write_dataset2d (data/layout.h) plus holdout.txt and licence.txt, all in one
+// StagingDir (data/stager.h): `dir` must not exist or be empty, and a failure leaves nothing.
 void write_imported(const std::filesystem::path& dir, const Imported3D& data);
 void write_imported(const std::filesystem::path& dir, const Imported2D& data);
 
@@ -61,17 +80,10 @@ void for_each_clip(int64_t n, const std::function<void(int64_t)>& fn, std::strin
 // Every segment keeps the clip's captions (the labels describe the whole take).
 std::vector<Clip3D> split_long_clip(Clip3D clip, double max_seconds);
 
-// Writes a dataset into `dir` so that a failure leaves nothing behind: `write` fills a sibling
-// temporary directory "<dir>.tmp.<pid>", which is then renamed to `dir`. `dir` must not exist, or
-// be an empty directory (removed first); otherwise the error names it. On any exception the
-// temporary directory is removed and the exception propagates.
-void write_dataset_dir(const std::filesystem::path& dir,
-                       const std::function<void(const std::filesystem::path&)>& write);
-
 // A text file of one name per line (a split list), written atomically.
 void write_name_list(const std::filesystem::path& path, const std::vector<std::string>& names);
 
-// 64-bit FNV-1a of a string, mixed with a seed: the deterministic per-clip choices (captions,
+// 64-bit FNV-1a of a string (tensor/hash.h), mixed with a seed: the deterministic per-clip choices (captions,
 // cameras) hash the clip's name, so they do not depend on the clip order or the thread count.
 uint64_t name_hash(std::string_view name, uint64_t seed = 0);
 

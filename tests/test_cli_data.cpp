@@ -204,6 +204,9 @@ TEST_CASE("m23-data: bad input gives exit code 1, one line naming the file, and 
   expect_refused("triangulate " + quote(dir / "p.npy") + " --cameras " + quote(dir / "cams.json") + " -o " +
                      quote(dir / "out.npy"),
                  "cams.json");
+  // A bad option value of an importer: the library names its option, the tool the flag.
+  expect_refused("import-penn " + quote(dir / "penn") + " --sides bogus -o " + quote(dir / "out.npy"),
+                 "import-penn: --sides: must be auto, stored or swap, not 'bogus'");
   // An option out of range.
   save_npy(dir / "j.npy", skeleton_motion(10));
   const CliRun r = m23_data("project " + quote(dir / "j.npy") + " --views 0 -o " + quote(dir / "out.npy"));

@@ -11,9 +11,12 @@
 #include <string>
 #include <vector>
 
+#include "data/import_common.h"
 #include "data/layout.h"
+#include "data/stager.h"
 #include "geometry/resample.h"
 #include "tensor/error.h"
+#include "tensor/hash.h"
 #include "tensor/io_npy.h"
 #include "tests/test_datasets_util.h"
 
@@ -243,6 +246,40 @@ TEST_CASE("layout: make_splits is deterministic, follows the fractions and keeps
   CHECK_ERROR(make_splits(names, 0.6, 0.5, 1), "make_splits", "sum <= 1");
 }
 
+// Pinned with the code before the hashes were shared (one FNV-1a for splits, per-clip choices and the
+// trainer's data fingerprint): existing datasets' splits and captions must not move.
+TEST_CASE("layout: the split and per-clip hashes are pinned (splits and captions never move)") {
+  std::vector<std::string> names;
+  for (int i = 0; i < 12; ++i) names.push_back(fmt::format("clip{}", i));
+  names.push_back("Mclip3");
+  const Splits s = make_splits(names, 0.25, 0.25, 5);
+  CHECK(s.test == std::vector<std::string>{"clip0", "clip3", "clip8", "Mclip3"});
+  CHECK(s.val == std::vector<std::string>{"clip1", "clip2", "clip5", "clip6", "clip11"});
+  CHECK(s.train == std::vector<std::string>{"clip4", "clip7", "clip9", "clip10"});
+  CHECK(name_hash("") == 0x552d3fb62b3c344fULL);
+  CHECK(name_hash("walk_001") == 0xd71e94d8ce8e9e48ULL);
+  CHECK(name_hash("walk_001", 0x6361707469) == 0x86cb233db0e23185ULL);
+  CHECK(name_hash("clip#3", 42) == 0x2366466cf3a9cce3ULL);
+
+  // The shared hash itself (tensor/hash.h), against the values of the three copies it replaced:
+  // FNV-1a 64 (make_splits), the same continued with 0xff separators (the trainer's data
+  // fingerprint, stored in checkpoints) and splitmix64's finaliser.
+  CHECK(fnv1a("") == 0xcbf29ce484222325ULL);
+  CHECK(fnv1a("a") == 0xaf63dc4c8601ec8cULL);
+  CHECK(fnv1a("walk_001") == 0x8b5fdf06cd9da2fcULL);
+  CHECK(fnv1a("M012345") == 0x9e6c46f6cc238d43ULL);
+  CHECK(fnv1a("caf\xc3\xa9") == 0x48e8823acfa40d89ULL);  // bytes >= 0x80 taken as unsigned
+  CHECK(fnv1a("lk_001", fnv1a("wa")) == fnv1a("walk_001"));
+  CHECK(mix64(fnv1a("walk_001") ^ mix64(7)) == 0xf9480468fece84a3ULL);
+  const auto fingerprint = [](const std::vector<std::string>& parts) {
+    uint64_t h = kFnv1aOffset;
+    for (const auto& p : parts) h = fnv1a("\xff", fnv1a(p, h));
+    return h;
+  };
+  CHECK(fingerprint({"3d", "2d"}) == 0xb37f02c5a82b4f1aULL);
+  CHECK(fingerprint({"3d", "a:50", "b:40", "2d", "v:0"}) == 0x4be80cedd7a60e87ULL);
+}
+
 TEST_CASE("layout: errors name the file and what is wrong; a failed write leaves nothing") {
   TempDir tmp;
   const fs::path d = tmp / "ds";
@@ -318,6 +355,40 @@ TEST_CASE("layout: errors name the file and what is wrong; a failed write leaves
   coco.keypoints.fps = 25;
   CHECK_ERROR(write_dataset2d(tmp / "kp2", {m23::testing::clip2d("k1", 5, 0), coco}, Splits{}),
               "write_dataset2d", "one joint set and fps per dataset");
+}
+
+TEST_CASE("stager: one staged directory for the layouts and the importers; failures leave nothing") {
+  TempDir tmp;
+  {  // Not committed: nothing is left; committed: the directory appears (a trailing slash is fine).
+    StagingDir s(tmp / "a", "test");
+    CHECK(fs::is_directory(s.path()));
+  }
+  CHECK(tmp.files().empty());
+  {
+    StagingDir s(tmp.path() / "b" / "", "test");
+    std::ofstream(s.path() / "f.txt") << "x";
+    s.commit();
+  }
+  CHECK(tmp.files() == std::vector<std::string>{"b"});
+  CHECK_ERROR(StagingDir(tmp / "b", "test"), "test", "exists and is not empty");
+  write_file(tmp / "file", "x");
+  CHECK_ERROR(StagingDir(tmp / "file", "test"), "test", "exists and is not a directory");
+  fs::remove(tmp / "file");
+
+  // write_imported: the layout, holdout.txt and licence.txt in one staging directory.
+  Imported3D d;
+  d.clips = {m23_test::clip3d("c1", 50), m23_test::clip3d("c2", 50)};
+  d.splits = Splits{{"c1"}, {}, {}};
+  d.holdout = {"c2"};
+  d.licence = "CC0";
+  write_imported(tmp / "ok", d);
+  CHECK(read_clips3d(tmp / "ok", "holdout").size() == 1);
+  CHECK(read_licence(tmp / "ok") == "CC0");
+  CHECK_ERROR(write_imported(tmp / "ok", d), "write_imported", "not an empty directory");
+  // A failure after the layout's files were written (a bad licence) removes them too.
+  d.licence = "two\nlines";
+  CHECK_ERROR(write_imported(tmp / "bad", d), "licence.txt", "one line");
+  CHECK(tmp.files() == std::vector<std::string>{"b", "ok"});
 }
 
 TEST_CASE("licence.txt: written atomically, read back trimmed, absent is empty, bad ones are errors") {
