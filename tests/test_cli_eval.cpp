@@ -204,8 +204,8 @@ std::string option_help(const std::string& help, const std::string& flag) {
 TEST_CASE("m23-sample and m23-eval: one declaration of the sampling flags, the same help and errors") {
   TempDir dir;
   std::string sample_help, eval_help, err;
-  REQUIRE(run(M23_SAMPLE_EXE, dir, "--help", &err, &sample_help) == 0);
-  REQUIRE(run(M23_EVAL_EXE, dir, "--help", &err, &eval_help) == 0);
+  REQUIRE(run(M23_SAMPLE_EXE, "--help", &err, &sample_help) == 0);
+  REQUIRE(run(M23_EVAL_EXE, "--help", &err, &eval_help) == 0);
   for (const char* flag :
        {"--sampler", "--steps", "--eta", "--spacing", "--guidance", "--uncond-camera", "--views",
         "--consistency-block", "--height-norm", "--floor", "--chirality", "--raw-weights"}) {
@@ -225,8 +225,8 @@ TEST_CASE("m23-sample and m23-eval: one declaration of the sampling flags, the s
                                  "--sampler ddpm --steps 25 --raw-weights"}) {
     INFO(args);
     std::string se, ee;
-    const int sr = run(M23_SAMPLE_EXE, dir, args + fmt::format(" -o '{}'", o.string()), &se);
-    const int er = run(M23_EVAL_EXE, dir, args, &ee);
+    const int sr = run(M23_SAMPLE_EXE, args + fmt::format(" -o '{}'", o.string()), &se);
+    const int er = run(M23_EVAL_EXE, args, &ee);
     CHECK(sr != 0);
     CHECK(sr == er);
     const auto body = [](const std::string& e, const std::string& tool) {

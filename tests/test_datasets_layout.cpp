@@ -377,7 +377,7 @@ TEST_CASE("stager: one staged directory for the layouts and the importers; failu
 
   // write_imported: the layout, holdout.txt and licence.txt in one staging directory.
   Imported3D d;
-  d.clips = {m23_test::clip3d("c1", 50), m23_test::clip3d("c2", 50)};
+  d.clips = {m23::testing::clip3d("c1", 50), m23::testing::clip3d("c2", 50)};
   d.splits = Splits{{"c1"}, {}, {}};
   d.holdout = {"c2"};
   d.licence = "CC0";
