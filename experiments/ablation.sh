@@ -17,12 +17,12 @@
 # whether the frozen base's budget is what loses.
 # chirality: the chirality rule (--chirality feet) on the best rows.
 # locomotion: results/locomotion.{json,md}, backward locomotion on the test clips that walk or run.
-# ONLY (environment, comma separated: sampling,mv,scratch,steps,whole,long,chirality,locomotion) limits what runs; by default
+# ONLY (environment, comma separated: sampling,mv,scratch,steps,whole,long,chirality,locomotion,whole_all) limits what runs; by default
 # all, in this order, so that an interrupted run has the cheap rows first.
 # Sizes as experiments/run.sh (STEPS_2D 1500, STEPS_MV 1500, STEPS_MDM 1000, STEPS_EVAL 1500,
 # REPS 3, THREADS 1); trainings run two at a time.
 set -euo pipefail
-only="${ONLY:-sampling,mv,scratch,steps,whole,long,chirality,locomotion}"
+only="${ONLY:-sampling,mv,scratch,steps,whole,long,chirality,locomotion,whole_all}"
 . "$(dirname "$0")/common.sh" "$@"
 "$here/prepare.sh" "$build" "$out"
 d="$out/bandai"
@@ -136,19 +136,28 @@ if wants steps; then  # quality against sampler steps (today's model, today's re
   evaluate steps "DDIM 100 trailing" --checkpoint "$mvt" --views 4 --sampler ddim --steps 100 --spacing trailing \
     "${rec[@]}"
 fi
-if wants whole; then
+if wants whole; then  # 5: the 2D base on whole clips up to 300 frames, then today's mv stage on it
+  # (change 5 alone, as the other rows add one change); the mv stage on whole clips too, with every
+  # retraining switch, is whole_all (about 3 h on one core: 300-frame sequences cost ~5 s a step).
   train 2d_whole --data "$d" --stage 2d --steps "$steps_2d" "${common[@]}" --crop whole --min-frames 40 \
     --max-frames 300 &
   wait
+  train mv_whole --data "$d" --init "$runs/2d_whole/checkpoint.safetensors" "${mv_today[@]}" &
+  wait
+  evaluate $t "M2-3 +5 whole clips (2D base)" --checkpoint "$runs/mv_whole/checkpoint.safetensors" --views 4 \
+    "${s_today[@]}"
+  evaluate $t "M2-3 +5 whole clips (2D base), +2+6a+7, chirality (reflection)" \
+    --checkpoint "$runs/mv_whole/checkpoint.safetensors" --views 4 "${s_best[@]}"
+  evaluate $t "MAS +5 whole clips, +2+6a+7, chirality (reflection)" \
+    --checkpoint "$runs/2d_whole/checkpoint.safetensors" --views 4 "${s_best[@]}"
+fi
+if wants whole_all; then
   sw 1e-4 100 ema 0.1 2d --train-text
   train mv_whole_all --data "$d" --init "$runs/2d_whole/checkpoint.safetensors" "${mv_base[@]}" --crop whole \
     --max-frames 300 "${sw_args[@]}" &
   wait
-  # The most telling row first (an interrupted run keeps it): everything, with the chirality rule.
   evaluate $t "M2-3 all (+5 whole clips), chirality (reflection)" \
     --checkpoint "$runs/mv_whole_all/checkpoint.safetensors" --views 4 "${s_best[@]}"
-  evaluate $t "MAS +5 whole clips, +2+6a+7, chirality (reflection)" \
-    --checkpoint "$runs/2d_whole/checkpoint.safetensors" --views 4 "${s_best[@]}"
   evaluate $t "M2-3 all (+5 whole clips)" --checkpoint "$runs/mv_whole_all/checkpoint.safetensors" --views 4 \
     "${s_all[@]}"
 fi
@@ -174,6 +183,7 @@ if wants chirality; then  # the chirality rule (sampling only): a mirror-image c
   have() { [ -f "$runs/$1.done" ]; }
   have mv_long && evaluate $t "M2-3, 2D base ${STEPS_2D_LONG:-$((3 * steps_2d))} steps, +2+6a+7, chirality" \
     --checkpoint "$runs/mv_long/checkpoint.safetensors" --views 4 "${s_best[@]}"
+  evaluate $t "M2-3 +2+6a+7, chirality (reflection)" --checkpoint "$mvt" --views 4 "${s_best[@]}"
   evaluate $t "MAS +2+6a+7, chirality (reflection)" --checkpoint "$m2d" --views 4 "${s_best[@]}"
   have 2d_long && evaluate $t "MAS, 2D base ${STEPS_2D_LONG:-$((3 * steps_2d))} steps, +2+6a+7, chirality" \
     --checkpoint "$runs/2d_long/checkpoint.safetensors" --views 4 "${s_best[@]}"
