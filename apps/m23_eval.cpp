@@ -208,9 +208,9 @@ int run(int argc, char** argv) {
     g.consistency_block = a.consistency_block;
     g.batch = a.batch;
     source = pipeline::model_source(*model, g);
-    if (name.empty()) name = model->config.stage;
+    if (name.empty()) name = to_string(model->config.stage);
     meta["checkpoint"] = fs::absolute(a.checkpoint).lexically_normal().string();
-    meta["stage"] = model->config.stage;
+    meta["stage"] = to_string(model->config.stage);
     meta["model"] = model->config.model;
     meta["train_step"] = model->step;
     meta["skeleton_fit"] = a.skeleton_fit;
@@ -218,14 +218,14 @@ int run(int argc, char** argv) {
     meta["sampler"] = a.sampler == "ddpm" ? fmt::format("ddpm {}", visited)
                                           : fmt::format("ddim {} {} eta {}", visited, a.spacing, a.eta);
     meta["uncond_camera"] = a.uncond_camera;
-    if (model->config.stage != "mdm3d") {
+    if (model->config.stage != pipeline::Stage::Mdm3d) {
       meta["height_norm"] = a.height_norm;
       meta["floor"] = a.floor;
       meta["chirality"] = a.chirality;
     }
     meta["guidance"] = a.guidance ? *a.guidance : pipeline::default_guidance(*model);
-    if (model->config.stage != "mdm3d") meta["views"] = a.views;
-    meta["consistency_block"] = model->config.stage == "2d" || a.consistency_block;
+    if (model->config.stage != pipeline::Stage::Mdm3d) meta["views"] = a.views;
+    meta["consistency_block"] = model->config.stage == pipeline::Stage::TwoD || a.consistency_block;
   } else if (name.empty()) {
     name = a.through_views ? fmt::format("Real through {} views", a.through_views) : "Real";
   }

@@ -189,7 +189,7 @@ int run(int argc, char** argv) {
   M23_CHECK(!texts.empty(), "m23-sample: no prompt (--text or --text-file)");
 
   const pipeline::TrainedModel tm = pipeline::load_trained(checkpoint, !no_ema);
-  const bool mdm3d = tm.config.stage == "mdm3d";
+  const bool mdm3d = tm.config.stage == pipeline::Stage::Mdm3d;
   const double fps = pipeline::model_fps(tm);
   if (frames == 0) frames = static_cast<int64_t>(std::lround(seconds * fps));
   M23_CHECK(frames >= 2, "m23-sample: --seconds {} is {} frames at {} fps; need at least 2", seconds, frames,
@@ -216,7 +216,7 @@ int run(int argc, char** argv) {
   std::fprintf(stderr,
                "m23-sample: %s (stage %s, %s, step %lld, %s), %zu prompt(s) x %d, %lld frames at %g fps, %s, "
                "%s, guidance %g%s\n",
-               checkpoint.c_str(), tm.config.stage.c_str(), tm.model->config().str().c_str(),
+               checkpoint.c_str(), to_string(tm.config.stage), tm.model->config().str().c_str(),
                static_cast<long long>(tm.step), no_ema ? "raw weights" : "EMA weights", texts.size(), num,
                static_cast<long long>(frames), fps,
                mdm3d ? "HumanML3D features" : fmt::format("{} views", views).c_str(), sampler.c_str(),
@@ -269,7 +269,7 @@ int run(int argc, char** argv) {
                           geometry::smpl22_to_bvh(oj.joints, {.fps = fps, .bone_lengths = oj.bone_lengths}));
       nlohmann::ordered_json settings = {{"text", texts[p]},
                                          {"checkpoint", checkpoint},
-                                         {"stage", tm.config.stage},
+                                         {"stage", to_string(tm.config.stage)},
                                          {"step", tm.step},
                                          {"model", tm.model->config().str()},
                                          {"frames", frames},

@@ -38,7 +38,8 @@ namespace fs = std::filesystem;
 constexpr double kLr = 1e-4, kVideoLr = 1e-5;  // SPEC §6: 2d and mv; the video fine-tune
 
 struct Args {
-  std::string data, data2d, split = "train", out, init, resume, stage = "2d";
+  std::string data, data2d, split = "train", out, init, resume;
+  pipeline::Stage stage = pipeline::Stage::TwoD;
   int64_t steps = 1000, steps_2d = 0, steps_video = 0, steps_mv = 0, save_every = 500;
   double lr_video = kVideoLr;
   bool keep = false, from_scratch = false;
@@ -80,8 +81,8 @@ void check_resume_flags(const CLI::App& app, const pipeline::TrainerConfig& want
       {"--init-weights", want.init_ema ? "ema" : "raw", have.init_ema ? "ema" : "raw"},
       {"--train-text", want.train_text ? "on" : "off", have.train_text ? "on" : "off"},
       {"--root-init", want.root_from_2d ? "2d" : "random", have.root_from_2d ? "2d" : "random"}};
-  if (check_stage) items.push_back({"--stage", want.stage, have.stage});
-  if (have.stage == "mv")
+  if (check_stage) items.push_back({"--stage", to_string(want.stage), to_string(have.stage)});
+  if (have.stage == pipeline::Stage::MultiView)
     items.push_back({"--views", fmt::format("{}", want.views), fmt::format("{}", have.views)});
   if (have.clips3d > 0 && have.clips2d > 0)
     items.push_back(
@@ -125,7 +126,7 @@ fs::path run_stage(const CLI::App& app, const Args& a, StagePlan p, bool check_s
   o.save_every = a.save_every;
   o.keep = a.keep;
   o.resumed = !p.resume.empty();
-  o.label = t->config().stage;
+  o.label = to_string(t->config().stage);
   return apps::run_training(*t, o);
 }
 
@@ -133,7 +134,7 @@ fs::path run_one(const CLI::App& app, Args& a) {
   StagePlan p;
   p.cfg = a.cfg;
   p.cfg.stage = a.stage;
-  if (!app.count("--lr")) p.cfg.lr = a.stage == "2d" && !a.init.empty() ? kVideoLr : kLr;
+  if (!app.count("--lr")) p.cfg.lr = a.stage == pipeline::Stage::TwoD && !a.init.empty() ? kVideoLr : kLr;
   p.out = a.out;
   p.steps = a.steps;
   if (app.count("--resume")) {
@@ -145,19 +146,20 @@ fs::path run_one(const CLI::App& app, Args& a) {
   }
   M23_CHECK(!a.data.empty() || !a.data2d.empty(),
             "give the training data: --data DIR (3D, HumanML3D layout) and/or --data2d DIR (2D keypoints)");
-  M23_CHECK(a.stage != "mv" || !a.init.empty() || a.from_scratch,
+  using pipeline::Stage;
+  M23_CHECK(a.stage != Stage::MultiView || !a.init.empty() || a.from_scratch,
             "--stage mv starts from a 2d checkpoint: give --init (or --from-scratch)");
-  M23_CHECK(!a.from_scratch || (a.stage == "mv" && a.init.empty()),
+  M23_CHECK(!a.from_scratch || (a.stage == Stage::MultiView && a.init.empty()),
             "--from-scratch is for --stage mv without --init");
-  M23_CHECK(a.stage != "mv" || a.data2d.empty(),
+  M23_CHECK(a.stage != Stage::MultiView || a.data2d.empty(),
             "--stage mv trains on 3D data only (--data); --data2d {} is for --stage 2d", a.data2d);
-  M23_CHECK(a.stage != "mv" || !a.data.empty(), "--stage mv needs 3D data: give --data");
-  M23_CHECK(a.stage != "mdm3d" || a.init.empty(),
+  M23_CHECK(a.stage != Stage::MultiView || !a.data.empty(), "--stage mv needs 3D data: give --data");
+  M23_CHECK(a.stage != Stage::Mdm3d || a.init.empty(),
             "--stage mdm3d (the MDM-3D baseline) trains from scratch: --init {} does not apply", a.init);
-  M23_CHECK(a.stage != "mdm3d" || a.data2d.empty(),
+  M23_CHECK(a.stage != Stage::Mdm3d || a.data2d.empty(),
             "--stage mdm3d trains on the HumanML3D features of 3D data (--data); --data2d {} has none",
             a.data2d);
-  M23_CHECK(a.stage != "mdm3d" || !a.data.empty(), "--stage mdm3d needs 3D data: give --data");
+  M23_CHECK(a.stage != Stage::Mdm3d || !a.data.empty(), "--stage mdm3d needs 3D data: give --data");
   if (!a.init.empty()) check_file(a.init, "--init");
   p.cfg.data = absolute(a.data);
   p.cfg.data2d = absolute(a.data2d);
@@ -180,16 +182,19 @@ fs::path run_all(const CLI::App& app, Args& a) {
   const pipeline::TrainData all = apps::read_train_data(a.data, a.data2d, a.split);
   struct Sub {
     const char* name;
-    const char* stage;
+    pipeline::Stage stage;
     int64_t steps;
     double lr;
     const char* lr_flag;
     bool video;
   };
-  std::vector<Sub> subs = {{"2d", "2d", a.steps_2d ? a.steps_2d : a.steps, a.cfg.lr, "--lr", false}};
+  std::vector<Sub> subs = {
+      {"2d", pipeline::Stage::TwoD, a.steps_2d ? a.steps_2d : a.steps, a.cfg.lr, "--lr", false}};
   if (!a.data2d.empty())
-    subs.push_back({"video", "2d", a.steps_video ? a.steps_video : a.steps, a.lr_video, "--lr-video", true});
-  subs.push_back({"mv", "mv", a.steps_mv ? a.steps_mv : a.steps, a.cfg.lr, "--lr", false});
+    subs.push_back({"video", pipeline::Stage::TwoD, a.steps_video ? a.steps_video : a.steps, a.lr_video,
+                    "--lr-video", true});
+  subs.push_back(
+      {"mv", pipeline::Stage::MultiView, a.steps_mv ? a.steps_mv : a.steps, a.cfg.lr, "--lr", false});
   for (const Sub& s : subs) {
     const fs::path ck = fs::path(a.out) / s.name / "checkpoint.safetensors";
     M23_CHECK(resume || !fs::exists(ck),
@@ -257,11 +262,13 @@ int run(int argc, char** argv) {
                  "run directory: checkpoint.safetensors, log.csv, loss.png (--stage all: OUT/2d, OUT/video, "
                  "OUT/mv, each such a directory)")
       ->required();
-  app.add_option("--stage", a.stage,
+  std::string stage = to_string(a.stage);
+  app.add_option("--stage", stage,
                  "2d, mv, all, mdm3d (the MDM-3D baseline on HumanML3D features) or evaluator (the T2M "
                  "evaluator for m23-eval: OUT/evaluator.safetensors)")
       ->capture_default_str()
-      ->check(CLI::IsMember({"2d", "mv", "all", "mdm3d", "evaluator"}));
+      ->check(CLI::IsMember(pipeline::stage_names()))
+      ->each([&](const std::string& v) { a.stage = pipeline::parse_stage(v); });
   app.add_option(
       "--init", a.init,
       "a 2d checkpoint to start from: required for mv; for 2d a fine-tune (e.g. on --data2d video, "
@@ -407,9 +414,9 @@ int run(int argc, char** argv) {
   M23_CHECK(export_licences.empty(), "--licence is for --export (a run records its data's licence.txt)");
   M23_CHECK(a.cfg.max_frames >= a.cfg.min_frames, "--max-frames {} is below --min-frames {}",
             a.cfg.max_frames, a.cfg.min_frames);
-  M23_CHECK(a.stage == "evaluator" || !app.count("--evaluator-size"),
+  M23_CHECK(a.stage == pipeline::Stage::Evaluator || !app.count("--evaluator-size"),
             "--evaluator-size is for --stage evaluator");
-  if (a.stage == "evaluator") {
+  if (a.stage == pipeline::Stage::Evaluator) {
     // The evaluator's own trainer: 3D data only, from scratch, no resume.
     for (const char* flag : {"--data2d", "--init", "--resume", "--views", "--video-fraction",
                              "--word-vectors", "--model", "--dropout", "--keep"})
@@ -431,8 +438,8 @@ int run(int argc, char** argv) {
     std::printf("%s\n", ckpt.string().c_str());
     return 0;
   }
-  if (a.stage == "all" && !app.count("--lr")) a.cfg.lr = kLr;
-  const fs::path ckpt = a.stage == "all" ? run_all(app, a) : run_one(app, a);
+  if (a.stage == pipeline::Stage::All && !app.count("--lr")) a.cfg.lr = kLr;
+  const fs::path ckpt = a.stage == pipeline::Stage::All ? run_all(app, a) : run_one(app, a);
   std::printf("%s\n", ckpt.string().c_str());
   return 0;
 }

@@ -5,6 +5,7 @@ add_library(m23_pipeline STATIC
   views.cpp
   train_step.cpp
   sample.cpp
+  stage.cpp
   trainer.cpp
   features3d.cpp
   generate.cpp

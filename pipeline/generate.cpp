@@ -17,7 +17,7 @@
 namespace m23::pipeline {
 namespace {
 
-bool is_mdm3d(const TrainedModel& m) { return m.config.stage == "mdm3d"; }
+bool is_mdm3d(const TrainedModel& m) { return m.config.stage == Stage::Mdm3d; }
 
 void check_requests(const std::vector<std::string>& captions, const std::vector<int64_t>& frames,
                     const char* op) {
@@ -73,7 +73,7 @@ std::vector<Tensor> sample_features(const TrainedModel& model, const std::vector
                                     const diffusion::SamplerOptions& sampler, double guidance, Generator& gen,
                                     const diffusion::ProgressFn& progress) {
   M23_CHECK(is_mdm3d(model), "sample_features: a {} model; the HumanML3D features are the mdm3d stage's",
-            model.config.stage);
+            to_string(model.config.stage));
   check_requests(captions, frames, "sample_features");
   const int64_t B = static_cast<int64_t>(captions.size()), C = kFeatureChannels;
   M23_CHECK(model.model->config().channels == C && model.stats.channels() == C,

@@ -125,8 +125,7 @@ data::BatchOptions batch_options(const TrainerConfig& c) {
 }
 
 void check_config(const TrainerConfig& c) {
-  M23_CHECK(c.stage == "2d" || c.stage == "mv" || c.stage == "mdm3d",
-            "trainer: stage must be 2d, mv or mdm3d, got '{}'", c.stage);
+  M23_CHECK(trains_denoiser(c.stage), "trainer: stage must be 2d, mv or mdm3d, got '{}'", to_string(c.stage));
   M23_CHECK(c.views >= 2 && c.views <= 16, "trainer: views must be in [2, 16], got {}", c.views);
   M23_CHECK(c.batch >= 1 && c.min_frames >= 2 && c.max_frames >= c.min_frames,
             "trainer: batch {} and frames {}..{} are not valid", c.batch, c.min_frames, c.max_frames);
@@ -145,12 +144,12 @@ void check_config(const TrainerConfig& c) {
 
 }  // namespace
 
-int64_t stage_channels(const std::string& stage) { return stage == "mdm3d" ? kFeatureChannels : kChannels; }
+int64_t stage_channels(Stage stage) { return stage == Stage::Mdm3d ? kFeatureChannels : kChannels; }
 
-double stage_fps(const std::string& stage) { return stage == "mdm3d" ? kFeatureFps : data::kBatchFps; }
+double stage_fps(Stage stage) { return stage == Stage::Mdm3d ? kFeatureFps : data::kBatchFps; }
 
 nn::DenoiserConfig model_config(const TrainerConfig& config, float dropout) {
-  nn::DenoiserConfig mc = nn::DenoiserConfig::preset(config.model, config.stage == "mv");
+  nn::DenoiserConfig mc = nn::DenoiserConfig::preset(config.model, config.stage == Stage::MultiView);
   mc.channels = stage_channels(config.stage);
   mc.dropout = dropout;
   mc.view_dropout = dropout > 0 ? config.view_dropout : 0.0f;  // training only, as the other dropouts
@@ -159,7 +158,7 @@ nn::DenoiserConfig model_config(const TrainerConfig& config, float dropout) {
 }
 
 std::string TrainerConfig::to_json() const {
-  return json{{"stage", stage},
+  return json{{"stage", to_string(stage)},
               {"model", model},
               {"views", views},
               {"batch", batch},
@@ -196,7 +195,7 @@ TrainerConfig TrainerConfig::from_json(const std::string& text) {
   const json j = json::parse(text);
   const std::string w = "trainer config";
   TrainerConfig c;
-  c.stage = get<std::string>(j, "stage", w);
+  c.stage = parse_stage(get<std::string>(j, "stage", w));
   c.model = get<std::string>(j, "model", w);
   c.views = get<int>(j, "views", w);
   c.batch = get<int64_t>(j, "batch", w);
@@ -257,7 +256,8 @@ nn::TextEncoderConfig text_config_for(const nn::DenoiserConfig& model, float dro
 void apply_trainable(const TrainerConfig& config, nn::Denoiser& model, nn::TextEncoder& text) {
   model.set_trainable(true);
   text.set_trainable(true);
-  if (config.stage != "mv" || config.init.empty()) return;  // from scratch (w/o pretrain): everything
+  if (config.stage != Stage::MultiView || config.init.empty())
+    return;  // from scratch (w/o pretrain): everything
   model.freeze_base(config.train_text);
   text.set_trainable(config.train_text);
 }
@@ -278,9 +278,10 @@ Trainer::Trainer(const TrainerConfig& config, const TrainData& data, text::Vocab
   check_config(cfg_);
   const bool has3 = !data.clips3d.empty(), has2 = !data.clips2d.empty();
   M23_CHECK(has3 || has2, "trainer: no training clips (3D clips, 2D video clips or both)");
-  M23_CHECK(cfg_.stage == "2d" || !has2, "trainer: the {} stage trains on 3D clips only ({})", cfg_.stage,
-            cfg_.stage == "mv" ? "video keypoints have no cameras for its views"
-                               : "video keypoints have no HumanML3D features");
+  M23_CHECK(cfg_.stage == Stage::TwoD || !has2, "trainer: the {} stage trains on 3D clips only ({})",
+            to_string(cfg_.stage),
+            cfg_.stage == Stage::MultiView ? "video keypoints have no cameras for its views"
+                                           : "video keypoints have no HumanML3D features");
   const std::string id = data_fingerprint(data);
   M23_CHECK(cfg_.data_id.empty() || cfg_.data_id == id,
             "trainer: these clips ({} 3D, {} 2D) are not the ones the run was trained on ({} 3D, {} 2D; "
@@ -298,7 +299,7 @@ Trainer::Trainer(const TrainerConfig& config, const TrainData& data, text::Vocab
             "of data each needs at least one",
             cfg_.batch, cfg_.video_fraction, n3, n2);
   data::BatchOptions o = batch_options(cfg_);
-  if (cfg_.stage == "mdm3d") {
+  if (cfg_.stage == Stage::Mdm3d) {
     features_ = std::make_unique<FeatureBatcher>(data.clips3d, o);
     M23_CHECK(features_->clips() > 0,
               "trainer: no 3D clip has at least {} feature rows at 20 fps ({} dropped)", cfg_.min_frames,
@@ -322,7 +323,7 @@ Trainer::Trainer(const TrainerConfig& config, const TrainData& data, text::Vocab
 
 ViewBatch Trainer::batch_views(int64_t index, Generator& gen) const {
   if (features_) return features_->batch(index);
-  const int V = cfg_.stage == "mv" ? cfg_.views : 1;
+  const int V = cfg_.stage == Stage::MultiView ? cfg_.views : 1;
   if (!batcher2d_) return views_from_3d(batcher3d_->batch(index), V, gen);
   ViewBatch video = views_from_2d(batcher2d_->batch(index), cfg_.min_confidence);
   if (!batcher3d_) return video;
@@ -352,12 +353,13 @@ Trainer::Trainer(const TrainerConfig& config, const std::vector<data::Clip3D>& c
 
 Trainer::Trainer(const TrainerConfig& config, TrainData data, const std::filesystem::path& init)
     : Trainer(config, data, text::Vocabulary(), ChannelStats()) {
-  M23_CHECK(cfg_.stage != "mdm3d" || init.empty(),
+  M23_CHECK(cfg_.stage != Stage::Mdm3d || init.empty(),
             "trainer: the mdm3d stage trains from scratch; it takes no --init ({})", init.string());
   if (!init.empty()) {
     Meta m = read_meta(init);
-    M23_CHECK(m.cfg.stage == "2d", "trainer: --init {} is a {} checkpoint; the {} stage starts from a 2d one",
-              init.string(), m.cfg.stage, cfg_.stage);
+    M23_CHECK(m.cfg.stage == Stage::TwoD,
+              "trainer: --init {} is a {} checkpoint; the {} stage starts from a 2d one", init.string(),
+              to_string(m.cfg.stage), to_string(cfg_.stage));
     M23_CHECK(m.cfg.model == cfg_.model, "trainer: {} is a '{}' model, this run is '{}'", init.string(),
               m.cfg.model, cfg_.model);
     // The text encoder is the checkpoint's, so are its word vectors.
@@ -374,7 +376,7 @@ Trainer::Trainer(const TrainerConfig& config, TrainData data, const std::filesys
     // The mv stage's frozen base: the EMA weights are what the 2D model samples with (and what the
     // MAS row measures); an exported 2D model holds one set of weights, which are then taken as
     // they are. A 2d fine-tune continues from the raw weights, as a resumed run would.
-    const bool mv = cfg_.stage == "mv";
+    const bool mv = cfg_.stage == Stage::MultiView;
     po.ema = mv && cfg_.init_ema && !m.exported;
     const nn::PartialLoadReport r = nn::load_checkpoint_partial(init, *state, po);
     for (const std::string& k : r.missing)

@@ -39,13 +39,14 @@
 #include "nn/denoiser.h"
 #include "nn/optim.h"
 #include "nn/text_encoder.h"
+#include "pipeline/stage.h"
 #include "pipeline/train_step.h"
 #include "pipeline/views.h"
 
 namespace m23::pipeline {
 
 struct TrainerConfig {
-  std::string stage = "2d";     // "2d", "mv" or "mdm3d"
+  Stage stage = Stage::TwoD;    // 2d, mv or mdm3d (trains_denoiser)
   std::string model = "small";  // nn::DenoiserConfig::preset
   int views = 4;                // the mv stage's cameras
   int64_t batch = 32;
@@ -111,8 +112,8 @@ class FeatureBatcher;
 // "mdm3d", the small model's text width its width.
 nn::DenoiserConfig model_config(const TrainerConfig& config, float dropout);
 // The model's channels (44; 263 for mdm3d) and frame rate (30; 20 for mdm3d).
-int64_t stage_channels(const std::string& stage);
-double stage_fps(const std::string& stage);
+int64_t stage_channels(Stage stage);
+double stage_fps(Stage stage);
 
 class Trainer {
  public:

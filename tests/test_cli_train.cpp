@@ -282,7 +282,7 @@ TEST_CASE("m23-train --stage all: 2d, video, mv; the mv checkpoint samples; --re
     INFO(stages[i]);
     const fs::path run = out / stages[i];
     const m23::pipeline::TrainerConfig c = m23::pipeline::read_trainer_config(run / "checkpoint.safetensors");
-    CHECK(c.stage == (i == 2 ? "mv" : "2d"));
+    CHECK(c.stage == (i == 2 ? m23::pipeline::Stage::MultiView : m23::pipeline::Stage::TwoD));
     CHECK(m23::read_safetensors(run / "checkpoint.safetensors").metadata.at("step") ==
           std::to_string(steps[i]));
     const std::string log = slurp(run / "log.csv");
@@ -305,7 +305,7 @@ TEST_CASE("m23-train --stage all: 2d, video, mv; the mv checkpoint samples; --re
   CHECK(mvc.licences == Ls{"L3: the 3D data's licence", "L2: the video data's licence"});
   // The mv checkpoint is a model to sample with.
   const auto tm = m23::pipeline::load_trained(out / "mv" / "checkpoint.safetensors");
-  CHECK(tm.config.stage == "mv");
+  CHECK(tm.config.stage == m23::pipeline::Stage::MultiView);
   CHECK(tm.model->config().multiview);
   CHECK(tm.step == 2);
   const std::string cmd = fmt::format(
@@ -514,7 +514,7 @@ TEST_CASE("m23-train --stage mdm3d: trains and resumes bit for bit; m23-sample d
   const std::string args = common(dir / "data") + " --stage mdm3d";
   REQUIRE(train(dir, args + fmt::format(" --steps 4 -o '{}'", (dir / "straight").string())) == 0);
   const fs::path ckpt = dir / "straight" / "checkpoint.safetensors";
-  CHECK(m23::pipeline::read_trainer_config(ckpt).stage == "mdm3d");
+  CHECK(m23::pipeline::read_trainer_config(ckpt).stage == m23::pipeline::Stage::Mdm3d);
   CHECK(fs::exists(dir / "straight" / "log.csv"));
   REQUIRE(train(dir, args + fmt::format(" --steps 2 -o '{}'", (dir / "half").string())) == 0);
   REQUIRE(train(dir, fmt::format("--resume --steps 4 -o '{}'", (dir / "half").string())) == 0);

@@ -21,7 +21,7 @@ namespace {
 
 std::vector<data::Clip3D> export_clips() { return test::procedural_clips(4, 9); }
 
-TrainerConfig export_config(const std::string& stage) {
+TrainerConfig export_config(Stage stage) {
   TrainerConfig c = test::tiny_trainer_config();
   c.stage = stage;
   c.views = 3;
@@ -49,7 +49,7 @@ std::vector<float> predict(const TrainedModel& tm, int views) {
 TEST_CASE("export_trained: the exported weights sample as the checkpoint does, in a smaller file") {
   const auto data = export_clips();
   m23_test::TempDir dir;
-  Trainer t2(export_config("2d"), data);
+  Trainer t2(export_config(Stage::TwoD), data);
   for (int i = 0; i < 3; ++i) (void)t2.step();
   t2.save(dir / "2d.safetensors");
   export_trained(dir / "2d.safetensors", dir / "2d-ema.safetensors");
@@ -72,21 +72,21 @@ TEST_CASE("export_trained: the exported weights sample as the checkpoint does, i
   CHECK(ex_size * 3 < full_size);
 
   // An mv checkpoint exports too (its frozen base included).
-  Trainer tm(export_config("mv"), data, dir / "2d.safetensors");
+  Trainer tm(export_config(Stage::MultiView), data, dir / "2d.safetensors");
   (void)tm.step();
   tm.save(dir / "mv.safetensors");
   export_trained(dir / "mv.safetensors", dir / "mv-ema.safetensors");
   CHECK(predict(load_trained(dir / "mv-ema.safetensors"), 3) ==
         predict(load_trained(dir / "mv.safetensors"), 3));
   // ... and an exported 2D model can start an mv stage (its weights are all the init needs).
-  Trainer from_export(export_config("mv"), data, dir / "2d-ema.safetensors");
+  Trainer from_export(export_config(Stage::MultiView), data, dir / "2d-ema.safetensors");
   CHECK(std::isfinite(from_export.step().loss));
 }
 
 TEST_CASE("export_trained: exported files cannot be resumed or exported again; bad paths are errors") {
   const auto data = export_clips();
   m23_test::TempDir dir;
-  Trainer t2(export_config("2d"), data);
+  Trainer t2(export_config(Stage::TwoD), data);
   (void)t2.step();
   t2.save(dir / "2d.safetensors");
   export_trained(dir / "2d.safetensors", dir / "ex.safetensors");

@@ -27,7 +27,7 @@ std::vector<data::Clip3D> clips() { return test::procedural_clips(6, 4); }
 
 TrainerConfig mdm3d_config() {
   TrainerConfig c = test::tiny_trainer_config();
-  c.stage = "mdm3d";
+  c.stage = Stage::Mdm3d;
   return c;
 }
 
@@ -111,7 +111,7 @@ TEST_CASE("mdm3d: training lowers the loss; resuming continues bit for bit") {
   Trainer half(mdm3d_config(), data);
   for (int i = 0; i < 2; ++i) CHECK(half.step().loss == ref[static_cast<size_t>(i)]);
   half.save(dir / "half.safetensors");
-  CHECK(read_trainer_config(dir / "half.safetensors").stage == "mdm3d");
+  CHECK(read_trainer_config(dir / "half.safetensors").stage == Stage::Mdm3d);
   const auto resumed = Trainer::resume(dir / "half.safetensors", data);
   CHECK(resumed->steps_done() == 2);
   CHECK(resumed->stats().mean.to_vector() == straight.stats().mean.to_vector());
@@ -133,14 +133,14 @@ TEST_CASE("mdm3d: the checkpoint loads, exports and samples motions of the asked
   t.save(dir / "m.safetensors");
   export_trained(dir / "m.safetensors", dir / "e.safetensors");
   const TrainedModel tm = load_trained(dir / "m.safetensors");
-  CHECK(tm.config.stage == "mdm3d");
+  CHECK(tm.config.stage == Stage::Mdm3d);
   CHECK(tm.step == 2);
   CHECK(tm.model->config().channels == 263);
   CHECK(tm.stats.mean.to_vector() == t.stats().mean.to_vector());
   CHECK(default_guidance(tm) == 2.5);
   CHECK(model_fps(tm) == 20);
   const TrainedModel te = load_trained(dir / "e.safetensors");
-  CHECK(te.config.stage == "mdm3d");
+  CHECK(te.config.stage == Stage::Mdm3d);
   CHECK(test::parameter_values(*te.model) == test::parameter_values(*tm.model));
 
   const diffusion::SamplerOptions ddim{diffusion::SamplerKind::Ddim, 4, 0.0};

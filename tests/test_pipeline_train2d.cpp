@@ -196,7 +196,7 @@ TEST_CASE("Trainer: statistics from the 2D data from scratch, from the checkpoin
   CHECK(scratch.stats().std.to_vector() != pre.stats().std.to_vector());
   // An mv checkpoint is no start for a 2D fine-tune or another mv run.
   TrainerConfig mc = config();
-  mc.stage = "mv";
+  mc.stage = Stage::MultiView;
   mc.views = 2;
   Trainer mv(mc, clips3d(), dir / "2d.safetensors");
   mv.save(dir / "mv.safetensors");

@@ -50,7 +50,7 @@ TEST_CASE(
   (void)base.step();
   base.save(dir / "2d.safetensors");
   TrainerConfig mc = config();
-  mc.stage = "mv";
+  mc.stage = Stage::MultiView;
   mc.views = 3;
   mc.init_ema = false;  // the raw weights, compared below (the EMA start: test_trainer_switches)
   Trainer mv(mc, data, dir / "2d.safetensors");
@@ -73,7 +73,7 @@ TEST_CASE("Trainer: the mv stage from scratch (w/o pretrain) trains every parame
   const auto data = clips();
   m23_test::TempDir dir;
   TrainerConfig mc = config();
-  mc.stage = "mv";
+  mc.stage = Stage::MultiView;
   mc.views = 3;
   Trainer mv(mc, data);
   CHECK(mv.model().num_parameters(true) == mv.model().num_parameters());
@@ -128,4 +128,17 @@ TEST_CASE("Trainer: errors") {
   CHECK(geometry::test::error_of([&] {
           (void)Trainer::resume(dir / "bad.safetensors", data);
         }).find("bad.safetensors") != std::string::npos);
+}
+
+TEST_CASE("Stage: one name table; an unknown name lists the known ones; the trainer's stages") {
+  for (const std::string& name : stage_names()) CHECK(to_string(parse_stage(name)) == name);
+  CHECK(stage_names() == std::vector<std::string>{"2d", "mv", "all", "mdm3d", "evaluator"});
+  const std::string e = geometry::test::error_of([] { (void)parse_stage("3d"); });
+  CHECK(e.find("'3d'") != std::string::npos);
+  CHECK(e.find("2d, mv, all, mdm3d, evaluator") != std::string::npos);
+  CHECK(trains_denoiser(Stage::Mdm3d));
+  CHECK(!trains_denoiser(Stage::All));
+  TrainerConfig c = config();
+  c.stage = Stage::Evaluator;
+  CHECK(geometry::test::error_of([&] { Trainer t(c, clips()); }).find("evaluator") != std::string::npos);
 }

@@ -24,7 +24,7 @@ std::vector<data::Clip3D> clips() { return test::procedural_clips(6, 4); }
 
 TrainerConfig mv_config() {
   TrainerConfig c = test::tiny_trainer_config();
-  c.stage = "mv";
+  c.stage = Stage::MultiView;
   c.views = 3;
   return c;
 }

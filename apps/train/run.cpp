@@ -93,7 +93,7 @@ fs::path run_training(pipeline::Trainer& t, const RunOptions& o) {
                "parameters, batch %lld, lr %g, step %lld -> %lld\n",
                o.out.string().c_str(), static_cast<long long>(c.clips3d), c.data.empty() ? "" : " from ",
                c.data.c_str(), static_cast<long long>(c.clips2d), c.data2d.empty() ? "" : " from ",
-               c.data2d.c_str(), c.split.c_str(), c.stage.c_str(), t.model().config().str().c_str(),
+               c.data2d.c_str(), c.split.c_str(), to_string(c.stage), t.model().config().str().c_str(),
                static_cast<long long>(t.model().num_parameters(true) + t.text().num_parameters(true)),
                static_cast<long long>(c.batch), c.lr, static_cast<long long>(t.steps_done()),
                static_cast<long long>(o.steps));
