@@ -24,7 +24,7 @@
 #include "eval/report.h"
 #include "pipeline/evaluation.h"
 #include "pipeline/generate.h"
-#include "pipeline/trainer.h"
+#include "pipeline/trained_model.h"
 #include "tensor/error.h"
 #include "tensor/io_common.h"
 #include "tensor/threads.h"

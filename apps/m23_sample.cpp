@@ -37,7 +37,7 @@
 #include "geometry/triangulation.h"
 #include "pipeline/generate.h"
 #include "pipeline/sample.h"
-#include "pipeline/trainer.h"
+#include "pipeline/trained_model.h"
 #include "render/render.h"
 #include "render/render_views.h"
 #include "tensor/error.h"

@@ -26,6 +26,7 @@
 #include "apps/train/run.h"
 #include "data/layout.h"
 #include "nn/checkpoint.h"
+#include "pipeline/trained_model.h"
 #include "pipeline/trainer.h"
 #include "tensor/error.h"
 #include "tensor/threads.h"

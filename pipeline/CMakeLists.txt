@@ -6,6 +6,9 @@ add_library(m23_pipeline STATIC
   train_step.cpp
   sample.cpp
   stage.cpp
+  checkpoint_meta.cpp
+  batch_source.cpp
+  trained_model.cpp
   trainer.cpp
   features3d.cpp
   generate.cpp

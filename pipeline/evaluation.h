@@ -32,7 +32,6 @@
 #include "eval/report.h"
 #include "pipeline/evaluator.h"
 #include "pipeline/generate.h"
-#include "pipeline/trainer.h"
 
 namespace m23::pipeline {
 

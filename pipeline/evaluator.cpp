@@ -4,12 +4,12 @@
 
 #include <algorithm>
 #include <cmath>
-#include <nlohmann/json.hpp>
 #include <random>
 
 #include "geometry/humanml3d.h"
 #include "geometry/resample.h"
 #include "nn/checkpoint.h"
+#include "pipeline/checkpoint_meta.h"
 #include "tensor/autograd.h"
 #include "tensor/error.h"
 #include "tensor/ops.h"
@@ -19,7 +19,7 @@
 namespace m23::pipeline {
 namespace {
 
-using json = nlohmann::json;
+using detail::json;
 constexpr const char* kFormat = "m23-t2m-evaluator-1";
 constexpr int64_t kChunk = 64;    // rows per forward when embedding many
 constexpr float kWordStd = 0.4f;  // the learned word table's init (GloVe 6B components: std ~0.4)
@@ -165,16 +165,8 @@ void Evaluator::save(const std::filesystem::path& path, int64_t step, nn::AdamW*
 
 std::unique_ptr<Evaluator> Evaluator::load(const std::filesystem::path& path) {
   M23_CHECK(std::filesystem::is_regular_file(path), "evaluator {}: no such file", path.string());
-  const nn::CheckpointInfo info = nn::read_checkpoint_info(path);
   const std::string where = fmt::format("evaluator {}", path.string());
-  json j;
-  try {
-    j = json::parse(info.config);
-  } catch (const json::exception& e) {
-    throw Error(fmt::format("{}: the config metadata is not JSON: {}", where, e.what()));
-  }
-  M23_CHECK(j.value("format", "") == kFormat, "{}: not an m23 evaluator checkpoint (format '{}')", where,
-            j.value("format", ""));
+  const json j = detail::read_checkpoint_json(path, where, kFormat, "evaluator");
   EvaluatorConfig cfg;
   text::Vocabulary vocab;
   data::MeanStd stats;

@@ -1,5 +1,5 @@
 #pragma once
-// Text -> 3D joints with a trained model (pipeline/trainer.h load_trained) for every stage, without
+// Text -> 3D joints with a trained model (pipeline/trained_model.h load_trained) for every stage, without
 // the command line: what m23-sample draws, as a batch API for evaluation code.
 //   - "2d" / "mv" (Motion-2-to-3): V views drawn jointly and recovered in 3D (pipeline/sample.h
 //     sample_motions), at 30 fps; a 2D model's views agree only through the consistency block, so
@@ -14,7 +14,7 @@
 
 #include "diffusion/sampler.h"
 #include "pipeline/sample.h"
-#include "pipeline/trainer.h"
+#include "pipeline/trained_model.h"
 
 namespace m23::pipeline {
 

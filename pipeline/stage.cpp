@@ -3,13 +3,21 @@
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 
+#include <algorithm>
 #include <array>
 #include <utility>
 
+#include "data/batching.h"
+#include "nn/word_vectors.h"
+#include "pipeline/checkpoint_meta.h"
+#include "pipeline/features3d.h"
 #include "tensor/error.h"
 
 namespace m23::pipeline {
 namespace {
+
+using detail::json;
+using detail::json_get;
 
 constexpr std::array<std::pair<Stage, const char*>, 5> kStages = {{{Stage::TwoD, "2d"},
                                                                    {Stage::MultiView, "mv"},
@@ -39,6 +47,148 @@ std::vector<std::string> stage_names() {
 
 bool trains_denoiser(Stage stage) {
   return stage == Stage::TwoD || stage == Stage::MultiView || stage == Stage::Mdm3d;
+}
+
+void TrainerConfig::check() const {
+  const TrainerConfig& c = *this;
+  M23_CHECK(trains_denoiser(c.stage), "trainer: stage must be 2d, mv or mdm3d, got '{}'", to_string(c.stage));
+  M23_CHECK(c.views >= 2 && c.views <= 16, "trainer: views must be in [2, 16], got {}", c.views);
+  M23_CHECK(c.batch >= 1 && c.min_frames >= 2 && c.max_frames >= c.min_frames,
+            "trainer: batch {} and frames {}..{} are not valid", c.batch, c.min_frames, c.max_frames);
+  M23_CHECK(c.lr > 0 && c.weight_decay >= 0 && c.ema_decay >= 0 && c.ema_decay < 1 && c.dropout >= 0 &&
+                c.dropout < 1,
+            "trainer: lr {} weight decay {} EMA decay {} dropout {} are not valid", c.lr, c.weight_decay,
+            c.ema_decay, c.dropout);
+  M23_CHECK(c.view_dropout >= 0 && c.view_dropout < 1 && c.warmup_steps >= 0,
+            "trainer: view dropout {} must be in [0, 1) and warm-up steps {} >= 0", c.view_dropout,
+            c.warmup_steps);
+  M23_CHECK(c.video_fraction >= 0 && c.video_fraction <= 1 && c.min_confidence >= 0 && c.min_confidence < 1,
+            "trainer: video fraction {} must be in [0, 1] and the minimum confidence {} in [0, 1)",
+            c.video_fraction, c.min_confidence);
+  (void)nn::DenoiserConfig::preset(c.model, false);  // names the known presets
+}
+
+int64_t stage_channels(Stage stage) { return stage == Stage::Mdm3d ? kFeatureChannels : kChannels; }
+
+double stage_fps(Stage stage) { return stage == Stage::Mdm3d ? kFeatureFps : data::kBatchFps; }
+
+nn::DenoiserConfig model_config(const TrainerConfig& config, float dropout) {
+  nn::DenoiserConfig mc = nn::DenoiserConfig::preset(config.model, config.stage == Stage::MultiView);
+  mc.channels = stage_channels(config.stage);
+  mc.dropout = dropout;
+  mc.view_dropout = dropout > 0 ? config.view_dropout : 0.0f;  // training only, as the other dropouts
+  if (mc.dim < 512) mc.text_dim = mc.dim;  // the small model's text encoder is as wide as it
+  return mc;
+}
+
+std::string TrainerConfig::to_json() const {
+  return json{{"stage", to_string(stage)},
+              {"model", model},
+              {"views", views},
+              {"batch", batch},
+              {"min_frames", min_frames},
+              {"max_frames", max_frames},
+              {"whole_clips", whole_clips},
+              {"lr", lr},
+              {"warmup_steps", warmup_steps},
+              {"weight_decay", weight_decay},
+              {"ema_decay", ema_decay},
+              {"dropout", dropout},
+              {"view_dropout", view_dropout},
+              {"init_ema", init_ema},
+              {"train_text", train_text},
+              {"root_from_2d", root_from_2d},
+              {"seed", seed},
+              {"stats_batches", stats_batches},
+              {"word_vectors", word_vectors},
+              {"max_words", max_words},
+              {"video_fraction", video_fraction},
+              {"min_confidence", min_confidence},
+              {"data", data},
+              {"data2d", data2d},
+              {"split", split},
+              {"init", init},
+              {"clips3d", clips3d},
+              {"clips2d", clips2d},
+              {"data_id", data_id},
+              {"licences", licences}}
+      .dump();
+}
+
+TrainerConfig TrainerConfig::from_json(const std::string& text) {
+  const json j = json::parse(text);
+  const std::string w = "trainer config";
+  TrainerConfig c;
+  c.stage = parse_stage(json_get<std::string>(j, "stage", w));
+  c.model = json_get<std::string>(j, "model", w);
+  c.views = json_get<int>(j, "views", w);
+  c.batch = json_get<int64_t>(j, "batch", w);
+  c.min_frames = json_get<int64_t>(j, "min_frames", w);
+  c.max_frames = json_get<int64_t>(j, "max_frames", w);
+  c.lr = json_get<double>(j, "lr", w);
+  c.weight_decay = json_get<double>(j, "weight_decay", w);
+  c.ema_decay = json_get<double>(j, "ema_decay", w);
+  c.dropout = json_get<float>(j, "dropout", w);
+  // Absent from the checkpoints before issue 13's switches: the behaviour they were trained with.
+  c.whole_clips = j.value("whole_clips", false);
+  c.warmup_steps = j.value("warmup_steps", int64_t{0});
+  c.view_dropout = j.value("view_dropout", 0.0f);
+  c.init_ema = j.value("init_ema", false);
+  c.train_text = j.value("train_text", false);
+  c.root_from_2d = j.value("root_from_2d", false);
+  c.seed = json_get<uint64_t>(j, "seed", w);
+  c.stats_batches = json_get<int64_t>(j, "stats_batches", w);
+  c.word_vectors = j.value("word_vectors", std::string());
+  c.max_words = j.value("max_words", int64_t{0});
+  // Absent from the checkpoints of the trainer before video data: 3D data only.
+  c.video_fraction = j.value("video_fraction", 0.0);
+  c.min_confidence = j.value("min_confidence", kMinConfidence);
+  c.data = j.value("data", std::string());
+  c.data2d = j.value("data2d", std::string());
+  c.split = j.value("split", std::string("train"));
+  c.init = j.value("init", std::string());
+  c.clips3d = j.value("clips3d", int64_t{0});
+  c.clips2d = j.value("clips2d", int64_t{0});
+  c.data_id = j.value("data_id", std::string());
+  c.licences = j.value("licences", std::vector<std::string>());  // absent before licences were recorded
+  c.check();
+  return c;
+}
+
+std::shared_ptr<nn::TextEncoder> make_text_encoder(const TrainerConfig& config, const text::Vocabulary& vocab,
+                                                   const nn::DenoiserConfig& model, float dropout,
+                                                   Generator& gen, std::shared_ptr<Generator> dropout_gen) {
+  const nn::TextEncoderConfig tc = text_config_for(model, dropout);
+  if (config.word_vectors.empty())
+    return std::make_shared<nn::LearnedTextEncoder>(vocab, tc, gen, dropout_gen);
+  const nn::WordVectors wv = nn::read_word_vectors(config.word_vectors, config.max_words);
+  return std::make_shared<nn::GloveTextEncoder>(vocab, wv, tc, gen, dropout_gen);
+}
+
+nn::TextEncoderConfig text_config_for(const nn::DenoiserConfig& model, float dropout) {
+  nn::TextEncoderConfig t;
+  t.dim = model.text_dim;
+  t.dropout = dropout;
+  if (model.dim < 512) {
+    t.heads = 4;
+    t.ff = 2 * model.text_dim;
+    t.layers = 1;
+  }
+  return t;
+}
+
+void apply_trainable(const TrainerConfig& config, nn::Denoiser& model, nn::TextEncoder& text) {
+  model.set_trainable(true);
+  text.set_trainable(true);
+  if (config.stage != Stage::MultiView || config.init.empty())
+    return;  // from scratch (w/o pretrain): everything
+  model.freeze_base(config.train_text);
+  text.set_trainable(config.train_text);
+}
+
+void merge_licences(std::vector<std::string>& into, const std::vector<std::string>& more) {
+  for (const std::string& l : more)
+    if (!l.empty() && std::find(into.begin(), into.end(), l) == into.end()) into.push_back(l);
 }
 
 }  // namespace m23::pipeline

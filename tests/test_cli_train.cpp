@@ -17,7 +17,7 @@
 #include "data/layout.h"
 #include "data/procedural.h"
 #include "data/synth2d.h"
-#include "pipeline/trainer.h"
+#include "pipeline/trained_model.h"
 #include "tensor/io_npy.h"
 #include "tensor/io_safetensors.h"
 #include "tests/pipeline_test_util.h"

@@ -7,6 +7,7 @@
 #include <filesystem>
 
 #include "data/procedural.h"
+#include "pipeline/trained_model.h"
 #include "pipeline/trainer.h"
 #include "tensor/autograd.h"
 #include "tensor/ops.h"

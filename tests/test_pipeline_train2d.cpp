@@ -9,6 +9,7 @@
 #include "data/procedural.h"
 #include "data/synth2d.h"
 #include "diffusion/gaussian.h"
+#include "pipeline/trained_model.h"
 #include "pipeline/trainer.h"
 #include "tensor/io_safetensors.h"
 #include "tensor/ops.h"

@@ -32,7 +32,7 @@
 #include "diffusion/schedule.h"
 #include "eval/physics.h"
 #include "pipeline/sample.h"
-#include "pipeline/trainer.h"
+#include "pipeline/trained_model.h"
 #include "tensor/rng.h"
 
 #if !defined(M23_SHIPPED_CHECKPOINT) || !defined(M23_PROCEDURAL_CHECKPOINT)

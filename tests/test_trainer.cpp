@@ -5,6 +5,7 @@
 #include <doctest/doctest.h>
 
 #include "data/procedural.h"
+#include "pipeline/trained_model.h"
 #include "pipeline/trainer.h"
 #include "tests/pipeline_test_util.h"
 #include "tests/test_io_util.h"

@@ -9,6 +9,7 @@
 
 #include "data/batching.h"
 #include "nn/view_attention.h"
+#include "pipeline/trained_model.h"
 #include "pipeline/trainer.h"
 #include "tensor/autograd.h"
 #include "tensor/ops.h"
