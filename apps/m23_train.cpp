@@ -116,6 +116,12 @@ fs::path run_stage(const CLI::App& app, const Args& a, StagePlan p, bool check_s
     }
     t = pipeline::Trainer::resume(p.resume, std::move(p.data));
   } else {
+    if (!p.init.empty()) {
+      const pipeline::Stage from = pipeline::read_trainer_config(p.init).stage;
+      M23_CHECK(from == pipeline::Stage::TwoD,
+                "--init {} is a {} checkpoint; the {} stage starts from a 2d one", p.init.string(),
+                to_string(from), to_string(p.cfg.stage));
+    }
     // The data's licences (licence.txt) travel with the model; --init adds its own in the trainer.
     for (const std::string& dir : {p.cfg.data, p.cfg.data2d})
       if (!dir.empty()) pipeline::merge_licences(p.cfg.licences, {data::read_licence(dir)});

@@ -89,12 +89,12 @@ Trainer::Trainer(const TrainerConfig& config, const std::vector<data::Clip3D>& c
 Trainer::Trainer(const TrainerConfig& config, TrainData data, const std::filesystem::path& init)
     : Trainer(config, data, text::Vocabulary(), ChannelStats()) {
   M23_CHECK(cfg_.stage != Stage::Mdm3d || init.empty(),
-            "trainer: the mdm3d stage trains from scratch; it takes no --init ({})", init.string());
+            "trainer: the mdm3d stage trains from scratch; it takes no initial checkpoint ({})",
+            init.string());
   if (!init.empty()) {
     detail::TrainerMeta m = detail::read_trainer_meta(init);
-    M23_CHECK(m.cfg.stage == Stage::TwoD,
-              "trainer: --init {} is a {} checkpoint; the {} stage starts from a 2d one", init.string(),
-              to_string(m.cfg.stage), to_string(cfg_.stage));
+    M23_CHECK(m.cfg.stage == Stage::TwoD, "trainer: {} is a {} checkpoint; the {} stage starts from a 2d one",
+              init.string(), to_string(m.cfg.stage), to_string(cfg_.stage));
     M23_CHECK(m.cfg.model == cfg_.model, "trainer: {} is a '{}' model, this run is '{}'", init.string(),
               m.cfg.model, cfg_.model);
     // The text encoder is the checkpoint's, so are its word vectors.
