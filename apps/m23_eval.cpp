@@ -25,7 +25,7 @@
 #include "eval/report.h"
 #include "pipeline/evaluation.h"
 #include "pipeline/generate.h"
-#include "pipeline/trainer.h"
+#include "pipeline/trained_model.h"
 #include "tensor/error.h"
 #include "tensor/io_common.h"
 #include "tensor/threads.h"
@@ -154,9 +154,9 @@ int run(int argc, char** argv) {
     g.skeleton_fit = a.skeleton_fit;
     g.batch = a.batch;
     source = pipeline::model_source(*model, g);
-    if (name.empty()) name = model->config.stage;
+    if (name.empty()) name = to_string(model->config.stage);
     meta["checkpoint"] = fs::absolute(a.checkpoint).lexically_normal().string();
-    meta["stage"] = model->config.stage;
+    meta["stage"] = to_string(model->config.stage);
     meta["model"] = model->config.model;
     meta["train_step"] = model->step;
     meta["skeleton_fit"] = a.skeleton_fit;
@@ -165,14 +165,14 @@ int run(int argc, char** argv) {
     meta["sampler"] = f.sampler == "ddpm" ? fmt::format("ddpm {}", visited)
                                           : fmt::format("ddim {} {} eta {}", visited, f.spacing, f.eta);
     meta["uncond_camera"] = f.uncond_camera;
-    if (model->config.stage != "mdm3d") {
+    if (model->config.stage != pipeline::Stage::Mdm3d) {
       meta["height_norm"] = f.height_norm;
       meta["floor"] = f.floor;
       meta["chirality"] = f.chirality;
     }
     meta["guidance"] = f.guidance ? *f.guidance : pipeline::default_guidance(*model);
-    if (model->config.stage != "mdm3d") meta["views"] = f.views;
-    meta["consistency_block"] = model->config.stage == "2d" || f.consistency_block;
+    if (model->config.stage != pipeline::Stage::Mdm3d) meta["views"] = f.views;
+    meta["consistency_block"] = model->config.stage == pipeline::Stage::TwoD || f.consistency_block;
   } else if (name.empty()) {
     name = a.through_views ? fmt::format("Real through {} views", a.through_views) : "Real";
   }

@@ -9,6 +9,7 @@
 #include "data/procedural.h"
 #include "data/synth2d.h"
 #include "diffusion/gaussian.h"
+#include "pipeline/trained_model.h"
 #include "pipeline/trainer.h"
 #include "tensor/io_safetensors.h"
 #include "tensor/ops.h"
@@ -197,7 +198,7 @@ TEST_CASE("Trainer: statistics from the 2D data from scratch, from the checkpoin
   CHECK(scratch.stats().std.to_vector() != pre.stats().std.to_vector());
   // An mv checkpoint is no start for a 2D fine-tune or another mv run.
   TrainerConfig mc = config();
-  mc.stage = "mv";
+  mc.stage = Stage::MultiView;
   mc.views = 2;
   Trainer mv(mc, clips3d(), dir / "2d.safetensors");
   mv.save(dir / "mv.safetensors");

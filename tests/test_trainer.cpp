@@ -5,6 +5,7 @@
 #include <doctest/doctest.h>
 
 #include "data/procedural.h"
+#include "pipeline/trained_model.h"
 #include "pipeline/trainer.h"
 #include "tests/pipeline_test_util.h"
 #include "tests/test_io_util.h"
@@ -50,7 +51,7 @@ TEST_CASE(
   (void)base.step();
   base.save(dir / "2d.safetensors");
   TrainerConfig mc = config();
-  mc.stage = "mv";
+  mc.stage = Stage::MultiView;
   mc.views = 3;
   mc.init_ema = false;  // the raw weights, compared below (the EMA start: test_trainer_switches)
   Trainer mv(mc, data, dir / "2d.safetensors");
@@ -73,7 +74,7 @@ TEST_CASE("Trainer: the mv stage from scratch (w/o pretrain) trains every parame
   const auto data = clips();
   m23::testing::TempDir dir;
   TrainerConfig mc = config();
-  mc.stage = "mv";
+  mc.stage = Stage::MultiView;
   mc.views = 3;
   Trainer mv(mc, data);
   CHECK(mv.model().num_parameters(true) == mv.model().num_parameters());
@@ -128,4 +129,17 @@ TEST_CASE("Trainer: errors") {
   CHECK(m23::testing::error_of([&] {
           (void)Trainer::resume(dir / "bad.safetensors", data);
         }).find("bad.safetensors") != std::string::npos);
+}
+
+TEST_CASE("Stage: one name table; an unknown name lists the known ones; the trainer's stages") {
+  for (const std::string& name : stage_names()) CHECK(to_string(parse_stage(name)) == name);
+  CHECK(stage_names() == std::vector<std::string>{"2d", "mv", "all", "mdm3d", "evaluator"});
+  const std::string e = m23::testing::error_of([] { (void)parse_stage("3d"); });
+  CHECK(e.find("'3d'") != std::string::npos);
+  CHECK(e.find("2d, mv, all, mdm3d, evaluator") != std::string::npos);
+  CHECK(trains_denoiser(Stage::Mdm3d));
+  CHECK(!trains_denoiser(Stage::All));
+  TrainerConfig c = config();
+  c.stage = Stage::Evaluator;
+  CHECK(m23::testing::error_of([&] { Trainer t(c, clips()); }).find("evaluator") != std::string::npos);
 }

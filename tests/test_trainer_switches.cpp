@@ -9,6 +9,7 @@
 
 #include "data/batching.h"
 #include "nn/kernels/view_attention.h"
+#include "pipeline/trained_model.h"
 #include "pipeline/trainer.h"
 #include "tensor/autograd.h"
 #include "tensor/ops.h"
@@ -24,7 +25,7 @@ std::vector<data::Clip3D> clips() { return m23::testing::procedural_clips(6, 4);
 
 TrainerConfig mv_config() {
   TrainerConfig c = m23::testing::tiny_trainer_config();
-  c.stage = "mv";
+  c.stage = Stage::MultiView;
   c.views = 3;
   return c;
 }
