@@ -36,7 +36,9 @@ namespace {
 using namespace m23;
 namespace fs = std::filesystem;
 
-constexpr double kLr = 1e-4, kVideoLr = 1e-5;  // SPEC §6: 2d and mv; the video fine-tune
+// SPEC §6: 2d (and mv, published); the video fine-tune. The mv stage on a frozen base defaults to
+// 1e-3 without warm-up, measured better than the published 1e-4 (experiments/REPORT.md).
+constexpr double kLr = 1e-4, kVideoLr = 1e-5, kMvLr = 1e-3;
 
 struct Args {
   std::string data, data2d, split = "train", out, init, resume;
@@ -141,7 +143,10 @@ fs::path run_one(const CLI::App& app, Args& a) {
   StagePlan p;
   p.cfg = a.cfg;
   p.cfg.stage = a.stage;
-  if (!app.count("--lr")) p.cfg.lr = a.stage == pipeline::Stage::TwoD && !a.init.empty() ? kVideoLr : kLr;
+  if (!app.count("--lr"))
+    p.cfg.lr = a.stage == pipeline::Stage::TwoD && !a.init.empty()        ? kVideoLr
+               : a.stage == pipeline::Stage::MultiView && !a.init.empty() ? kMvLr
+                                                                          : kLr;
   p.out = a.out;
   p.steps = a.steps;
   if (app.count("--resume")) {
@@ -200,8 +205,8 @@ fs::path run_all(const CLI::App& app, Args& a) {
   if (!a.data2d.empty())
     subs.push_back({"video", pipeline::Stage::TwoD, a.steps_video ? a.steps_video : a.steps, a.lr_video,
                     "--lr-video", true});
-  subs.push_back(
-      {"mv", pipeline::Stage::MultiView, a.steps_mv ? a.steps_mv : a.steps, a.cfg.lr, "--lr", false});
+  subs.push_back({"mv", pipeline::Stage::MultiView, a.steps_mv ? a.steps_mv : a.steps,
+                  app.count("--lr") ? a.cfg.lr : kMvLr, "--lr", false});
   for (const Sub& s : subs) {
     const fs::path ck = fs::path(a.out) / s.name / "checkpoint.safetensors";
     M23_CHECK(resume || !fs::exists(ck),
@@ -306,8 +311,9 @@ int run(int argc, char** argv) {
       ->capture_default_str()
       ->check(CLI::Range(int64_t{1}, int64_t{4096}));
   app.add_option("--lr", a.cfg.lr,
-                 "AdamW learning rate (default 1e-4; 1e-5 for --stage 2d with --init, the SPEC's video "
-                 "fine-tune); --stage all: of its 2d and mv stages")
+                 "AdamW learning rate (default 1e-4, the SPEC's; 1e-5 for --stage 2d with --init, the "
+                 "SPEC's video fine-tune; 1e-3 for --stage mv with --init, measured better than the "
+                 "published 1e-4); --stage all: of its 2d and mv stages")
       ->check(CLI::PositiveNumber);
   app.add_option("--lr-video", a.lr_video, "--stage all: learning rate of the video fine-tune")
       ->capture_default_str()
@@ -337,7 +343,7 @@ int run(int argc, char** argv) {
   app.add_option("--dropout", a.cfg.dropout, "dropout of the denoiser and text encoder")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 0.99));
-  std::string crop = "random", init_weights = "raw", root_init = "2d";
+  std::string crop = "random", init_weights = "raw", root_init = "random";
   app.add_option("--crop", crop,
                  "random: crops of --min-frames..--max-frames frames; whole: whole clips, cropped only "
                  "beyond --max-frames (the published recipe: whole clips up to 300 frames)")
@@ -349,7 +355,8 @@ int run(int argc, char** argv) {
       ->capture_default_str()
       ->check(CLI::Range(int64_t{0}, int64_t{100000000}));
   app.add_option("--view-dropout", a.cfg.view_dropout,
-                 "mv stage: dropout of the view attention's probabilities (published 0.1)")
+                 "mv stage: dropout of the view attention's probabilities (published 0.1; 0 measured "
+                 "as good)")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 0.99));
   app.add_option(
@@ -365,7 +372,7 @@ int run(int argc, char** argv) {
                "cross-attention) instead of freezing it with the base");
   app.add_option("--root-init", root_init,
                  "mv stage with --init: the root head starts as the 2D output's next-root rows (2d) or "
-                 "at random")
+                 "at random (measured as good)")
       ->capture_default_str()
       ->check(CLI::IsMember({"2d", "random"}))
       ->each([&](const std::string& v) { a.cfg.root_from_2d = v == "2d"; });

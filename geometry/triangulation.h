@@ -86,9 +86,6 @@ HeightNormalized height_normalize(const Tensor& points, HeightNorm mode = Height
 //     window: a jump's airborne ~0.3 s stays airborne with a window of 0.5 s, while a drift is taken
 //     out. Limits: motions off the floor for longer than the window (a long flight, stairs, a
 //     climb) are pulled down to it; a jump within window / 2 of a clip's end tilts the end line.
-//   Measured on the shipped model (m23-sample --seconds 4 --seed 1, DDPM 100, 3 prompts), frame +
-//     none: feet above the floor at frame 0 walk 0.11 m, jump 3.15 m, wave 0.01 m; max root step
-//     0.006 / 0.082 / 0.002 m; frames whose lowest joint is > 5 cm up 70 / 92 / 0 %.
 enum class FloorMode { None, Envelope };
 FloorMode floor_mode(std::string_view name);  // "none" or "envelope"
 const char* floor_mode_name(FloorMode f);

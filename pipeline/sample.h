@@ -30,16 +30,12 @@ struct SampleOptions {
   bool consistency_block = false;
   bool world_noise = true;  // V > 1: noise drawn in 3D and projected (SPEC §4)
   // The recovery (geometry/triangulation.h): height normalisation and the floor rule. Defaults:
-  // one scale per clip and the envelope floor, not the published per-frame scale and no floor
-  // (issue 13, measured on the shipped model, m23-sample --seconds 4 --seed 1, DDPM 100: "a person
-  // walks forward" starts with its feet 0.107 m above the floor and 70% of its frames hover > 5 cm
-  // with frame + none, 0.005 m and 0% with clip + envelope; FID in experiments/REPORT.md).
+  // one scale per clip and the envelope floor (the published recipe: Frame and None; the
+  // measurements are experiments/REPORT.md's).
   geometry::HeightNorm height_norm = geometry::HeightNorm::Clip;
   geometry::FloorMode floor = geometry::FloorMode::Envelope;
   // A recovered clip that is its own mirror image (geometry/triangulation.h) is reflected back,
-  // before HumanML3D's placement (which turns the hips' facing to +z). Measured
-  // (experiments/REPORT.md, Bandai test split, 3 replications; with the labels swapped, the first
-  // form of the rule): FID 57.1 -> 30.0, Diversity 12.1 -> 14.3, mirrored frames 32% -> 0.6%.
+  // before HumanML3D's placement (which turns the hips' facing to +z). None: left as recovered.
   geometry::Chirality chirality = geometry::Chirality::Feet;
   bool humanml3d_convention = true;  // floor at 0, frame 0 at the origin facing +z
   // Set: the placed joints are fitted to one skeleton with fixed bone lengths
@@ -64,7 +60,7 @@ struct Sample {
 // The camera embedding of classifier-free guidance's unconditional rows. The published model trains
 // with the text dropped (p = 0.1) and each view's camera zeroed (p = 0.1) and its unconditional
 // branch is the empty text with zero cameras (SPEC §4): Zero, the default. Keep: the unconditional
-// rows keep the cameras (what m23 did before; only the text is dropped).
+// rows keep the cameras (only the text is dropped).
 enum class UncondCamera { Zero, Keep };
 UncondCamera uncond_camera(std::string_view name);  // "zero" or "keep"
 const char* uncond_camera_name(UncondCamera c);

@@ -49,16 +49,16 @@ struct TrainerConfig {
   int64_t warmup_steps = 0;               // linear warm-up of the lr over the first steps (0: none)
   double ema_decay = 0.999;               // with a warm-up: min(decay, (1 + step) / (10 + step))
   float dropout = 0.1f;                   // the denoiser's and the text encoder's (SPEC §3)
-  // The mv stage (issue 13's switches; the JSON of older checkpoints lacks them and means the
-  // values in brackets):
-  float view_dropout = 0.1f;  // the view attention's probability dropout (published 0.1) [0]
+  // The mv stage's switches. The defaults are the settings measured better (experiments/REPORT.md,
+  // "Motion quality I"), the published ones a flag away; the JSON of older checkpoints lacks the
+  // keys and means the values in brackets.
+  float view_dropout = 0;  // the view attention's probability dropout (published 0.1) [0]
   // mv: the 2D base (and text encoder) from the initial checkpoint's EMA weights instead of its
-  // last-step weights. Off by default: measured worse at the REPORT's budget (FID 109 against 89:
-  // a 1500-step run's EMA at decay 0.999 lags its weights) [false]
+  // last-step weights (published: the EMA) [false]
   bool init_ema = false;
-  bool train_text = false;   // on the frozen base: also train the text path (text encoder, embed_text,
-                             // every cross-attention) [false]
-  bool root_from_2d = true;  // the root head starts as the 2D output's next-root rows [false]
+  bool train_text = false;    // on the frozen base: also train the text path (text encoder, embed_text,
+                              // every cross-attention) [false]
+  bool root_from_2d = false;  // the root head starts as the 2D output's next-root rows [false]
   uint64_t seed = 0;
   int64_t stats_batches = 8;  // batches the channel statistics are estimated from (not mdm3d: all rows)
   // Empty: the learned token encoder (the default). Otherwise fixed word vectors under a learned

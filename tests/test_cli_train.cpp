@@ -281,7 +281,11 @@ TEST_CASE("m23-train --stage all: 2d, video, mv; the mv checkpoint samples; --re
   CHECK(video.init == fs::absolute(out / "2d" / "checkpoint.safetensors").lexically_normal().string());
   const auto mvc = m23::pipeline::read_trainer_config(out / "mv" / "checkpoint.safetensors");
   CHECK(mvc.init == fs::absolute(out / "video" / "checkpoint.safetensors").lexically_normal().string());
-  CHECK(mvc.lr == doctest::Approx(1e-4));
+  // The default learning rates: the SPEC's 1e-4 for 2d, 1e-3 for the mv stage on its frozen base
+  // (measured better, experiments/REPORT.md).
+  CHECK(mvc.lr == doctest::Approx(1e-3));
+  CHECK(m23::pipeline::read_trainer_config(out / "2d" / "checkpoint.safetensors").lr ==
+        doctest::Approx(1e-4));
   // The data's licences travel: each stage records its data's and its --init's.
   using Ls = std::vector<std::string>;
   CHECK(m23::pipeline::read_trainer_config(out / "2d" / "checkpoint.safetensors").licences ==

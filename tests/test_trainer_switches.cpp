@@ -237,12 +237,12 @@ TEST_CASE("Trainer config: the switches round-trip; a checkpoint JSON without th
   CHECK(r.view_dropout == 0.25f);
   CHECK(r.warmup_steps == 17);
   CHECK(r.whole_clips);
-  // The defaults: the published view dropout, the raw base (measured better than the EMA at a short
-  // 2D run), the root head from the 2D rows.
+  // The defaults, the settings measured better (experiments/REPORT.md): no view dropout, the raw
+  // base, the root head at random, the text path frozen.
   const TrainerConfig d;
-  CHECK(d.view_dropout == doctest::Approx(0.1));
+  CHECK(d.view_dropout == 0.0f);
   CHECK(!d.init_ema);
-  CHECK(d.root_from_2d);
+  CHECK(!d.root_from_2d);
   CHECK(!d.train_text);
   // The JSON of a run before the switches.
   nlohmann::json j = nlohmann::json::parse(d.to_json());
