@@ -5,14 +5,14 @@
 
 #include "geometry/projection.h"
 #include "tensor/error.h"
+#include "tensor/shape_str.h"
 
 namespace m23::geometry {
 
 Tensor local_motion_3d(const Tensor& joints) {
   M23_CHECK(joints.defined() && joints.ndim() == 3 && joints.size(1) == kJoints && joints.size(2) == 3 &&
                 joints.size(0) >= 1,
-            "local_motion_3d: joints must be (F >= 1, 22, 3), got {}",
-            joints.defined() ? joints.shape().str() : std::string("an undefined tensor"));
+            "local_motion_3d: joints must be (F >= 1, 22, 3), got {}", shape_str(joints));
   const int64_t f = joints.size(0);
   const Tensor j = joints.contiguous();
   const float* p = j.data();
@@ -33,8 +33,7 @@ Tensor local_motion_3d(const Tensor& joints) {
 
 NormalizedKeypoints normalize_kp_2d(const Tensor& kp, int ref_view) {
   M23_CHECK(kp.defined() && kp.ndim() == 4 && kp.size(3) == 2 && kp.size(2) >= 2 && kp.size(1) >= 1,
-            "normalize_kp_2d: keypoints must be (V, F, P >= 2, 2), got {}",
-            kp.defined() ? kp.shape().str() : std::string("an undefined tensor"));
+            "normalize_kp_2d: keypoints must be (V, F, P >= 2, 2), got {}", shape_str(kp));
   const int64_t v = kp.size(0), f = kp.size(1), np = kp.size(2);
   M23_CHECK(ref_view >= 0 && ref_view < v, "normalize_kp_2d: reference view {} out of range for {} views",
             ref_view, v);
@@ -75,7 +74,7 @@ NormalizedKeypoints normalize_kp_2d(const Tensor& kp, int ref_view) {
 
 NormalizedKeypoints normalize_kp_2d(const Tensor& kp, Generator& gen) {
   M23_CHECK(kp.defined() && kp.ndim() == 4, "normalize_kp_2d: keypoints must be (V, F, P, 2), got {}",
-            kp.defined() ? kp.shape().str() : std::string("an undefined tensor"));
+            shape_str(kp));
   const int64_t v = kp.size(0);
   const double u = uniform_at(gen.seed(), gen.reserve(1));
   return normalize_kp_2d(kp, static_cast<int>(std::min<int64_t>(v - 1, static_cast<int64_t>(u * double(v)))));
@@ -83,7 +82,7 @@ NormalizedKeypoints normalize_kp_2d(const Tensor& kp, Generator& gen) {
 
 Tensor denormalize_kp_2d(const Tensor& x, double box_size, double cx, double cy) {
   M23_CHECK(x.defined() && x.ndim() >= 1 && x.size(-1) == 2, "denormalize_kp_2d: expected (..., 2), got {}",
-            x.defined() ? x.shape().str() : std::string("an undefined tensor"));
+            shape_str(x));
   M23_CHECK(std::isfinite(box_size) && box_size > 0, "denormalize_kp_2d: box size {} must be > 0", box_size);
   const Tensor c = x.contiguous();
   const float* p = c.data();

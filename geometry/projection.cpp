@@ -4,6 +4,7 @@
 #include <string>
 
 #include "tensor/error.h"
+#include "tensor/shape_str.h"
 
 namespace m23::geometry {
 namespace {
@@ -11,7 +12,7 @@ namespace {
 // (..., 3) -> N, with a clear error otherwise.
 int64_t num_points(const Tensor& t, const char* op) {
   M23_CHECK(t.defined() && t.ndim() >= 1 && t.size(-1) == 3, "{}: points must be (..., 3), got {}", op,
-            t.defined() ? t.shape().str() : std::string("an undefined tensor"));
+            shape_str(t));
   return t.numel() / 3;
 }
 

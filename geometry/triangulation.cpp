@@ -18,6 +18,7 @@
 #include "geometry/local_motion.h"
 #include "geometry/projection.h"
 #include "tensor/error.h"
+#include "tensor/shape_str.h"
 
 namespace m23::geometry {
 namespace {
@@ -42,8 +43,6 @@ std::vector<CamRows> camera_rows(const std::vector<Camera>& cameras) {
   }
   return out;
 }
-
-std::string shape_str(const Tensor& t) { return t.defined() ? t.shape().str() : std::string("undefined"); }
 
 // Failure codes recorded inside the parallel loops (exceptions cannot leave an OpenMP region).
 enum Fail : int { kOk = 0, kFewViews = 1, kSingular = 2, kInfinity = 3 };

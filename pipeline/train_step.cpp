@@ -5,6 +5,7 @@
 #include "diffusion/gaussian.h"
 #include "tensor/error.h"
 #include "tensor/ops.h"
+#include "tensor/shape_str.h"
 
 namespace m23::pipeline {
 
@@ -19,7 +20,7 @@ StepStats train_step(TrainContext& ctx, const ViewBatch& batch, const TrainStepO
   const Tensor& x = batch.x0;
   const int64_t C = ctx.model.config().channels;  // 44; 263 for the MDM-3D baseline's features
   M23_CHECK(x.defined() && x.ndim() == 4 && x.size(2) == C, "train_step: x0 must be (B, V, {}, F), got {}", C,
-            x.defined() ? x.shape().str() : "undefined");
+            shape_str(x));
   const int64_t B = x.size(0), V = x.size(1), F = x.size(3);
   const bool mv = ctx.model.config().multiview;
   M23_CHECK(

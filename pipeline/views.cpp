@@ -9,6 +9,7 @@
 #include "tensor/error.h"
 #include "tensor/io_npy.h"
 #include "tensor/ops.h"
+#include "tensor/shape_str.h"
 
 namespace m23::pipeline {
 namespace {
@@ -30,8 +31,7 @@ void put_views(Tensor& x, int64_t b, const Tensor& lm) {
 
 void check_batch(const Tensor& data, const std::vector<int64_t>& lengths, int64_t coords, const char* what) {
   M23_CHECK(data.defined() && data.ndim() == 4 && data.size(2) == 22 && data.size(3) == coords,
-            "{}: expected (B, F, 22, {}), got {}", what, coords,
-            data.defined() ? data.shape().str() : "undefined");
+            "{}: expected (B, F, 22, {}), got {}", what, coords, shape_str(data));
   M23_CHECK(static_cast<int64_t>(lengths.size()) == data.size(0), "{}: {} lengths for a batch of {}", what,
             lengths.size(), data.size(0));
   for (size_t b = 0; b < lengths.size(); ++b)
@@ -173,7 +173,7 @@ Tensor world_noise(const std::vector<std::vector<Camera>>& cameras, int64_t fram
 
 ChannelStats ChannelStats::estimate(const Tensor& x, const Tensor& mask) {
   M23_CHECK(x.defined() && x.ndim() == 4 && x.size(2) >= 1, "ChannelStats: x must be (B, V, C, F), got {}",
-            x.defined() ? x.shape().str() : "undefined");
+            shape_str(x));
   const Tensor xc = x.contiguous(), mc = mask.expand(x.shape()).contiguous();
   const int64_t BV = x.size(0) * x.size(1), C = x.size(2), F = x.size(3);
   std::vector<double> s(static_cast<size_t>(C), 0), q(static_cast<size_t>(C), 0),

@@ -9,13 +9,12 @@
 #include "tensor/kernels/gemm.h"
 #include "tensor/kernels/vmath.h"
 #include "tensor/ops.h"
+#include "tensor/shape_str.h"
 #include "tensor/threads.h"
 
 namespace m23::nn::detail {
 
 namespace {
-
-std::string shape_of(const Tensor& t) { return t.defined() ? t.shape().str() : std::string("undefined"); }
 
 struct GRUDims {
   int64_t B = 0, T = 0, H = 0, Tmax = 0;
@@ -25,7 +24,7 @@ GRUDims check_direction(const Tensor& gx, const Tensor& h_init, const Tensor& w_
                         std::span<const int64_t> lengths, const char* op) {
   M23_CHECK(gx.defined() && h_init.defined() && w_hh.defined() && b_hh.defined(), "{}: undefined input", op);
   M23_CHECK(gx.ndim() == 3 && gx.size(2) % 3 == 0 && gx.size(0) > 0 && gx.size(1) > 0,
-            "{}: gx {} must be (B, T, 3H)", op, shape_of(gx));
+            "{}: gx {} must be (B, T, 3H)", op, shape_str(gx));
   GRUDims d;
   d.B = gx.size(0);
   d.T = gx.size(1);
@@ -33,7 +32,8 @@ GRUDims check_direction(const Tensor& gx, const Tensor& h_init, const Tensor& w_
   M23_CHECK(h_init.shape() == Shape({d.B, d.H}) && w_hh.shape() == Shape({3 * d.H, d.H}) &&
                 b_hh.shape() == Shape({3 * d.H}),
             "{}: h_init {}, w_hh {}, b_hh {} must be ({}, {}), ({}, {}), ({}) for gx {}", op,
-            shape_of(h_init), shape_of(w_hh), shape_of(b_hh), d.B, d.H, 3 * d.H, d.H, 3 * d.H, shape_of(gx));
+            shape_str(h_init), shape_str(w_hh), shape_str(b_hh), d.B, d.H, 3 * d.H, d.H, 3 * d.H,
+            shape_str(gx));
   M23_CHECK(static_cast<int64_t>(lengths.size()) == d.B, "{}: {} lengths for a batch of {}", op,
             lengths.size(), d.B);
   for (size_t b = 0; b < lengths.size(); ++b) {

@@ -23,6 +23,7 @@
 #include "tensor/autograd.h"
 #include "tensor/kernels/gemm.h"
 #include "tensor/kernels/softmax.h"
+#include "tensor/shape_str.h"
 #include "tensor/threads.h"
 
 namespace m23::nn {
@@ -334,7 +335,7 @@ Tensor view_attention_dropout(const Tensor& x, const Tensor& in_proj_weight, con
                               const Tensor& out_proj_weight, const Tensor& out_proj_bias, int64_t heads,
                               const AttentionDropout& dropout) {
   M23_CHECK(x.defined() && x.ndim() == 4, "view_attention_dropout: x must be (B, V, L, D), got {}",
-            x.defined() ? x.shape().str() : "undefined");
+            shape_str(x));
   const int64_t B = x.size(0), V = x.size(1), L = x.size(2), D = x.size(3);
   // (B, V, L, D) -> (B, L, V, D) -> (B*L, V, D): one sequence of V views per (sample, token).
   const Tensor seq = x.permute({0, 2, 1, 3}).contiguous().reshape({B * L, V, D});

@@ -8,6 +8,7 @@
 #include "tensor/autograd.h"
 #include "tensor/error.h"
 #include "tensor/ops.h"
+#include "tensor/shape_str.h"
 
 namespace m23::nn {
 
@@ -92,7 +93,7 @@ Tensor Denoiser::forward(const Tensor& x, std::span<const int64_t> t, const Tens
                          const Tensor& cam) {
   const char* me = type_name().c_str();
   M23_CHECK(x.defined() && x.ndim() == 4 && x.size(2) == cfg_.channels, "{}: x must be (B, V, {}, F), got {}",
-            me, cfg_.channels, x.defined() ? x.shape().str() : "undefined");
+            me, cfg_.channels, shape_str(x));
   const int64_t B = x.size(0), V = x.size(1), F = x.size(3), L = F + 1, D = cfg_.dim;
   M23_CHECK(B >= 1 && V >= 1 && F >= 1, "{}: x {} has an empty dimension", me, x.shape());
   M23_CHECK(L <= cfg_.max_len, "{}: {} frames exceed the positional table ({} rows)", me, F, cfg_.max_len);
@@ -101,8 +102,7 @@ Tensor Denoiser::forward(const Tensor& x, std::span<const int64_t> t, const Tens
             "{}: t, length and text_len need {} entries (the batch), got {}, {}, {}", me, B, t.size(),
             length.size(), text_len.size());
   M23_CHECK(text.defined() && text.ndim() == 3 && text.size(0) == B && text.size(2) == cfg_.text_dim,
-            "{}: text must be ({}, M, {}), got {}", me, B, cfg_.text_dim,
-            text.defined() ? text.shape().str() : "undefined");
+            "{}: text must be ({}, M, {}), got {}", me, B, cfg_.text_dim, shape_str(text));
   const int64_t M = text.size(1);
   for (int64_t b = 0; b < B; ++b) {
     M23_CHECK(length[b] >= 1 && length[b] <= F, "{}: length[{}] = {} outside [1, {}]", me, b, length[b], F);

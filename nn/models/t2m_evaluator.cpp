@@ -7,12 +7,11 @@
 #include "tensor/autograd.h"
 #include "tensor/error.h"
 #include "tensor/ops.h"
+#include "tensor/shape_str.h"
 
 namespace m23::nn {
 
 namespace {
-
-std::string shape_of(const Tensor& t) { return t.defined() ? t.shape().str() : std::string("undefined"); }
 
 // The original init_weight: xavier_normal_ weight, zero bias.
 template <class L>
@@ -74,7 +73,7 @@ MotionEncoderBiGRUCo::MotionEncoderBiGRUCo(int64_t input_size, int64_t hidden_si
 
 Tensor MotionEncoderBiGRUCo::forward(const Tensor& inputs, std::span<const int64_t> lengths) {
   M23_CHECK(inputs.defined() && inputs.ndim() == 3, "MotionEncoderBiGRUCo: inputs {} must be (B, T, {})",
-            shape_of(inputs), input_emb_->in_features());
+            shape_str(inputs), input_emb_->in_features());
   return output_net_->forward(bigru_last(*gru_, input_emb_->forward(inputs), lengths, hidden_));
 }
 
@@ -96,7 +95,7 @@ Tensor TextEncoderBiGRUCo::forward(const Tensor& word_embs, const Tensor& pos_on
   M23_CHECK(word_embs.defined() && pos_onehot.defined() && word_embs.ndim() == 3 && pos_onehot.ndim() == 3 &&
                 word_embs.size(0) == pos_onehot.size(0) && word_embs.size(1) == pos_onehot.size(1),
             "TextEncoderBiGRUCo: word_embs {} and pos_onehot {} must be (B, L, {}) and (B, L, {})",
-            shape_of(word_embs), shape_of(pos_onehot), pos_emb_->out_features(), pos_emb_->in_features());
+            shape_str(word_embs), shape_str(pos_onehot), pos_emb_->out_features(), pos_emb_->in_features());
   const Tensor inputs = add(word_embs, pos_emb_->forward(pos_onehot));
   return output_net_->forward(bigru_last(*gru_, input_emb_->forward(inputs), cap_lens, hidden_));
 }
@@ -141,7 +140,7 @@ Tensor T2MEvaluator::encode_motion(const Tensor& features, std::span<const int64
   M23_CHECK(features.defined() && features.ndim() == 3 && features.size(2) == cfg_.movement_input(),
             "T2MEvaluator::encode_motion: features {} must be (B, T, {}) (dim_pose {} without the 4 foot "
             "contacts)",
-            shape_of(features), cfg_.movement_input(), cfg_.dim_pose);
+            shape_str(features), cfg_.movement_input(), cfg_.dim_pose);
   const int64_t B = features.size(0), T = features.size(1);
   M23_CHECK(static_cast<int64_t>(lengths.size()) == B,
             "T2MEvaluator::encode_motion: {} lengths for a batch of {}", lengths.size(), B);
@@ -168,8 +167,8 @@ Tensor T2MEvaluator::encode_text(const Tensor& word_embs, const Tensor& pos_oneh
 Tensor contrastive_loss(const Tensor& x1, const Tensor& x2, const Tensor& label, float margin) {
   M23_CHECK(x1.defined() && x2.defined() && label.defined(), "contrastive_loss: undefined input");
   M23_CHECK(x1.ndim() == 2 && x1.shape() == x2.shape() && label.ndim() == 1 && label.size(0) == x1.size(0),
-            "contrastive_loss: x1 {} and x2 {} must be (B, E) and label {} (B)", shape_of(x1), shape_of(x2),
-            shape_of(label));
+            "contrastive_loss: x1 {} and x2 {} must be (B, E) and label {} (B)", shape_str(x1), shape_str(x2),
+            shape_str(label));
   const Tensor d2 = sum(square(add(sub(x1, x2), 1e-6f)), {-1});  // (B), F.pairwise_distance squared
   const Tensor d = sqrt(d2);
   const Tensor hinge = clamp(rsub(margin, d), 0.0f, FLT_MAX);

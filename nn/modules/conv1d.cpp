@@ -7,14 +7,9 @@
 #include "nn/modules/init.h"
 #include "tensor/error.h"
 #include "tensor/ops.h"
+#include "tensor/shape_str.h"
 
 namespace m23::nn {
-
-namespace {
-
-std::string shape_of(const Tensor& t) { return t.defined() ? t.shape().str() : std::string("undefined"); }
-
-}  // namespace
 
 // ---- Conv1d ----
 
@@ -51,7 +46,7 @@ int64_t Conv1d::output_length(int64_t T) const {
 
 Tensor Conv1d::forward(const Tensor& x) {
   M23_CHECK(x.defined(), "{}: undefined input", describe());
-  M23_CHECK(x.ndim() == 3 && x.size(2) == in_, "{}: input {} must be (B, T, {})", describe(), shape_of(x),
+  M23_CHECK(x.ndim() == 3 && x.size(2) == in_, "{}: input {} must be (B, T, {})", describe(), shape_str(x),
             in_);
   const int64_t B = x.size(0), T = x.size(1);
   const int64_t To = output_length(T);

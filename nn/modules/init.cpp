@@ -5,6 +5,7 @@
 #include "tensor/autograd.h"
 #include "tensor/error.h"
 #include "tensor/ops.h"
+#include "tensor/shape_str.h"
 
 namespace m23::nn::init {
 
@@ -17,8 +18,7 @@ void uniform_(Tensor& t, float lo, float hi, Generator& gen) {
 
 void xavier_uniform_(Tensor& t, Generator& gen, float gain) {
   M23_CHECK(t.defined() && t.ndim() == 2,
-            "init::xavier_uniform_: expected a 2-D (fan_out, fan_in) tensor, got {}",
-            t.defined() ? t.shape().str() : std::string("undefined"));
+            "init::xavier_uniform_: expected a 2-D (fan_out, fan_in) tensor, got {}", shape_str(t));
   const double fan_out = static_cast<double>(t.size(0)), fan_in = static_cast<double>(t.size(1));
   const float b = static_cast<float>(gain * std::sqrt(6.0 / (fan_in + fan_out)));
   uniform_(t, -b, b, gen);
@@ -27,7 +27,7 @@ void xavier_uniform_(Tensor& t, Generator& gen, float gain) {
 void xavier_normal_(Tensor& t, Generator& gen, float gain) {
   M23_CHECK(t.defined() && t.ndim() >= 2,
             "init::xavier_normal_: expected a (fan_out, fan_in, ...) tensor of at least 2 dims, got {}",
-            t.defined() ? t.shape().str() : std::string("undefined"));
+            shape_str(t));
   double receptive = 1.0;
   for (int d = 2; d < t.ndim(); ++d) receptive *= static_cast<double>(t.size(d));
   const double fan_out = static_cast<double>(t.size(0)) * receptive;
@@ -39,8 +39,7 @@ void xavier_normal_(Tensor& t, Generator& gen, float gain) {
 
 void linear_default_(Tensor& weight, Tensor& bias, Generator& gen) {
   M23_CHECK(weight.defined() && weight.ndim() == 2,
-            "init::linear_default_: expected a 2-D (out, in) weight, got {}",
-            weight.defined() ? weight.shape().str() : std::string("undefined"));
+            "init::linear_default_: expected a 2-D (out, in) weight, got {}", shape_str(weight));
   const int64_t in = weight.size(1);
   M23_CHECK(in > 0, "init::linear_default_: weight {} has no input features", weight.shape().str());
   const float b = static_cast<float>(1.0 / std::sqrt(static_cast<double>(in)));

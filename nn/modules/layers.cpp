@@ -6,18 +6,17 @@
 #include "tensor/autograd.h"
 #include "tensor/error.h"
 #include "tensor/ops.h"
+#include "tensor/shape_str.h"
 
 namespace m23::nn {
 
 namespace {
 
-std::string shape_of(const Tensor& t) { return t.defined() ? t.shape().str() : std::string("undefined"); }
-
 // Checks that x is defined, has at least one dim, and its last dim is `d`.
 void check_last_dim(const Tensor& x, int64_t d, const std::string& layer) {
   M23_CHECK(x.defined(), "{}: undefined input", layer);
   M23_CHECK(x.ndim() >= 1 && x.size(-1) == d, "{}: input {} must have last dim {}, got {}", layer,
-            shape_of(x), d, x.ndim() >= 1 ? std::to_string(x.size(-1)) : std::string("a 0-d tensor"));
+            shape_str(x), d, x.ndim() >= 1 ? std::to_string(x.size(-1)) : std::string("a 0-d tensor"));
 }
 
 }  // namespace
@@ -148,9 +147,9 @@ PositionalEncoding::PositionalEncoding(int64_t dim, int64_t max_len, float dropo
 Tensor PositionalEncoding::forward(const Tensor& x) {
   const std::string me = fmt::format("PositionalEncoding(D={}, max_len={})", dim_, max_len_);
   check_last_dim(x, dim_, me);
-  M23_CHECK(x.ndim() >= 2, "{}: input {} must be (L, ..., D)", me, shape_of(x));
+  M23_CHECK(x.ndim() >= 2, "{}: input {} must be (L, ..., D)", me, shape_str(x));
   const int64_t L = x.size(0);
-  M23_CHECK(L <= max_len_, "{}: sequence length {} (input {}) exceeds max_len", me, L, shape_of(x));
+  M23_CHECK(L <= max_len_, "{}: sequence length {} (input {}) exceeds max_len", me, L, shape_str(x));
   Shape s;  // (L, 1, ..., 1, D)
   s.push_back(L);
   for (int d = 1; d < x.ndim() - 1; ++d) s.push_back(1);

@@ -8,6 +8,7 @@
 
 #include "tensor/autograd.h"
 #include "tensor/error.h"
+#include "tensor/shape_str.h"
 #include "tensor/threads.h"
 
 namespace m23::nn {
@@ -126,11 +127,11 @@ void AdamW::load_state(const std::map<std::string, AdamState>& state) {
               name);
     M23_CHECK(s.step >= 1, "AdamW::load_state: '{}' has step {} (must be >= 1)", name, s.step);
     M23_CHECK(s.exp_avg.defined() && s.exp_avg.shape() == p->shape(),
-              "AdamW::load_state: exp_avg of '{}' has shape {}, the parameter {}", name,
-              s.exp_avg.defined() ? s.exp_avg.shape().str() : "undefined", p->shape());
+              "AdamW::load_state: exp_avg of '{}' has shape {}, the parameter {}", name, shape_str(s.exp_avg),
+              p->shape());
     M23_CHECK(s.exp_avg_sq.defined() && s.exp_avg_sq.shape() == p->shape(),
               "AdamW::load_state: exp_avg_sq of '{}' has shape {}, the parameter {}", name,
-              s.exp_avg_sq.defined() ? s.exp_avg_sq.shape().str() : "undefined", p->shape());
+              shape_str(s.exp_avg_sq), p->shape());
     NoGradGuard ng;
     fresh[name] = AdamState{s.step, s.exp_avg.detach().clone(), s.exp_avg_sq.detach().clone()};
   }
@@ -221,8 +222,7 @@ void EMA::load_shadow(const std::map<std::string, Tensor>& shadow) {
     auto it = shadow.find(n);
     M23_CHECK(it != shadow.end(), "EMA::load_shadow: no average for '{}'", n);
     M23_CHECK(it->second.defined() && it->second.shape() == e.shape(),
-              "EMA::load_shadow: '{}' has shape {}, expected {}", n,
-              it->second.defined() ? it->second.shape().str() : "undefined", e.shape());
+              "EMA::load_shadow: '{}' has shape {}, expected {}", n, shape_str(it->second), e.shape());
     fresh[n] = it->second.detach().clone();
   }
   shadow_ = std::move(fresh);

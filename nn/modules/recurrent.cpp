@@ -8,14 +8,9 @@
 #include "nn/modules/init.h"
 #include "tensor/error.h"
 #include "tensor/ops.h"
+#include "tensor/shape_str.h"
 
 namespace m23::nn {
-
-namespace {
-
-std::string shape_of(const Tensor& t) { return t.defined() ? t.shape().str() : std::string("undefined"); }
-
-}  // namespace
 
 // ---- GRU ----
 
@@ -42,18 +37,18 @@ std::string GRU::describe() const {
 
 GRUOutput GRU::forward(const Tensor& x, std::span<const int64_t> lengths, const Tensor& h0) {
   M23_CHECK(x.defined(), "{}: undefined input", describe());
-  M23_CHECK(x.ndim() == 3 && x.size(2) == in_, "{}: input {} must be (B, T, {})", describe(), shape_of(x),
+  M23_CHECK(x.ndim() == 3 && x.size(2) == in_, "{}: input {} must be (B, T, {})", describe(), shape_str(x),
             in_);
   const int64_t B = x.size(0), T = x.size(1), D = num_directions();
-  M23_CHECK(B > 0 && T > 0, "{}: empty input {}", describe(), shape_of(x));
+  M23_CHECK(B > 0 && T > 0, "{}: empty input {}", describe(), shape_str(x));
   M23_CHECK(static_cast<int64_t>(lengths.size()) == B, "{}: {} lengths for a batch of {} (input {})",
-            describe(), lengths.size(), B, shape_of(x));
+            describe(), lengths.size(), B, shape_str(x));
   for (size_t b = 0; b < lengths.size(); ++b)
     M23_CHECK(lengths[b] >= 1 && lengths[b] <= T, "{}: length {} of sample {} is outside [1, T = {}]",
               describe(), lengths[b], b, T);
   if (h0.defined())
     M23_CHECK(h0.ndim() == 3 && h0.size(0) == D && h0.size(1) == B && h0.size(2) == hidden_,
-              "{}: h0 {} must be ({}, {}, {})", describe(), shape_of(h0), D, B, hidden_);
+              "{}: h0 {} must be ({}, {}, {})", describe(), shape_str(h0), D, B, hidden_);
   std::vector<Tensor> outs, finals;
   for (int d = 0; d < D; ++d) {
     const Tensor gx = linear(x, dir_[d].w_ih, dir_[d].b_ih);  // (B, T, 3H), all steps in one GEMM

@@ -8,12 +8,11 @@
 #include "nn/modules/init.h"
 #include "tensor/error.h"
 #include "tensor/ops.h"
+#include "tensor/shape_str.h"
 
 namespace m23::nn {
 
 namespace {
-
-std::string shape_of(const Tensor& t) { return t.defined() ? t.shape().str() : std::string("undefined"); }
 
 // in_proj_weight (3D, D) xavier_uniform, in_proj_bias (3D) zeros, out_proj (D -> D) a Linear
 // with its bias zeroed: torch.nn.MultiheadAttention._reset_parameters.
@@ -122,11 +121,11 @@ Tensor TransformerDecoderLayer::forward(const Tensor& x, const Tensor& memory, c
                                         const Tensor& mem_pad) {
   const char* layer = type_name().c_str();
   M23_CHECK(x.defined() && x.ndim() == 3 && x.size(2) == cfg_.dim, "{}: x must be (N, L, {}), got {}", layer,
-            cfg_.dim, shape_of(x));
+            cfg_.dim, shape_str(x));
   M23_CHECK(
       memory.defined() && memory.ndim() == 3 && memory.size(0) == x.size(0) && memory.size(2) == cfg_.dim,
       "{}: memory must be ({}, M, {}) for x {}, got {}", layer, x.size(0), cfg_.dim, x.shape().str(),
-      shape_of(memory));
+      shape_str(memory));
   check_mask(tgt_pad, x.size(0), x.size(1), layer, "tgt_pad");
   check_mask(mem_pad, memory.size(0), memory.size(1), layer, "mem_pad");
   Tensor h = norm1_->forward(x + dropout1_->forward(self_attn_->forward(x, x, tgt_pad)));
@@ -160,7 +159,7 @@ MVTransformerDecoderLayer::MVTransformerDecoderLayer(const DecoderLayerConfig& c
 Tensor MVTransformerDecoderLayer::forward(const Tensor& x, const Tensor& memory, const Tensor& tgt_pad,
                                           const Tensor& mem_pad) {
   M23_CHECK(x.defined() && x.ndim() == 4 && x.size(3) == cfg_.dim,
-            "MVTransformerDecoderLayer: x must be (B, V, L, {}), got {}", cfg_.dim, shape_of(x));
+            "MVTransformerDecoderLayer: x must be (B, V, L, {}), got {}", cfg_.dim, shape_str(x));
   const int64_t B = x.size(0), V = x.size(1), L = x.size(2), D = cfg_.dim;
   Tensor h = x + mv_norm_->forward(mv_linear_->forward(mv_dropout_->forward(mv_attn_->forward(x))));
   h = TransformerDecoderLayer::forward(h.reshape({B * V, L, D}), memory, tgt_pad, mem_pad);
@@ -190,7 +189,7 @@ TransformerEncoderLayer::TransformerEncoderLayer(const DecoderLayerConfig& cfg, 
 
 Tensor TransformerEncoderLayer::forward(const Tensor& x, const Tensor& key_padding_mask) {
   M23_CHECK(x.defined() && x.ndim() == 3 && x.size(2) == cfg_.dim,
-            "TransformerEncoderLayer: x must be (N, L, {}), got {}", cfg_.dim, shape_of(x));
+            "TransformerEncoderLayer: x must be (N, L, {}), got {}", cfg_.dim, shape_str(x));
   check_mask(key_padding_mask, x.size(0), x.size(1), "TransformerEncoderLayer", "key_padding_mask");
   const Tensor h = norm1_->forward(x);  // the same tensor as query and key/value: fused self-attention
   Tensor y = x + dropout1_->forward(self_attn_->forward(h, h, key_padding_mask));
