@@ -35,6 +35,7 @@ add_executable(m23-data
   # datasets: importers
   data/cmd_import.cpp
   data/cmd_synth2d.cpp
+  data/cmd_merge2d.cpp
 )
 target_link_libraries(m23-data PRIVATE m23_data m23_render m23_geometry m23_tensor m23_options CLI11::CLI11 nlohmann_json::nlohmann_json
                                        fmt::fmt)
@@ -51,6 +52,6 @@ target_link_libraries(m23-sample PRIVATE m23_pipeline m23_render m23_geometry m2
 target_compile_definitions(m23-sample PRIVATE M23_SHIPPED_CHECKPOINT="${M23_SHIPPED_CHECKPOINT}")
 
 # m23-eval: the HumanML3D metrics of a model or the real motions (pipeline/evaluation.h), results as JSON and Markdown.
-add_executable(m23-eval m23_eval.cpp)
+add_executable(m23-eval m23_eval.cpp eval/motion_checks.cpp)
 target_link_libraries(m23-eval PRIVATE m23_pipeline m23_eval m23_geometry m23_options CLI11::CLI11 nlohmann_json::nlohmann_json
                                        fmt::fmt)

@@ -4,6 +4,8 @@
 //   m23-eval --evaluator runs/eval/evaluator.safetensors --data DIR --split test --real -o table.json
 //   m23-eval --evaluator E --data DIR --checkpoint runs/mv/checkpoint.safetensors --name M23 -o table.json
 //   m23-eval --merge a.json b.json -o table.json --markdown table.md
+//   m23-eval --pose-test jumping_jacks --motions out/     (eval/pose_tests.h: the share passing)
+//   m23-eval --gait --motions out/                         (speed, step length, cadence)
 // A results file given with -o that exists gets the method added (a method of the same name is
 // replaced), so one file collects a whole table; it is written atomically, and a failed run leaves
 // it as it was. Every replication draws new captions, crops and samples (mean ± 1.96·std/√reps).
@@ -18,6 +20,7 @@
 #include <string>
 #include <vector>
 
+#include "apps/eval/motion_checks.h"
 #include "apps/progress.h"
 #include "apps/sampling_flags.h"
 #include "apps/tool_main.h"
@@ -44,6 +47,7 @@ struct Args {
   int64_t batch = 32;
   int threads = 0;
   pipeline::ProtocolOptions protocol;
+  apps::MotionCheckArgs checks;
 };
 
 void write_outputs(const eval::ResultsTable& table, const Args& a) {
@@ -108,12 +112,30 @@ int run(int argc, char** argv) {
   app.add_option("--markdown", a.markdown, "also write the whole table as Markdown here");
   app.add_option("--merge", a.merge, "instead of evaluating: merge these results files into -o / --markdown")
       ->expected(1, -1);
+  app.add_option(
+      "--pose-test", a.checks.pose_test,
+      "instead of evaluating: the pose test of an action (jumping_jacks, squat, pushup, situp, "
+      "golf_swing, tennis_serve; eval/pose_tests.h says what each checks) on --motions; prints each "
+      "motion's verdict and the share passing with its 95% interval (-o: JSON)");
+  app.add_flag("--gait", a.checks.gait,
+               "instead of evaluating: speed, step length and cadence of the walks in --motions (-o: JSON)");
+  app.add_option("--motions", a.checks.motions,
+                 "with --pose-test/--gait: .npy joint files or directories of them")
+      ->expected(1, -1);
+  app.add_option("--fps", a.checks.fps,
+                 "with --pose-test/--gait: the motions' frame rate (default: each NAME.json's, as m23-sample "
+                 "writes)");
   app.add_option("--threads", a.threads, "OpenMP threads (default: M23_THREADS or the cores)")
       ->check(CLI::Range(1, 1024));
   CLI11_PARSE(app, argc, argv);
   a.flags.check();
   if (a.threads > 0) set_num_threads(a.threads);
 
+  if (!a.checks.pose_test.empty() || a.checks.gait) {
+    a.checks.out = a.out;
+    return apps::run_motion_checks(a.checks);
+  }
+  M23_CHECK(a.checks.motions.empty(), "--motions is for --pose-test or --gait");
   if (!a.merge.empty()) {
     M23_CHECK(!a.out.empty() || !a.markdown.empty(), "--merge needs -o and/or --markdown");
     eval::ResultsTable table;

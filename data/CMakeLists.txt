@@ -23,6 +23,7 @@ add_library(m23_data STATIC
   import_amc.cpp
   import_penn.cpp
   synth2d.cpp
+  merge2d.cpp
 )
 target_link_libraries(m23_data PUBLIC m23_geometry m23_text m23_tensor)
 # meta.json (nlohmann-json); host-side arrays reduced with xtensor (the feature statistics).

@@ -5,6 +5,7 @@ add_library(m23_eval STATIC
   metrics.cpp
   report.cpp
   physics.cpp
+  pose_tests.cpp
 )
 target_link_libraries(m23_eval PUBLIC m23_geometry m23_tensor Eigen3::Eigen fmt::fmt nlohmann_json::nlohmann_json)
 add_library(m23::eval ALIAS m23_eval)

@@ -59,12 +59,13 @@ m23_add_test(test_geometry_skeleton_fit  m23_geometry m23_data test_geometry_ske
 m23_add_test(test_geometry_cameras       m23_geometry         test_geometry_camera.cpp test_geometry_triangulation.cpp
                                                               test_geometry_camera_files.cpp test_geometry_recovery.cpp)
 m23_add_test(test_datasets_layout        m23_data             test_datasets_layout.cpp test_datasets_batching.cpp)
-m23_add_test(test_datasets_import        m23_data             test_datasets_import.cpp)
+m23_add_test(test_datasets_import        m23_data             test_datasets_import.cpp test_datasets_merge.cpp)
 m23_add_test(test_datasets_procedural    m23_data             test_datasets_procedural.cpp)
 m23_add_test(test_diffusion              m23_diffusion        test_diffusion.cpp)
 # eval/: the HumanML3D metrics and the results table.
 m23_add_test(test_eval_metrics           m23_eval             test_eval_metrics.cpp test_eval_report.cpp)
 m23_add_test(test_eval_physics           m23_eval             test_eval_physics.cpp)
+m23_add_test(test_eval_pose              m23_eval m23_data    test_eval_pose.cpp)
 m23_add_test(test_pipeline               m23_pipeline         test_pipeline.cpp test_train_step.cpp test_sample.cpp
                                                               test_trainer.cpp test_export.cpp test_pipeline_train2d.cpp
                                                               test_mdm3d.cpp test_trainer_switches.cpp)

@@ -237,3 +237,44 @@ TEST_CASE("m23-sample and m23-eval: one declaration of the sampling flags, the s
   }
   CHECK(!fs::exists(o));
 }
+
+TEST_CASE("m23-eval --pose-test / --gait: one line per motion, the share with its interval, JSON; errors") {
+  TempDir dir;
+  const fs::path data = dir / "data";
+  write_data(data);
+  // Procedural clips (20 fps): walks, jumps, waves; none is a squat.
+  std::vector<std::string> names = data::read_split(data, "test");
+  REQUIRE(names.size() >= 3);
+  std::string motions;
+  for (size_t i = 0; i < 3; ++i)
+    motions += fmt::format(" '{}'", (data / "new_joints" / (names[i] + ".npy")).string());
+  std::string err, out;
+  REQUIRE(run(M23_EVAL_EXE,
+              "--pose-test squat --fps 20 --motions" + motions + " -o '" + (dir / "sq.json").string() + "'",
+              &err, &out) == 0);
+  CHECK(out.find("squat: 0 of 3 pass (0%, 95% interval 0-56%)") != std::string::npos);
+  CHECK(std::count(out.begin(), out.end(), '\n') == 4);
+  const auto j = nlohmann::json::parse(slurp(dir / "sq.json"));
+  CHECK(j["motions"] == 3);
+  CHECK(j["pass"] == 0);
+  CHECK(j["high"].get<double>() == doctest::Approx(0.5615).epsilon(1e-3));
+  REQUIRE(run(M23_EVAL_EXE, "--gait --fps 20 --motions" + motions, &err, &out) == 0);
+  CHECK(out.find("gait of 3 motions: speed") != std::string::npos);
+  // A directory of motions with m23-sample's NAME.json beside each gives the frame rate; without it
+  // the frame rate is an error naming the file.
+  const fs::path one = dir / "one";
+  fs::create_directories(one);
+  fs::copy_file(data / "new_joints" / (names[0] + ".npy"), one / "a.npy");
+  CHECK(run(M23_EVAL_EXE, "--gait --motions '" + one.string() + "'", &err) == 1);
+  CHECK(err.find("a.npy: no frame rate") != std::string::npos);
+  std::ofstream(one / "a.json") << "{\"fps\": 20}";
+  CHECK(run(M23_EVAL_EXE, "--gait --motions '" + one.string() + "'", &err, &out) == 0);
+  CHECK(out.find("gait of 1 motions") != std::string::npos);
+  CHECK(run(M23_EVAL_EXE, "--pose-test cartwheel --motions '" + one.string() + "'", &err) == 1);
+  CHECK(err.find("unknown test 'cartwheel'") != std::string::npos);
+  CHECK(run(M23_EVAL_EXE, "--pose-test squat", &err) == 1);
+  CHECK(err.find("--motions") != std::string::npos);
+  CHECK(run(M23_EVAL_EXE, "--pose-test squat --gait --motions '" + one.string() + "'", &err) == 1);
+  CHECK(run(M23_EVAL_EXE, "--gait --motions '" + (dir / "nothing").string() + "'", &err) == 1);
+  CHECK(err.find("no such file or directory") != std::string::npos);
+}

@@ -123,6 +123,30 @@ TEST_CASE("render: the figure's pixels are where its joints project, and move wi
   CHECK_ERROR(render_frame(clip, 0, big), "render_frame", "views 0 must be 1..16");
 }
 
+TEST_CASE("render: the floor grid reaches every edge of the panel, under a figure high above it too") {
+  // A figure 1.6 m above the floor (what a bad recovery makes), followed or fixed, from 15° and
+  // 40° up: grid lines cross every quarter of the panel's width in its top and bottom rows, so
+  // the floor is visible under and behind the figure wherever it is.
+  Tensor high = walking(30);
+  for (int64_t f = 0; f < 30; ++f)
+    for (int64_t j = 0; j < 22; ++j) high.set({f, j, 1}, high.at({f, j, 1}) + 1.6f);
+  for (const bool follow : {true, false})
+    for (const double elevation : {15.0, 40.0}) {
+      RenderOptions o;
+      o.follow = follow;
+      o.elevation_deg = elevation;
+      const IndexedImage img = render_frame(high, 15, o);
+      for (const int band : {0, 1})  // top and bottom eighth of the rows
+        for (int q = 0; q < 4; ++q) {
+          int grid = 0;
+          for (int y = band ? img.height * 7 / 8 : 0; y < (band ? img.height : img.height / 8); ++y)
+            for (int x = q * img.width / 4; x < (q + 1) * img.width / 4; ++x) grid += img.at(x, y) == kGrid;
+          INFO("follow " << follow << ", elevation " << elevation << ", band " << band << ", quarter " << q);
+          CHECK(grid > 20);
+        }
+    }
+}
+
 TEST_CASE("render: GIF files decode with giflib (size, frame count, pixels)") {
   const Tensor clip = walking(12);
   RenderOptions o;
