@@ -94,6 +94,11 @@ OutputJoints output_joints(const Tensor& joints, const std::optional<geometry::S
 int run(int argc, char** argv) {
   CLI::App app{
       "m23-sample: text -> 3D human motion with a Motion-2-to-3 checkpoint (npy, BVH, GIF, JSON per sample)"};
+  app.footer(
+      "Licences travel with models: the default checkpoint is trained on the Bandai-Namco Research Motion "
+      "Dataset\n(CC BY-NC 4.0): it and the motions it makes are for non-commercial use only, with attribution "
+      "(models/README.md,\nmodels/LICENSE-bandai-CC-BY-NC-4.0.txt). models/m23-small-procedural.safetensors is "
+      "licence-free. Every\nsample's .json records its checkpoint's licences, and the tool prints them.");
   std::string checkpoint, out, text_file;
   std::vector<std::string> texts;
   double seconds = 4;

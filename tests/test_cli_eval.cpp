@@ -206,6 +206,9 @@ TEST_CASE("m23-sample and m23-eval: one declaration of the sampling flags, the s
   std::string sample_help, eval_help, err;
   REQUIRE(run(M23_SAMPLE_EXE, "--help", &err, &sample_help) == 0);
   REQUIRE(run(M23_EVAL_EXE, "--help", &err, &eval_help) == 0);
+  // The default model's licence is said where a user looks first.
+  CHECK(sample_help.find("CC BY-NC 4.0") != std::string::npos);
+  CHECK(sample_help.find("non-commercial use only") != std::string::npos);
   for (const char* flag :
        {"--sampler", "--steps", "--eta", "--spacing", "--guidance", "--uncond-camera", "--views",
         "--consistency-block", "--height-norm", "--floor", "--chirality", "--raw-weights"}) {
