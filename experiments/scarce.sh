@@ -92,21 +92,22 @@ if wants train; then
   train mv_scarce --data "$d" --init "$runs/2d_scarce/checkpoint.safetensors" --stage mv --batch 8 --seed 1 \
     --threads "$threads" --save-every 100 --split train3d --steps "$STEPS_MV" &
   wait
-  # Equal compute: T = the two-stage pipeline's training time (with the 2D-only data); the others get
-  # T / (their seconds per step, from a 20-step probe run) steps.
-  budget=$(python3 -c "print($(rate 2d_extra) * $STEPS_2D + $(rate mv_extra) * $STEPS_MV)")
-  for probe in scratch mdm; do
+  # Equal compute: T = the two-stage pipeline's training time (with the 2D-only data) at its step
+  # counts; w/o pretrain and MDM-3D get T / (their seconds per step) steps. The four step times come
+  # from 40-step probe runs made one after another under the same load (log.csv's seconds).
+  for probe in 2d mv scratch mdm; do
     [ -f "$runs/probe_$probe/log.csv" ] && continue
     rm -rf "$runs/probe_$probe"
-    if [ $probe = scratch ]; then
-      args=(--stage mv --from-scratch --batch 8 --model small --lr 5e-4)
-    else
-      args=(--stage mdm3d --batch 32 --model small --max-frames 100 --lr 5e-4)
-    fi
-    "$bin/m23-train" --data "$d" --split train3d "${args[@]}" --steps 20 --seed 1 --threads "$threads" \
-      -o "$runs/probe_$probe" > "$runs/probe_$probe.log" 2>&1 &
+    case $probe in
+      2d) args=(--data2d "$x2" --stage 2d --batch 32 --model small --lr 5e-4) ;;
+      mv) args=(--init "$runs/2d_extra/checkpoint.safetensors" --stage mv --batch 8) ;;
+      scratch) args=(--stage mv --from-scratch --batch 8 --model small --lr 5e-4) ;;
+      mdm) args=(--stage mdm3d --batch 32 --model small --max-frames 100 --lr 5e-4) ;;
+    esac
+    "$bin/m23-train" --data "$d" --split train3d "${args[@]}" --steps 40 --seed 1 --threads "$threads" \
+      -o "$runs/probe_$probe" > "$runs/probe_$probe.log" 2>&1
   done
-  wait
+  budget=$(python3 -c "print($(rate probe_2d) * $STEPS_2D + $(rate probe_mv) * $STEPS_MV)")
   steps_of() { python3 -c "print(int(round($budget / $(rate "$1"))))"; }
   n_scratch=$(steps_of probe_scratch)
   n_mdm=$(steps_of probe_mdm)

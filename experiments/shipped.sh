@@ -1,0 +1,57 @@
+#!/usr/bin/env bash
+# The shipped model of issue 15 (models/README.md): 3D from every Bandai-Namco style (the training
+# split of experiments/scarce.sh's import: 1,008 clips of all 1,537 takes; its 405 test clips are
+# kept out to measure it), 2D also from Penn Action's 1,112 training videos (so that "a person does
+# jumping jacks" has something to come from), the small model, the corrected recipe (the mv stage's
+# measured defaults on a frozen base). Checkpoints are kept along the way and evaluated, so that the
+# number of steps is chosen from FID against steps, not guessed.
+#   experiments/shipped.sh [BUILD_DIR] [OUT_DIR]          (defaults: build/release, experiments/out)
+# Needs experiments/scarce.sh's data and evaluator (OUT/scarce). Sizes (environment): STEPS_2D
+# (6000, kept every KEEP_2D 1500), STEPS_MV (3000, kept every KEEP_MV 1000), THREADS (1 per job).
+# ONLY (comma separated: train,curve,export) limits what runs. The steps curve is sampled with DDIM 20
+# trailing, 1 replication (a curve, not a table row); the export is the last mv checkpoint.
+set -euo pipefail
+STEPS_2D="${STEPS_2D:-6000}"
+STEPS_MV="${STEPS_MV:-3000}"
+keep_2d="${KEEP_2D:-1500}"
+keep_mv="${KEEP_MV:-1000}"
+export STEPS_2D STEPS_MV
+only="${ONLY:-train,curve,export}"
+. "$(dirname "$0")/common.sh" "$@"
+wants() { [[ ",$only," == *",$1,"* ]]; }
+s="$out/scarce"
+d="$s/bandai"
+for f in "$d/train.txt" "$s/penn/train.txt"; do
+  [ -f "$f" ] || { echo "shipped: $f is missing (run experiments/scarce.sh first)" >&2; exit 1; }
+done
+runs="$out/shipped"
+res="$out/shipped/results"
+mkdir -p "$runs" "$res"
+
+if wants train; then
+  train 2d --data "$d" --data2d "$s/penn" --stage 2d --steps "$STEPS_2D" --model small --batch 32 --lr 5e-4 --seed 1 \
+    --threads "$threads" --save-every "$keep_2d" --keep
+  train mv --data "$d" --init "$runs/2d/checkpoint.safetensors" --stage mv --batch 8 --seed 1 --threads "$threads" \
+    --save-every "$keep_mv" --keep --steps "$STEPS_MV"
+fi
+if wants curve; then
+  [ -f "$s/runs/evaluator/evaluator.safetensors" ] || { echo "shipped: no evaluator (experiments/scarce.sh)" >&2; exit 1; }
+  ev=(--evaluator "$s/runs/evaluator/evaluator.safetensors" --data "$d" --split test --replications 1 --seed 1
+    --threads 2 --sampler ddim --steps 20 --spacing trailing)
+  for f in "$runs"/mv/checkpoint_*.safetensors; do
+    [ -f "$f" ] || continue
+    k="${f##*_}"
+    k="${k%.safetensors}"
+    evaluate steps "Motion-2-to-3, mv step $k" --checkpoint "$f"
+  done
+  for f in "$runs"/2d/checkpoint_*.safetensors; do
+    [ -f "$f" ] || continue
+    k="${f##*_}"
+    k="${k%.safetensors}"
+    evaluate steps "MAS (2D + CB), 2D step $k" --checkpoint "$f"
+  done
+fi
+if wants export; then
+  "$bin/m23-train" --export "$runs/mv/checkpoint.safetensors" -o "$runs/m23-small-bandai.safetensors"
+  echo "shipped: $runs/m23-small-bandai.safetensors"
+fi
