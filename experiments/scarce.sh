@@ -182,12 +182,19 @@ if wants content; then
       > "$c/real_walk_$st.txt.out"
     echo "real $st: $(tail -1 "$c/real_walk_$st.txt.out")"
   done
-  # A picture of each: the first sample of every action and model, a contact sheet of 8 frames.
+  # A picture of each: the first sample of every action and model that passes its test (or the
+  # first sample when none does), a contact sheet of 8 frames; content/pictures.txt says which.
+  : > "$c/pictures.txt"
   for a in jumping_jacks squat pushup situp golf_swing tennis_serve; do
     for m in "${models[@]}"; do
-      f=$(ls "$c/$m/$a/"*.npy | head -1)
+      f=$(python3 -c "
+import json, sys
+s = json.load(open(sys.argv[1]))['samples']
+p = [x['file'] for x in s if x['pass']]
+print((p or [s[0]['file']])[0], 'pass' if p else 'fail')" "$c/$m/$a.json")
       fps=$([ "$m" = mdm ] && echo 20 || echo 30)
-      "$bin/m23-data" render "$f" -o "$c/$m/$a.png" --fps "$fps" --size 160 200 --fixed-camera
+      "$bin/m23-data" render "${f% *}" -o "$c/$m/$a.png" --fps "$fps" --size 160 200 --fixed-camera > /dev/null
+      echo "$m $a ${f##* } ${f% *}" >> "$c/pictures.txt"
     done
   done
 fi

@@ -4,14 +4,24 @@
 // times (one seeded stream); the median sample must pass, and every sample's figure is printed
 // (MESSAGE) so a model that passes narrowly shows it.
 //
-// m23-small-bandai (m23-sample's default, trained on Bandai-Namco; the sampler's defaults: DDPM 100,
-// guidance 1, the clip's height scale and the floor rule):
-//   "a person walks forward"              the root goes more than 1 m forward (+z) in 4 s, at most
-//                                         10% of its moving frames backwards;
-//   "a person waves with the right hand"  the right wrist rises above the head;
-//   "a person raises both hands"          both wrists rise above the head;
-//   walks and waves stand on the floor: at most 2% of their frames hover (> 5 cm), the feet of
-//   frame 0 within 5 cm of it (eval/physics.h).
+// m23-small-bandai (m23-sample's default, trained on all Bandai-Namco styles in 3D and Penn Action's
+// videos in 2D; the sampler's defaults: DDPM 100, guidance 1, the clip's height scale, the floor and
+// chirality rules). Each prompt's figures are measured on every sample, its own test must hold for
+// the median sample, and the tests of the other prompts that contradict it must fail there (a model
+// that ignores the text cannot pass):
+//   "a person walks forward"       the root goes 1.5-7 m forward (+z) in 4 s; the wrists stay below
+//                                  the head; it turns less than 30°; no jumping jacks;
+//   "a person runs forward"        faster than the walk's median;
+//   "a person turns left"          the facing turns left (towards +x) by more than 45°;
+//   "a person jumps"               the root rises 0.1-0.8 m above frame 0's and comes down again
+//                                  (the last frame's within 0.1 m), travelling less than 1 m;
+//   "a person raises both hands"   both wrists above the head in at least 10% of the frames;
+//   "a person waves the right hand" the right wrist above the head, the left never;
+//   "a person does jumping jacks"  eval/pose_tests.h's jumping jacks test; the walk never passes it.
+// Every sample of every prompt: frame 0's feet within 5 cm of the floor, at most 2% of frames
+// hovering, foot skating at most 1.5x and jerk at most 2x the real clips' (kRealSkating, kRealJerk:
+// the Bandai test clips; both measured at 20 fps, as m23-eval measures), bone lengths constant (cv < 1e-3,
+// the skeleton fit). M23_SHIPPED_TEST_CHECKPOINT=FILE runs these tests on another checkpoint (a candidate).
 // m23-small-procedural (the licence-free one, trained on the built-in procedural data; DDIM 25
 // "leading", guidance 2.5 — MDM's scale, which this model follows "forward" and "jumps" much better
 // with — per-frame heights, no floor rule: the settings its thresholds were measured with; the
@@ -22,6 +32,8 @@
 #include <doctest/doctest.h>
 
 #include <algorithm>
+#include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <functional>
 #include <string>
@@ -31,6 +43,8 @@
 
 #include "diffusion/schedule.h"
 #include "eval/physics.h"
+#include "eval/pose_tests.h"
+#include "geometry/resample.h"
 #include "pipeline/sample.h"
 #include "pipeline/trained_model.h"
 #include "tensor/rng.h"
@@ -48,8 +62,12 @@ namespace {
 constexpr int kSamples = 5;
 constexpr int64_t kFrames = 120;  // 4 s at 30 fps
 
+std::string shipped_path() {
+  const char* c = std::getenv("M23_SHIPPED_TEST_CHECKPOINT");
+  return c && *c ? c : M23_SHIPPED_CHECKPOINT;
+}
 const pipeline::TrainedModel& bandai() {
-  static const pipeline::TrainedModel tm = pipeline::load_trained(M23_SHIPPED_CHECKPOINT);
+  static const pipeline::TrainedModel tm = pipeline::load_trained(shipped_path());
   return tm;
 }
 const pipeline::TrainedModel& procedural() {
@@ -67,6 +85,7 @@ std::vector<Tensor> sample(const pipeline::TrainedModel& tm, const std::string& 
   so.consistency_block = !tm.model->config().multiview;
   double guidance = pipeline::kReleasedGuidance;
   pipeline::UncondCamera ucam = pipeline::UncondCamera::Zero;
+  if (!old) so.skeleton_fit = geometry::SkeletonFitOptions{};  // what m23-sample writes by default
   if (old) {
     so.sampler = {diffusion::SamplerKind::Ddim, 25, 0.0, diffusion::TimestepSpacing::Leading};
     so.height_norm = geometry::HeightNorm::Frame;
@@ -106,62 +125,145 @@ float max_over(const Tensor& j, const std::function<float(int64_t)>& fn) {
   return m;
 }
 
+// The real clips' physics at 20 fps (m23-eval --real on experiments/scarce.sh's test_all split,
+// REPORT.md "Motion quality II"): foot skating (share of steps) and jerk (m/s^3).
+constexpr double kRealSkating = 0.10, kRealJerk = 60.0;
+
+// What the tests read off one sample (joints (F, 22, 3) at 30 fps; SMPL-22: 0 pelvis, 15 head,
+// 20/21 left/right wrist).
+struct Figures {
+  double forward = 0, travel = 0, turn_deg = 0, lift = 0, land = 0;
+  double right_up = 0, left_up = 0, both_up_share = 0;
+  bool jacks = false;
+  eval::ClipPhysics physics, as_sampled;
+};
+
+double yaw_deg(const Tensor& j, int64_t f) {
+  // HumanML3D's facing: cross(up, across), across = (r_hip - l_hip) + (r_shoulder - l_shoulder).
+  const double ax = at(j, f, 2, 0) - at(j, f, 1, 0) + at(j, f, 17, 0) - at(j, f, 16, 0);
+  const double az = at(j, f, 2, 2) - at(j, f, 1, 2) + at(j, f, 17, 2) - at(j, f, 16, 2);
+  // cross((0, 1, 0), (ax, 0, az)) = (az, 0, -ax): the facing's x and z.
+  return std::atan2(az, -ax) * 180.0 / 3.141592653589793;
+}
+
+Figures figures(const Tensor& j) {
+  Figures r;
+  const int64_t F = j.size(0);
+  r.forward = at(j, F - 1, 0, 2) - at(j, 0, 0, 2);
+  r.travel = std::hypot(at(j, F - 1, 0, 0) - at(j, 0, 0, 0), r.forward);
+  // Facing over the first and the last 10 frames (a yaw of +z is 0; towards +x, the left, positive).
+  auto mean_yaw = [&](int64_t a, int64_t b) {
+    double sx = 0, sz = 0;
+    for (int64_t f = a; f < b; ++f) {
+      const double y = yaw_deg(j, f) * 3.141592653589793 / 180.0;
+      sx += std::sin(y), sz += std::cos(y);
+    }
+    return std::atan2(sx, sz) * 180.0 / 3.141592653589793;
+  };
+  r.turn_deg = std::remainder(mean_yaw(F - 10, F) - mean_yaw(0, 10), 360.0);
+  r.lift = max_over(j, [&](int64_t f) { return at(j, f, 0, 1); }) - at(j, 0, 0, 1);
+  r.land = std::abs(at(j, F - 1, 0, 1) - at(j, 0, 0, 1));
+  r.right_up = max_over(j, [&](int64_t f) { return at(j, f, 21, 1) - at(j, f, 15, 1); });
+  r.left_up = max_over(j, [&](int64_t f) { return at(j, f, 20, 1) - at(j, f, 15, 1); });
+  int64_t both = 0;
+  for (int64_t f = 0; f < F; ++f) both += std::min(at(j, f, 20, 1), at(j, f, 21, 1)) > at(j, f, 15, 1);
+  r.both_up_share = static_cast<double>(both) / static_cast<double>(F);
+  r.jacks = eval::check_pose(eval::PoseTest::JumpingJacks, j, 30.0).pass;
+  // Skating, hovering and jerk at 20 fps, as m23-eval measures every row (the real one too); the
+  // bones and frame 0 on the joints as sampled.
+  r.physics = eval::clip_physics(geometry::resample_fps(j, 30.0, 20.0), 20.0);
+  r.as_sampled = eval::clip_physics(j, 30.0);
+  return r;
+}
+
+// The prompt's samples' figures, printed, and the checks every sample must pass.
+std::vector<Figures> sampled(const std::string& prompt, uint64_t seed) {
+  std::vector<Figures> out;
+  for (const Tensor& j : sample(bandai(), prompt, seed)) {
+    REQUIRE(j.size(0) == kFrames);
+    out.push_back(figures(j));
+  }
+  std::string rows;
+  for (const Figures& f : out)
+    rows += fmt::format(
+        "\n  forward {:.2f} travel {:.2f} turn {:.0f} lift {:.2f} land {:.2f} right {:.2f} left {:.2f} both "
+        "{:.2f} "
+        "jacks {} | feet0 {:.3f} hover {:.3f} skate {:.3f} jerk {:.0f} bone cv {:.1e}",
+        f.forward, f.travel, f.turn_deg, f.lift, f.land, f.right_up, f.left_up, f.both_up_share,
+        f.jacks ? 1 : 0, f.physics.first_feet_height, f.physics.floating_share, f.physics.skating,
+        f.physics.jerk, f.physics.bone_cv_max);
+  MESSAGE("\"", prompt, "\" (", kSamples, " samples, seed ", seed, "):", rows);
+  for (const Figures& f : out) {
+    CHECK(std::abs(f.as_sampled.first_feet_height) <= 0.05);
+    CHECK(f.physics.floating_share <= 0.02);
+    CHECK(f.physics.skating <= 1.5 * kRealSkating);
+    CHECK(f.physics.jerk <= 2.0 * kRealJerk);
+    CHECK(f.as_sampled.bone_cv_max < 1e-3);
+  }
+  return out;
+}
+
+double median_of(const std::vector<Figures>& v, double Figures::*m) {
+  std::vector<float> x;
+  for (const Figures& f : v) x.push_back(static_cast<float>(f.*m));
+  return median(x);
+}
+int count(const std::vector<Figures>& v, const std::function<bool(const Figures&)>& p) {
+  return static_cast<int>(std::count_if(v.begin(), v.end(), p));
+}
+
 }  // namespace
 
 TEST_CASE(
-    "shipped models: the checkpoints load; the Bandai one is m23-sample's default, its licence recorded") {
-  for (const char* path : {M23_SHIPPED_CHECKPOINT, M23_PROCEDURAL_CHECKPOINT}) {
+    "shipped models: the checkpoints load; the Bandai one is m23-sample's default, its licences recorded") {
+  for (const std::string& path : {shipped_path(), std::string(M23_PROCEDURAL_CHECKPOINT)}) {
     INFO(path);
     REQUIRE(fs::exists(path));
     CHECK(fs::file_size(path) < 8u * 1024u * 1024u);  // "a few MB"
   }
   CHECK(bandai().step > 0);
   CHECK(procedural().step > 0);
-  REQUIRE(bandai().config.licences.size() == 1);
-  CHECK(bandai().config.licences[0].rfind("CC BY-NC 4.0", 0) == 0);
+  const auto& l = bandai().config.licences;
+  CHECK(std::any_of(l.begin(), l.end(),
+                    [](const std::string& s) { return s.find("CC BY-NC 4.0") != std::string::npos; }));
+  CHECK(std::none_of(l.begin(), l.end(),
+                     [](const std::string& s) { return s.find("CC BY-SA") != std::string::npos; }));
   CHECK(procedural().config.licences.empty());  // generated data, no licence
 }
 
-TEST_CASE("Bandai model: \"a person walks forward\" goes over 1 m forward in 4 s, on the floor") {
-  std::vector<float> travel, forward, backward, hover;
-  std::vector<eval::ClipPhysics> each;
-  for (const Tensor& j : sample(bandai(), "a person walks forward", 1)) {
-    REQUIRE(j.size(0) == kFrames);
-    const float dx = at(j, kFrames - 1, 0, 0) - at(j, 0, 0, 0),
-                dz = at(j, kFrames - 1, 0, 2) - at(j, 0, 0, 2);
-    travel.push_back(std::hypot(dx, dz));
-    forward.push_back(dz);
-    each.push_back(eval::clip_physics(j, 30.0));
-    backward.push_back(static_cast<float>(each.back().backward));
-    hover.push_back(static_cast<float>(each.back().floating_share));
-  }
-  MESSAGE("walk: travel (m) ", list(travel), "; forward (+z) ", list(forward), "; backward locomotion ",
-          list(backward), "; hovering share ", list(hover));
-  CHECK(median(travel) > 1.0f);
-  CHECK(median(forward) > 1.0f);  // forward, the way it faces (the chirality rule)
-  const eval::ClipPhysics all = eval::aggregate_physics(each);
-  CHECK(all.backward <= 0.1);
-  CHECK(all.floating_share <= 0.02);
-  for (const auto& p : each) CHECK(std::abs(p.first_feet_height) <= 0.05);
+TEST_CASE("Bandai model: walks, runs, turns and jumps as asked, and not otherwise") {
+  const auto walk = sampled("a person walks forward", 1);
+  const auto run = sampled("a person runs forward", 2);
+  const auto turn = sampled("a person turns left", 3);
+  const auto jump = sampled("a person jumps", 4);
+  const double walk_forward = median_of(walk, &Figures::forward);
+  CHECK(walk_forward >= 1.5);
+  CHECK(walk_forward <= 7.0);
+  CHECK(median_of(walk, &Figures::right_up) < 0);  // the wrists stay down
+  CHECK(median_of(walk, &Figures::left_up) < 0);
+  CHECK(count(walk, [](const Figures& f) { return std::abs(f.turn_deg) < 30; }) >= 3);
+  CHECK(count(walk, [](const Figures& f) { return f.jacks; }) == 0);
+  CHECK(median_of(run, &Figures::travel) > median_of(walk, &Figures::travel));
+  CHECK(median_of(turn, &Figures::turn_deg) > 45);
+  const double lift = median_of(jump, &Figures::lift);
+  CHECK(lift >= 0.1);
+  CHECK(lift <= 0.8);
+  CHECK(median_of(jump, &Figures::land) <= 0.1);
+  CHECK(median_of(jump, &Figures::travel) < 1.0);  // a jump, not a walk
+  CHECK(median_of(walk, &Figures::lift) < 0.1);    // a walk, not a jump
 }
 
-TEST_CASE("Bandai model: the wave raises the right wrist, \"both hands\" both, on the floor") {
-  std::vector<float> right, both, hover;  // SMPL-22: 15 head, 20 left wrist, 21 right wrist
-  std::vector<eval::ClipPhysics> each;
-  for (const Tensor& j : sample(bandai(), "a person waves with the right hand", 3)) {
-    right.push_back(max_over(j, [&](int64_t f) { return at(j, f, 21, 1) - at(j, f, 15, 1); }));
-    each.push_back(eval::clip_physics(j, 30.0));
-    hover.push_back(static_cast<float>(each.back().floating_share));
-  }
-  for (const Tensor& j : sample(bandai(), "a person raises both hands", 4))
-    both.push_back(
-        max_over(j, [&](int64_t f) { return std::min(at(j, f, 20, 1), at(j, f, 21, 1)) - at(j, f, 15, 1); }));
-  MESSAGE("wave: right wrist above the head (m) ", list(right), "; hovering share ", list(hover),
-          "; both hands: the lower wrist above the head (m) ", list(both));
-  CHECK(median(right) > 0.0f);
-  CHECK(median(both) > 0.0f);
-  CHECK(eval::aggregate_physics(each).floating_share <= 0.02);
-  for (const auto& p : each) CHECK(std::abs(p.first_feet_height) <= 0.05);
+TEST_CASE("Bandai model: both hands, the right hand, jumping jacks, and not otherwise") {
+  const auto both = sampled("a person raises both hands", 5);
+  const auto wave = sampled("a person waves the right hand", 6);
+  const auto jacks = sampled("a person does jumping jacks", 7);
+  CHECK(median_of(both, &Figures::both_up_share) >= 0.1);
+  CHECK(median_of(wave, &Figures::right_up) > 0);
+  CHECK(median_of(wave, &Figures::left_up) < 0);          // the right hand, not the left
+  CHECK(median_of(wave, &Figures::both_up_share) < 0.1);  // not both
+  CHECK(count(jacks, [](const Figures& f) { return f.jacks; }) >= 3);
+  CHECK(count(both, [](const Figures& f) { return f.jacks; }) <= 1);
+  CHECK(median_of(jacks, &Figures::travel) < 1.0);
 }
 
 TEST_CASE("procedural model: \"a person walks forward\" moves the root forward over 1 m in 4 s") {
