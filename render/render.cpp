@@ -59,7 +59,7 @@ void draw_view(IndexedImage& img, int x0, const std::vector<P3>& pts, int64_t F,
                const RenderCamera& cam, const RenderOptions& o) {
   Canvas cv(img, x0, 0, o.width, o.height);
   // Ground grid: 0.5 m lines over the clip's floor extent (or the square around the root) and the
-  // floor the panel shows, plus a margin.
+  // floor between it and the panel's near edge, plus a margin.
   double xmin = 1e300, xmax = -1e300, zmin = 1e300, zmax = -1e300;
   if (o.follow) {  // a square of the view's size around the root
     const double half = 0.5 * std::max(o.width, o.height) / cam.scale;
@@ -73,22 +73,22 @@ void draw_view(IndexedImage& img, int x0, const std::vector<P3>& pts, int64_t F,
       zmax = std::max(zmax, p[2]);
     }
   }
-  // The floor the panel shows: where the rays through its corners meet y = 0 (an orthographic
-  // camera looking down or up meets it everywhere), so the grid reaches every edge of the panel under
-  // the figure, however high or far it is, not only the clip's own extent.
+  // The floor in front of the clip down to the panel's near edge: where the rays through the two
+  // corners of the bottom edge (the top one for a camera looking up) meet y = 0, so the grid lies
+  // under the figure however high above the floor it is, and across the whole panel's width.
   if (std::abs(cam.forward[1]) > 1e-3) {
-    for (const double u : {0.0, static_cast<double>(o.width)})
-      for (const double v : {0.0, static_cast<double>(o.height)}) {
-        const double a = (u - cam.cx) / cam.scale, b = (cam.cy - v) / cam.scale;
-        const double y = cam.centre[1] + a * cam.right[1] + b * cam.up[1];
-        const double s = -y / cam.forward[1];
-        const double x = cam.centre[0] + a * cam.right[0] + b * cam.up[0] + s * cam.forward[0];
-        const double z = cam.centre[2] + a * cam.right[2] + b * cam.up[2] + s * cam.forward[2];
-        xmin = std::min(xmin, x);
-        xmax = std::max(xmax, x);
-        zmin = std::min(zmin, z);
-        zmax = std::max(zmax, z);
-      }
+    const double v = cam.forward[1] < 0 ? static_cast<double>(o.height) : 0.0;
+    for (const double u : {0.0, static_cast<double>(o.width)}) {
+      const double a = (u - cam.cx) / cam.scale, b = (cam.cy - v) / cam.scale;
+      const double y = cam.centre[1] + a * cam.right[1] + b * cam.up[1];
+      const double s = -y / cam.forward[1];
+      const double x = cam.centre[0] + a * cam.right[0] + b * cam.up[0] + s * cam.forward[0];
+      const double z = cam.centre[2] + a * cam.right[2] + b * cam.up[2] + s * cam.forward[2];
+      xmin = std::min(xmin, x);
+      xmax = std::max(xmax, x);
+      zmin = std::min(zmin, z);
+      zmax = std::max(zmax, z);
+    }
   }
   constexpr double kStep = 0.5;
   const double gx0 = std::floor(xmin / kStep - 1) * kStep, gx1 = std::ceil(xmax / kStep + 1) * kStep;

@@ -125,8 +125,9 @@ TEST_CASE("render: the figure's pixels are where its joints project, and move wi
 
 TEST_CASE("render: the floor grid reaches every edge of the panel, under a figure high above it too") {
   // A figure 1.6 m above the floor (what a bad recovery makes), followed or fixed, from 15° and
-  // 40° up: grid lines cross every quarter of the panel's width in its top and bottom rows, so
-  // the floor is visible under and behind the figure wherever it is.
+  // 40° up: grid lines reach the left and right edges of the panel's bottom rows, so the floor is
+  // visible under the figure wherever it is (a fixed camera used to draw it over the clip's own
+  // footprint only: a small patch in the middle).
   Tensor high = walking(30);
   for (int64_t f = 0; f < 30; ++f)
     for (int64_t j = 0; j < 22; ++j) high.set({f, j, 1}, high.at({f, j, 1}) + 1.6f);
@@ -136,14 +137,13 @@ TEST_CASE("render: the floor grid reaches every edge of the panel, under a figur
       o.follow = follow;
       o.elevation_deg = elevation;
       const IndexedImage img = render_frame(high, 15, o);
-      for (const int band : {0, 1})  // top and bottom eighth of the rows
-        for (int q = 0; q < 4; ++q) {
-          int grid = 0;
-          for (int y = band ? img.height * 7 / 8 : 0; y < (band ? img.height : img.height / 8); ++y)
-            for (int x = q * img.width / 4; x < (q + 1) * img.width / 4; ++x) grid += img.at(x, y) == kGrid;
-          INFO("follow " << follow << ", elevation " << elevation << ", band " << band << ", quarter " << q);
-          CHECK(grid > 20);
-        }
+      for (int q = 0; q < 8; q += 7) {  // the bottom eighth of the rows, at the left and right edges
+        int grid = 0;
+        for (int y = img.height * 7 / 8; y < img.height - 3; ++y)  // above the progress bar
+          for (int x = q * img.width / 8; x < (q + 1) * img.width / 8; ++x) grid += img.at(x, y) == kGrid;
+        INFO("follow " << follow << ", elevation " << elevation << ", eighth " << q);
+        CHECK(grid > 20);
+      }
     }
 }
 
