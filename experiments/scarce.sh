@@ -19,7 +19,7 @@
 # SAMPLER (the sampling flags of every row; default DDIM 20 trailing, with m23-eval's recovery
 # defaults). ONLY (comma separated: train,eval,content) limits what runs (content: the pose tests of
 # Penn Action's actions, seen only in 2D, and the gait of a style seen only in 2D; NUM samples per
-# prompt, default 30).
+# prompt, default 30; MODELS, default "mv_extra mv_scarce mdm").
 set -euo pipefail
 STEPS_2D="${STEPS_2D:-1200}"
 STEPS_MV="${STEPS_MV:-1200}"
@@ -149,7 +149,7 @@ if wants content; then
   declare -A prompt=([jumping_jacks]="a person does jumping jacks." [squat]="a person does squats."
     [pushup]="a person does push-ups." [situp]="a person does sit-ups." [golf_swing]="a person swings a golf club."
     [tennis_serve]="a person serves a tennis ball.")
-  models=(mv_extra mv_scarce mdm)
+  read -r -a models <<< "${MODELS:-mv_extra mv_scarce mdm}"
   sample() {  # MODEL NAME PROMPT: NUM samples of 4 s into content/MODEL/NAME
     local o="$c/$1/$2"
     [ -f "$o.done" ] && return

@@ -96,7 +96,7 @@ int run_motion_checks(const MotionCheckArgs& a) {
       } else {
         const eval::Gait g = eval::measure_gait(joints, fps);
         speed.push_back(g.speed);
-        step.push_back(g.step_length);
+        if (g.steps >= 2) step.push_back(g.step_length);  // a clip that does not step has no step length
         cadence.push_back(g.cadence);
         fmt::print("{}: speed {:.2f} m/s, {} steps, step length {:.2f} m, cadence {:.0f}/min\n", f.string(),
                    g.speed, g.steps, g.step_length, g.cadence);
@@ -124,11 +124,13 @@ int run_motion_checks(const MotionCheckArgs& a) {
   } else {
     const MeanCI s = mean_ci(speed), l = mean_ci(step), c = mean_ci(cadence);
     fmt::print(
-        "gait of {} motions: speed {:.2f} ± {:.2f} m/s, step length {:.2f} ± {:.2f} m, cadence {:.0f} ± "
-        "{:.0f}/min\n",
-        n, s.mean, s.half, l.mean, l.half, c.mean, c.half);
+        "gait of {} motions: speed {:.2f} ± {:.2f} m/s, cadence {:.0f} ± {:.0f}/min, step length {:.2f} ± "
+        "{:.2f} m "
+        "(of the {} that step at least twice)\n",
+        n, s.mean, s.half, c.mean, c.half, l.mean, l.half, step.size());
     summary["speed"] = {s.mean, s.half};
     summary["step_length"] = {l.mean, l.half};
+    summary["stepping"] = step.size();
     summary["cadence"] = {c.mean, c.half};
   }
   if (!a.out.empty()) write_text_atomic(a.out, summary.dump(1) + "\n", "m23-eval");

@@ -1,7 +1,8 @@
 #pragma once
 // m23-eval --pose-test NAME / --gait on motion files (.npy joints (F, 22, 3), what m23-sample and the
 // 3D layout's new_joints hold): eval/pose_tests.h per motion, the share passing with its Wilson
-// 95% interval, the gait's means with 1.96·std/√n; a JSON summary with -o.
+// 95% interval, the gait's means with 1.96·std/√n (the step length over the motions that step at
+// least twice); a JSON summary with -o.
 #include <string>
 #include <vector>
 
