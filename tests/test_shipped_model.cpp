@@ -70,9 +70,24 @@ const pipeline::TrainedModel& bandai() {
   static const pipeline::TrainedModel tm = pipeline::load_trained(shipped_path());
   return tm;
 }
+// Issue 15's model (trained with Penn Action's videos in 2D as well: its licences name it) is held to
+// the cases "Bandai model: ..."; the model shipped before it (Bandai only, 2026-12-21) to the
+// earlier cases "Bandai model of 2026-12-21: ...", until it is replaced. Each set says "skipped"
+// for the other model.
+bool penn_model();
+bool skip_unless(bool run, const char* why) {
+  if (!run) MESSAGE("skipped: " << std::string(why));
+  return !run;
+}
 const pipeline::TrainedModel& procedural() {
   static const pipeline::TrainedModel tm = pipeline::load_trained(M23_PROCEDURAL_CHECKPOINT);
   return tm;
+}
+
+bool penn_model() {
+  const auto& l = bandai().config.licences;
+  return std::any_of(l.begin(), l.end(),
+                     [](const std::string& x) { return x.find("Penn Action") != std::string::npos; });
 }
 
 // kSamples motions (F, 22, 3) for the prompt, drawn as m23-sample draws them with --seed seed: the
@@ -85,7 +100,7 @@ std::vector<Tensor> sample(const pipeline::TrainedModel& tm, const std::string& 
   so.consistency_block = !tm.model->config().multiview;
   double guidance = pipeline::kReleasedGuidance;
   pipeline::UncondCamera ucam = pipeline::UncondCamera::Zero;
-  if (!old) so.skeleton_fit = geometry::SkeletonFitOptions{};  // what m23-sample writes by default
+  if (!old && penn_model()) so.skeleton_fit = geometry::SkeletonFitOptions{};  // m23-sample's default
   if (old) {
     so.sampler = {diffusion::SamplerKind::Ddim, 25, 0.0, diffusion::TimestepSpacing::Leading};
     so.height_norm = geometry::HeightNorm::Frame;
@@ -127,7 +142,7 @@ float max_over(const Tensor& j, const std::function<float(int64_t)>& fn) {
 
 // The real clips' physics at 20 fps (m23-eval --real on experiments/scarce.sh's test_all split,
 // REPORT.md "Motion quality II"): foot skating (share of steps) and jerk (m/s^3).
-constexpr double kRealSkating = 0.10, kRealJerk = 60.0;
+constexpr double kRealSkating = 0.086, kRealJerk = 65.9;
 
 // What the tests read off one sample (joints (F, 22, 3) at 30 fps; SMPL-22: 0 pelvis, 15 head,
 // 20/21 left/right wrist).
@@ -232,6 +247,8 @@ TEST_CASE(
 }
 
 TEST_CASE("Bandai model: walks, runs, turns and jumps as asked, and not otherwise") {
+  if (skip_unless(penn_model(), "the shipped model predates issue 15 (no Penn Action in its licences)"))
+    return;
   const auto walk = sampled("a person walks forward", 1);
   const auto run = sampled("a person runs forward", 2);
   const auto turn = sampled("a person turns left", 3);
@@ -254,6 +271,8 @@ TEST_CASE("Bandai model: walks, runs, turns and jumps as asked, and not otherwis
 }
 
 TEST_CASE("Bandai model: both hands, the right hand, jumping jacks, and not otherwise") {
+  if (skip_unless(penn_model(), "the shipped model predates issue 15 (no Penn Action in its licences)"))
+    return;
   const auto both = sampled("a person raises both hands", 5);
   const auto wave = sampled("a person waves the right hand", 6);
   const auto jacks = sampled("a person does jumping jacks", 7);
@@ -264,6 +283,51 @@ TEST_CASE("Bandai model: both hands, the right hand, jumping jacks, and not othe
   CHECK(count(jacks, [](const Figures& f) { return f.jacks; }) >= 3);
   CHECK(count(both, [](const Figures& f) { return f.jacks; }) <= 1);
   CHECK(median_of(jacks, &Figures::travel) < 1.0);
+}
+
+TEST_CASE(
+    "Bandai model of 2026-12-21: \"a person walks forward\" goes over 1 m forward in 4 s, on the floor") {
+  if (skip_unless(!penn_model(), "the shipped model is issue 15's: the cases above test it")) return;
+  std::vector<float> travel, forward, backward, hover;
+  std::vector<eval::ClipPhysics> each;
+  for (const Tensor& j : sample(bandai(), "a person walks forward", 1)) {
+    REQUIRE(j.size(0) == kFrames);
+    const float dx = at(j, kFrames - 1, 0, 0) - at(j, 0, 0, 0),
+                dz = at(j, kFrames - 1, 0, 2) - at(j, 0, 0, 2);
+    travel.push_back(std::hypot(dx, dz));
+    forward.push_back(dz);
+    each.push_back(eval::clip_physics(j, 30.0));
+    backward.push_back(static_cast<float>(each.back().backward));
+    hover.push_back(static_cast<float>(each.back().floating_share));
+  }
+  MESSAGE("walk: travel (m) ", list(travel), "; forward (+z) ", list(forward), "; backward locomotion ",
+          list(backward), "; hovering share ", list(hover));
+  CHECK(median(travel) > 1.0f);
+  CHECK(median(forward) > 1.0f);  // forward, the way it faces (the chirality rule)
+  const eval::ClipPhysics all = eval::aggregate_physics(each);
+  CHECK(all.backward <= 0.1);
+  CHECK(all.floating_share <= 0.02);
+  for (const auto& p : each) CHECK(std::abs(p.first_feet_height) <= 0.05);
+}
+
+TEST_CASE("Bandai model of 2026-12-21: the wave raises the right wrist, \"both hands\" both, on the floor") {
+  if (skip_unless(!penn_model(), "the shipped model is issue 15's: the cases above test it")) return;
+  std::vector<float> right, both, hover;  // SMPL-22: 15 head, 20 left wrist, 21 right wrist
+  std::vector<eval::ClipPhysics> each;
+  for (const Tensor& j : sample(bandai(), "a person waves with the right hand", 3)) {
+    right.push_back(max_over(j, [&](int64_t f) { return at(j, f, 21, 1) - at(j, f, 15, 1); }));
+    each.push_back(eval::clip_physics(j, 30.0));
+    hover.push_back(static_cast<float>(each.back().floating_share));
+  }
+  for (const Tensor& j : sample(bandai(), "a person raises both hands", 4))
+    both.push_back(
+        max_over(j, [&](int64_t f) { return std::min(at(j, f, 20, 1), at(j, f, 21, 1)) - at(j, f, 15, 1); }));
+  MESSAGE("wave: right wrist above the head (m) ", list(right), "; hovering share ", list(hover),
+          "; both hands: the lower wrist above the head (m) ", list(both));
+  CHECK(median(right) > 0.0f);
+  CHECK(median(both) > 0.0f);
+  CHECK(eval::aggregate_physics(each).floating_share <= 0.02);
+  for (const auto& p : each) CHECK(std::abs(p.first_feet_height) <= 0.05);
 }
 
 TEST_CASE("procedural model: \"a person walks forward\" moves the root forward over 1 m in 4 s") {
