@@ -17,7 +17,8 @@
 # evaluator trained on all training clips, and the physics metrics.
 # Sizes (environment): STEPS_2D (1200) STEPS_MV (1200) STEPS_EVAL (1000) REPS (3) THREADS (1 per job)
 # SAMPLER (the sampling flags of every row; default DDIM 20 trailing, with m23-eval's recovery
-# defaults). ONLY (comma separated: train,eval,content) limits what runs (content: the pose tests of
+# defaults). STEPS_2D_LONG (4000): the long section's 2D bases. ONLY (comma separated:
+# train,eval,content,long) limits what runs (content: the pose tests of
 # Penn Action's actions, seen only in 2D, and the gait of a style seen only in 2D; NUM samples per
 # prompt, default 30; MODELS, default "mv_extra mv_scarce mdm").
 set -euo pipefail
@@ -25,7 +26,7 @@ STEPS_2D="${STEPS_2D:-1200}"
 STEPS_MV="${STEPS_MV:-1200}"
 STEPS_EVAL="${STEPS_EVAL:-1000}"
 export STEPS_2D STEPS_MV STEPS_EVAL
-only="${ONLY:-train,eval,content}"
+only="${ONLY:-train,eval,content,long}"
 . "$(dirname "$0")/common.sh" "$@"
 wants() { [[ ",$only," == *",$1,"* ]]; }
 shared="${SHARED:-../shared}"
@@ -138,6 +139,28 @@ if wants eval; then
     evaluate $t "MAS (2D base with the 2D-only data + CB)" \
       --checkpoint "$runs/2d_extra/checkpoint.safetensors" "${sampler[@]}"
   done
+fi
+
+# ---- the two 2D bases trained on to STEPS_2D_LONG (copies resumed), sampled as MAS ----
+if wants long; then
+  long="${STEPS_2D_LONG:-4000}"
+  for b in extra scarce; do
+    if [ ! -f "$runs/2d_${b}_long.done" ]; then
+      [ -f "$runs/2d_${b}_long/checkpoint.safetensors" ] || cp -r "$runs/2d_$b" "$runs/2d_${b}_long"
+      "$bin/m23-train" --resume "$runs/2d_${b}_long/checkpoint.safetensors" --steps "$long" --threads "$threads" \
+        -o "$runs/2d_${b}_long" > "$runs/2d_${b}_long.log" 2>&1 &
+    fi
+  done
+  wait
+  touch "$runs/2d_extra_long.done" "$runs/2d_scarce_long.done"
+  read -r -a sampler <<< "${SAMPLER:---sampler ddim --steps 20 --spacing trailing}"
+  ev=(--evaluator "$runs/evaluator/evaluator.safetensors" --data "$d" --replications "$reps" --seed 1 --threads 2
+    --split test_all)
+  evaluate scarce_long "MAS, 2D base with the 2D-only data, $long steps" \
+    --checkpoint "$runs/2d_extra_long/checkpoint.safetensors" "${sampler[@]}"
+  evaluate scarce_long "MAS, 2D base on the 3D part only, $long steps" \
+    --checkpoint "$runs/2d_scarce_long/checkpoint.safetensors" "${sampler[@]}"
+  # Its pose tests and gait: MODELS=2d_extra_long NUM=20 ONLY=content experiments/scarce.sh
 fi
 
 # ---- contents and a style seen only in 2D ----
