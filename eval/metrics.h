@@ -87,4 +87,12 @@ struct Summary {
 // Error on an empty list or non-finite values.
 Summary summarize(std::span<const double> values);
 
+// ---- proportions ----
+
+// The Wilson score interval of a proportion k / n at z (1.96: 95%); n = 0 gives [0, 1].
+struct Proportion {
+  double share = 0, low = 0, high = 1;
+};
+Proportion wilson_interval(int64_t k, int64_t n, double z = 1.96);
+
 }  // namespace m23::eval

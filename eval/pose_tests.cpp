@@ -354,13 +354,4 @@ Gait measure_gait(const Tensor& joints, double fps) {
   return g;
 }
 
-Proportion wilson_interval(int64_t k, int64_t n, double z) {
-  M23_CHECK(n >= 0 && k >= 0 && k <= n, "wilson_interval: {} of {}", k, n);
-  if (n == 0) return {0, 0, 1};
-  const double nn = static_cast<double>(n), p = static_cast<double>(k) / nn, z2 = z * z;
-  const double centre = (p + z2 / (2 * nn)) / (1 + z2 / nn);
-  const double half = z * std::sqrt(p * (1 - p) / nn + z2 / (4 * nn * nn)) / (1 + z2 / nn);
-  return {p, std::max(0.0, centre - half), std::min(1.0, centre + half)};
-}
-
 }  // namespace m23::eval

@@ -358,3 +358,20 @@ TEST_CASE("parity: FID, R-Precision and MM Dist against an independent numpy imp
   for (size_t k = 0; k < 3; ++k) CHECK(s.r_precision[k] == doctest::Approx(expected[1 + k]).epsilon(1e-6));
   CHECK(s.mm_dist == doctest::Approx(expected[4]).epsilon(1e-5));
 }
+
+TEST_CASE("the Wilson interval matches its closed form's published values") {
+  // Newcombe (1998), Table I: 81/263 -> 0.2553-0.3662; 15/148 -> 0.0624-0.1605; 0/20 -> 0-0.1611.
+  Proportion p = wilson_interval(81, 263);
+  CHECK(p.low == doctest::Approx(0.2553).epsilon(1e-3));
+  CHECK(p.high == doctest::Approx(0.3662).epsilon(1e-3));
+  p = wilson_interval(15, 148);
+  CHECK(p.low == doctest::Approx(0.0624).epsilon(2e-3));
+  CHECK(p.high == doctest::Approx(0.1605).epsilon(1e-3));
+  p = wilson_interval(0, 20);
+  CHECK(p.low == 0);
+  CHECK(p.high == doctest::Approx(0.1611).epsilon(1e-3));
+  p = wilson_interval(0, 0);
+  CHECK(p.low == 0);
+  CHECK(p.high == 1);
+  CHECK(error_of([] { wilson_interval(3, 2); }).find("3 of 2") != std::string::npos);
+}

@@ -2,7 +2,7 @@
 // and on near misses that lack one defining part (fail): half a movement, the wrong side up, the
 // wrong speed, a walk, standing still; on real Bandai-Namco motions none of which is one of these
 // actions (every test must fail on them: the false-positive rate); the gait measures on a walk of
-// known speed and cadence; the Wilson interval against published values; and the errors.
+// known speed and cadence; and the errors.
 #include <doctest/doctest.h>
 
 #include <Eigen/Geometry>
@@ -287,23 +287,6 @@ TEST_CASE("gait: speed, steps and cadence of a walk of known pace") {
   CHECK(s.speed == 0);
   CHECK(s.steps == 0);
   CHECK(s.step_length == 0);
-}
-
-TEST_CASE("the Wilson interval matches its closed form's published values") {
-  // Newcombe (1998), Table I: 81/263 -> 0.2553-0.3662; 15/148 -> 0.0624-0.1605; 0/20 -> 0-0.1611.
-  Proportion p = wilson_interval(81, 263);
-  CHECK(p.low == doctest::Approx(0.2553).epsilon(1e-3));
-  CHECK(p.high == doctest::Approx(0.3662).epsilon(1e-3));
-  p = wilson_interval(15, 148);
-  CHECK(p.low == doctest::Approx(0.0624).epsilon(2e-3));
-  CHECK(p.high == doctest::Approx(0.1605).epsilon(1e-3));
-  p = wilson_interval(0, 20);
-  CHECK(p.low == 0);
-  CHECK(p.high == doctest::Approx(0.1611).epsilon(1e-3));
-  p = wilson_interval(0, 0);
-  CHECK(p.low == 0);
-  CHECK(p.high == 1);
-  CHECK(error_of([] { wilson_interval(3, 2); }).find("3 of 2") != std::string::npos);
 }
 
 TEST_CASE("bad input is an error naming what is wrong") {

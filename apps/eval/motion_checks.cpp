@@ -8,6 +8,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 
+#include "eval/metrics.h"
 #include "eval/pose_tests.h"
 #include "tensor/error.h"
 #include "tensor/io_common.h"
