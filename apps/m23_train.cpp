@@ -72,6 +72,7 @@ void check_resume_flags(const CLI::App& app, const pipeline::TrainerConfig& want
       {"--batch", fmt::format("{}", want.batch), fmt::format("{}", have.batch)},
       {"--min-frames", fmt::format("{}", want.min_frames), fmt::format("{}", have.min_frames)},
       {"--max-frames", fmt::format("{}", want.max_frames), fmt::format("{}", have.max_frames)},
+      {"--min-clip-frames", fmt::format("{}", want.min_clip_frames), fmt::format("{}", have.min_clip_frames)},
       {lr_flag, fmt::format("{}", want.lr), fmt::format("{}", have.lr)},
       {"--dropout", fmt::format("{}", want.dropout), fmt::format("{}", have.dropout)},
       {"--seed", fmt::format("{}", want.seed), fmt::format("{}", have.seed)},
@@ -334,6 +335,13 @@ int run(int argc, char** argv) {
       ->capture_default_str()
       ->check(CLI::Range(2, 16));
   app.add_option("--min-frames", a.cfg.min_frames, "shortest crop at 30 fps (mdm3d: feature rows at 20 fps)")
+      ->capture_default_str()
+      ->check(CLI::Range(int64_t{2}, int64_t{100000}));
+  app.add_option(
+         "--min-clip-frames", a.cfg.min_clip_frames,
+         "stages 2d and mv: a clip shorter than --min-frames but at least this long (at 30 fps) trains "
+         "whole; shorter ones are left out, and m23-train says how many (Penn Action's jumping jacks "
+         "last 18-42 frames)")
       ->capture_default_str()
       ->check(CLI::Range(int64_t{2}, int64_t{100000}));
   app.add_option("--max-frames", a.cfg.max_frames,

@@ -36,10 +36,18 @@ void check_options(const BatchOptions& o, const char* op) {
   M23_CHECK(o.batch_size >= 1, "{}: batch_size {} must be >= 1", op, o.batch_size);
   M23_CHECK(o.min_frames >= 1 && o.min_frames <= o.max_frames,
             "{}: crop lengths [{}, {}] need 1 <= min_frames <= max_frames", op, o.min_frames, o.max_frames);
+  M23_CHECK(o.min_clip_frames >= 0 && o.min_clip_frames <= o.min_frames,
+            "{}: min_clip_frames {} must be in [0, min_frames {}] (0: min_frames)", op, o.min_clip_frames,
+            o.min_frames);
   M23_CHECK(o.mirror_probability >= 0 && o.mirror_probability <= 1,
             "{}: mirror_probability {} outside [0, 1]", op, o.mirror_probability);
   M23_CHECK(o.threads >= 1 && o.prefetch >= 0, "{}: threads {} must be >= 1 and prefetch {} >= 0", op,
             o.threads, o.prefetch);
+}
+
+// The shortest clip a batcher keeps (BatchOptions::min_clip_frames).
+int64_t shortest_clip(const BatchOptions& o) {
+  return o.min_clip_frames > 0 ? o.min_clip_frames : o.min_frames;
 }
 
 std::vector<std::string> whole_clip_captions(const std::vector<Caption>& captions) {
@@ -74,12 +82,13 @@ void copy_crop(const Tensor& src, double fps, int64_t start, int64_t length, flo
 Sampler::Sampler(std::vector<int64_t> frames, std::vector<int64_t> captions, const BatchOptions& options)
     : frames_(std::move(frames)), captions_(std::move(captions)), options_(options) {
   check_options(options_, "Sampler");
-  M23_CHECK(!frames_.empty(), "batcher: no clips of at least {} frames at 30 fps", options_.min_frames);
+  M23_CHECK(!frames_.empty(), "batcher: no clips of at least {} frames at 30 fps", shortest_clip(options_));
   M23_CHECK(frames_.size() == captions_.size(), "Sampler: {} frame counts but {} caption counts",
             frames_.size(), captions_.size());
   for (int64_t f : frames_)
-    M23_CHECK(f >= options_.min_frames, "Sampler: a clip of {} frames is shorter than min_frames {}", f,
-              options_.min_frames);
+    M23_CHECK(f >= shortest_clip(options_),
+              "Sampler: a clip of {} frames is shorter than the shortest kept, {}", f,
+              shortest_clip(options_));
 }
 
 int64_t Sampler::clip_of(int64_t sample) const {
@@ -107,8 +116,8 @@ SamplePlan Sampler::plan(int64_t sample) const {
   const auto w = philox4x32({lo32(sample), hi32(sample), kTagSample, 0}, options_.seed);
   const int64_t frames = frames_[static_cast<size_t>(p.clip)];
   const int64_t longest = std::min(options_.max_frames, frames);
-  p.length =
-      options_.whole_clips ? longest : options_.min_frames + below(w[0], longest - options_.min_frames + 1);
+  const int64_t lo = std::min(options_.min_frames, frames);  // a short clip: whole
+  p.length = options_.whole_clips ? longest : lo + below(w[0], longest - lo + 1);
   p.start = below(w[1], frames - p.length + 1);
   p.mirror = static_cast<double>(w[2]) * 0x1p-32 < options_.mirror_probability;
   const int64_t nc = captions_[static_cast<size_t>(p.clip)];
@@ -141,7 +150,7 @@ Batcher3D::Batcher3D(const std::vector<Clip3D>& clips, const BatchOptions& optio
               "Batcher3D: clip '{}': joints must be (F, 22, 3)", c.name);
     M23_CHECK(c.fps > 0, "Batcher3D: clip '{}': fps {} must be > 0", c.name, c.fps);
     const int64_t f30 = resampled_length(c.joints.frames, c.fps, kBatchFps);
-    if (f30 < options_.min_frames) {
+    if (f30 < shortest_clip(options_)) {
       ++dropped_short_;
       continue;
     }
@@ -204,7 +213,7 @@ Batcher2D::Batcher2D(const std::vector<Clip2D>& clips, const BatchOptions& optio
     }
     present_ = s.present;
     const int64_t f30 = resampled_length(s.xy.size(0), c.keypoints.fps, kBatchFps);
-    if (f30 < options_.min_frames) {
+    if (f30 < shortest_clip(options_)) {
       ++dropped_short_;
       continue;
     }

@@ -7,13 +7,15 @@
 //   - the clips form an endless stream of epochs; epoch e visits every clip once in a random order
 //     (Fisher-Yates driven by Philox(seed, e)); batch b holds stream samples b·B … b·B + B − 1;
 //   - sample k draws four Philox words from (seed, k): the crop length L uniform in
-//     [min_frames, min(max_frames, F)] (whole_clips: L = min(max_frames, F)) (F = the clip's frames at 30
-//     fps), the start uniform in [0, F − L], mirroring with probability mirror_probability, and one of the
-//     clip's whole-clip captions (start = end = 0; captions with a start/end are ignored — run
-//     expand_subclips first); a clip without one gets the caption "".
+//     [min(min_frames, F), min(max_frames, F)] (whole_clips: L = min(max_frames, F)) (F = the clip's
+//     frames at 30 fps; a clip shorter than min_frames is taken whole), the start uniform in [0, F − L],
+//     mirroring with probability mirror_probability, and one of the clip's whole-clip captions (start = end =
+//     0; captions with a start/end are ignored — run expand_subclips first); a clip without one gets the
+//     caption "".
 // 3D clips are linearly resampled from their fps to 30 fps with F' = int(F · 30 / fps)
 // (geometry/resample.h; 20 fps -> int(1.5 F), SPEC §1) before cropping; 2D clips likewise from
-// their fps. Clips shorter than min_frames at 30 fps are left out (counted in dropped_short()).
+// their fps. Clips shorter than min_clip_frames (default: min_frames) at 30 fps are left out
+// (counted in dropped_short()); those of min_clip_frames..min_frames frames train whole.
 //
 // Mirroring: x -> −x (3D: the HumanML3D frame's x; 2D: image x, about x = 0 — the next stage
 // centres on the root) with the SMPL-22 left/right joints swapped and the caption's left/right
@@ -36,6 +38,9 @@ class Prefetcher;
 struct BatchOptions {
   int64_t batch_size = 32;
   int64_t min_frames = 40, max_frames = 300;  // crop lengths at 30 fps
+  // The shortest clip kept (0: min_frames). Clips of min_clip_frames..min_frames frames are used
+  // whole: short videos (Penn Action's jumping jacks last 18-42 frames) are not lost.
+  int64_t min_clip_frames = 0;
   // Whole clips instead of random-length crops (the published recipe: whole clips padded to 300
   // frames): the length is min(max_frames, F) and only a clip longer than max_frames is cropped,
   // at a random start. The Philox words drawn per sample are the same either way.

@@ -20,6 +20,7 @@ data::BatchOptions batch_options(const TrainerConfig& c) {
   data::BatchOptions o;
   o.batch_size = c.batch;
   o.min_frames = c.min_frames;
+  o.min_clip_frames = std::min(c.min_clip_frames, c.min_frames);
   o.max_frames = c.max_frames;
   o.whole_clips = c.whole_clips;
   o.seed = c.seed;
@@ -53,11 +54,12 @@ class ClipViewSource : public BatchSource {
   ClipViewSource(const std::vector<data::Clip3D>& clips, const data::BatchOptions& o, int views)
       : batcher_(clips, o), views_(views) {
     M23_CHECK(batcher_.clips() > 0, "trainer: no 3D clip is at least {} frames long at 30 fps ({} dropped)",
-              o.min_frames, batcher_.dropped_short());
+              o.min_clip_frames, batcher_.dropped_short());
   }
   ViewBatch batch(int64_t index, Generator& gen) const override {
     return views_from_3d(batcher_.batch(index), views_, gen);
   }
+  int64_t left_out() const override { return batcher_.dropped_short(); }
 
  private:
   data::Batcher3D batcher_;
@@ -70,12 +72,13 @@ class VideoSource : public BatchSource {
   VideoSource(const std::vector<data::Clip2D>& clips, const data::BatchOptions& o, double min_confidence)
       : batcher_(clips, o), min_confidence_(min_confidence) {
     M23_CHECK(batcher_.clips() > 0,
-              "trainer: no 2D video clip is at least {} frames long at 30 fps ({} dropped)", o.min_frames,
-              batcher_.dropped_short());
+              "trainer: no 2D video clip is at least {} frames long at 30 fps ({} dropped)",
+              o.min_clip_frames, batcher_.dropped_short());
   }
   ViewBatch batch(int64_t index, Generator&) const override {
     return views_from_2d(batcher_.batch(index), min_confidence_);
   }
+  int64_t left_out() const override { return batcher_.dropped_short(); }
 
  private:
   data::Batcher2D batcher_;
@@ -91,6 +94,7 @@ class MixedSource : public BatchSource {
     const ViewBatch video = video_->batch(index, gen);
     return concat_views(clips_->batch(index, gen), video);
   }
+  int64_t left_out() const override { return clips_->left_out() + video_->left_out(); }
 
  private:
   std::unique_ptr<BatchSource> clips_, video_;
@@ -105,6 +109,7 @@ class FeatureSource : public BatchSource {
   }
   ViewBatch batch(int64_t index, Generator&) const override { return batcher_.batch(index); }
   std::optional<ChannelStats> exact_stats() const override { return batcher_.stats(); }
+  int64_t left_out() const override { return batcher_.dropped_short(); }
 
  private:
   FeatureBatcher batcher_;

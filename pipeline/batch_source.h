@@ -25,6 +25,8 @@ class BatchSource {
   // Channel statistics computed from all of the source's data (mdm3d: HumanML3D's Mean/Std of
   // the clips' feature rows); nullopt: the trainer estimates them from the first batches.
   virtual std::optional<ChannelStats> exact_stats() const { return std::nullopt; }
+  // Clips left out as too short for the crops (data::BatchOptions::min_clip_frames): 3D and video.
+  virtual int64_t left_out() const = 0;
 };
 
 // The source of a run of `config.stage` on `data`: the batch size, crop lengths, seed, views,

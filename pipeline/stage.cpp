@@ -55,6 +55,8 @@ void TrainerConfig::check() const {
   M23_CHECK(c.views >= 2 && c.views <= 16, "trainer: views must be in [2, 16], got {}", c.views);
   M23_CHECK(c.batch >= 1 && c.min_frames >= 2 && c.max_frames >= c.min_frames,
             "trainer: batch {} and frames {}..{} are not valid", c.batch, c.min_frames, c.max_frames);
+  M23_CHECK(c.min_clip_frames >= 2, "trainer: the shortest clip kept ({} frames) must be at least 2 frames",
+            c.min_clip_frames);
   M23_CHECK(c.lr > 0 && c.weight_decay >= 0 && c.ema_decay >= 0 && c.ema_decay < 1 && c.dropout >= 0 &&
                 c.dropout < 1,
             "trainer: lr {} weight decay {} EMA decay {} dropout {} are not valid", c.lr, c.weight_decay,
@@ -87,6 +89,7 @@ std::string TrainerConfig::to_json() const {
               {"views", views},
               {"batch", batch},
               {"min_frames", min_frames},
+              {"min_clip_frames", min_clip_frames},
               {"max_frames", max_frames},
               {"whole_clips", whole_clips},
               {"lr", lr},
@@ -125,6 +128,7 @@ TrainerConfig TrainerConfig::from_json(const std::string& text) {
   c.batch = json_get<int64_t>(j, "batch", w);
   c.min_frames = json_get<int64_t>(j, "min_frames", w);
   c.max_frames = json_get<int64_t>(j, "max_frames", w);
+  c.min_clip_frames = j.value("min_clip_frames", c.min_frames);  // before it: every short clip left out
   c.lr = json_get<double>(j, "lr", w);
   c.weight_decay = json_get<double>(j, "weight_decay", w);
   c.ema_decay = json_get<double>(j, "ema_decay", w);

@@ -42,6 +42,10 @@ struct TrainerConfig {
   int views = 4;                // the mv stage's cameras
   int64_t batch = 32;
   int64_t min_frames = 40, max_frames = 196;  // crop lengths at 30 fps (mdm3d: feature rows at 20 fps)
+  // 2d / mv: clips of min_clip_frames..min_frames frames at 30 fps train whole, shorter ones are
+  // left out (data::BatchOptions::min_clip_frames; min_frames when above it) [min_frames: the
+  // checkpoints before it left every clip shorter than min_frames out]
+  int64_t min_clip_frames = 16;
   // Whole clips up to max_frames (the published recipe trains on whole clips padded to 300 frames)
   // instead of random-length crops of min_frames..max_frames (data::BatchOptions::whole_clips).
   bool whole_clips = false;

@@ -65,6 +65,8 @@ Trainer::Trainer(const TrainerConfig& config, const TrainData& data, text::Vocab
 
 ViewBatch Trainer::batch_views(int64_t index, Generator& gen) const { return source_->batch(index, gen); }
 
+int64_t Trainer::clips_left_out() const { return source_->left_out(); }
+
 Trainer::~Trainer() = default;
 
 void Trainer::build() {

@@ -71,6 +71,8 @@ class Trainer {
   // 3D clips' cameras from `gen`; for mdm3d the feature batch (B, 1, 263, F) (gen unused).
   ViewBatch batch_views(int64_t index, Generator& gen) const;
   int64_t steps_done() const { return step_; }
+  // Clips (3D and video) left out as shorter than the shortest kept (TrainerConfig::min_clip_frames).
+  int64_t clips_left_out() const;
   void save(const std::filesystem::path& path) const;  // atomic
 
   const TrainerConfig& config() const { return cfg_; }

@@ -267,3 +267,43 @@ TEST_CASE("prefetch: in-order items, worker errors reach the consumer as m23::Er
   }
   CHECK_ERROR(Prefetcher<int>([](int64_t) { return 0; }, 0, 0, 1), "Prefetcher", "must be >= 1");
 }
+
+TEST_CASE("batching: clips of min_clip_frames..min_frames train whole, shorter ones are left out") {
+  std::vector<Clip3D> clips;
+  clips.push_back(m23::testing::clip3d("long", 100, 30));
+  clips.push_back(m23::testing::clip3d("short", 25, 30));  // < min_frames 40, >= min_clip_frames 16
+  clips.push_back(m23::testing::clip3d("tiny", 10, 30));   // < 16: left out
+  BatchOptions o;
+  o.batch_size = 3;
+  o.seed = 5;
+  o.min_frames = 40;
+  o.max_frames = 90;
+  o.prefetch = 0;
+  {
+    const Batcher3D old(clips, o);  // min_clip_frames 0: min_frames, as before
+    CHECK(old.clips() == 1);
+    CHECK(old.dropped_short() == 2);
+  }
+  o.min_clip_frames = 16;
+  const Batcher3D b(clips, o);
+  CHECK(b.clips() == 2);
+  CHECK(b.dropped_short() == 1);
+  int shorts = 0;
+  for (int i = 0; i < 8; ++i) {
+    const Batch3D batch = b.batch(i);
+    for (size_t k = 0; k < batch.names.size(); ++k) {
+      if (batch.names[k] == "short") {
+        ++shorts;
+        CHECK(batch.lengths[k] == 25);  // whole
+        CHECK(batch.starts[k] == 0);
+      } else {
+        CHECK(batch.names[k] == "long");
+        CHECK(batch.lengths[k] >= 40);  // the long clip's crops are as before
+        CHECK(batch.lengths[k] <= 90);
+      }
+    }
+  }
+  CHECK(shorts >= 8);      // every epoch of 2 clips visits it once: 24 samples, 12 epochs
+  o.min_clip_frames = 41;  // above min_frames
+  CHECK_THROWS_WITH_AS(Batcher3D(clips, o), doctest::Contains("min_clip_frames 41"), Error);
+}

@@ -230,7 +230,9 @@ TEST_CASE("Trainer config: the switches round-trip; a checkpoint JSON without th
   c.view_dropout = 0.25f;
   c.warmup_steps = 17;
   c.whole_clips = true;
+  c.min_clip_frames = 23;
   const TrainerConfig r = TrainerConfig::from_json(c.to_json());
+  CHECK(r.min_clip_frames == 23);
   CHECK(!r.init_ema);
   CHECK(r.train_text);
   CHECK(!r.root_from_2d);
@@ -244,12 +246,14 @@ TEST_CASE("Trainer config: the switches round-trip; a checkpoint JSON without th
   CHECK(!d.init_ema);
   CHECK(!d.root_from_2d);
   CHECK(!d.train_text);
+  CHECK(d.min_clip_frames == 16);  // short videos train whole
   // The JSON of a run before the switches.
   nlohmann::json j = nlohmann::json::parse(d.to_json());
-  for (const char* k :
-       {"whole_clips", "warmup_steps", "view_dropout", "init_ema", "train_text", "root_from_2d"})
+  for (const char* k : {"whole_clips", "warmup_steps", "view_dropout", "init_ema", "train_text",
+                        "root_from_2d", "min_clip_frames"})
     j.erase(k);
   const TrainerConfig old = TrainerConfig::from_json(j.dump());
+  CHECK(old.min_clip_frames == d.min_frames);  // every clip shorter than the crops was left out
   CHECK(!old.whole_clips);
   CHECK(old.warmup_steps == 0);
   CHECK(old.view_dropout == 0.0f);
