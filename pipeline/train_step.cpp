@@ -30,17 +30,28 @@ StepStats train_step(TrainContext& ctx, const ViewBatch& batch, const TrainStepO
 
   // Everything random comes from ctx.gen, in this order: steps, noise, captions, cameras.
   const Tensor x0 = ctx.stats.normalize(x);
-  const std::vector<int64_t> t = diffusion::sample_steps(ctx.schedule, B, ctx.gen);
+  M23_CHECK(options.steps.empty() || static_cast<int64_t>(options.steps.size()) == B,
+            "train_step: {} fixed steps for a batch of {}", options.steps.size(), B);
+  M23_CHECK(!options.noise.defined() || options.noise.shape() == x.shape(),
+            "train_step: fixed noise {} for x0 {}", shape_str(options.noise), shape_str(x));
+  const std::vector<int64_t> t =
+      options.steps.empty() ? diffusion::sample_steps(ctx.schedule, B, ctx.gen) : options.steps;
   const bool world = mv && V > 1 && options.world_noise;
-  M23_CHECK(!world || static_cast<int64_t>(batch.cameras.size()) == B,
+  M23_CHECK(options.noise.defined() || !world || static_cast<int64_t>(batch.cameras.size()) == B,
             "train_step: world noise needs the batch's cameras (video data have none)");
-  const Tensor noise = world ? world_noise(batch.cameras, F, ctx.gen) : randn(x.shape(), ctx.gen);
+  const Tensor noise = options.noise.defined() ? options.noise
+                       : world                 ? world_noise(batch.cameras, F, ctx.gen)
+                                               : randn(x.shape(), ctx.gen);
   const Tensor x_t = diffusion::q_sample(ctx.schedule, x0, t, noise);
 
+  StepStats st;
   std::vector<std::string> captions = batch.captions;
   const std::vector<float> drop_text = rand({B}, ctx.gen).to_vector();
   for (int64_t b = 0; b < B; ++b)
-    if (drop_text[static_cast<size_t>(b)] < options.text_dropout) captions[static_cast<size_t>(b)].clear();
+    if (drop_text[static_cast<size_t>(b)] < options.text_dropout) {
+      captions[static_cast<size_t>(b)].clear();
+      ++st.captions_dropped;
+    }
   Tensor cam;
   if (mv) {
     M23_CHECK(batch.cam.shape() == Shape({B, V, 5}), "train_step: cam must be ({}, {}, 5), got {}", B, V,
@@ -48,15 +59,16 @@ StepStats train_step(TrainContext& ctx, const ViewBatch& batch, const TrainStepO
     cam = batch.cam.clone();
     const std::vector<float> drop_cam = rand({B * V}, ctx.gen).to_vector();
     for (int64_t i = 0; i < B * V; ++i)
-      if (drop_cam[static_cast<size_t>(i)] < options.camera_dropout)
+      if (drop_cam[static_cast<size_t>(i)] < options.camera_dropout) {
         for (int k = 0; k < 5; ++k) cam.data()[i * 5 + k] = 0.f;
+        ++st.cameras_dropped;
+      }
   }
 
   ctx.optim.zero_grad();
   const nn::TextMemory mem = ctx.text.encode(captions);
   const Tensor pred = ctx.model.forward(x_t, t, mem.tokens, mem.lengths, batch.lengths, cam);
   const Tensor loss = diffusion::x0_loss(pred, x0, batch.loss_mask);
-  StepStats st;
   st.loss = loss.item();
   M23_CHECK(std::isfinite(st.loss), "train_step: the loss is not finite ({})", st.loss);
   loss.backward();

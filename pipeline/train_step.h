@@ -30,6 +30,10 @@ struct TrainStepOptions {
   double camera_dropout = kCameraDropout;
   double max_grad_norm = kMaxGradNorm;
   bool world_noise = true;  // multi-view batches (V > 1): noise drawn in 3D and projected (SPEC §4)
+  // Fixed draws instead of ctx.gen's (a test's independent check of the loss): the B diffusion
+  // steps and the noise (B, V, C, F). Empty / undefined: drawn, as in training.
+  std::vector<int64_t> steps;
+  Tensor noise;
 };
 
 struct TrainContext {
@@ -46,6 +50,9 @@ struct TrainContext {
 struct StepStats {
   double loss = 0;       // the masked x0 MSE, before the update
   double grad_norm = 0;  // the total gradient norm before clipping
+  // Classifier-free guidance dropout in this step: captions replaced by "", and (mv) views whose
+  // camera embedding was zeroed, of B and B x V.
+  int64_t captions_dropped = 0, cameras_dropped = 0;
 };
 
 StepStats train_step(TrainContext& ctx, const ViewBatch& batch, const TrainStepOptions& options = {});

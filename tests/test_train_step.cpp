@@ -3,6 +3,7 @@
 // the unfrozen parameters, and the gradient hook sees every trainable parameter.
 #include <doctest/doctest.h>
 
+#include <cmath>
 #include <numeric>
 
 #include "diffusion/schedule.h"
@@ -110,6 +111,100 @@ TEST_CASE(
     CHECK((p.to_vector() != before[k].second) == trains);
     ++k;
   }
+}
+
+TEST_CASE("train_step: with fixed steps and noise the loss is the masked x0 MSE computed here; grad_norm") {
+  Generator g(4);
+  const ViewBatch vb = views_from_3d(batch(), 1, g);
+  Rig rig(false, vb);
+  rig.make_optim();
+  const int64_t B = vb.x0.size(0), V = vb.x0.size(1), C = vb.x0.size(2), F = vb.x0.size(3);
+  TrainStepOptions o;
+  o.text_dropout = 0;
+  o.steps = {0, 30, 70, 99};
+  Generator ng(77);
+  o.noise = randn(vb.x0.shape(), ng);
+  // Independently: normalise with the statistics, noise at abar_t, the model's prediction with the
+  // weights before the step, the squared error to the clean (normalised) x0 over the mask.
+  const std::vector<float> x = vb.x0.to_vector(), n = o.noise.to_vector(), mask = vb.loss_mask.to_vector();
+  const std::vector<float> mean = rig.stats.mean.to_vector(), sd = rig.stats.std.to_vector();
+  std::vector<float> x0n(x.size()), xt(x.size());
+  for (int64_t b = 0; b < B; ++b) {
+    const double ab = rig.schedule.alpha_bars[static_cast<size_t>(o.steps[static_cast<size_t>(b)])];
+    for (int64_t v = 0; v < V; ++v)
+      for (int64_t c = 0; c < C; ++c)
+        for (int64_t f = 0; f < F; ++f) {
+          const size_t i = static_cast<size_t>(((b * V + v) * C + c) * F + f);
+          x0n[i] = (x[i] - mean[static_cast<size_t>(c)]) / sd[static_cast<size_t>(c)];
+          xt[i] = static_cast<float>(std::sqrt(ab) * x0n[i] + std::sqrt(1 - ab) * n[i]);
+        }
+  }
+  double want = 0;
+  {
+    const nn::TextMemory mem = rig.text->encode(vb.captions);
+    const Tensor pred = rig.model->forward(Tensor::from_vector(vb.x0.shape(), xt), o.steps, mem.tokens,
+                                           mem.lengths, vb.lengths, Tensor());
+    const std::vector<float> p = pred.to_vector();
+    double se = 0, count = 0;
+    for (size_t i = 0; i < p.size(); ++i) {
+      se += mask[i] * (static_cast<double>(p[i]) - x0n[i]) * (static_cast<double>(p[i]) - x0n[i]);
+      count += mask[i];
+    }
+    REQUIRE(count > 0);
+    want = se / count;
+  }
+  double hooked_norm = 0;
+  TrainContext ctx{*rig.model, *rig.text, rig.schedule, rig.stats, *rig.optim, rig.gen};
+  ctx.reduce_gradients = [&](const std::vector<Tensor>& params) {
+    double ss = 0;
+    for (const Tensor& p : params)
+      for (float v : p.grad().to_vector()) ss += static_cast<double>(v) * v;
+    hooked_norm = std::sqrt(ss);
+  };
+  const StepStats st = train_step(ctx, vb, o);
+  CHECK(st.loss == doctest::Approx(want).epsilon(1e-5));
+  CHECK(st.grad_norm == doctest::Approx(hooked_norm).epsilon(1e-5));
+  CHECK(st.grad_norm > 0);
+  CHECK(st.captions_dropped == 0);
+  // The same fixed draws give the same loss whatever the generator holds.
+  Rig again(false, vb);
+  again.make_optim();
+  again.gen = Generator(12345);
+  CHECK(again.step(vb).loss != doctest::Approx(want).epsilon(1e-3));  // drawn: another loss
+  Rig fixed(false, vb);
+  fixed.make_optim();
+  fixed.gen = Generator(12345);
+  TrainContext fctx{*fixed.model, *fixed.text, fixed.schedule, fixed.stats, *fixed.optim, fixed.gen};
+  CHECK(train_step(fctx, vb, o).loss == doctest::Approx(want).epsilon(1e-5));
+}
+
+TEST_CASE("train_step: the caption and camera dropout rates are the SPEC's 10%") {
+  Generator g(8);
+  const ViewBatch vb = views_from_3d(batch(), 4, g);
+  Rig rig(true, vb);
+  rig.model->freeze_base();
+  rig.text->set_trainable(false);
+  rig.make_optim();
+  int64_t captions = 0, cameras = 0;
+  const int steps = 100;
+  for (int i = 0; i < steps; ++i) {
+    const StepStats st = rig.step(vb);
+    captions += st.captions_dropped;
+    cameras += st.cameras_dropped;
+  }
+  // Binomial(400, 0.1): 40 +- 6; Binomial(1600, 0.1): 160 +- 12 (bounds at 3 standard deviations).
+  MESSAGE("dropped ", captions, " of 400 captions, ", cameras, " of 1600 cameras");
+  CHECK(captions >= 22);
+  CHECK(captions <= 58);
+  CHECK(cameras >= 124);
+  CHECK(cameras <= 196);
+  TrainStepOptions all;
+  all.text_dropout = 1;
+  all.camera_dropout = 1;
+  TrainContext ctx{*rig.model, *rig.text, rig.schedule, rig.stats, *rig.optim, rig.gen};
+  const StepStats st = train_step(ctx, vb, all);
+  CHECK(st.captions_dropped == 4);
+  CHECK(st.cameras_dropped == 16);
 }
 
 TEST_CASE("train_step: errors") {

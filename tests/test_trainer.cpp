@@ -54,11 +54,27 @@ TEST_CASE(
   mc.stage = Stage::MultiView;
   mc.views = 3;
   mc.init_ema = false;  // the raw weights, compared below (the EMA start: test_trainer_switches)
+  // No weight decay: AdamW's decay would move a parameter whose gradient is missing (all zero), so
+  // below only a real gradient moves a parameter.
+  mc.weight_decay = 0;
   Trainer mv(mc, data, dir / "2d.safetensors");
   const auto before = m23::testing::parameter_values(mv.model());
   const auto base_params = m23::testing::parameter_values(base.model());
+  int64_t taken = 0;
   for (const auto& [n, v] : before)
-    if (base_params.count(n)) CHECK(v == base_params.at(n));  // taken over from the 2D model
+    if (base_params.count(n)) {
+      CHECK(v == base_params.at(n));  // taken over from the 2D model
+      ++taken;
+    }
+  // Every 2D parameter has its namesake in the mv model (a renamed one would not be compared),
+  // and the mv model adds only the mv parts.
+  CHECK(taken == static_cast<int64_t>(base_params.size()));
+  for (const auto& [n, v] : before)
+    if (!base_params.count(n)) {
+      INFO(n);
+      CHECK((n.find(".mv_") != std::string::npos || n.rfind("embed_cam.", 0) == 0 ||
+             n.rfind("root_process.", 0) == 0));
+    }
   for (int i = 0; i < 2; ++i) (void)mv.step();
   for (const auto& [n, v] : m23::testing::parameter_values(mv.model())) {
     const bool trains = n.find(".mv_") != std::string::npos || n.rfind("embed_cam.", 0) == 0 ||
@@ -76,16 +92,26 @@ TEST_CASE("Trainer: the mv stage from scratch (w/o pretrain) trains every parame
   TrainerConfig mc = config();
   mc.stage = Stage::MultiView;
   mc.views = 3;
+  mc.weight_decay = 0;  // so that only a gradient moves a parameter (decay moves them all)
   Trainer mv(mc, data);
   CHECK(mv.model().num_parameters(true) == mv.model().num_parameters());
   CHECK(mv.text().num_parameters(true) == mv.text().num_parameters());
   const auto before = m23::testing::parameter_values(mv.model());
+  const auto text_before = m23::testing::parameter_values(mv.text());
   for (int i = 0; i < 2; ++i) (void)mv.step();
   mv.save(dir / "mv.safetensors");
+  // Every parameter of the denoiser and of the text encoder has a gradient and moves.
   int64_t changed = 0;
-  for (const auto& [n, v] : m23::testing::parameter_values(mv.model())) changed += v != before.at(n);
-  // Every parameter moves (AdamW with weight decay moves even those whose gradient is zero).
+  for (const auto& [n, v] : m23::testing::parameter_values(mv.model())) {
+    INFO(n);
+    CHECK(v != before.at(n));
+    changed += v != before.at(n);
+  }
   CHECK(changed == static_cast<int64_t>(before.size()));
+  for (const auto& [n, v] : m23::testing::parameter_values(mv.text())) {
+    INFO("text ", n);
+    CHECK(v != text_before.at(n));
+  }
   const auto r = Trainer::resume(dir / "mv.safetensors", data);
   CHECK(r->model().num_parameters(true) == r->model().num_parameters());
   CHECK(r->step().loss == mv.step().loss);
@@ -123,6 +149,7 @@ TEST_CASE("Trainer: errors") {
   c = config();
   c.min_frames = 500;
   c.max_frames = 600;
+  c.min_clip_frames = 500;  // (with the default 16 these clips would train whole)
   CHECK(m23::testing::error_of([&] { Trainer t(c, data); }).find("no clip") != std::string::npos);
   m23::testing::TempDir dir;
   std::ofstream(dir / "bad.safetensors") << "not a checkpoint";
