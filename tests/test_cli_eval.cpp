@@ -130,6 +130,10 @@ TEST_CASE(
   CHECK(j2["methods"].size() == 2);
   CHECK(j2["methods"][1]["name"] == "Real");
   CHECK(j2["methods"][1]["metrics"]["fid"]["values"] == j["methods"][0]["metrics"]["fid"]["values"]);
+  // Every metric of the replaced row is what it was, and the other row is untouched.
+  CHECK(j2["methods"][1]["metrics"] == j["methods"][0]["metrics"]);
+  CHECK(j2["methods"][0] == j["methods"][1]);
+  CHECK(slurp(table) != before);  // the row moved to the end: the file was rewritten
 
   // Bad commands: one line, exit 1, the table untouched.
   const std::string kept = slurp(table);
@@ -176,7 +180,6 @@ TEST_CASE(
           &err) == 0);
   auto jm = nlohmann::json::parse(slurp(dir / "m.json"));
   CHECK(jm["methods"][0]["metrics"]["fid"]["values"].size() == 4);
-  (void)before;
 }
 
 namespace {

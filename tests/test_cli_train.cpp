@@ -10,6 +10,9 @@
 #include <cmath>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+#include <vector>
 
 #include "data/layout.h"
 #include "data/procedural.h"
@@ -99,7 +102,16 @@ TEST_CASE("m23-train: trains, logs, plots; stopped and resumed equals straight t
   const std::string la = slurp(dir / "straight" / "log.csv"), lb = slurp(dir / "split" / "log.csv");
   CHECK(std::count(la.begin(), la.end(), '\n') == 5);
   CHECK(std::count(lb.begin(), lb.end(), '\n') == 5);
-  CHECK(la.substr(0, la.find("\n", 30)).size() > 0);
+  // Row for row the same step, loss and gradient norm (the seconds column differs).
+  const auto columns = [](const std::string& log) {
+    std::vector<std::string> rows;
+    std::istringstream in(log);
+    std::string line;
+    while (std::getline(in, line)) rows.push_back(line.substr(0, line.rfind(',')));
+    return rows;
+  };
+  CHECK(la.rfind("step,loss,grad_norm,seconds\n", 0) == 0);
+  CHECK(columns(la) == columns(lb));
   CHECK(slurp(dir / "straight" / "loss.png").rfind("\x89PNG", 0) == 0);
   // The published names are in the checkpoint, the text encoder under text.
   CHECK(a.find("seqTransDecoder.layers.0.self_attn.in_proj_weight") != nullptr);
