@@ -4,6 +4,7 @@
 // channel statistics.
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 
@@ -154,12 +155,33 @@ TEST_CASE("ChannelStats: masked estimate, round trip, constant channels, files")
     for (int64_t v = 0; v < 2; ++v)
       for (int64_t f = 0; f < 10; ++f) x.set({b, v, 40, f}, 0.25f);  // constant
   const ChannelStats s = ChannelStats::estimate(x, mask);
-  CHECK(std::abs(s.mean.at({7}) - 1.0) < 0.8);
+  // Every channel's mean and (population) std over the unmasked entries, computed here.
+  for (int64_t c = 0; c < 44; ++c) {
+    double sum = 0, sq = 0, n = 0;
+    for (int64_t b = 0; b < 3; ++b)
+      for (int64_t v = 0; v < 2; ++v)
+        for (int64_t f = 0; f < 10; ++f) {
+          if (mask.at({b, 0, 0, f}) == 0.f) continue;
+          const double e = x.at({b, v, c, f});
+          sum += e, sq += e * e, n += 1;
+        }
+    const double mean = sum / n, sd = std::sqrt(std::max(0.0, sq / n - mean * mean));
+    INFO("channel ", c);
+    CHECK(n == 50);  // 3 x 2 x 10 minus clip 2's 5 masked frames in both views
+    CHECK(s.mean.at({c}) == doctest::Approx(mean).epsilon(1e-5));
+    if (c != 40) CHECK(s.std.at({c}) == doctest::Approx(sd).epsilon(1e-4));
+  }
+  CHECK(s.mean.at({7}) < 3.0);  // the masked 1e6 entries did not count
   CHECK(s.std.at({40}) == 1.f);
   CHECK(s.mean.at({40}) == doctest::Approx(0.25));
   const Tensor y = s.normalize(x);
   CHECK(y.at({0, 1, 40, 3}) == doctest::Approx(0.0));
-  CHECK(m23::testing::max_abs_diff(s.denormalize(y), x) < 1e-2);
+  // The round trip to float precision (relative to the value: the masked entries are 1e6).
+  const Tensor back_x = s.denormalize(y);
+  for (int64_t i = 0; i < x.numel(); ++i) {
+    const float a = back_x.data()[i], e = x.data()[i];
+    CHECK(std::abs(a - e) <= 1e-5f * std::max(1.f, std::abs(e)));
+  }
   m23::testing::TempDir dir;
   s.save(dir / "stats.npy");
   const ChannelStats back = ChannelStats::load(dir / "stats.npy");
