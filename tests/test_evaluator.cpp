@@ -2,12 +2,14 @@
 // and the evaluation protocol on constructed cases (real vs real, mismatched and frozen motions).
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <set>
 
 #include "eval/metrics.h"
 #include "geometry/humanml3d.h"
+#include "geometry/resample.h"
 #include "pipeline/evaluation.h"
 #include "pipeline/evaluator.h"
 #include "tensor/error.h"
@@ -285,21 +287,37 @@ TEST_CASE("views_round_trip: a real motion seen by 4 cameras and recovered keeps
       // -> 20 fps: at most 2 rows fewer.
       CHECK(r.size(0) >= f.size(0) - 2);
       CHECK(r.size(0) <= f.size(0));
-      // The root-relative joint positions (ric) and the root height survive the round trip within a
-      // few cm (measured: walk 0.7 cm, jog 3.6 cm mean; the jog's error is not understood yet).
+      // The views and the triangulation lose nothing: against the same motion only resampled
+      // 20 -> 30 -> 20 fps (what the round trip does besides), the root-relative joint positions (ric)
+      // and the root height agree to 0.01 mm (measured: <= 6e-7 m). The resampling itself moves them
+      // by a few cm (measured mean |d ric|: walk 0.7 cm, jog 3.6 cm): it keeps both end frames, so
+      // 59 rows come back as 57 spread over the same span, a time warp that a jog's fast limbs show
+      // most (issue 18's frame-rate item; geometry/resample.h).
+      const Tensor rs = evaluator_features(
+          geometry::resample_fps(geometry::recover_from_ric(f.contiguous()), 20.0, 30.0).contiguous(), 30.0);
+      REQUIRE(rs.size(0) == r.size(0));
       const int64_t n = std::min(r.size(0), f.size(0));
-      double ric = 0, height = 0;
+      double ric = 0, height = 0, ric_views = 0, height_views = 0;
       for (int64_t t = 0; t < n; ++t) {
-        for (int k = geometry::hml::kRic; k < geometry::hml::kRot; ++k)
+        for (int k = geometry::hml::kRic; k < geometry::hml::kRot; ++k) {
           ric += std::abs(r.data()[t * 263 + k] - f.data()[t * 263 + k]);
-        height +=
-            std::abs(r.data()[t * 263 + geometry::hml::kRootY] - f.data()[t * 263 + geometry::hml::kRootY]);
+          ric_views = std::max<double>(ric_views, std::abs(r.data()[t * 263 + k] - rs.data()[t * 263 + k]));
+        }
+        const int64_t y = t * 263 + geometry::hml::kRootY;
+        height += std::abs(r.data()[y] - f.data()[y]);
+        height_views = std::max<double>(height_views, std::abs(r.data()[y] - rs.data()[y]));
       }
       ric /= static_cast<double>(n * (geometry::hml::kRot - geometry::hml::kRic));
       height /= static_cast<double>(n);
-      MESSAGE(c.name << " height norm " << geometry::height_norm_name(hn) << ": mean |d ric| " << ric
-                     << " m, |d root y| " << height << " m");
-      CHECK(ric < 0.05);
+      MESSAGE(c.name << " height norm " << std::string(geometry::height_norm_name(hn)) << ": mean |d ric| "
+                     << ric << " m, |d root y| " << height << " m; against the resampled motion: max |d ric| "
+                     << ric_views << " m, max |d root y| " << height_views << " m");
+      // Per-frame height normalisation rescales each frame to its standing height, which a jog's
+      // bent frames are not (measured: max 1.8 mm); one scale per clip or none leave it exact.
+      const double tol = hn == geometry::HeightNorm::Frame ? 5e-3 : 1e-5;
+      CHECK(ric_views < tol);
+      CHECK(height_views < tol);
+      CHECK(ric < 0.05);  // the resampling's share, bounded as measured
       CHECK(height < 0.05);
     }
   }
