@@ -3,6 +3,8 @@
 // DDIM); classifier-free guidance of the denoiser wrapper equals uncond + g (cond - uncond).
 #include <doctest/doctest.h>
 
+#include <cmath>
+
 #include "diffusion/schedule.h"
 #include "geometry/local_motion.h"
 #include "geometry/retarget.h"
@@ -69,6 +71,20 @@ TEST_CASE("sample_motions: an oracle's views come back as the clip") {
   const double head = j.at({0, 15, 1}), foot = std::min(j.at({0, 10, 1}), j.at({0, 11, 1}));
   CHECK(head - foot > 1.2);
   CHECK(head - foot < 2.0);
+  // Per frame, the bone-chain height (mean leg chain + spine to the head) is the neutral SMPL one.
+  for (int64_t t = 0; t < j.size(0); ++t) {
+    auto bone = [&](int a, int b) {
+      double d2 = 0;
+      for (int k = 0; k < 3; ++k) d2 += std::pow(double(j.at({t, a, k})) - j.at({t, b, k}), 2);
+      return std::sqrt(d2);
+    };
+    double left = 0, right = 0, spine = 0;
+    const int kl[] = {0, 1, 4, 7, 10}, kr[] = {0, 2, 5, 8, 11}, ks[] = {0, 3, 6, 9, 12, 15};
+    for (int k = 0; k < 4; ++k) left += bone(kl[k], kl[k + 1]), right += bone(kr[k], kr[k + 1]);
+    for (int k = 0; k < 5; ++k) spine += bone(ks[k], ks[k + 1]);
+    INFO("frame ", t);
+    CHECK((left + right) / 2 + spine == doctest::Approx(geometry::kNeutralHeight).epsilon(1e-4));
+  }
   // Errors.
   opt.views = 1;
   opt.consistency_block = true;
