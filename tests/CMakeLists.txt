@@ -8,7 +8,8 @@ add_library(m23_test_main STATIC test_main.cpp gradcheck.cpp check_close.cpp fix
 target_link_libraries(m23_test_main PUBLIC m23_tensor doctest::doctest)
 target_compile_definitions(m23_test_main PUBLIC
   M23_FIXTURES_DIR="${CMAKE_CURRENT_SOURCE_DIR}/fixtures"
-  M23_SHARED_DIR="${M23_SHARED_DIR}")
+  M23_SHARED_DIR="${M23_SHARED_DIR}"
+  M23_NPM_DIR="${PROJECT_SOURCE_DIR}/third_party/npm")
 
 # The op table (op_cases.h), without doctest: test_ops_table checks it, benchmarks/bench_ops times it.
 add_library(m23_op_cases STATIC op_cases.cpp)

@@ -17,6 +17,7 @@
 #include "tensor/error.h"
 #include "tensor/ops.h"
 #include "tests/fixture.h"
+#include "tests/skip.h"
 
 using namespace m23;
 
@@ -90,8 +91,8 @@ const nn::DecoderLayerConfig kSmall{16, 4, 24, 0.0f};
 template <class Layer>
 void check_parity(Layer& layer, const std::string& c, const std::vector<std::string>& names) {
   if (!Fixture::exists("layers", c)) {
-    MESSAGE("skipped: fixture missing: ", Fixture::path("layers", c).string(),
-            " (tests/fixtures/gen_layer_fixtures.py)");
+    m23::testing::skip("fixture missing: " + Fixture::path("layers", c).string() +
+                       " (tests/fixtures/gen_layer_fixtures.py)");
     return;
   }
   load_params(layer, c, names);

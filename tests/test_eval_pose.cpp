@@ -19,6 +19,7 @@
 #include "data/layout.h"
 #include "eval/pose_tests.h"
 #include "tensor/error.h"
+#include "tests/skip.h"
 #include "tests/test_datasets_util.h"
 #include "tests/test_util.h"
 
@@ -245,7 +246,7 @@ TEST_CASE("the tests do not depend on the frame rate they are given, only on tim
 TEST_CASE("no real Bandai-Namco motion passes any of the tests (none of them is one of these actions)") {
   const std::filesystem::path root = std::filesystem::path(M23_SHARED_DIR) / "data" / "bandai";
   if (!std::filesystem::is_regular_file(root / "clips.tsv")) {
-    MESSAGE("skipped: " << (root / "clips.tsv").string() << " not found");
+    m23::testing::skip((root / "clips.tsv").string() + " not found");
     return;
   }
   // Every other take of clips.tsv (all contents and styles of both datasets: walks, runs, turns,

@@ -87,7 +87,8 @@ TEST_CASE("keypoints: Penn Action clips, values and anatomical sides") {
     ++back;
     agree += 2 * left_first > k.xy.size(0);
   }
-  MESSAGE("Penn Action bowl/back clips with the left shoulder on the image left: " << agree << " of " << back);
+  MESSAGE("Penn Action bowl/back clips with the left shoulder on the image left: " << agree << " of "
+                                                                                   << back);
   CHECK(back > 150);
   CHECK(agree >= 0.95 * back);
   const Smpl22Keypoints s = to_smpl22(anat);

@@ -7,6 +7,7 @@
 #include <string>
 
 #include "tensor/tensor.h"
+#include "tests/skip.h"
 #include "tests/test_io_util.h"
 
 namespace m23::testing {
@@ -15,7 +16,7 @@ namespace m23::testing {
 inline std::filesystem::path shared_data(const std::string& sub) {
   const std::filesystem::path p = std::filesystem::path(M23_SHARED_DIR) / "data" / sub;
   if (!std::filesystem::exists(p)) {
-    MESSAGE("skipped: " << p.string() << " is absent");
+    m23::testing::skip(p.string() + " is absent");
     return {};
   }
   return p;

@@ -16,6 +16,7 @@
 #include "geometry/skeleton.h"
 #include "tensor/error.h"
 #include "tensor/io_npy.h"
+#include "tests/skip.h"
 
 using namespace m23;
 using namespace m23::geometry;
@@ -194,7 +195,7 @@ TEST_CASE("humanml3d: the reference sample 012314 (recovery 1e-5, features 1e-4 
   const auto joints_path = kSample / "new_joints" / "012314.npy";
   const auto vecs_path = kSample / "new_joint_vecs" / "012314.npy";
   if (!std::filesystem::exists(joints_path) || !std::filesystem::exists(vecs_path)) {
-    MESSAGE("skipped: ", kSample.string(), " is absent (../shared/data)");
+    m23::testing::skip(kSample.string() + " is absent (../shared/data)");
     return;
   }
   const Tensor joints = load_npy(joints_path), vecs = load_npy(vecs_path);

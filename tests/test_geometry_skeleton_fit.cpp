@@ -15,6 +15,7 @@
 #include "geometry/retarget.h"
 #include "geometry/skeleton.h"
 #include "geometry/skeleton_fit.h"
+#include "tests/skip.h"
 #include "tests/test_geometry_formats_util.h"
 
 using namespace m23;
@@ -150,7 +151,7 @@ TEST_CASE("skeleton fit: noisy Bandai-Namco walk (shared data)") {
   if (dir.empty()) return;
   const std::filesystem::path file = dir / "d1" / "dataset-1_walk_active_001.bvh";
   if (!std::filesystem::exists(file)) {
-    MESSAGE("skipped: " << file.string() << " is absent");
+    m23::testing::skip(file.string() + " is absent");
     return;
   }
   const Bvh b = read_bvh(file);

@@ -20,6 +20,7 @@
 #include "tensor/io_npy.h"
 #include "tensor/rng.h"
 #include "tensor/threads.h"
+#include "tests/skip.h"
 #include "tests/test_geometry_cameras_util.h"
 
 using namespace m23;
@@ -338,7 +339,7 @@ TEST_CASE("recover_joints on the HumanML3D sample") {
   const std::filesystem::path file =
       std::filesystem::path(M23_SHARED_DIR) / "data/humanml3d_sample/new_joints/012314.npy";
   if (!std::filesystem::exists(file)) {
-    MESSAGE("skipped: ", file.string(), " is absent");
+    m23::testing::skip(file.string() + " is absent");
     return;
   }
   const Tensor j = load_npy(file);
