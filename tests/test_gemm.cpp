@@ -118,10 +118,25 @@ void check(const Impl& impl, bool ta, bool tb, int64_t M, int64_t N, int64_t K, 
 
 }  // namespace
 
-TEST_CASE("gemm: the dispatch names its kernel") {
+TEST_CASE("gemm: the dispatch names its kernel; which kernels this machine tests") {
   const std::string name = m23::kernels::gemm_kernel_name();
   CHECK((name == "avx512" || name == "avx2" || name == "eigen"));
-  if (__builtin_cpu_supports("avx512f") && !std::getenv("M23_GEMM")) CHECK(name == "avx512");
+  const char* forced = std::getenv("M23_GEMM");
+  if (__builtin_cpu_supports("avx512f") && !forced) CHECK(name == "avx512");
+  if (forced) CHECK(name == std::string(forced));
+  // Every tuned kernel the CPU can run is tested below, called directly (the AVX2 one on AVX-512
+  // machines too), besides the dispatch; ctest also runs this file with M23_GEMM=avx2
+  // (test_gemm_forced_avx2), so that the dispatch itself takes the AVX2 path there.
+  std::string tested, untested;
+  for (const Impl& impl : impls()) tested += std::string(tested.empty() ? "" : ", ") + impl.name;
+  for (const char* k : {"avx512", "avx2"}) {
+    bool have = false;
+    for (const Impl& impl : impls()) have = have || std::string(impl.name) == k;
+    if (!have) untested += std::string(untested.empty() ? "" : ", ") + k;
+  }
+  MESSAGE("gemm kernels tested on this machine: " << tested << " (the dispatch runs " << name
+                                                  << "); not tested here (the CPU lacks them): "
+                                                  << (untested.empty() ? std::string("none") : untested));
 }
 
 TEST_CASE("gemm: odd sizes, all transpose combinations, against the reference") {
