@@ -8,7 +8,9 @@
 #   experiments/shipped.sh [BUILD_DIR] [OUT_DIR]          (defaults: build/release, experiments/out)
 # Needs experiments/scarce.sh's data and evaluator (OUT/scarce). Sizes (environment): STEPS_2D
 # (6000, kept every KEEP_2D 1500), STEPS_MV (3000, kept every KEEP_MV 1000), THREADS (1 per job).
-# ONLY (comma separated: train,curve,export) limits what runs. The steps curve is sampled with DDIM 20
+# ONLY (comma separated: train,curve,export) limits what runs; CURVE_2D / CURVE_MV (steps, space
+# separated) pick the kept checkpoints the curve evaluates (default: all). Clips shorter than the
+# crops train whole (m23-train --min-clip-frames 16, its default: Penn's jumping jacks are 18-42 frames). The steps curve is sampled with DDIM 20
 # trailing, 1 replication (a curve, not a table row); the export is the last mv checkpoint.
 set -euo pipefail
 STEPS_2D="${STEPS_2D:-6000}"
@@ -38,16 +40,19 @@ if wants curve; then
   [ -f "$s/runs/evaluator/evaluator.safetensors" ] || { echo "shipped: no evaluator (experiments/scarce.sh)" >&2; exit 1; }
   ev=(--evaluator "$s/runs/evaluator/evaluator.safetensors" --data "$d" --split test --replications 1 --seed 1
     --threads 2 --sampler ddim --steps 20 --spacing trailing)
+  # The kept checkpoints at these steps (CURVE_MV, CURVE_2D: space separated; default every kept one).
   for f in "$runs"/mv/checkpoint_*.safetensors; do
     [ -f "$f" ] || continue
     k="${f##*_}"
-    k="${k%.safetensors}"
+    k="$((10#${k%.safetensors}))"
+    [ -z "${CURVE_MV:-}" ] || [[ " $CURVE_MV " == *" $k "* ]] || continue
     evaluate steps "Motion-2-to-3, mv step $k" --checkpoint "$f"
   done
   for f in "$runs"/2d/checkpoint_*.safetensors; do
     [ -f "$f" ] || continue
     k="${f##*_}"
-    k="${k%.safetensors}"
+    k="$((10#${k%.safetensors}))"
+    [ -z "${CURVE_2D:-}" ] || [[ " $CURVE_2D " == *" $k "* ]] || continue
     evaluate steps "MAS (2D + CB), 2D step $k" --checkpoint "$f"
   done
 fi

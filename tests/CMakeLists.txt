@@ -53,7 +53,7 @@ add_test(NAME test_attention_forced_avx2 COMMAND test_attention)
 set_tests_properties(test_gemm_forced_avx2 test_attention_forced_avx2 PROPERTIES ENVIRONMENT M23_GEMM=avx2
                      TIMEOUT 600)
 m23_add_test(test_nn_core                m23_nn               test_nn_module.cpp test_nn_layers.cpp test_nn_optim.cpp
-                                                              test_nn_checkpoint.cpp)
+                                                              test_nn_checkpoint.cpp test_nn_init.cpp)
 m23_add_test(test_nn_recurrent           m23_nn               test_nn_recurrent.cpp)
 m23_add_test(test_denoiser               m23_nn               test_denoiser.cpp)
 m23_add_test(test_text_encoder           m23_nn               test_text_encoder.cpp)
