@@ -12,6 +12,8 @@
 #include "geometry/humanml3d.h"
 #include "geometry/resample.h"
 #include "geometry/skeleton_fit.h"
+#include "pipeline/evaluation.h"
+#include "pipeline/evaluator.h"
 #include "pipeline/features3d.h"
 #include "pipeline/generate.h"
 #include "pipeline/trainer.h"
@@ -246,4 +248,36 @@ TEST_CASE("mdm3d: errors") {
   c.min_frames = 100;
   c.max_frames = 196;
   CHECK(m23::testing::error_of([&] { Trainer t(c, data); }).find("feature rows") != std::string::npos);
+}
+
+TEST_CASE(
+    "model_source: a 30 fps model draws ceil(1.5 (rows + 1)) frames; features and joints cropped to rows") {
+  const auto data = clips();
+  m23::testing::TempDir dir;
+  Trainer t(m23::testing::tiny_trainer_config(), data);
+  (void)t.step();
+  t.save(dir / "2d.safetensors");
+  const TrainedModel tm = load_trained(dir / "2d.safetensors");
+  GenerateOptions o;
+  o.sampler = {diffusion::SamplerKind::Ddim, 2, 0.0};
+  o.views = 2;
+  const MotionSource src = model_source(tm, o);
+  const std::vector<int64_t> rows = {10, 23, 7};
+  const Motions m = src({"walk", "wave", "run"}, rows, 5);
+  REQUIRE(m.features.size() == 3);
+  REQUIRE(m.joints.size() == 3);
+  // The same motions as generate_motions draws for those frame counts with that seed.
+  o.seed = 5;
+  const auto g = generate_motions(tm, {"walk", "wave", "run"}, {17, 36, 12}, o);  // ceil(1.5 * 11) ...
+  for (size_t i = 0; i < 3; ++i) {
+    INFO("request ", i, ": ", rows[i], " rows");
+    CHECK(g[i].joints.size(0) == static_cast<int64_t>(std::ceil(1.5 * static_cast<double>(rows[i] + 1))));
+    CHECK(m.features[i].shape() == Shape({rows[i], 263}));
+    CHECK(m.joints[i].shape() == Shape({rows[i] + 1, 22, 3}));
+    // The joints are the generated motion at 20 fps, cropped; the features are theirs.
+    const Tensor j20 = geometry::resample_fps(g[i].joints, 30.0, 20.0);
+    CHECK(m.joints[i].to_vector() == j20.slice(0, 0, rows[i] + 1).contiguous().to_vector());
+    const Tensor f = evaluator_features(g[i].joints, 30.0);
+    CHECK(m.features[i].to_vector() == f.slice(0, 0, rows[i]).contiguous().to_vector());
+  }
 }
