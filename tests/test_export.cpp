@@ -80,8 +80,19 @@ TEST_CASE("export_trained: the exported weights sample as the checkpoint does, i
   CHECK(predict(load_trained(dir / "mv-ema.safetensors"), 3) ==
         predict(load_trained(dir / "mv.safetensors"), 3));
   // ... and an exported 2D model can start an mv stage (its weights are all the init needs).
+  // It is the EMA of the 2D run, so it starts the mv stage as the full checkpoint does with
+  // init_ema (the same base weights, the same first step).
   Trainer from_export(export_config(Stage::MultiView), data, dir / "2d-ema.safetensors");
-  CHECK(std::isfinite(from_export.step().loss));
+  TrainerConfig ema_init = export_config(Stage::MultiView);
+  ema_init.init_ema = true;
+  Trainer from_full(ema_init, data, dir / "2d.safetensors");
+  CHECK(m23::testing::parameter_values(from_export.model()) ==
+        m23::testing::parameter_values(from_full.model()));
+  CHECK(m23::testing::parameter_values(from_export.text()) ==
+        m23::testing::parameter_values(from_full.text()));
+  const double l = from_export.step().loss;
+  CHECK(std::isfinite(l));
+  CHECK(l == from_full.step().loss);
 }
 
 TEST_CASE("export_trained: exported files cannot be resumed or exported again; bad paths are errors") {
