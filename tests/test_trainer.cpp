@@ -5,6 +5,7 @@
 #include <doctest/doctest.h>
 
 #include "data/procedural.h"
+#include "nn/models/word_vectors.h"
 #include "pipeline/trained_model.h"
 #include "pipeline/trainer.h"
 #include "tests/pipeline_test_util.h"
@@ -135,8 +136,17 @@ TEST_CASE("Trainer: fixed word vectors under a learned projection; resumed and l
   const auto r = Trainer::resume(dir / "g.safetensors", data);
   CHECK(r->config().word_vectors == c.word_vectors);
   CHECK(m23::testing::parameter_values(r->text()) == m23::testing::parameter_values(t.text()));
+  CHECK(r->step().loss == t.step().loss);  // the resumed run continues as the first
   const TrainedModel tm = load_trained(dir / "g.safetensors");
   CHECK(tm.text->type_name() == "GloveTextEncoder");
+  // The fixed vectors are the file's, untrained (so the EMA's equal them too).
+  const auto* ge = dynamic_cast<const nn::GloveTextEncoder*>(tm.text.get());
+  const auto* gt = dynamic_cast<const nn::GloveTextEncoder*>(&t.text());
+  REQUIRE(ge != nullptr);
+  REQUIRE(gt != nullptr);
+  CHECK(ge->fixed_vectors().to_vector() == gt->fixed_vectors().to_vector());
+  CHECK(ge->covered_words() == gt->covered_words());
+  CHECK(ge->covered_words() > 0);
   c.word_vectors = (dir / "absent.txt").string();
   CHECK(m23::testing::error_of([&] { Trainer bad(c, data); }).find("absent.txt") != std::string::npos);
 }
