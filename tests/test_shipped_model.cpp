@@ -18,14 +18,14 @@
 //   "a person raises both hands"   both wrists above the head in at least 10% of the frames;
 //   "a person waves the right hand" the right wrist above the head, the left never;
 //   "a person does jumping jacks"  eval/pose_tests.h's jumping jacks test; the walk never passes it.
-// Every sample of every prompt: frame 0's feet within 5 cm of the floor, at most 2% of frames
-// hovering, foot skating at most 1.5x and jerk at most 2x the real clips' (kRealSkating, kRealJerk:
-// the Bandai test clips; both measured at 20 fps, as m23-eval measures), bone lengths constant (cv < 1e-3,
-// the skeleton fit). M23_SHIPPED_TEST_CHECKPOINT=FILE runs these tests on another checkpoint (a candidate).
-// m23-small-procedural (the licence-free one, trained on the built-in procedural data; DDIM 25
-// "leading", guidance 2.5 — MDM's scale, which this model follows "forward" and "jumps" much better
-// with — per-frame heights, no floor rule: the settings its thresholds were measured with; the
-// chirality rule, the default):
+// Every sample of every prompt: frame 0's feet within 5 cm of the floor, floating (frames with the
+// lowest joint above 5 cm) at most 2% or 1.5x the real clips' of that content, foot skating at
+// most 1.5x and jerk at most 2x the real clips' (RealPhysics below: Bandai's clips of the content;
+// measured at 20 fps, as m23-eval measures), bone lengths constant (cv < 1e-3, the skeleton fit).
+// M23_SHIPPED_TEST_CHECKPOINT=FILE runs these tests on another checkpoint (a candidate). m23-small-procedural
+// (the licence-free one, trained on the built-in procedural data; DDIM 25 "leading", guidance 2.5 — MDM's
+// scale, which this model follows "forward" and "jumps" much better with — per-frame heights, no floor rule:
+// the settings its thresholds were measured with; the chirality rule, the default):
 //   "a person walks forward"  the root ends more than 1 m ahead (+z) after 4 s;
 //   "a person jumps"          the root rises more than 0.1 m above its height at frame 0;
 //   "a person waves"          a wrist rises above the head.
@@ -140,9 +140,22 @@ float max_over(const Tensor& j, const std::function<float(int64_t)>& fn) {
   return m;
 }
 
-// The real clips' physics at 20 fps (m23-eval --real on experiments/scarce.sh's test_all split,
-// REPORT.md "Motion quality II"): foot skating (share of steps) and jerk (m/s^3).
-constexpr double kRealSkating = 0.086, kRealJerk = 65.9;
+// The real clips' physics at 20 fps, which each prompt's samples are held to: foot skating (share
+// of steps), floating share (frames with the lowest joint above 5 cm) and jerk (m/s^3). kAll: every
+// test clip (m23-eval --real on experiments/scarce.sh's test_all split, REPORT.md "Motion quality
+// II"); the others: Bandai's clips of the prompt's content, all styles and splits (m23-eval --real
+// --all-captions --replications 1 on a split of the clips whose names have the content, e.g.
+// dataset-[12]_walk_*: 125 walks, 154 runs, 106 left turns, 215 both-hands raises, 92 right-hand
+// waves). Real walks "skate" 0.23 by this measure and real runs float 19% of their frames (their
+// flight), so one all-clip figure for every prompt would fail real motion itself. Bandai has no
+// jumps and no jumping jacks in 3D: they are held to the runs' figures (a flight phase is part of
+// both). Each check takes the larger of the content's and the all-clip figure, and floating at
+// least the issue's 2%.
+struct RealPhysics {
+  double skating, floating_share, jerk;
+};
+constexpr RealPhysics kAll{0.086, 0.0, 65.9}, kRealWalk{0.233, 0.0, 99.3}, kRealRun{0.164, 0.193, 250.9},
+    kRealTurn{0.253, 0.0, 106.5}, kRealBothHands{0.0, 0.0, 17.4}, kRealWave{0.0, 0.0, 27.7};
 
 // What the tests read off one sample (joints (F, 22, 3) at 30 fps; SMPL-22: 0 pelvis, 15 head,
 // 20/21 left/right wrist).
@@ -192,7 +205,7 @@ Figures figures(const Tensor& j) {
 }
 
 // The prompt's samples' figures, printed, and the checks every sample must pass.
-std::vector<Figures> sampled(const std::string& prompt, uint64_t seed) {
+std::vector<Figures> sampled(const std::string& prompt, uint64_t seed, const RealPhysics& real) {
   std::vector<Figures> out;
   for (const Tensor& j : sample(bandai(), prompt, seed)) {
     REQUIRE(j.size(0) == kFrames);
@@ -208,11 +221,14 @@ std::vector<Figures> sampled(const std::string& prompt, uint64_t seed) {
         f.jacks ? 1 : 0, f.physics.first_feet_height, f.physics.floating_share, f.physics.skating,
         f.physics.jerk, f.physics.bone_cv_max);
   MESSAGE("\"", prompt, "\" (", kSamples, " samples, seed ", seed, "):", rows);
+  const double skating = 1.5 * std::max(real.skating, kAll.skating),
+               jerk = 2.0 * std::max(real.jerk, kAll.jerk),
+               floating = std::max(0.02, 1.5 * real.floating_share);
   for (const Figures& f : out) {
     CHECK(std::abs(f.as_sampled.first_feet_height) <= 0.05);
-    CHECK(f.physics.floating_share <= 0.02);
-    CHECK(f.physics.skating <= 1.5 * kRealSkating);
-    CHECK(f.physics.jerk <= 2.0 * kRealJerk);
+    CHECK(f.physics.floating_share <= floating);
+    CHECK(f.physics.skating <= skating);
+    CHECK(f.physics.jerk <= jerk);
     CHECK(f.as_sampled.bone_cv_max < 1e-3);
   }
   return out;
@@ -249,10 +265,10 @@ TEST_CASE(
 TEST_CASE("Bandai model: walks, runs, turns and jumps as asked, and not otherwise") {
   if (skip_unless(penn_model(), "the shipped model predates issue 15 (no Penn Action in its licences)"))
     return;
-  const auto walk = sampled("a person walks forward", 1);
-  const auto run = sampled("a person runs forward", 2);
-  const auto turn = sampled("a person turns left", 3);
-  const auto jump = sampled("a person jumps", 4);
+  const auto walk = sampled("a person walks forward", 1, kRealWalk);
+  const auto run = sampled("a person runs forward", 2, kRealRun);
+  const auto turn = sampled("a person turns left", 3, kRealTurn);
+  const auto jump = sampled("a person jumps", 4, kRealRun);
   const double walk_forward = median_of(walk, &Figures::forward);
   CHECK(walk_forward >= 1.5);
   CHECK(walk_forward <= 7.0);
@@ -273,9 +289,9 @@ TEST_CASE("Bandai model: walks, runs, turns and jumps as asked, and not otherwis
 TEST_CASE("Bandai model: both hands, the right hand, jumping jacks, and not otherwise") {
   if (skip_unless(penn_model(), "the shipped model predates issue 15 (no Penn Action in its licences)"))
     return;
-  const auto both = sampled("a person raises both hands", 5);
-  const auto wave = sampled("a person waves the right hand", 6);
-  const auto jacks = sampled("a person does jumping jacks", 7);
+  const auto both = sampled("a person raises both hands", 5, kRealBothHands);
+  const auto wave = sampled("a person waves the right hand", 6, kRealWave);
+  const auto jacks = sampled("a person does jumping jacks", 7, kRealRun);
   CHECK(median_of(both, &Figures::both_up_share) >= 0.1);
   CHECK(median_of(wave, &Figures::right_up) > 0);
   CHECK(median_of(wave, &Figures::left_up) < 0);          // the right hand, not the left
