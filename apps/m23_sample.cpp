@@ -36,6 +36,7 @@
 #include "geometry/humanml3d.h"
 #include "geometry/skeleton_fit.h"
 #include "geometry/triangulation.h"
+#include "nn/models/text_encoder.h"
 #include "pipeline/generate.h"
 #include "pipeline/sample.h"
 #include "pipeline/trained_model.h"
@@ -45,6 +46,7 @@
 #include "tensor/io_common.h"
 #include "tensor/io_npy.h"
 #include "tensor/threads.h"
+#include "text/vocabulary.h"
 
 namespace {
 
@@ -96,8 +98,10 @@ int run(int argc, char** argv) {
       "m23-sample: text -> 3D human motion with a Motion-2-to-3 checkpoint (npy, BVH, GIF, JSON per sample)"};
   app.footer(
       "Licences travel with models: the default checkpoint is trained on the Bandai-Namco Research Motion "
-      "Dataset\n(CC BY-NC 4.0): it and the motions it makes are for non-commercial use only, with attribution "
-      "(models/README.md,\nmodels/LICENSE-bandai-CC-BY-NC-4.0.txt). models/m23-small-procedural.safetensors is "
+      "Dataset\n(CC BY-NC 4.0): it and the motions it makes are for non-commercial use only, with "
+      "attribution "
+      "(models/README.md,\nmodels/LICENSE-bandai-CC-BY-NC-4.0.txt). models/m23-small-procedural.safetensors "
+      "is "
       "licence-free. Every\nsample's .json records its checkpoint's licences, and the tool prints them.");
   std::string checkpoint, out, text_file;
   std::vector<std::string> texts;
@@ -188,6 +192,23 @@ int run(int argc, char** argv) {
   // The licences of the data the model learned from travel with it (and into every sample's JSON).
   for (const std::string& l : tm.config.licences)
     std::fprintf(stderr, "m23-sample: trained on data under: %s\n", l.c_str());
+  // What the model cannot read of a prompt is said, not silently changed.
+  if (const auto* te = dynamic_cast<const nn::TransformerTextEncoder*>(tm.text.get()))
+    for (size_t p = 0; p < texts.size(); ++p) {
+      const text::Vocabulary::Coverage c = te->vocabulary().coverage(texts[p], te->config().max_tokens);
+      if (!c.unknown.empty())
+        std::fprintf(stderr,
+                     "m23-sample: warning: prompt %zu: %zu word(s) the model never saw, read as <unk>: %s "
+                     "(its vocabulary has %lld words)\n",
+                     p + 1, c.unknown.size(), fmt::format("'{}'", fmt::join(c.unknown, "', '")).c_str(),
+                     static_cast<long long>(te->vocabulary().size() - 4));
+      if (c.dropped > 0)
+        std::fprintf(
+            stderr,
+            "m23-sample: warning: prompt %zu: %lld words, the last %lld dropped (%lld tokens at most)\n",
+            p + 1, static_cast<long long>(c.words), static_cast<long long>(c.dropped),
+            static_cast<long long>(te->config().max_tokens - 2));
+    }
   const bool gif = !no_gif;
   Generator gen(seed);
   for (size_t p = 0; p < texts.size(); ++p)

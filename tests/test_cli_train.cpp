@@ -162,6 +162,21 @@ TEST_CASE("m23-sample on a checkpoint of m23-train: the four files per sample, d
     CHECK(js.contains("height_norm"));
     CHECK(js.contains("floor"));
   }
+  // A word the model never saw is said, not silently read as <unk>; a known prompt draws no warning.
+  {
+    const m23::testing::CliRun u =
+        run_cli(M23_SAMPLE_EXE, fmt::format("--threads 2 --checkpoint '{}' --text 'a person florps forward' "
+                                            "--frames 12 --views 2 --sampler ddim --steps 2 --no-gif -o '{}'",
+                                            ckpt, (dir / "unk").string()));
+    CHECK(u.code == 0);
+    CHECK(u.err.find("warning: prompt 1: 1 word(s) the model never saw, read as <unk>: 'florps'") !=
+          std::string::npos);
+    // The sample run above: "sways" is not among the procedural captions' words, "a person walks
+    // forward" is all known.
+    CHECK(err.find("warning: prompt 2: 1 word(s) the model never saw, read as <unk>: 'sways'") !=
+          std::string::npos);
+    CHECK(err.find("prompt 1:") == std::string::npos);
+  }
   // Without previews: the same motions (the GIF draws nothing from the generator), no GIF.
   REQUIRE(sample("b", &err, "--no-gif") == 0);
   CHECK(!fs::exists(dir / "b" / "01_01_someone_sways.gif"));

@@ -1,6 +1,8 @@
 // text/: tokenizer, left/right mirroring, the lexicon POS tagger, the vocabulary.
 #include <doctest/doctest.h>
 
+#include <algorithm>
+
 #include <filesystem>
 #include <fstream>
 #include <functional>
@@ -150,6 +152,29 @@ TEST_CASE("Vocabulary: encode, the null caption, truncation") {
   CHECK(l.ids.front() == Vocabulary::kSos);
   CHECK(l.ids.back() == Vocabulary::kEos);
   CHECK(l.ids[75] == 5);
+}
+
+TEST_CASE("Vocabulary: coverage says which words encode() reads as <unk> and how many it drops") {
+  const Vocabulary v = Vocabulary::build({"a man walks.", "A man runs", "walks"});
+  const auto c = v.coverage("A man jumps and sits, then jumps.");
+  // Each once, in order; punctuation is a token too ("." is in the vocabulary, "," is not).
+  CHECK(c.unknown == std::vector<std::string>{"jumps", "and", "sits", ",", "then"});
+  CHECK(c.words == static_cast<int64_t>(tokenize("A man jumps and sits, then jumps.").size()));
+  CHECK(c.dropped == 0);
+  // The words it reads as <unk> are exactly encode()'s <unk> ids.
+  const auto e = v.encode("A man jumps and sits, then jumps.");
+  const auto words = tokenize("A man jumps and sits, then jumps.");
+  for (size_t i = 0; i < words.size(); ++i)
+    CHECK((e.ids[i + 1] == Vocabulary::kUnk) ==
+          (std::find(c.unknown.begin(), c.unknown.end(), words[i]) != c.unknown.end()));
+  CHECK(v.coverage("a man walks").unknown.empty());
+  std::string long_caption;
+  for (int i = 0; i < 100; ++i) long_caption += "man ";
+  const auto l = v.coverage(long_caption);
+  CHECK(l.words == 100);
+  CHECK(l.dropped == 25);  // 75 words fit between <sos> and <eos>
+  CHECK(v.coverage("a man walks", 3).dropped == 2);
+  CHECK_THROWS_AS(v.coverage("a", 1), m23::Error);
 }
 
 TEST_CASE("Vocabulary: save and load round trip, errors name file:line") {

@@ -70,6 +70,18 @@ EncodedCaption Vocabulary::encode(std::string_view caption, int64_t max_len) con
   return e;
 }
 
+Vocabulary::Coverage Vocabulary::coverage(std::string_view caption, int64_t max_len) const {
+  M23_CHECK(max_len >= 2, "Vocabulary::coverage: max_len must be >= 2 (<sos> and <eos>), got {}", max_len);
+  const std::vector<std::string> words = tokenize(caption);
+  Coverage c;
+  c.words = static_cast<int64_t>(words.size());
+  c.dropped = std::max<int64_t>(0, c.words - (max_len - 2));
+  for (const std::string& w : words)
+    if (id(w) == kUnk && std::find(c.unknown.begin(), c.unknown.end(), w) == c.unknown.end())
+      c.unknown.push_back(w);
+  return c;
+}
+
 std::string Vocabulary::to_text() const {
   std::string content(kHeader);
   content.push_back('\n');

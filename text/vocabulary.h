@@ -44,6 +44,14 @@ class Vocabulary {
   // max_len - 2 words, the first max_len - 2 are kept and <eos> stays last. max_len >= 2.
   EncodedCaption encode(std::string_view caption, int64_t max_len = kMaxTokens) const;
 
+  // What encode() does to a caption's words, for a tool to say so: the words it reads as <unk>
+  // (each once, in order of appearance), the number of words, and how many past max_len - 2 it drops.
+  struct Coverage {
+    std::vector<std::string> unknown;
+    int64_t words = 0, dropped = 0;
+  };
+  Coverage coverage(std::string_view caption, int64_t max_len = kMaxTokens) const;
+
   // Text file: the header line "m23-vocabulary 1", then one token per line in id order (the four
   // special tokens first). Written atomically.
   void save(const std::filesystem::path& path) const;
