@@ -54,7 +54,33 @@ TEST_CASE("Denoiser matches the peer's MDM2DMV and MDM2D: names, output, every g
     std::vector<std::string> want_sorted = want, got_sorted = got;
     std::sort(want_sorted.begin(), want_sorted.end());
     std::sort(got_sorted.begin(), got_sorted.end());
-    REQUIRE(got_sorted == want_sorted);
+    REQUIRE(got_sorted == want_sorted);  // the peer's names, each once
+    // The order is the published code's, not the peer's (whose fixture lists embed_timestep first):
+    // MDM2DMV._build_model in zju3dv/Motion-2-to-3 hmr4d/network/mas/mdm_mv.py registers
+    // input_process, embed_text, embed_cam, (sequence_pos_encoder, no parameters) embed_timestep,
+    // the decoder, output_process and then root_process; MDM2D the same without the camera and root.
+    std::vector<std::string> modules;
+    for (const std::string& n : got) {
+      const std::string top = n.substr(0, n.find('.'));
+      if (modules.empty() || modules.back() != top) modules.push_back(top);
+    }
+    const std::vector<std::string> published =
+        c == "mv"
+            ? std::vector<std::string>{"input_process",   "embed_text",     "embed_cam",   "embed_timestep",
+                                       "seqTransDecoder", "output_process", "root_process"}
+            : std::vector<std::string>{"input_process", "embed_text", "embed_timestep", "seqTransDecoder",
+                                       "output_process"};
+    CHECK(modules == published);
+    // Within each module, the peer's order (every layer's parameters as torch lists them).
+    for (const std::string& m : published) {
+      std::vector<std::string> g, w;
+      for (const std::string& n : got)
+        if (n.rfind(m + ".", 0) == 0) g.push_back(n);
+      for (const std::string& n : want)
+        if (n.rfind(m + ".", 0) == 0) w.push_back(n);
+      INFO(m);
+      CHECK(g == w);
+    }
     {
       NoGradGuard g;
       for (auto& [n, p] : model.named_parameters()) {
