@@ -20,7 +20,7 @@ data::BatchOptions batch_options(const TrainerConfig& c) {
   data::BatchOptions o;
   o.batch_size = c.batch;
   o.min_frames = c.min_frames;
-  o.min_clip_frames = std::min(c.min_clip_frames, c.min_frames);
+  o.min_clip_frames = c.shortest_clip();
   o.max_frames = c.max_frames;
   o.whole_clips = c.whole_clips;
   o.seed = c.seed;

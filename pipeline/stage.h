@@ -13,6 +13,7 @@
 //   mdm3d      the MDM-3D baseline (SPEC §7) on HumanML3D's 263-dim features
 //   evaluator  the T2M evaluator (SPEC §8; pipeline/evaluator.h)
 // The denoiser trainer runs 2d, mv and mdm3d (trains_denoiser).
+#include <algorithm>
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -46,6 +47,10 @@ struct TrainerConfig {
   // left out (data::BatchOptions::min_clip_frames; min_frames when above it) [min_frames: the
   // checkpoints before it left every clip shorter than min_frames out]
   int64_t min_clip_frames = 16;
+  // The shortest clip a run keeps, in the frames its stage counts (mdm3d: min_frames feature rows).
+  int64_t shortest_clip() const {
+    return stage == Stage::Mdm3d ? min_frames : std::min(min_clip_frames, min_frames);
+  }
   // Whole clips up to max_frames (the published recipe trains on whole clips padded to 300 frames)
   // instead of random-length crops of min_frames..max_frames (data::BatchOptions::whole_clips).
   bool whole_clips = false;

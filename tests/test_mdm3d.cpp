@@ -27,6 +27,15 @@ namespace {
 
 std::vector<data::Clip3D> clips() { return m23::testing::procedural_clips(6, 4); }
 
+// A 2d model one step trained on clips(), loaded from its checkpoint as the tools load it.
+TrainedModel tiny_2d_model() {
+  m23::testing::TempDir dir;
+  Trainer t(m23::testing::tiny_trainer_config(), clips());
+  (void)t.step();
+  t.save(dir / "2d.safetensors");
+  return load_trained(dir / "2d.safetensors");
+}
+
 TrainerConfig mdm3d_config() {
   TrainerConfig c = m23::testing::tiny_trainer_config();
   c.stage = Stage::Mdm3d;
@@ -187,12 +196,7 @@ TEST_CASE("mdm3d: the checkpoint loads, exports and samples motions of the asked
 }
 
 TEST_CASE("generate_motions: a 2d model's motions for mixed lengths, at 30 fps, deterministic") {
-  const auto data = clips();
-  m23::testing::TempDir dir;
-  Trainer t(m23::testing::tiny_trainer_config(), data);
-  (void)t.step();
-  t.save(dir / "2d.safetensors");
-  const TrainedModel tm = load_trained(dir / "2d.safetensors");
+  const TrainedModel tm = tiny_2d_model();
   CHECK(default_guidance(tm) == kReleasedGuidance);
   GenerateOptions o;
   o.sampler = {diffusion::SamplerKind::Ddim, 3, 0.0};
@@ -252,12 +256,7 @@ TEST_CASE("mdm3d: errors") {
 
 TEST_CASE(
     "model_source: a 30 fps model draws ceil(1.5 (rows + 1)) frames; features and joints cropped to rows") {
-  const auto data = clips();
-  m23::testing::TempDir dir;
-  Trainer t(m23::testing::tiny_trainer_config(), data);
-  (void)t.step();
-  t.save(dir / "2d.safetensors");
-  const TrainedModel tm = load_trained(dir / "2d.safetensors");
+  const TrainedModel tm = tiny_2d_model();
   GenerateOptions o;
   o.sampler = {diffusion::SamplerKind::Ddim, 2, 0.0};
   o.views = 2;

@@ -101,10 +101,7 @@ fs::path run_training(pipeline::Trainer& t, const RunOptions& o) {
     std::fprintf(stderr,
                  "m23-train: warning: %lld clips shorter than %lld frames at 30 fps are left out "
                  "(--min-clip-frames)\n",
-                 static_cast<long long>(t.clips_left_out()),
-                 static_cast<long long>(c.stage == pipeline::Stage::Mdm3d
-                                            ? c.min_frames
-                                            : std::min(c.min_clip_frames, c.min_frames)));
+                 static_cast<long long>(t.clips_left_out()), static_cast<long long>(c.shortest_clip()));
   Progress progress(o.label, o.steps, t.steps_done());
   const auto t0 = std::chrono::steady_clock::now();
   const double before = rows.empty() ? 0.0 : rows.back().seconds;
