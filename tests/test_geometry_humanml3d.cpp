@@ -191,7 +191,9 @@ TEST_CASE("humanml3d: errors name what is wrong") {
   CHECK_THROWS_AS(uniform_skeleton(walking(3, 0.05, 0), {}), Error);
 }
 
-TEST_CASE("humanml3d: the reference sample 012314 (recovery 1e-5, features 1e-4 on rows 0-89)") {
+TEST_CASE(
+    "humanml3d: the reference sample 012314 (recovery 1e-5, features 1e-4 on rows 0-89, the tail's drift "
+    "explained)") {
   const auto joints_path = kSample / "new_joints" / "012314.npy";
   const auto vecs_path = kSample / "new_joint_vecs" / "012314.npy";
   if (!std::filesystem::exists(joints_path) || !std::filesystem::exists(vecs_path)) {
@@ -227,8 +229,44 @@ TEST_CASE("humanml3d: the reference sample 012314 (recovery 1e-5, features 1e-4 
   CHECK(std::abs(vecs.at({0, 0})) > 0.05f);
   CHECK(feat.at({0, 0}) == doctest::Approx(vecs.at({0, 0})).epsilon(1e-4));
   const double tail = max_abs_diff(feat.slice(0, 90, 169), vecs.slice(0, 90, 169));
-  CHECK(tail < 0.1);
   MESSAGE("features vs new_joint_vecs: rows 0-89 max error ", head, ", rows 90-168 ", tail);
+
+  // Why the tail drifts. HumanML3D made new_joint_vecs from a clip of 171 frames and new_joints back
+  // from those 170 rows, so features(new_joints) lacks the clip's last frame. The facing direction is
+  // smoothed by a Gaussian (sigma 20, truncated at 4 sigma: 80 frames each side, 'nearest' at the
+  // ends), so every row whose window reaches the missing frame moves, and no other row does.
+  const int radius = static_cast<int>(4 * hml::kFacingSigma + 0.5);
+  auto first_row_off = [](const Tensor& a, const Tensor& b, int64_t rows, double tol) {  // first row > tol
+    for (int64_t t = 0; t < rows; ++t)
+      if (max_abs_diff(a.slice(0, t, t + 1), b.slice(0, t, t + 1)) > tol) return t;
+    return rows;
+  };
+  // The same experiment on m23's own features: drop the last of the 170 frames. Rows that do not
+  // see the dropped frame are bit-identical; the first that does is 169 - 1 - 80 (a row's velocities
+  // use the next frame).
+  const Tensor shorter = joints_to_features(joints.slice(0, 0, 169));
+  REQUIRE(shorter.shape() == Shape{168, 263});
+  const int64_t own_off = first_row_off(shorter, feat.slice(0, 0, 168), 168, 0.0);
+  CHECK(own_off == 169 - 1 - radius);
+  const double own_tail = max_abs_diff(shorter.slice(0, own_off, 168), feat.slice(0, own_off, 168));
+  // In the published case the missing frame is 170: rows 0..own_off do not see it, and match to
+  // float rounding; the rows after drift by as much as dropping a frame moves m23's own features.
+  const int64_t untouched = own_off + 1;
+  const double before = max_abs_diff(feat.slice(0, 0, untouched), vecs.slice(0, 0, untouched));
+  MESSAGE("rows 0-", untouched - 1, " (window off the missing frame): ", before, "; after: published ", tail,
+          ", m23 with one frame dropped ", own_tail);
+  CHECK(before < 2e-5);
+  CHECK(tail > 10 * before);
+  CHECK(tail < 3 * own_tail);
+  CHECK(own_tail < 3 * tail);
+  // Columns that do not depend on the facing agree on every row: the root height.
+  CHECK(max_abs_diff(feat.slice(0, 0, 169).slice(1, 3, 4), vecs.slice(0, 0, 169).slice(1, 3, 4)) < 1e-5);
+  // The drift is the missing frame's weight in the window: it grows towards the end.
+  const double near = max_abs_diff(feat.slice(0, untouched, 130), vecs.slice(0, untouched, 130));
+  const double far = max_abs_diff(feat.slice(0, 130, 169), vecs.slice(0, 130, 169));
+  MESSAGE("tail error rows ", untouched, "-129: ", near, ", rows 130-168: ", far);
+  CHECK(near < far);
+  CHECK(tail < 0.03);  // measured 0.0132
   // Contacts agree everywhere.
   for (int64_t t = 0; t < 169; ++t)
     for (int k = 0; k < 4; ++k) CHECK(feat.at({t, hml::kFeet + k}) == vecs.at({t, hml::kFeet + k}));
