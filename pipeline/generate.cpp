@@ -29,6 +29,8 @@ void check_requests(const std::vector<std::string>& captions, const std::vector<
               captions[i], frames[i]);
 }
 
+}  // namespace
+
 // The mdm3d denoiser as a sampler model: x_t (B, 1, 263, F) -> x0, each sample's frames >= its
 // length masked, with classifier-free guidance as pipeline/sample.h denoiser_model.
 diffusion::Model feature_model(nn::Denoiser& model, nn::TextEncoder& text,
@@ -59,8 +61,6 @@ diffusion::Model feature_model(nn::Denoiser& model, nn::TextEncoder& text,
     return diffusion::guided(out.slice(0, 0, B).contiguous(), out.slice(0, B, N).contiguous(), guidance);
   };
 }
-
-}  // namespace
 
 double default_guidance(const TrainedModel& model) {
   return is_mdm3d(model) ? kMdmGuidance : kReleasedGuidance;

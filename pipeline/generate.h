@@ -53,6 +53,13 @@ std::vector<Tensor> sample_features(const TrainedModel& model, const std::vector
                                     const diffusion::SamplerOptions& sampler, double guidance, Generator& gen,
                                     const diffusion::ProgressFn& progress = {});
 
+// The mdm3d denoiser as a sampler model (what sample_features draws with): x_t (B, 1, 263, F) -> x0
+// for B captions, sample b's frames >= lengths[b] masked as keys (so nothing it returns for frames
+// < lengths[b] depends on them), with classifier-free guidance as pipeline/sample.h denoiser_model.
+diffusion::Model feature_model(nn::Denoiser& model, nn::TextEncoder& text,
+                               const std::vector<std::string>& captions, const std::vector<int64_t>& lengths,
+                               double guidance);
+
 // Any stage: captions (N) and lengths (N, frames at model_fps) -> N motions, in request order.
 // Deterministic for options.seed (and the same requests and batch size). Errors name the request.
 std::vector<GeneratedMotion> generate_motions(const TrainedModel& model,

@@ -17,8 +17,10 @@
 #include "pipeline/features3d.h"
 #include "pipeline/generate.h"
 #include "pipeline/trainer.h"
+#include "tensor/rng.h"
 #include "tests/pipeline_test_util.h"
 #include "tests/test_io_util.h"
+#include "tests/test_util.h"
 
 using namespace m23;
 using namespace m23::pipeline;
@@ -193,6 +195,45 @@ TEST_CASE("mdm3d: the checkpoint loads, exports and samples motions of the asked
   CHECK(m23::testing::error_of([&] {
           (void)generate_motions(tm, {"walk", "x"}, {30}, o);
         }).find("2 captions but 1 lengths") != std::string::npos);
+}
+
+TEST_CASE("mdm3d: a mixed-length batch masks each sample's padded frames (guided and not)") {
+  // sample_features pads a batch to its longest request; what the denoiser returns for a sample's
+  // own frames must not depend on its padding (or on the other samples), else a motion changes with
+  // whatever it is batched with.
+  const auto data = clips();
+  Trainer t(mdm3d_config(), data);
+  for (int i = 0; i < 2; ++i) (void)t.step();
+  m23::testing::TempDir dir;
+  t.save(dir / "m.safetensors");
+  const TrainedModel tm = load_trained(dir / "m.safetensors");
+  const std::vector<int64_t> lengths = {24, 17};
+  Generator g(11);
+  const Tensor x = randn({2, 1, 263, 24}, g);
+  auto own = [](const Tensor& y, int64_t b, int64_t L) { return y.select(0, b).slice(2, 0, L).contiguous(); };
+  for (double guidance : {1.0, 2.5}) {
+    INFO("guidance ", guidance);
+    const diffusion::Model m =
+        feature_model(*tm.model, *tm.text, {"a person walks", "jump"}, lengths, guidance);
+    const Tensor y = m(x, 500);
+    // Sample 1's padding (frames 17-23) replaced by large other values.
+    std::vector<float> v = x.to_vector();
+    for (int64_t c = 0; c < 263; ++c)
+      for (int64_t f = 17; f < 24; ++f) v[static_cast<size_t>((263 + c) * 24 + f)] = 50.0f * (c % 7 - 3);
+    const Tensor padded_changed = Tensor::from_vector(x.shape(), v);
+    const Tensor y2 = m(padded_changed, 500);
+    CHECK(max_abs_diff(own(y2, 1, 17), own(y, 1, 17)) < 1e-6);
+    CHECK(max_abs_diff(own(y2, 0, 24), own(y, 0, 24)) < 1e-6);
+    // A control: a change inside sample 1's own frames does change them.
+    v = x.to_vector();
+    for (int64_t c = 0; c < 263; ++c) v[static_cast<size_t>((263 + c) * 24 + 5)] += 1.0f;
+    const Tensor y3 = m(Tensor::from_vector(x.shape(), v), 500);
+    CHECK(max_abs_diff(own(y3, 1, 17), own(y, 1, 17)) > 1e-3);
+    // And with every frame of sample 1 taken as its own (length 24), the padding is seen.
+    const diffusion::Model full =
+        feature_model(*tm.model, *tm.text, {"a person walks", "jump"}, {24, 24}, guidance);
+    CHECK(max_abs_diff(own(full(padded_changed, 500), 1, 17), own(full(x, 500), 1, 17)) > 1e-3);
+  }
 }
 
 TEST_CASE("generate_motions: a 2d model's motions for mixed lengths, at 30 fps, deterministic") {
