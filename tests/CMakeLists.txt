@@ -105,7 +105,7 @@ if(TARGET m23-train)
   endif()
 endif()
 if(TARGET m23-eval)
-  m23_add_test(test_cli_eval             m23_data             test_cli_eval.cpp)
+  m23_add_test(test_cli_eval             m23_pipeline         test_cli_eval.cpp)
   target_compile_definitions(test_cli_eval PRIVATE M23_TRAIN_EXE="$<TARGET_FILE:m23-train>"
                                                    M23_EVAL_EXE="$<TARGET_FILE:m23-eval>"
                                                    M23_SAMPLE_EXE="$<TARGET_FILE:m23-sample>")

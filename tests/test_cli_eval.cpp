@@ -12,6 +12,10 @@
 
 #include "data/layout.h"
 #include "data/procedural.h"
+#include "pipeline/evaluation.h"
+#include "pipeline/evaluator.h"
+#include "pipeline/generate.h"
+#include "pipeline/trained_model.h"
 #include "tests/cli.h"
 #include "tests/test_io_util.h"
 
@@ -116,8 +120,37 @@ TEST_CASE(
        {"top1", "top2", "top3", "fid", "mm_dist", "diversity", "skating", "penetration", "floating",
         "floating_share", "jerk", "bone_cv", "bone_cv_max", "first_feet_height", "backward", "mirrored"})
     for (int row : {0, 1}) CHECK_MESSAGE(j["methods"][row]["metrics"][k]["values"].size() == 2, k);
-  CHECK(j["methods"][0]["metrics"]["fid"]["mean"].get<double>() <
-        j["methods"][1]["metrics"]["fid"]["mean"].get<double>());
+  // Both rows are the library's evaluation of the same items with the same protocol, seed, model and
+  // sampler (what the flags say), metric for metric and replication for replication.
+  {
+    auto evaluator = pipeline::Evaluator::load(ev / "evaluator.safetensors");
+    const auto items =
+        pipeline::evaluation_items(data::read_clips3d(data, "test"), evaluator->net().config().unit_length);
+    pipeline::ProtocolOptions p;
+    p.replications = 2;
+    p.diversity_times = 5;
+    p.seed = 1;
+    p.all_captions = true;
+    const pipeline::TrainedModel model = pipeline::load_trained(run2d / "checkpoint.safetensors");
+    pipeline::GenerateOptions g;
+    g.sampler = {diffusion::SamplerKind::Ddim, 3, 0.0};
+    g.views = 2;
+    const pipeline::MotionSource source = pipeline::model_source(model, g);
+    const eval::MethodResult rows[2] = {pipeline::evaluate(*evaluator, items, nullptr, p, "Real"),
+                                        pipeline::evaluate(*evaluator, items, &source, p, "MAS")};
+    for (int row : {0, 1}) {
+      CHECK(rows[row].values.size() >= 16);
+      for (const auto& [key, values] : rows[row].values) {
+        CAPTURE(row);
+        CAPTURE(key);
+        const auto& cli = j["methods"][row]["metrics"][key]["values"];
+        REQUIRE(cli.size() == values.size());
+        for (size_t r = 0; r < values.size(); ++r)
+          CHECK(cli[r].get<double>() == doctest::Approx(values[r]).epsilon(1e-12));
+      }
+    }
+    CHECK(rows[0].values.at("fid")[0] > 0);  // another draw of the crops: not the reference itself
+  }
   const std::string mdtext = slurp(md);
   CHECK(mdtext.find("| Real |") != std::string::npos);
   CHECK(mdtext.find("| MAS |") != std::string::npos);
