@@ -8,6 +8,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -17,12 +18,17 @@
 #include "data/layout.h"
 #include "data/procedural.h"
 #include "data/synth2d.h"
+#include "geometry/bvh.h"
+#include "geometry/bvh_smpl.h"
+#include "geometry/frame_array.h"
+#include "geometry/skeleton.h"
 #include "pipeline/trained_model.h"
 #include "tensor/io_npy.h"
 #include "tensor/io_safetensors.h"
 #include "tests/cli.h"
 #include "tests/pipeline_test_util.h"
 #include "tests/test_io_util.h"
+#include "tests/test_util.h"
 
 using m23::testing::run_cli;
 using m23::testing::slurp;
@@ -153,14 +159,50 @@ TEST_CASE("m23-sample on a checkpoint of m23-train: the four files per sample, d
     CHECK(g->SWidth == 640);
     CHECK(g->SHeight == 320);
     CHECK(g->ImageCount == 30);
+    // Every frame covers the canvas and draws something in the 3D panel (more than the background's
+    // colours), and the figure moves: the first and last frames differ.
+    if (g->ImageCount == 30) {
+      for (int k = 0; k < 30; ++k) {
+        INFO("frame ", k);
+        const SavedImage& im = g->SavedImages[k];
+        REQUIRE(im.ImageDesc.Width == 640);
+        REQUIRE(im.ImageDesc.Height == 320);
+        std::vector<int> seen(256, 0);
+        for (int y = 0; y < 320; ++y)
+          for (int x = 0; x < 320; ++x) seen[im.RasterBits[y * 640 + x]] = 1;
+        CHECK(std::count(seen.begin(), seen.end(), 1) >= 3);
+      }
+      CHECK(std::memcmp(g->SavedImages[0].RasterBits, g->SavedImages[29].RasterBits, 640 * 320) != 0);
+    }
     DGifCloseFile(g, &gerr);
     const auto js = nlohmann::json::parse(slurp(base.string() + ".json"));
     CHECK(js.at("guidance") == 1.0);
     CHECK(js.at("sampler") == "ddim");
+    CHECK(js.at("steps") == 4);
     CHECK(js.at("spacing") == "trailing");
     CHECK(js.at("uncond_camera") == "zero");
+    CHECK(js.at("views") == 3);
+    CHECK(js.at("frames") == 30);
+    CHECK(js.at("fps") == 30);
+    CHECK(js.at("seed") == 7);
+    CHECK(js.at("text") == (name[1] == '0' ? "a person walks forward" : "someone sways"));
+    CHECK(js.at("sample") == (name[4] - '0'));
     CHECK(js.contains("height_norm"));
     CHECK(js.contains("floor"));
+    // The .npy's bones are the fitted lengths the JSON records, in every frame.
+    const auto lengths = js.at("skeleton_fit").at("bone_lengths_m").get<std::vector<double>>();
+    REQUIRE(lengths.size() == 22);
+    const m23::geometry::Positions p = m23::geometry::positions_from_tensor(j);
+    double worst_bone = 0;
+    for (int64_t f = 0; f < p.frames; ++f) {
+      const auto len = m23::geometry::smpl22().bone_lengths(p.frame(f));
+      for (size_t b = 1; b < 22; ++b) worst_bone = std::max(worst_bone, std::abs(len[b] - lengths[b]));
+    }
+    CHECK(worst_bone < 1e-4);
+    // The BVH is the .npy's motion (our reader, forward kinematics).
+    const m23::Tensor bj = m23::geometry::bvh_to_smpl22(m23::geometry::read_bvh(base.string() + ".bvh"));
+    REQUIRE(bj.shape() == j.shape());
+    CHECK(max_abs_diff(bj, j) < 1e-3);
   }
   // A word the model never saw is said, not silently read as <unk>; a known prompt draws no warning.
   {
