@@ -14,6 +14,7 @@
 
 #include "apps/bench/bench.h"
 #include "apps/bench/forward.h"
+#include "apps/cli_checks.h"
 #include "apps/tool_main.h"
 #include "tensor/error.h"
 #include "tensor/threads.h"
@@ -98,6 +99,7 @@ int run(int argc, char** argv) {
   forward->add_option("--heads", fwd.heads, "attention heads (not stored in the weights)")
       ->capture_default_str()
       ->check(CLI::Range(1, 1024));
+  m23::apps::require_finite_numbers(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -4,6 +4,7 @@
 //   m23-data SUBCOMMAND --help  its options
 #include <cstdio>
 
+#include "apps/cli_checks.h"
 #include "apps/data/command.h"
 #include "apps/tool_main.h"
 #include "tensor/error.h"
@@ -34,6 +35,7 @@ int run(int argc, char** argv) {
   app.parse_complete_callback([&] {
     if (threads > 0) m23::set_num_threads(threads);
   });
+  m23::apps::require_finite_numbers(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -20,6 +20,7 @@
 #include <string>
 #include <vector>
 
+#include "apps/cli_checks.h"
 #include "apps/eval/motion_checks.h"
 #include "apps/progress.h"
 #include "apps/sampling_flags.h"
@@ -96,16 +97,16 @@ int run(int argc, char** argv) {
                "one item per (clip, caption) instead of one random caption per clip (small splits)");
   app.add_option("--diversity-times", a.protocol.diversity_times, "Diversity pairs (at most the items)")
       ->capture_default_str()
-      ->check(CLI::PositiveNumber);
+      ->check(m23::apps::kPositive);
   app.add_option("--mm-texts", a.protocol.mm_texts, "MultiModality texts (0: not computed; the paper: 100)")
       ->capture_default_str()
-      ->check(CLI::NonNegativeNumber);
+      ->check(m23::apps::kNonNegative);
   app.add_option("--mm-gens", a.protocol.mm_gens, "MultiModality generations per text (the paper: 30)")
       ->capture_default_str()
-      ->check(CLI::PositiveNumber);
+      ->check(m23::apps::kPositive);
   app.add_option("--mm-times", a.protocol.mm_times, "MultiModality pairs per text (the paper: 10)")
       ->capture_default_str()
-      ->check(CLI::PositiveNumber);
+      ->check(m23::apps::kPositive);
   app.add_option("--seed", a.protocol.seed, "seed of the captions, crops, order and samples")
       ->capture_default_str();
   app.add_option("-o,--output", a.out, "results JSON (added to when it exists)");
@@ -127,6 +128,7 @@ int run(int argc, char** argv) {
                  "writes)");
   app.add_option("--threads", a.threads, "OpenMP threads (default: M23_THREADS or the cores)")
       ->check(CLI::Range(1, 1024));
+  apps::require_finite_numbers(app);
   CLI11_PARSE(app, argc, argv);
   a.flags.check();
   if (a.threads > 0) set_num_threads(a.threads);

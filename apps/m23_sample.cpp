@@ -28,6 +28,7 @@
 #include <string>
 #include <vector>
 
+#include "apps/cli_checks.h"
 #include "apps/progress.h"
 #include "apps/sampling_flags.h"
 #include "apps/tool_main.h"
@@ -141,6 +142,7 @@ int run(int argc, char** argv) {
                "skeleton fit: give left and right bones one length (the mean of the two)");
   app.add_option("-o,--output", out, "output directory")->required();
   app.add_option("--threads", threads, "OpenMP threads")->check(CLI::Range(1, 1024));
+  m23::apps::require_finite_numbers(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -21,6 +21,7 @@
 #include <string>
 #include <vector>
 
+#include "apps/cli_checks.h"
 #include "apps/tool_main.h"
 #include "apps/train/evaluator_run.h"
 #include "apps/train/run.h"
@@ -315,10 +316,10 @@ int run(int argc, char** argv) {
                  "AdamW learning rate (default 1e-4, the SPEC's; 1e-5 for --stage 2d with --init, the "
                  "SPEC's video fine-tune; 1e-3 for --stage mv with --init, measured better than the "
                  "published 1e-4); --stage all: of its 2d and mv stages")
-      ->check(CLI::PositiveNumber);
+      ->check(m23::apps::kPositive);
   app.add_option("--lr-video", a.lr_video, "--stage all: learning rate of the video fine-tune")
       ->capture_default_str()
-      ->check(CLI::PositiveNumber);
+      ->check(m23::apps::kPositive);
   app.add_option("--video-fraction", a.cfg.video_fraction,
                  "stage 2d with both --data and --data2d: the share of every batch from the video clips "
                  "(round(fraction x batch) samples, the rest 3D; each at least one)")
@@ -391,7 +392,7 @@ int run(int argc, char** argv) {
   app.add_option("--max-words", a.cfg.max_words,
                  "read only the N most frequent words of --word-vectors (0: all)")
       ->capture_default_str()
-      ->check(CLI::NonNegativeNumber);
+      ->check(m23::apps::kNonNegative);
   app.add_option("--seed", a.cfg.seed, "seed of everything random (data order, crops, cameras, noise, init)")
       ->capture_default_str();
   app.add_option("--save-every", a.save_every, "checkpoint, log and plot every N steps")
@@ -419,6 +420,7 @@ int run(int argc, char** argv) {
       "--licence", export_licences,
       "--export: also record this licence of the training data (repeatable; for a model whose data "
       "had no licence.txt when it was trained; m23-sample prints the licences)");
+  m23::apps::require_finite_numbers(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -1,3 +1,4 @@
+#include "tensor/io_common.h"
 #include "data/import_amc.h"
 
 #include <fmt/format.h>
@@ -121,11 +122,7 @@ AmcLabels parse_amc_labels(std::string_view text, std::string_view source) {
 }
 
 AmcLabels read_amc_labels(const fs::path& file) {
-  std::ifstream in(file, std::ios::binary);
-  M23_CHECK(in.good(), "labels: {}: cannot open the file", file.string());
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return parse_amc_labels(ss.str(), file.string());
+  return parse_amc_labels(read_text_file_bounded(file, "labels"), file.string());
 }
 
 std::vector<AmcEntry> find_amc_entries(const fs::path& tree, const AmcLabels& labels,

@@ -67,11 +67,7 @@ void write_npy_file(const fs::path& path, std::string_view op, const Tensor& t) 
 }
 
 std::string read_text_file(const fs::path& path, std::string_view op) {
-  std::ifstream in(path, std::ios::binary);
-  M23_CHECK(in.good(), "{}: {}: cannot open", op, path.string());
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
+  return read_text_file_bounded(path, op);
 }
 
 void write_splits(const fs::path& dir, std::string_view op, const std::vector<std::string>& all,

@@ -1,3 +1,4 @@
+#include "tensor/io_common.h"
 #include "eval/report.h"
 
 #include <fmt/format.h>
@@ -139,13 +140,10 @@ void write_results_json(const ResultsTable& table, const std::string& path) {
 }
 
 ResultsTable read_results_json(const std::string& path) {
-  std::ifstream f(path);
-  M23_CHECK(f.good(), "results: cannot open '{}'", path);
-  std::stringstream ss;
-  ss << f.rdbuf();
+  const std::string text = read_text_file_bounded(path, "results");
   nlohmann::json j;
   try {
-    j = nlohmann::json::parse(ss.str());
+    j = nlohmann::json::parse(text);
   } catch (const nlohmann::json::exception& e) {
     throw Error(fmt::format("results: '{}' is not valid JSON: {}", path, e.what()));
   }

@@ -8,7 +8,7 @@
 #   experiments/shipped.sh [BUILD_DIR] [OUT_DIR]          (defaults: build/release, experiments/out)
 # Needs experiments/scarce.sh's data and evaluator (OUT/scarce). Sizes (environment): STEPS_2D
 # (6000, kept every KEEP_2D 1500), STEPS_MV (3000, kept every KEEP_MV 1000), THREADS (1 per job).
-# ONLY (comma separated: train,curve,export) limits what runs; CURVE_2D / CURVE_MV (steps, space
+# ONLY (comma separated: train,curve,guidance,export; guidance is not in the default) limits what runs; CURVE_2D / CURVE_MV (steps, space
 # separated) pick the kept checkpoints the curve evaluates (default: all). Clips shorter than the
 # crops train whole (m23-train --min-clip-frames 16, its default: Penn's jumping jacks are 18-42 frames). The steps curve is sampled with DDIM 20
 # trailing, 1 replication (a curve, not a table row); the export is the last mv checkpoint.
@@ -54,6 +54,18 @@ if wants curve; then
     k="$((10#${k%.safetensors}))"
     [ -z "${CURVE_2D:-}" ] || [[ " $CURVE_2D " == *" $k "* ]] || continue
     evaluate steps "MAS (2D + CB), 2D step $k" --checkpoint "$f"
+  done
+fi
+if wants guidance; then
+  # Classifier-free guidance for the last mv checkpoint (the released run samples at 1; MDM at
+  # 2.5): the same sampler and test split as the curve, GUIDANCE (space separated) the scales.
+  [ -f "$s/runs/evaluator/evaluator.safetensors" ] || { echo "shipped: no evaluator (experiments/scarce.sh)" >&2; exit 1; }
+  ev=(--evaluator "$s/runs/evaluator/evaluator.safetensors" --data "$d" --split test --replications 1 --seed 1
+    --threads 2 --sampler ddim --steps 20 --spacing trailing)
+  step="$(tail -n 1 "$runs/mv/log.csv" | cut -d, -f1)"
+  for g in ${GUIDANCE:-1 1.5 2.5 4}; do
+    evaluate guidance "Motion-2-to-3, mv step $step, guidance $g" --checkpoint "$runs/mv/checkpoint.safetensors" \
+      --guidance "$g"
   done
 fi
 if wants export; then

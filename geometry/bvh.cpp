@@ -1,6 +1,7 @@
 #include "geometry/bvh.h"
 
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 
@@ -81,8 +82,12 @@ class HierarchyParser {
  public:
   HierarchyParser(const TextLines& t, Cursor& c, Bvh& b) : t_(t), c_(c), b_(b) {}
 
-  // After "ROOT" / "JOINT" / "End" has been consumed at line `at`.
-  void joint(int parent, bool end_site, int64_t at) {
+  // After "ROOT" / "JOINT" / "End" has been consumed at line `at`; `depth` joints enclose it. The
+  // recursion is bounded (kMaxBvhDepth), so a hostile file cannot overflow the stack.
+  void joint(int parent, bool end_site, int64_t at, int depth) {
+    if (depth >= kMaxBvhDepth)
+      t_.fail(at,
+              fmt::format("the hierarchy nests deeper than {} joints (a body has far fewer)", kMaxBvhDepth));
     BvhJoint j;
     j.parent = parent;
     j.end_site = end_site;
@@ -112,7 +117,13 @@ class HierarchyParser {
       if (kw == "}") break;
       if (kw == "OFFSET") {
         if (has_offset) t_.fail(kw_line, fmt::format("second OFFSET in joint '{}'", me.name));
-        for (int a = 0; a < 3; ++a) me.offset[static_cast<size_t>(a)] = c_.number("OFFSET value");
+        for (int a = 0; a < 3; ++a) {
+          const double v = c_.number("OFFSET value");
+          if (std::abs(v) > kMaxBvhValue)
+            t_.fail(kw_line,
+                    fmt::format("OFFSET value {} of joint '{}' is beyond ±{:g}", v, me.name, kMaxBvhValue));
+          me.offset[static_cast<size_t>(a)] = v;
+        }
         has_offset = true;
       } else if (kw == "CHANNELS" && !end_site) {
         if (has_channels) t_.fail(kw_line, fmt::format("second CHANNELS in joint '{}'", me.name));
@@ -136,7 +147,7 @@ class HierarchyParser {
       } else if ((kw == "JOINT" || kw == "End") && !end_site) {
         if (!has_offset || !has_channels)
           t_.fail(kw_line, fmt::format("joint '{}' needs OFFSET and CHANNELS before its children", me.name));
-        joint(index, kw == "End", kw_line);
+        joint(index, kw == "End", kw_line, depth + 1);
       } else {
         t_.fail(kw_line,
                 fmt::format("unknown keyword '{}' in {} '{}'", kw, end_site ? "End Site of" : "joint",
@@ -162,7 +173,7 @@ Bvh parse(const TextLines& t) {
     const int64_t at = c.line();
     const std::string_view kw = c.next("ROOT or MOTION");
     if (kw == "ROOT") {
-      HierarchyParser(t, c, b).joint(-1, false, at);
+      HierarchyParser(t, c, b).joint(-1, false, at, 0);
     } else if (kw == "MOTION") {
       break;
     } else {
@@ -187,7 +198,9 @@ Bvh parse(const TextLines& t) {
   const auto& lines = t.lines();
   size_t li = 0;
   while (li < lines.size() && lines[li].number <= time_line) ++li;
-  b.motion.reserve(static_cast<size_t>(b.num_frames) * static_cast<size_t>(b.num_channels));
+  // Reserved for the frames the file can hold, not for what its header claims.
+  b.motion.reserve(std::min(static_cast<size_t>(b.num_frames), lines.size() - std::min(li, lines.size())) *
+                   static_cast<size_t>(b.num_channels));
   int64_t count = 0;
   for (; li < lines.size(); ++li) {
     const TextLine& line = lines[li];
@@ -202,6 +215,9 @@ Bvh parse(const TextLines& t) {
       if (!detail::parse_double(line.words[k], v))
         t.fail(line.number,
                fmt::format("frame {} value {} is not a finite number: '{}'", count, k, line.words[k]));
+      if (std::abs(v) > kMaxBvhValue)
+        t.fail(line.number, fmt::format("frame {} value {} is {}, beyond ±{:g} (no position or angle is)",
+                                        count, k, line.words[k], kMaxBvhValue));
       b.motion.push_back(v);
     }
     ++count;

@@ -48,6 +48,14 @@ struct Bvh {
   std::vector<std::string> joint_names() const;
 };
 
+// The deepest joint nesting read_bvh accepts (a body is ~10 deep; motion-capture rigs with fingers
+// ~20): deeper is refused as the error it is, not parsed into a stack overflow.
+inline constexpr int kMaxBvhDepth = 256;
+// The largest magnitude of an OFFSET or channel value read_bvh accepts: 1e9 (a kilometre-scale
+// position in millimetres is 1e6; an angle of a million turns 3.6e8 degrees). Beyond it the joints'
+// positions lose all precision or overflow to inf and NaN.
+inline constexpr double kMaxBvhValue = 1e9;
+
 // Reads a BVH file. `source` names the text in errors.
 Bvh read_bvh(const std::filesystem::path& path);
 Bvh parse_bvh(std::string text, std::string source = "<memory>");

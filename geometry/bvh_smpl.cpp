@@ -52,6 +52,11 @@ Bvh smpl22_to_bvh(const Tensor& joints, const SmplBvhOptions& o) {
       for (size_t j = 0; j < 22; ++j) len[j] += l[j] / static_cast<double>(F);
     }
   }
+  // A body has bones: a skeleton whose bones are all (nearly) zero long, an all-zero array, has no
+  // rotations to export.
+  M23_CHECK(
+      *std::max_element(len.begin() + 1, len.end()) > 1e-6,
+      "smpl22_to_bvh: every bone is 0 m long (the joints all at one point, an all-zero array?): not a body");
   const std::vector<Vec3> offsets = sk.offsets_from_lengths(len);
 
   // Facing yaw per frame (right minus left hips and shoulders), and the joints turned to face +z.

@@ -261,11 +261,7 @@ void save_cameras(const std::filesystem::path& path, const CameraSet& set) {
 }
 
 CameraSet load_cameras(const std::filesystem::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  M23_CHECK(in.good(), "load_cameras: {}: cannot open", path.string());
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return cameras_from_json(ss.str(), path.string());
+  return cameras_from_json(read_text_file_bounded(path, "load_cameras"), path.string());
 }
 
 }  // namespace m23::geometry

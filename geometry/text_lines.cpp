@@ -1,4 +1,5 @@
 #include "geometry/text_lines.h"
+#include "tensor/io_common.h"
 
 #include <fmt/ranges.h>
 
@@ -39,12 +40,8 @@ TextLines::TextLines(std::string text, std::string op, std::string source)
 }
 
 TextLines TextLines::from_file(const std::filesystem::path& path, std::string op) {
-  std::ifstream f(path, std::ios::binary);
-  M23_CHECK(f.good(), "{}: {}: cannot open the file", op, path.string());
-  std::ostringstream ss;
-  ss << f.rdbuf();
-  M23_CHECK(!f.bad(), "{}: {}: read error", op, path.string());
-  return TextLines(std::move(ss).str(), std::move(op), path.string());
+  std::string text = read_text_file_bounded(path, op);
+  return TextLines(std::move(text), std::move(op), path.string());
 }
 
 void TextLines::fail(int64_t line, const std::string& problem) const {

@@ -110,7 +110,9 @@ const char* chirality_name(Chirality c);
 struct MirroredFrames {
   int64_t oriented = 0;  // frames where both directions are at least 1 mm long
   int64_t mirrored = 0;  // of those, the mirror-image ones
-  double share() const { return oriented > 0 ? static_cast<double>(mirrored) / static_cast<double>(oriented) : 0.0; }
+  double share() const {
+    return oriented > 0 ? static_cast<double>(mirrored) / static_cast<double>(oriented) : 0.0;
+  }
 };
 MirroredFrames mirrored_frames(const Tensor& joints);
 double mirrored_share(const Tensor& joints);  // mirrored_frames(joints).share()

@@ -44,6 +44,15 @@ std::vector<P3> clip_points(const Tensor& joints, const char* op) {
     M23_CHECK(std::isfinite(p[i][0]) && std::isfinite(p[i][1]) && std::isfinite(p[i][2]),
               "{}: joint {} of frame {} is not finite", op, i % 22, i / 22);
   }
+  // A body has extent: joints that all sit at one point in every frame (an all-zero array) are
+  // not a motion, and would draw an empty picture.
+  double extent = 0;
+  for (size_t i = 0; i < p.size(); ++i) {
+    const P3& root = p[i - i % 22];
+    for (int a = 0; a < 3; ++a) extent = std::max(extent, std::abs(p[i][a] - root[a]));
+  }
+  M23_CHECK(extent > 1e-6, "{}: every joint of every frame is at the same point (all zeros?): not a body",
+            op);
   return p;
 }
 
@@ -53,6 +62,23 @@ void check_options(const RenderOptions& o, const char* op) {
   M23_CHECK(o.views >= 1 && o.views <= 16, "{}: views {} must be 1..16", op, o.views);
   M23_CHECK(o.line_width >= 1 && o.line_width <= 32, "{}: line width {} must be 1..32", op, o.line_width);
   M23_CHECK(std::isfinite(o.fps) && o.fps > 0, "{}: fps {} must be > 0", op, o.fps);
+  M23_CHECK(std::isfinite(o.azimuth_deg) && std::abs(o.azimuth_deg) <= 36000,
+            "{}: azimuth {} must be a finite angle (degrees, |a| <= 36000)", op, o.azimuth_deg);
+  M23_CHECK(std::isfinite(o.elevation_deg) && std::abs(o.elevation_deg) < 90,
+            "{}: elevation {} must be within -90..90 degrees (exclusive)", op, o.elevation_deg);
+}
+
+// Refuses to draw `images` images of the options' size when they would take more than
+// kMaxRenderBytes (before anything is allocated).
+void check_render_size(const RenderOptions& o, int64_t images, const char* op) {
+  const uint64_t bytes = static_cast<uint64_t>(images) * static_cast<uint64_t>(o.width) *
+                         static_cast<uint64_t>(o.views) * static_cast<uint64_t>(o.height);
+  M23_CHECK(
+      bytes <= kMaxRenderBytes,
+      "{}: {} images of {}x{} pixels ({} views of {}x{}) would take {} MiB, more than the {} MiB a render "
+      "may use: render fewer frames or views, or a smaller size",
+      op, images, o.width * o.views, o.height, o.views, o.width, o.height, bytes >> 20,
+      kMaxRenderBytes >> 20);
 }
 
 void draw_view(IndexedImage& img, int x0, const std::vector<P3>& pts, int64_t F, int64_t f,
@@ -253,6 +279,7 @@ IndexedImage render_frame(const Tensor& joints, int64_t frame, const RenderOptio
 std::vector<IndexedImage> render_frames(const Tensor& joints, const RenderOptions& o) {
   check_options(o, "render_frames");
   const Scene sc = make_scene(joints, "render_frames");
+  check_render_size(o, sc.F, "render_frames");
   std::vector<IndexedImage> frames;
   frames.reserve(static_cast<size_t>(sc.F));
   for (int64_t f = 0; f < sc.F; ++f) frames.push_back(scene_frame(sc, f, o));

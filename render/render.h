@@ -69,6 +69,10 @@ std::vector<uint8_t> encode_png(const IndexedImage& image);                     
 void write_gif(const std::filesystem::path& path, const std::vector<IndexedImage>& frames, double fps);
 void write_png(const std::filesystem::path& path, const IndexedImage& image);
 
+// The most memory the frames of one render may take (a GIF's frames are held until encoded):
+// 1 GiB, e.g. 1,000 frames of 4 views of 512x512. Beyond it render_frames refuses up front.
+inline constexpr uint64_t kMaxRenderBytes = uint64_t{1} << 30;
+
 // Renders `joints` (F, 22, 3) to `path`: ".gif" every frame; ".png" frame `png_frame` or, when it
 // is negative, a contact sheet of 8 frames in 4 columns. Other extensions are an error.
 void render_motion(const Tensor& joints, const std::filesystem::path& path, const RenderOptions& options,

@@ -205,6 +205,13 @@ std::vector<IndexedImage> render_preview_frames(const Tensor& joints, const Tens
                                                 const PreviewOptions& o) {
   const ViewSet s = checked_views(joints, views, o, "render_preview_frames");
   const PreviewLayout L = preview_layout(static_cast<int>(s.V), o);
+  const uint64_t bytes =
+      static_cast<uint64_t>(s.F) * static_cast<uint64_t>(L.width) * static_cast<uint64_t>(L.height);
+  M23_CHECK(
+      bytes <= kMaxRenderBytes,
+      "render_preview_frames: {} frames of {}x{} pixels would take {} MiB, more than the {} MiB a render may "
+      "use: a shorter motion, or no preview",
+      s.F, L.width, L.height, bytes >> 20, kMaxRenderBytes >> 20);
   const std::vector<double> scales = scales_of(s, o.panel);
   std::vector<IndexedImage> frames = render_frames(joints, o.scene);
   for (int64_t f = 0; f < s.F; ++f)

@@ -1,6 +1,7 @@
 #include "tensor/io_common.h"
 
 #include <fcntl.h>
+#include <signal.h>
 #include <sys/mman.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -247,6 +248,20 @@ FileBytes::~FileBytes() {
   if (map_) ::munmap(map_, size_);
 }
 
+namespace {
+
+const char* file_kind(mode_t m) {
+  if (S_ISLNK(m)) return "a symbolic link";
+  if (S_ISDIR(m)) return "a directory";
+  if (S_ISFIFO(m)) return "a FIFO";
+  if (S_ISCHR(m)) return "a character device";
+  if (S_ISBLK(m)) return "a block device";
+  if (S_ISSOCK(m)) return "a socket";
+  return "not a regular file";
+}
+
+}  // namespace
+
 void write_file_atomic(const std::filesystem::path& path, std::string_view op,
                        const std::function<void(FileSink&)>& produce) {
   // pid + counter: unique across processes and across threads of this process.
@@ -254,6 +269,12 @@ void write_file_atomic(const std::filesystem::path& path, std::string_view op,
   std::filesystem::path tmp = path;
   tmp += fmt::format(".tmp.{}.{}", ::getpid(), counter.fetch_add(1));
   const std::string where = fmt::format("{}: {}", op, path.string());
+  struct stat existing {};
+  if (::lstat(path.c_str(), &existing) == 0 && !S_ISREG(existing.st_mode))
+    throw Error(
+        fmt::format("{}: exists and is {}; m23 writes regular files only, so it was left as it is "
+                    "(remove it or give another path)",
+                    where, file_kind(existing.st_mode)));
 
   Fd fd(::open(tmp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666));
   if (fd.get() < 0)
@@ -314,6 +335,61 @@ void write_file_atomic(const std::filesystem::path& path, std::string_view op,
 void write_text_atomic(const std::filesystem::path& path, std::string_view text, std::string_view op) {
   io_detail::write_file_atomic(path, op,
                                [&](io_detail::FileSink& sink) { sink.write(text.data(), text.size()); });
+}
+
+namespace io_detail {
+
+int remove_stale_temporaries(const std::filesystem::path& dir) {
+  std::error_code ec;
+  int removed = 0;
+  for (const auto& e : std::filesystem::directory_iterator(dir, ec)) {
+    const std::string name = e.path().filename().string();
+    // <name>.tmp.<pid>.<n>
+    const size_t at = name.rfind(".tmp.");
+    if (at == std::string::npos || at == 0) continue;
+    const std::string rest = name.substr(at + 5);
+    const size_t dot = rest.find('.');
+    if (dot == std::string::npos || dot == 0 || dot + 1 == rest.size()) continue;
+    if (!std::all_of(rest.begin(), rest.end(), [](char c) { return c == '.' || (c >= '0' && c <= '9'); }))
+      continue;
+    if (std::count(rest.begin(), rest.end(), '.') != 1) continue;
+    const long pid = std::strtol(rest.substr(0, dot).c_str(), nullptr, 10);
+    if (pid <= 0 || pid == ::getpid()) continue;
+    if (::kill(static_cast<pid_t>(pid), 0) == 0 || errno != ESRCH) continue;  // alive (or not ours to judge)
+    std::error_code rm;
+    if (e.is_regular_file(rm) && std::filesystem::remove(e.path(), rm)) ++removed;
+  }
+  return removed;
+}
+
+}  // namespace io_detail
+
+std::string read_text_file_bounded(const std::filesystem::path& path, std::string_view op,
+                                   uint64_t max_bytes) {
+  std::error_code ec;
+  M23_CHECK(!std::filesystem::is_directory(path, ec), "{}: {}: is a directory", op, path.string());
+  Fd fd(::open(path.c_str(), O_RDONLY | O_CLOEXEC));
+  M23_CHECK(fd.get() >= 0, "{}: {}: cannot open the file: {}", op, path.string(), errno_message(errno));
+  std::string out;
+  struct stat st {};
+  if (::fstat(fd.get(), &st) == 0 && S_ISREG(st.st_mode)) {
+    M23_CHECK(static_cast<uint64_t>(st.st_size) <= max_bytes,
+              "{}: {}: larger than {} MiB ({} MiB); not a file this reader takes", op, path.string(),
+              max_bytes >> 20, static_cast<uint64_t>(st.st_size) >> 20);
+    out.reserve(static_cast<size_t>(st.st_size));
+  }
+  char buf[1 << 16];
+  for (;;) {
+    const ssize_t n = ::read(fd.get(), buf, sizeof buf);
+    if (n < 0 && errno == EINTR) continue;
+    M23_CHECK(n >= 0, "{}: {}: read error: {}", op, path.string(), errno_message(errno));
+    if (n == 0) break;
+    M23_CHECK(out.size() + static_cast<size_t>(n) <= max_bytes,
+              "{}: {}: more than {} MiB (an endless stream such as /dev/zero?); stopped reading", op,
+              path.string(), max_bytes >> 20);
+    out.append(buf, static_cast<size_t>(n));
+  }
+  return out;
 }
 
 }  // namespace m23

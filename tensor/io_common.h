@@ -135,11 +135,27 @@ class FileSink {
 // directory ("<name>.tmp.<pid>.<n>"), which is flushed to disk (fsync) and renamed over `path`.
 // Any failure (disk full, no permission, an exception from `produce`) removes the temporary file,
 // leaves an existing `path` untouched and throws "<op>: <path>: <problem>". The new file gets the
-// default permissions (0666 minus umask); a symlink at `path` is replaced, not followed.
+// default permissions (0666 minus umask). An existing `path` that is not a regular file (a symlink,
+// a directory, a FIFO, a device, a socket) is refused with that error and left as it is: m23 writes
+// regular files only, and never turns /dev/null or a link into one.
 void write_file_atomic(const std::filesystem::path& path, std::string_view op,
                        const std::function<void(FileSink&)>& produce);
 
+// Removes the temporaries write_file_atomic leaves when its process is killed ("<name>.tmp.<pid>.<n>"
+// in `dir` whose process is no longer running on this machine); returns how many. The trainer calls
+// it on its output directory when it starts or resumes.
+int remove_stale_temporaries(const std::filesystem::path& dir);
+
 }  // namespace io_detail
+
+// The most any text input (BVH, ASF/AMC, TSV, captions, JSON) may hold: 1 GiB. A larger file, or
+// an endless one (/dev/zero, a pipe that never ends), is refused at that size instead of read until
+// memory runs out.
+inline constexpr uint64_t kMaxTextFileBytes = uint64_t{1} << 30;
+// The whole content of a text file (or of a pipe), read in chunks; past max_bytes it throws
+// "<op>: <path>: larger than <max> (...)". A directory is "<op>: <path>: is a directory".
+std::string read_text_file_bounded(const std::filesystem::path& path, std::string_view op,
+                                   uint64_t max_bytes = kMaxTextFileBytes);
 
 // The one atomic writer, for every file m23 writes (library and tools alike): write_file_atomic
 // above, and write_text_atomic for a string (JSON, Markdown, CSV logs) with the same guarantees.

@@ -12,6 +12,8 @@
 #include <random>
 #include <string>
 
+#include "geometry/bvh.h"
+#include "geometry/bvh_smpl.h"
 #include "geometry/humanml3d.h"
 #include "geometry/kinematics.h"
 #include "geometry/retarget.h"
@@ -212,6 +214,44 @@ TEST_CASE("m23-data: bad input gives exit code 1, one line naming the file, and 
   const CliRun r = m23_data("project " + quote(dir / "j.npy") + " --views 0 -o " + quote(dir / "out.npy"));
   CHECK(r.code != 0);
   CHECK(untouched(dir / "out.npy"));
+  // Numbers that are not finite, which CLI11's range checks let through: refused by name, nothing
+  // written (before: --elevation nan wrote a blank GIF with exit code 0, --fps nan was ignored).
+  save_npy(dir / "walk.npy", skeleton_motion(10));
+  write_text_atomic(dir / "walk.bvh", geometry::format_bvh(geometry::smpl22_to_bvh(skeleton_motion(10))),
+                    "test");
+  for (const std::string& args :
+       {"render " + quote(dir / "walk.npy") + " --elevation nan -o " + quote(dir / "out.gif"),
+        "render " + quote(dir / "walk.npy") + " --azimuth inf -o " + quote(dir / "out.gif"),
+        "render " + quote(dir / "walk.npy") + " --fps 1e999 -o " + quote(dir / "out.gif"),
+        "bvh2joints " + quote(dir / "walk.bvh") + " --fps nan -o " + quote(dir / "out.npy"),
+        "bvh2joints " + quote(dir / "walk.bvh") + " --metres-per-unit nan -o " + quote(dir / "out.npy"),
+        "joints2bvh " + quote(dir / "walk.npy") + " --fps -inf -o " + quote(dir / "out.npy")}) {
+    const CliRun f = m23_data(args);
+    INFO("args: ", args, "\nstderr: ", f.err);
+    CHECK(f.code != 0);
+    CHECK(f.err.find("must be a finite number") != std::string::npos);
+    CHECK(untouched(dir / "out.npy"));
+  }
+  // A value no joint has in a BVH, and all-zero joints: refused, not NaN or an empty picture.
+  {
+    std::string text = slurp(dir / "walk.bvh");
+    const size_t last = text.rfind('\n', text.size() - 2);
+    text = text.substr(0, last + 1) + "1e308" + text.substr(text.find(' ', last + 1));
+    write_text_atomic(dir / "huge.bvh", text, "test");
+  }
+  expect_refused("bvh2joints " + quote(dir / "huge.bvh") + " -o " + quote(dir / "out.npy"),
+                 "value 0 is 1e308, beyond");
+  save_npy(dir / "zeros.npy", Tensor::zeros({10, 22, 3}));
+  expect_refused("render " + quote(dir / "zeros.npy") + " -o " + quote(dir / "out.gif"),
+                 "every joint of every frame is at the same point");
+  expect_refused("joints2bvh " + quote(dir / "zeros.npy") + " -o " + quote(dir / "out.npy"),
+                 "every bone is 0 m long");
+  // An endless input and a render that would need gigabytes: refused with the reason.
+  expect_refused("bvh2joints /dev/zero -o " + quote(dir / "out.npy"), "more than 1024 MiB");
+  expect_refused(
+      "render " + quote(dir / "walk.npy") + " --size 4096 4096 --views 16 -o " + quote(dir / "out.gif"),
+      "more than the 1024 MiB a render may use");
+  CHECK(!fs::exists(dir / "out.gif"));
 }
 
 TEST_CASE("m23-data amc2joints on the HDM05 sample") {

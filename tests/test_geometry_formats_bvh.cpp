@@ -2,6 +2,7 @@
 // composition order, position channels replacing OFFSET), format/parse round trips, one test per
 // kind of malformed file (each error names the file and the line), and the Bandai-Namco files.
 #include <doctest/doctest.h>
+#include <fmt/format.h>
 
 #include <fstream>
 
@@ -179,6 +180,31 @@ TEST_CASE("BVH: every malformed file is an error naming the file and the line") 
   CHECK_ERROR(parse_bvh(replaced("HIERARCHY", "HIERARCHIE"), "d.bvh"), "d.bvh:1:", "expected 'HIERARCHY'");
   CHECK_ERROR(parse_bvh("", "empty.bvh"), "empty.bvh:1:", "unexpected end of file");
   CHECK_ERROR(read_bvh("/nonexistent/x.bvh"), "/nonexistent/x.bvh", "cannot open");
+  // Values no body has: positions or angles past 1e9 (1e308 would give inf and NaN joints).
+  CHECK_ERROR(parse_bvh(replaced("1 2 3 90", "1 2 1e308 90"), "v.bvh"),
+              "v.bvh:24:", "frame 0 value 2 is 1e308, beyond ±1e+09");
+  CHECK_ERROR(parse_bvh(replaced("OFFSET 2 0 0", "OFFSET 2 -3e9 0"), "v.bvh"),
+              "v.bvh:8:", "OFFSET value -3000000000 of joint 'A' is beyond ±1e+09");
+  // A header claiming a billion frames over two lines: the truncation error, not an allocation of
+  // what the header claims.
+  CHECK_ERROR(parse_bvh(replaced("Frames: 2", "Frames: 1000000000"), "f.bvh"),
+              "f.bvh:", "truncated: 'Frames: 1000000000' but 2 frame lines");
+  CHECK_ERROR(read_bvh("/dev/zero"), "/dev/zero", "more than 1024 MiB");
+}
+
+TEST_CASE("BVH: nesting is bounded (a hostile file is an error, not a stack overflow)") {
+  const auto nested = [](int depth) {
+    std::string t = "HIERARCHY\nROOT r\n{\n OFFSET 0 0 0\n CHANNELS 3 Xposition Yposition Zposition\n";
+    for (int i = 1; i < depth; ++i) t += fmt::format("JOINT j{}\n{{\n OFFSET 0 1 0\n CHANNELS 0\n", i);
+    t += "End Site\n{\n OFFSET 0 1 0\n}\n";
+    for (int i = 0; i < depth; ++i) t += "}\n";
+    return t + "MOTION\nFrames: 1\nFrame Time: 0.05\n0 0 0\n";
+  };
+  // kMaxBvhDepth joints in a chain (the End Site one deeper than the last) read; 20,000 are refused
+  // at the first joint past the bound (line 5 + 4 per joint).
+  CHECK(parse_bvh(nested(kMaxBvhDepth - 1), "ok.bvh").joints.size() == static_cast<size_t>(kMaxBvhDepth));
+  CHECK_ERROR(parse_bvh(nested(20000), "deep.bvh"), fmt::format("deep.bvh:{}:", 6 + 4 * (kMaxBvhDepth - 1)),
+              "the hierarchy nests deeper than 256 joints");
 }
 
 TEST_CASE("BVH: CRLF line ends and tabs read like LF and spaces") {

@@ -69,6 +69,10 @@ TEST_CASE("SMPL-22 BVH: write then read gives the same joints (random poses, con
                      s.motion[static_cast<size_t>(c)]) < 1e-6);
 }
 
+TEST_CASE("SMPL-22 BVH: joints that are not a body (all at one point) are refused") {
+  CHECK_ERROR(smpl22_to_bvh(Tensor::zeros({10, 22, 3})), "smpl22_to_bvh", "every bone is 0 m long");
+}
+
 TEST_CASE("SMPL-22 BVH: varying bone lengths come back within their deviation") {
   Tensor joints = random_motion(12, 11);
   // Stretch every bone of frame f by (1 + 0.02 sin f) about the root: lengths vary by <= 2%.

@@ -121,6 +121,23 @@ TEST_CASE("render: the figure's pixels are where its joints project, and move wi
   RenderOptions big = o;
   big.views = 0;
   CHECK_ERROR(render_frame(clip, 0, big), "render_frame", "views 0 must be 1..16");
+  // Angles that are not angles, and a body that is not one.
+  RenderOptions odd = o;
+  odd.elevation_deg = NAN;
+  CHECK_ERROR(render_frame(clip, 0, odd), "render_frame", "elevation nan must be within -90..90");
+  odd = o;
+  odd.azimuth_deg = INFINITY;
+  CHECK_ERROR(render_frame(clip, 0, odd), "render_frame", "azimuth inf must be a finite angle");
+  CHECK_ERROR(render_frame(Tensor::zeros({3, 22, 3}), 0, o), "render_frame",
+              "every joint of every frame is at the same point");
+  // What the frames of a render would take is bounded before anything is drawn: 20 frames of
+  // 16 views of 4096x4096 are 5 GiB.
+  big = o;
+  big.views = 16;
+  big.width = big.height = 4096;
+  CHECK_ERROR(
+      render_frames(clip.slice(0, 0, 20), big), "render_frames",
+      "20 images of 65536x4096 pixels (16 views of 4096x4096) would take 5120 MiB, more than the 1024 MiB");
 }
 
 TEST_CASE("render: the floor grid reaches every edge of the panel, under a figure high above it too") {

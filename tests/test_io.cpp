@@ -5,6 +5,12 @@
 #include <doctest/doctest.h>
 #include <signal.h>
 #include <sys/resource.h>
+#include <sys/stat.h>
+#include <sys/sysmacros.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
 
 #include "tests/test_io_util.h"
 
@@ -299,7 +305,7 @@ TEST_CASE("writes are atomic: a failed write replaces nothing and leaves no temp
   }
   SUBCASE("text: the target is a directory") {
     fs::create_directory(dir / "d.json");
-    CHECK_ERROR(write_text_atomic(dir / "d.json", "x", "m23-tool"), "d.json", "cannot rename");
+    CHECK_ERROR(write_text_atomic(dir / "d.json", "x", "m23-tool"), "d.json", "exists and is a directory");
     fs::remove(dir / "d.json");
   }
   SUBCASE("the disk fills up mid-write") {
@@ -323,10 +329,69 @@ TEST_CASE("writes are atomic: a failed write replaces nothing and leaves no temp
   }
   SUBCASE("the target is a directory") {
     fs::create_directory(dir / "d.npy");
-    CHECK_ERROR(save_npy(dir / "d.npy", Tensor::zeros({2})), "d.npy", "cannot rename");
+    CHECK_ERROR(save_npy(dir / "d.npy", Tensor::zeros({2})), "d.npy", "exists and is a directory");
     CHECK(fs::is_directory(dir / "d.npy"));
     fs::remove(dir / "d.npy");
   }
+  SUBCASE("the target is a FIFO, a symlink or a device: refused, left as it is") {
+    REQUIRE(::mkfifo((dir / "f.npy").c_str(), 0600) == 0);
+    CHECK_ERROR(save_npy(dir / "f.npy", Tensor::zeros({2})), "f.npy", "exists and is a FIFO");
+    CHECK(fs::is_fifo(dir / "f.npy"));
+    fs::remove(dir / "f.npy");
+    fs::create_symlink(p, dir / "l.npy");
+    CHECK_ERROR(save_npy(dir / "l.npy", Tensor::zeros({2})), "l.npy", "exists and is a symbolic link");
+    CHECK(fs::is_symlink(dir / "l.npy"));
+    fs::create_symlink(dir / "nowhere", dir / "dangling.json");
+    CHECK_ERROR(write_text_atomic(dir / "dangling.json", "x", "m23-tool"), "dangling.json",
+                "exists and is a symbolic link");
+    CHECK(fs::is_symlink(dir / "dangling.json"));
+    CHECK(!fs::exists(dir / "nowhere"));
+    fs::remove(dir / "l.npy");
+    fs::remove(dir / "dangling.json");
+    // A device node of its own (mknod needs root, as CI runs; without the check, root's rename
+    // would have replaced it: so never /dev/null itself).
+    if (::mknod((dir / "null.json").c_str(), S_IFCHR | 0600, makedev(1, 3)) == 0) {
+      CHECK_ERROR(write_text_atomic(dir / "null.json", "x", "m23-tool"), "null.json",
+                  "exists and is a character device");
+      CHECK(fs::is_character_file(dir / "null.json"));
+      fs::remove(dir / "null.json");
+    } else {
+      MESSAGE("not root: the device-node case is not run");
+    }
+  }
   CHECK(slurp(p) == before);
   CHECK(dir.files() == std::vector<std::string>{"x.npy"});
+}
+
+TEST_CASE("remove_stale_temporaries: a killed writer's temporaries go, a live one's and other files stay") {
+  TempDir dir;
+  // A pid that is not running: a child that has exited and been reaped.
+  const pid_t child = ::fork();
+  if (child == 0) ::_exit(0);
+  REQUIRE(child > 0);
+  int status = 0;
+  REQUIRE(::waitpid(child, &status, 0) == child);
+  const std::string dead = std::to_string(child), alive = std::to_string(::getppid());
+  for (const std::string& name :
+       std::vector<std::string>{"checkpoint.safetensors.tmp." + dead + ".0", "log.csv.tmp." + dead + ".12",
+                                "checkpoint.safetensors.tmp." + alive + ".3", "checkpoint.safetensors",
+                                "notes.tmp.txt", "x.tmp." + dead, "x.tmp." + dead + ".1a"})
+    write_text_atomic(dir / name, "x", "test");
+  CHECK(io_detail::remove_stale_temporaries(dir.path()) == 2);
+  std::vector<std::string> want = {"checkpoint.safetensors", "checkpoint.safetensors.tmp." + alive + ".3",
+                                   "notes.tmp.txt", "x.tmp." + dead, "x.tmp." + dead + ".1a"};
+  std::sort(want.begin(), want.end());
+  CHECK(dir.files() == want);
+  CHECK(io_detail::remove_stale_temporaries(dir / "nonexistent") == 0);
+}
+
+TEST_CASE("read_text_file_bounded: whole files, pipes and endless streams stopped at the bound") {
+  TempDir dir;
+  write_text_atomic(dir / "a.txt", std::string(5000, 'a'), "test");
+  CHECK(read_text_file_bounded(dir / "a.txt", "op") == std::string(5000, 'a'));
+  CHECK_ERROR(read_text_file_bounded(dir / "a.txt", "op", 4096), "op: ", "a.txt", "larger than");
+  CHECK_ERROR(read_text_file_bounded("/dev/zero", "op", 1 << 20), "op: /dev/zero",
+              "more than 1 MiB (an endless stream such as /dev/zero?)");
+  CHECK_ERROR(read_text_file_bounded(dir / "none.txt", "op"), "none.txt", "cannot open");
+  CHECK_ERROR(read_text_file_bounded(dir.path(), "op"), "is a directory");
 }

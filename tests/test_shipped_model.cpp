@@ -15,7 +15,8 @@
 //   "a person turns left"          the facing turns left (towards +x) by more than 45°;
 //   "a person jumps"               the root rises 0.1-0.8 m above frame 0's and comes down again
 //                                  (the last frame's within 0.1 m), travelling less than 1 m;
-//   "a person raises both hands"   both wrists above the head in at least 10% of the frames;
+//   "a person raises both hands"   both wrists above the head in at least 10% of the frames, not
+//                                  travelling 1 m (nor the wave); no jumping jacks;
 //   "a person waves the right hand" the right wrist above the head, the left never;
 //   "a person does jumping jacks"  eval/pose_tests.h's jumping jacks test; the walk never passes it.
 // Every sample of every prompt: frame 0's feet within 5 cm of the floor, floating (frames with the
@@ -299,6 +300,8 @@ TEST_CASE("Bandai model: both hands, the right hand, jumping jacks, and not othe
   CHECK(count(jacks, [](const Figures& f) { return f.jacks; }) >= 3);
   CHECK(count(both, [](const Figures& f) { return f.jacks; }) <= 1);
   CHECK(median_of(jacks, &Figures::travel) < 1.0);
+  CHECK(median_of(both, &Figures::travel) < 1.0);  // the hands, not a walk
+  CHECK(median_of(wave, &Figures::travel) < 1.0);
 }
 
 TEST_CASE(

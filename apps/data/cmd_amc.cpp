@@ -7,6 +7,7 @@
 #include <memory>
 #include <string>
 
+#include "apps/cli_checks.h"
 #include "apps/data/command.h"
 #include "geometry/amc.h"
 #include "geometry/resample.h"
@@ -47,10 +48,10 @@ const data_cli::Registrar kAmc2Joints(
           ->required();
       sub.add_option("--fps", a->fps, "frame rate of the output (linear resampling); 0 keeps the source rate")
           ->capture_default_str()
-          ->check(CLI::NonNegativeNumber);
+          ->check(m23::apps::kNonNegative);
       sub.add_option("--source-fps", a->source_fps, "frame rate of the AMC (not stored in the file)")
           ->capture_default_str()
-          ->check(CLI::PositiveNumber);
+          ->check(m23::apps::kPositive);
       sub.add_option("--map", a->map, "joint map of the skeleton's bone names (cmu = hdm05)")
           ->capture_default_str();
       sub.callback([a] { run_amc2joints(*a); });

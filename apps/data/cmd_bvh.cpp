@@ -10,6 +10,7 @@
 #include <memory>
 #include <string>
 
+#include "apps/cli_checks.h"
 #include "apps/data/command.h"
 #include "geometry/bvh.h"
 #include "geometry/bvh_smpl.h"
@@ -74,12 +75,12 @@ const data_cli::Registrar kBvh2Joints(
           ->required();
       sub.add_option("--fps", a->fps, "frame rate of the output (linear resampling); 0 keeps the file's rate")
           ->capture_default_str()
-          ->check(CLI::NonNegativeNumber);
+          ->check(m23::apps::kNonNegative);
       sub.add_option("--map", a->map, "joint map: auto (by the joint names), bandai, cmu, smpl22")
           ->capture_default_str();
       sub.add_option("--metres-per-unit", a->metres_per_unit,
                      "scale of the file's lengths; default: the map's (bandai 0.01, smpl22 1)")
-          ->check(CLI::PositiveNumber);
+          ->check(m23::apps::kPositive);
       sub.callback([a] { run_bvh2joints(*a); });
     });
 
@@ -91,11 +92,11 @@ const data_cli::Registrar kJoints2Bvh(
       sub.add_option("-o,--output", a->out, "BVH file to write (atomically)")->required();
       sub.add_option("--fps", a->opt.fps, "frame rate of IN (the BVH's frame time is 1/fps)")
           ->capture_default_str()
-          ->check(CLI::PositiveNumber);
+          ->check(m23::apps::kPositive);
       sub.add_option("--units-per-metre", a->opt.units_per_metre,
                      "BVH length unit: 1 = metres, 100 = centimetres")
           ->capture_default_str()
-          ->check(CLI::PositiveNumber);
+          ->check(m23::apps::kPositive);
       sub.callback([a] { run_joints2bvh(*a); });
     });
 

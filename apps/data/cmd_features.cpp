@@ -5,6 +5,7 @@
 #include <memory>
 #include <string>
 
+#include "apps/cli_checks.h"
 #include "apps/data/command.h"
 #include "apps/data/npy_checks.h"
 #include "geometry/humanml3d.h"
@@ -53,11 +54,11 @@ const m23::data_cli::Registrar kFeatures(
       sub.add_option("--fps", a->fps,
                      "frame rate of IN; other than 20, it is resampled linearly to 20 fps first")
           ->capture_default_str()
-          ->check(CLI::PositiveNumber);
+          ->check(m23::apps::kPositive);
       sub.add_option("--feet-threshold", a->feet_threshold,
                      "foot contact when the squared displacement per frame (m^2) is below this")
           ->capture_default_str()
-          ->check(CLI::NonNegativeNumber);
+          ->check(m23::apps::kNonNegative);
       sub.add_option("--reference", a->reference,
                      "joints .npy whose frame 0 sets the target bone lengths (HumanML3D: joints/000021.npy); "
                      "default: those of clip 000021 built in");

@@ -16,6 +16,7 @@
 #include <string>
 #include <vector>
 
+#include "apps/cli_checks.h"
 #include "apps/data/command.h"
 #include "data/import_amc.h"
 #include "data/import_bandai.h"
@@ -144,7 +145,7 @@ const data_cli::Registrar kImportBandai(
       sub.add_option("--max-seconds", a->opt.max_seconds,
                      "split longer clips into segments; 0 keeps clips whole")
           ->capture_default_str()
-          ->check(CLI::NonNegativeNumber);
+          ->check(m23::apps::kNonNegative);
       split_options(sub, a->opt.val_fraction, a->opt.test_fraction, a->opt.seed);
       sub.add_option(
              "--licence", a->opt.licence,
@@ -178,11 +179,11 @@ const data_cli::Registrar kImportAmc(
       sub.add_flag("--skip-unlabelled", a->opt.skip_unlabelled, "skip (and count) files without captions");
       sub.add_option("--source-fps", a->opt.source_fps, "frame rate of the AMC files (not stored in them)")
           ->capture_default_str()
-          ->check(CLI::PositiveNumber);
+          ->check(m23::apps::kPositive);
       sub.add_option("--max-seconds", a->opt.max_seconds,
                      "split longer clips into segments; 0 keeps clips whole")
           ->capture_default_str()
-          ->check(CLI::NonNegativeNumber);
+          ->check(m23::apps::kNonNegative);
       split_options(sub, a->opt.val_fraction, a->opt.test_fraction, a->opt.seed);
       sub.add_option(
              "--licence", a->opt.licence,
@@ -219,7 +220,7 @@ const data_cli::Registrar kImportPenn(
       sub.add_option("--seed", a->opt.seed, "seed of the val hash")->capture_default_str();
       sub.add_option("--min-frames", a->opt.min_frames, "skip (and count) shorter clips; 0 keeps all")
           ->capture_default_str()
-          ->check(CLI::NonNegativeNumber);
+          ->check(m23::apps::kNonNegative);
       sub.add_option(
              "--licence", a->opt.licence,
              "the data's licence, one line, written to licence.txt and recorded by m23-train in every "

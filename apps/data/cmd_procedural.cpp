@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "apps/cli_checks.h"
 #include "apps/data/command.h"
 #include "data/layout.h"
 #include "data/procedural.h"
@@ -106,7 +107,7 @@ const data_cli::Registrar kProcedural(
           ->check(CLI::Range(0.0, 0.9));
       sub.add_option("--threads", a->opt.threads, "threads (0 = OpenMP's default)")
           ->capture_default_str()
-          ->check(CLI::NonNegativeNumber);
+          ->check(m23::apps::kNonNegative);
       sub.add_flag("--list-families", a->list, "print the families and what varies in each, then exit");
       sub.add_flag("--quiet", a->quiet, "no progress lines");
       sub.callback([a] { run_procedural(*a); });

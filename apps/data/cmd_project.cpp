@@ -6,6 +6,7 @@
 #include <memory>
 #include <string>
 
+#include "apps/cli_checks.h"
 #include "apps/data/command.h"
 #include "geometry/multiview_files.h"
 
@@ -53,7 +54,7 @@ const m23::data_cli::Registrar kProject(
                    "perspective cameras (default: orthographic, as the model)");
       sub.add_option("--distance", a->opt.distance, "camera distance (m)")
           ->capture_default_str()
-          ->check(CLI::PositiveNumber);
+          ->check(m23::apps::kPositive);
       sub.add_option("--elevation", a->opt.elevation_deg, "camera elevation (degrees)")
           ->capture_default_str()
           ->check(CLI::Range(-89.0, 89.0));

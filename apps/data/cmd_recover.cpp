@@ -6,6 +6,7 @@
 #include <memory>
 #include <string>
 
+#include "apps/cli_checks.h"
 #include "apps/data/command.h"
 #include "apps/data/npy_checks.h"
 #include "geometry/humanml3d.h"
@@ -61,7 +62,7 @@ const m23::data_cli::Registrar kRecover(
           ->check(CLI::IsMember({"ric", "rot"}));
       sub.add_option("--fps", a->fps, "frame rate of the output (resampled linearly from 20 fps)")
           ->capture_default_str()
-          ->check(CLI::PositiveNumber);
+          ->check(m23::apps::kPositive);
       sub.callback([a] { run_recover(*a); });
     });
 

@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "apps/cli_checks.h"
 #include "apps/data/command.h"
 #include "render/render.h"
 #include "tensor/io_npy.h"
@@ -52,9 +53,9 @@ const data_cli::Registrar kRender(
           ->check(CLI::Range(1, 16));
       sub.add_option("--fps", a->opt.fps, "frame rate of IN (GIF timing)")
           ->capture_default_str()
-          ->check(CLI::PositiveNumber);
+          ->check(m23::apps::kPositive);
       sub.add_option("--frame", a->frame, "PNG: this frame only (default: a contact sheet of 8 frames)")
-          ->check(CLI::NonNegativeNumber);
+          ->check(m23::apps::kNonNegative);
       sub.add_option("--size", a->size, "pixels per view: WIDTH HEIGHT")
           ->expected(2)
           ->capture_default_str()

@@ -9,6 +9,7 @@
 #include <memory>
 #include <string>
 
+#include "apps/cli_checks.h"
 #include "apps/data/command.h"
 #include "data/synth2d.h"
 
@@ -67,37 +68,37 @@ const data_cli::Registrar kSynth2D(
       sub.add_option("--joint-set", a->joint_set, "smpl22 or coco17")->capture_default_str();
       sub.add_option("--fps", o.fps, "frame rate of the videos")
           ->capture_default_str()
-          ->check(CLI::PositiveNumber);
+          ->check(m23::apps::kPositive);
       sub.add_option("--image-width", o.image_width, "pixels")
           ->capture_default_str()
-          ->check(CLI::PositiveNumber);
+          ->check(m23::apps::kPositive);
       sub.add_option("--image-height", o.image_height, "pixels")
           ->capture_default_str()
-          ->check(CLI::PositiveNumber);
+          ->check(m23::apps::kPositive);
       sub.add_option("--focal-mm", o.focal_mm, "35 mm-equivalent focal length (36 mm sensor width)")
           ->capture_default_str()
-          ->check(CLI::PositiveNumber);
+          ->check(m23::apps::kPositive);
       sub.add_option("--pan-lag", o.pan_lag, "seconds, time constant of the pan following the root")
           ->capture_default_str()
-          ->check(CLI::NonNegativeNumber);
+          ->check(m23::apps::kNonNegative);
       sub.add_option("--dolly", o.dolly, "metres, std of the slow dolly in/out")
           ->capture_default_str()
-          ->check(CLI::NonNegativeNumber);
+          ->check(m23::apps::kNonNegative);
       sub.add_option("--shake", o.shake, "pixels, std of the hand shake")
           ->capture_default_str()
-          ->check(CLI::NonNegativeNumber);
+          ->check(m23::apps::kNonNegative);
       sub.add_option("--noise", o.noise, "per-joint noise std, fraction of the person's image height")
           ->capture_default_str()
-          ->check(CLI::NonNegativeNumber);
+          ->check(m23::apps::kNonNegative);
       sub.add_option("--jitter", o.jitter, "per-frame whole-skeleton jitter std, same unit")
           ->capture_default_str()
-          ->check(CLI::NonNegativeNumber);
+          ->check(m23::apps::kNonNegative);
       sub.add_option("--drop", o.drop, "probability that a joint is dropped")
           ->capture_default_str()
           ->check(CLI::Range(0.0, 1.0));
       sub.add_option("--box-size", o.box_size, "side of the output crop, pixels")
           ->capture_default_str()
-          ->check(CLI::PositiveNumber);
+          ->check(m23::apps::kPositive);
       sub.add_flag("--no-errors", a->no_errors,
                    "exact projections: no noise, jitter or drops (camera motion kept)");
       sub.add_flag("-q,--quiet", a->quiet, "no progress line");
