@@ -339,7 +339,8 @@ std::vector<uint8_t> encode_safetensors(const SafeTensorsFile& file) {
 }
 
 std::map<std::string, Tensor> load_safetensors(const std::filesystem::path& path,
-                                               std::map<std::string, std::string>* metadata) {
+                                               std::map<std::string, std::string>* metadata,
+                                               std::map<std::string, std::string>* dtypes) {
   const io_detail::FileBytes file(path, "load_safetensors");
   const Parsed p = parse(file.bytes(), fmt::format("load_safetensors: {}", path.string()));
   std::map<std::string, Tensor> out;
@@ -348,6 +349,7 @@ std::map<std::string, Tensor> load_safetensors(const std::filesystem::path& path
     Tensor t = Tensor::empty(e.shape);
     if (t.numel() > 0) to_f32(e.dtype, p.data + e.begin, t.numel(), t.data());
     out.emplace(e.name, std::move(t));
+    if (dtypes) (*dtypes)[e.name] = info_of(e.dtype).name;
   }
   if (metadata) *metadata = p.metadata;
   return out;

@@ -45,8 +45,10 @@ std::vector<uint8_t> encode_safetensors(const SafeTensorsFile& file);
 
 // Tensor-level helpers: every tensor converted to float32 (see HostArray::to_tensor), straight from
 // the mapped file; `metadata`, if given, receives "__metadata__".
+// `dtypes`, if given, receives each tensor's dtype as the file stores it ("F32", "I32", "BF16", ...).
 std::map<std::string, Tensor> load_safetensors(const std::filesystem::path& path,
-                                               std::map<std::string, std::string>* metadata = nullptr);
+                                               std::map<std::string, std::string>* metadata = nullptr,
+                                               std::map<std::string, std::string>* dtypes = nullptr);
 // F32 tensors (any strides), stored in name order.
 void save_safetensors(const std::filesystem::path& path, const std::map<std::string, Tensor>& tensors,
                       const std::map<std::string, std::string>& metadata = {});

@@ -4,6 +4,8 @@
 #include <sys/resource.h>
 
 #include <csignal>
+#include <cstring>
+#include <limits>
 
 #include "nn/modules/checkpoint.h"
 #include "nn/modules/layers.h"
@@ -174,6 +176,53 @@ TEST_CASE("checkpoint: strict loading names the key and the file, and changes no
                 "with_optim.safetensors", "not a parameter of this optimizer");
     CHECK(values_of(other) == before);
     CHECK(opt_other.state().empty());
+  }
+  SUBCASE("a tensor relabelled to another dtype of the same size") {
+    std::string bytes = m23::testing::slurp(path2d);
+    const size_t at = bytes.find("\"F32\"");
+    REQUIRE(at != std::string::npos);
+    bytes.replace(at, 5, "\"I32\"");
+    write_text_atomic(dir / "i32.safetensors", bytes, "test");
+    ToyModel m2(3, false);
+    const auto before = values_of(m2);
+    CHECK_ERROR(load_checkpoint(dir / "i32.safetensors", m2), "i32.safetensors", "is I32 in the file",
+                "m23 checkpoints hold F32 only");
+    CHECK(values_of(m2) == before);
+  }
+  SUBCASE("a NaN in the EMA, the optimizer state or a weight") {
+    ToyModel mv(3, true);
+    AdamW opt(mv);
+    train_step(mv, opt);
+    EMA ema(mv, 0.99);
+    save_checkpoint(dir / "full.safetensors", mv, {}, {.optim = &opt, .ema = &ema});
+    for (const std::string prefix : {"ema.", "optim.exp_avg_sq.", ""}) {
+      SafeTensorsFile f = read_safetensors(dir / "full.safetensors");
+      std::string name;
+      for (auto& [n, a] : f.tensors)
+        if (prefix.empty() ? n.rfind("ema.", 0) != 0 && n.rfind("optim.", 0) != 0 : n.rfind(prefix, 0) == 0) {
+          const float nan = std::numeric_limits<float>::quiet_NaN();
+          std::memcpy(a.bytes.data() + 4, &nan, 4);
+          name = n;
+          break;
+        }
+      REQUIRE(!name.empty());
+      write_safetensors(dir / "nan.safetensors", f);
+      ToyModel m(3, true);
+      AdamW o(m);
+      EMA e(m, 0.99);
+      const auto before = values_of(m);
+      CAPTURE(name);
+      CHECK_ERROR(load_checkpoint(dir / "nan.safetensors", m, {.optim = &o, .ema = &e}), "nan.safetensors",
+                  "tensor '" + name + "' has a non-finite value (nan) at element 1");
+      CHECK(values_of(m) == before);
+    }
+  }
+  SUBCASE("a negative step") {
+    SafeTensorsFile f = read_safetensors(path2d);
+    f.metadata["step"] = "-5";
+    write_safetensors(dir / "neg.safetensors", f);
+    ToyModel m2(3, false);
+    CHECK_ERROR(load_checkpoint(dir / "neg.safetensors", m2), "neg.safetensors", "'step' = -5 must be >= 0");
   }
   SUBCASE("not a checkpoint") {
     save_safetensors(dir / "plain.safetensors", {{"w", Tensor::zeros({2})}});

@@ -1,6 +1,7 @@
 #include "nn/modules/checkpoint.h"
 
 #include <charconv>
+#include <cmath>
 #include <set>
 
 #include "tensor/autograd.h"
@@ -45,12 +46,27 @@ struct FileContent {
 
 FileContent read_file(const std::filesystem::path& path, bool allow_foreign = false) {
   FileContent f;
-  f.tensors = load_safetensors(path, &f.meta);
+  std::map<std::string, std::string> dtypes;
+  f.tensors = load_safetensors(path, &f.meta, &dtypes);
   auto it = f.meta.find("format");
-  if (allow_foreign && it == f.meta.end()) return f;
-  M23_CHECK(it != f.meta.end() && it->second == kFormat,
-            "checkpoint {}: not an m23 checkpoint (metadata 'format' is {}, expected '{}')", path.string(),
-            it == f.meta.end() ? std::string("absent") : "'" + it->second + "'", kFormat);
+  if (!(allow_foreign && it == f.meta.end())) {
+    M23_CHECK(it != f.meta.end() && it->second == kFormat,
+              "checkpoint {}: not an m23 checkpoint (metadata 'format' is {}, expected '{}')", path.string(),
+              it == f.meta.end() ? std::string("absent") : "'" + it->second + "'", kFormat);
+    // m23 writes every tensor as F32: another dtype is a file changed after it was written, whose
+    // values would be converted into something else than what was trained.
+    for (const auto& [name, dtype] : dtypes)
+      M23_CHECK(dtype == "F32", "checkpoint {}: tensor '{}' is {} in the file; m23 checkpoints hold F32 only",
+                path.string(), name, dtype);
+  }
+  // Every value finite: a NaN in a weight, a moment or the EMA would only show later, as NaN motions.
+  for (const auto& [name, t] : f.tensors) {
+    const float* d = t.data();
+    for (int64_t i = 0, n = t.numel(); i < n; ++i)
+      M23_CHECK(std::isfinite(d[i]),
+                "checkpoint {}: tensor '{}' has a non-finite value ({}) at element {} of {}", path.string(),
+                name, d[i], i, n);
+  }
   return f;
 }
 
@@ -61,6 +77,7 @@ CheckpointInfo info_of(const FileContent& f, const std::filesystem::path& path) 
       info.extra[k] = v;  // a foreign file: its metadata as it is
     } else if (k == "step") {
       info.step = parse_int(v, k, path);
+      M23_CHECK(info.step >= 0, "checkpoint {}: metadata 'step' = {} must be >= 0", path.string(), info.step);
     } else if (k == "config") {
       info.config = v;
     } else if (k != "format" && k != "optim" && k != "ema.decay" && !starts_with(k, kOptimStep) &&
