@@ -47,6 +47,7 @@
 #include "tensor/io_common.h"
 #include "tensor/io_npy.h"
 #include "tensor/threads.h"
+#include "text/utf8.h"
 #include "text/vocabulary.h"
 
 namespace {
@@ -152,11 +153,21 @@ int run(int argc, char** argv) {
   if (threads > 0) set_num_threads(threads);
   M23_CHECK(fs::exists(checkpoint), "m23-sample: checkpoint {} does not exist{}", checkpoint,
             checkpoint == M23_SHIPPED_CHECKPOINT ? " (the shipped default: pass --checkpoint FILE)" : "");
+  // Every prompt is valid UTF-8 before anything is loaded or written (it goes into JSON and file names).
+  for (size_t p = 0; p < texts.size(); ++p)
+    text::check_utf8(texts[p], fmt::format("m23-sample: --text {}", p + 1));
   if (!text_file.empty()) {
-    std::ifstream f(text_file);
-    M23_CHECK(f.good(), "m23-sample: cannot read {}", text_file);
-    for (std::string line; std::getline(f, line);)
-      if (line.find_first_not_of(" \t\r") != std::string::npos) texts.push_back(line);
+    const std::string all = read_text_file_bounded(text_file, "m23-sample: --text-file");
+    size_t pos = 0;
+    for (int line_no = 1; pos < all.size(); ++line_no) {
+      size_t eol = all.find('\n', pos);
+      if (eol == std::string::npos) eol = all.size();
+      std::string line = all.substr(pos, eol - pos);
+      pos = eol + 1;
+      if (!line.empty() && line.back() == '\r') line.pop_back();
+      text::check_utf8(line, fmt::format("m23-sample: {}:{}", text_file, line_no));
+      if (line.find_first_not_of(" \t") != std::string::npos) texts.push_back(line);
+    }
   }
   M23_CHECK(!texts.empty(), "m23-sample: no prompt (--text or --text-file)");
 

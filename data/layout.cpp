@@ -22,6 +22,7 @@
 #include "tensor/hash.h"
 #include "tensor/io_common.h"
 #include "tensor/io_npy.h"
+#include "text/utf8.h"
 
 namespace m23::data {
 using geometry::joints_to_features;
@@ -172,6 +173,7 @@ std::vector<Caption> parse_captions(std::string_view text, std::string_view sour
       line.remove_suffix(1);
     while (!line.empty() && (line.front() == ' ' || line.front() == '\t')) line.remove_prefix(1);
     if (line.empty()) continue;
+    text::check_utf8(line, fmt::format("read captions: {}:{}", source, line_no));
     // Fields from the right: a caption may itself contain '#', the other three never do.
     std::vector<std::string_view> f;
     std::string_view rest = line;

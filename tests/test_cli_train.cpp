@@ -204,6 +204,24 @@ TEST_CASE("m23-sample on a checkpoint of m23-train: the four files per sample, d
     REQUIRE(bj.shape() == j.shape());
     CHECK(max_abs_diff(bj, j) < 1e-3);
   }
+  // A prompt that is not UTF-8 is refused before anything is loaded or written (it used to write the
+  // .npy and .bvh, then die in the JSON writer and skip the later prompts); from a file, by line.
+  {
+    const m23::testing::CliRun u =
+        run_cli(M23_SAMPLE_EXE, fmt::format("--checkpoint '{}' --text 'a person walks' --text 'a \xc3( walk' "
+                                            "--frames 12 --no-gif -o '{}'",
+                                            ckpt, (dir / "utf8").string()));
+    CHECK(u.code == 1);
+    CHECK(u.err.find("--text 2: invalid UTF-8 at byte 2 (c3 28 20 77)") != std::string::npos);
+    CHECK(!fs::exists(dir / "utf8"));
+    std::ofstream(dir / "prompts.txt") << "a person walks\nsomeone \xc3\x28 jumps\n";
+    const m23::testing::CliRun f =
+        run_cli(M23_SAMPLE_EXE, fmt::format("--checkpoint '{}' --text-file '{}' --frames 12 --no-gif -o '{}'",
+                                            ckpt, (dir / "prompts.txt").string(), (dir / "utf8").string()));
+    CHECK(f.code == 1);
+    CHECK(f.err.find("prompts.txt:2: invalid UTF-8 at byte 8 (c3 28 20 6a)") != std::string::npos);
+    CHECK(!fs::exists(dir / "utf8"));
+  }
   // A word the model never saw is said, not silently read as <unk>; a known prompt draws no warning.
   {
     const m23::testing::CliRun u =
@@ -245,6 +263,16 @@ TEST_CASE("m23-train: bad input") {
               &err) == 1);
   CHECK(err.find("--init") != std::string::npos);
   CHECK(train("--help") == 0);
+  // A caption file that is not UTF-8 is refused when the data is read, naming the file and line,
+  // before any step (it used to train the whole run and fail at the first save); no output dir.
+  write_data(dir / "bad_utf8");
+  const fs::path texts = dir / "bad_utf8" / "texts";
+  const fs::path first = fs::directory_iterator(texts)->path();
+  std::ofstream(first, std::ios::app) << "a person \xff walks#a/DET#0.0#0.0\n";
+  CHECK(train(common(dir / "bad_utf8") + fmt::format(" --steps 2 -o '{}'", (dir / "u").string()), &err) == 1);
+  CHECK(err.find(first.filename().string()) != std::string::npos);
+  CHECK(err.find("invalid UTF-8 at byte 9 (ff 20 77 61)") != std::string::npos);
+  CHECK(!fs::exists(dir / "u"));
 }
 
 namespace {

@@ -13,6 +13,7 @@
 #include "tests/test_util.h"
 #include "text/t2m_tokens.h"
 #include "text/tokenize.h"
+#include "text/utf8.h"
 #include "text/vocabulary.h"
 
 using m23::testing::error_of;
@@ -262,4 +263,39 @@ TEST_CASE("t2m_tokens: sos/eos, VIP categories, padding and cropping as the eval
   CHECK(e.length == 2);
   CHECK(e.words[1] == "eos");
   CHECK_THROWS_WITH_AS(text::t2m_tokens("a/DET man"), doctest::Contains("'man' is not word/POS"), m23::Error);
+}
+
+TEST_CASE("UTF-8: well-formed text passes, every kind of ill-formed sequence is found at its byte") {
+  using m23::text::check_utf8;
+  using m23::text::invalid_utf8_at;
+  for (const std::string ok : {"", "a person walks", "caf\xc3\xa9", "\xe2\x80\x94 dash",
+                               "\xf0\x9f\x9a\xb6 emoji", "\xed\x9f\xbf", "\xf4\x8f\xbf\xbf", "\xef\xbf\xbd"})
+    CHECK_MESSAGE(!invalid_utf8_at(ok), ok);
+  struct Bad {
+    std::string s;
+    size_t at;
+  };
+  const std::vector<Bad> bad = {
+      {"ab\xff", 2},            // never in UTF-8
+      {"a\x80", 1},             // a stray continuation byte
+      {"\xc3(", 0},             // the second byte is not a continuation
+      {"x\xc3", 1},             // truncated at the end
+      {"\xc0\xaf", 0},          // overlong '/'
+      {"\xe0\x80\xaf", 0},      // overlong, three bytes
+      {"\xf0\x80\x80\xaf", 0},  // overlong, four bytes
+      {"ok \xed\xa0\x80", 3},   // a surrogate (U+D800)
+      {"\xf4\x90\x80\x80", 0},  // past U+10FFFF
+      {"\xf5\x80\x80\x80", 0},  // a lead byte past 0xF4
+      {"\xe2\x82", 0},          // truncated three-byte sequence
+      {"\xe2\x28\xa1", 0},      // a bad second byte
+      {"\xe2\x82\x28", 0},      // a bad third byte
+      {"\xf0\x9f\x9a\x28", 0},  // a bad fourth byte
+  };
+  for (const Bad& b : bad) {
+    CAPTURE(b.s);
+    CHECK(invalid_utf8_at(b.s) == b.at);
+  }
+  CHECK_THROWS_WITH_AS(check_utf8("a person \xff walks", "prompt 2"),
+                       "prompt 2: invalid UTF-8 at byte 9 (ff 20 77 61)", m23::Error);
+  CHECK_NOTHROW(check_utf8("caf\xc3\xa9", "prompt"));
 }

@@ -8,6 +8,7 @@ add_library(m23_text STATIC
   pos_lexicon.cpp
   vocabulary.cpp
   t2m_tokens.cpp
+  utf8.cpp
 )
 target_link_libraries(m23_text PUBLIC m23_tensor)
 add_library(m23::text ALIAS m23_text)
