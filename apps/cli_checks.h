@@ -3,10 +3,13 @@
 //   require_finite_numbers(app): every floating-point option of the app and of its subcommands
 //   refuses NaN, infinities and values beyond double's range ("--fps nan", "--azimuth inf",
 //   "--lr 1e999"), which CLI11's converters accept and its range checks let through (a NaN
-//   compares false with both bounds).
+//   compares false with both bounds), and every integer option values that do not fit 64 bits.
 #include <CLI/CLI.hpp>
+#include <algorithm>
 #include <cerrno>
+#include <charconv>
 #include <cmath>
+#include <cstdint>
 #include <cstdlib>
 #include <string>
 
@@ -39,10 +42,42 @@ inline const CLI::Validator kPositive([](std::string& s) { return sign_error(s, 
 inline const CLI::Validator kNonNegative([](std::string& s) { return sign_error(s, true); }, ">= 0",
                                          "non-negative");
 
+// Integers past 64 bits, which CLI11 clamps ("--seed 18446744073709551616" became 2^64 - 1), and
+// negative values for unsigned options (which it wraps or refuses depending on the type).
+inline std::string integer_error(const std::string& s, bool is_unsigned) {
+  if (s.empty()) return {};
+  const char* b = s.c_str();
+  const char* e = b + s.size();
+  const char* digits = (*b == '+' || *b == '-') ? b + 1 : b;
+  if (digits == e || !std::all_of(digits, e, [](char c) { return c >= '0' && c <= '9'; }))
+    return {};  // not a plain decimal integer: CLI11's conversion judges it
+  if (is_unsigned && *b == '-') return "must be >= 0, got '" + s + "'";
+  if (is_unsigned) {
+    uint64_t v = 0;
+    const auto r = std::from_chars(digits, e, v);
+    if (r.ec == std::errc::result_out_of_range)
+      return "'" + s + "' is out of range (at most 18446744073709551615)";
+  } else {
+    int64_t v = 0;
+    const auto r = std::from_chars(*b == '+' ? b + 1 : b, e, v);
+    if (r.ec == std::errc::result_out_of_range) return "'" + s + "' is out of range for a 64-bit integer";
+  }
+  return {};
+}
+
 inline void require_finite_numbers(CLI::App& app) {
   const CLI::Validator finite([](std::string& s) { return finite_number_error(s); }, "", "finite");
-  for (CLI::Option* o : app.get_options())
-    if (o->get_type_name().find("FLOAT") != std::string::npos) o->check(finite);
+  const CLI::Validator whole_signed([](std::string& s) { return integer_error(s, false); }, "", "int64");
+  const CLI::Validator whole_unsigned([](std::string& s) { return integer_error(s, true); }, "", "uint64");
+  for (CLI::Option* o : app.get_options()) {
+    const std::string type = o->get_type_name();
+    if (type.find("FLOAT") != std::string::npos)
+      o->check(finite);
+    else if (type.find("UINT") != std::string::npos)
+      o->check(whole_unsigned);
+    else if (type.find("INT") != std::string::npos)
+      o->check(whole_signed);
+  }
   for (CLI::App* sub : app.get_subcommands([](CLI::App*) { return true; })) require_finite_numbers(*sub);
 }
 

@@ -193,6 +193,31 @@ int run(int argc, char** argv) {
   const pipeline::UncondCamera ucam = pipeline::uncond_camera(flags.uncond_camera);
   const int views = flags.views;
   const diffusion::NoiseSchedule schedule = diffusion::make_schedule();
+  // What the model or the preview cannot draw is refused now, before any output exists.
+  M23_CHECK(frames + 1 <= tm.model->config().max_len,
+            "m23-sample: --frames {}: this model draws at most {} frames (its positional table has {} rows)",
+            frames, tm.model->config().max_len - 1, tm.model->config().max_len);
+  if (!no_gif) {
+    const render::PreviewOptions po;
+    const render::PreviewLayout L = render::preview_layout(mdm3d ? 1 : views, po);
+    const uint64_t w = mdm3d ? static_cast<uint64_t>(po.scene.width) : static_cast<uint64_t>(L.width);
+    const uint64_t h = mdm3d ? static_cast<uint64_t>(po.scene.height) : static_cast<uint64_t>(L.height);
+    const uint64_t bytes = static_cast<uint64_t>(frames) * w * h;
+    M23_CHECK(
+        bytes <= render::kMaxRenderBytes,
+        "m23-sample: a preview of {} frames of {}x{} pixels would take {} MiB (at most {}): fewer frames, or "
+        "--no-gif",
+        frames, w, h, bytes >> 20, render::kMaxRenderBytes >> 20);
+  }
+  // An output directory this run creates is removed again if the run fails before writing into it.
+  struct RemoveIfEmpty {
+    fs::path dir;
+    bool armed;
+    ~RemoveIfEmpty() {
+      std::error_code ec;
+      if (armed && fs::is_directory(dir, ec) && fs::is_empty(dir, ec)) fs::remove(dir, ec);
+    }
+  } const cleanup{out, !fs::exists(out)};
   fs::create_directories(out);
   std::fprintf(stderr,
                "m23-sample: %s (stage %s, %s, step %lld, %s), %zu prompt(s) x %d, %lld frames at %g fps, %s, "

@@ -14,6 +14,7 @@
 #include <string>
 
 #include "diffusion/sampler.h"
+#include "diffusion/schedule.h"
 #include "geometry/triangulation.h"
 #include "pipeline/generate.h"
 #include "pipeline/sample.h"
@@ -89,6 +90,9 @@ struct SamplingFlags {
   void check() const {
     M23_CHECK(sampler == "ddim" || steps == 0,
               "--steps {} is for --sampler ddim (ddpm takes all of the model's diffusion steps)", steps);
+    M23_CHECK(steps <= diffusion::kDefaultSteps,
+              "--steps {}: the models have {} diffusion steps, so at most {}", steps,
+              diffusion::kDefaultSteps, diffusion::kDefaultSteps);
   }
 
   diffusion::SamplerOptions sampler_options() const {

@@ -222,6 +222,25 @@ TEST_CASE("m23-sample on a checkpoint of m23-train: the four files per sample, d
     CHECK(f.err.find("prompts.txt:2: invalid UTF-8 at byte 8 (c3 28 20 6a)") != std::string::npos);
     CHECK(!fs::exists(dir / "utf8"));
   }
+  // Requests that cannot be met are refused before any output exists, not clamped or failed late:
+  // a seed past 64 bits (was clamped to 2^64 - 1), DDIM steps past the schedule's 100 (failed after
+  // loading, leaving an empty directory), frames past the model's positional table.
+  for (const auto& [args, says] : std::vector<std::pair<std::string, std::string>>{
+           {"--seed 18446744073709551616", "'18446744073709551616' is out of range"},
+           {"--seed -1", "--seed: must be >= 0"},
+           {"--sampler ddim --steps 500", "--steps 500: the models have 100 diffusion steps, so at most 100"},
+           {"--frames 5000 --sampler ddim --steps 2",
+            "--frames 5000: this model draws at most 4999 frames (its positional table has 5000 rows)"},
+           {"--guidance nan", "--guidance: must be a finite number, got 'nan'"}}) {
+    const m23::testing::CliRun r =
+        run_cli(M23_SAMPLE_EXE, fmt::format("--checkpoint '{}' --text 'a person walks' --no-gif {} -o '{}'",
+                                            ckpt, args, (dir / "refused").string()));
+    CAPTURE(args);
+    CAPTURE(r.err);
+    CHECK(r.code != 0);
+    CHECK(r.err.find(says) != std::string::npos);
+    CHECK(!fs::exists(dir / "refused"));
+  }
   // A word the model never saw is said, not silently read as <unk>; a known prompt draws no warning.
   {
     const m23::testing::CliRun u =
