@@ -123,6 +123,13 @@ if(TARGET m23-sample AND NOT M23_SANITIZE)
            COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/blender/check_sample_in_blender.sh $<TARGET_FILE:m23-sample>)
   set_tests_properties(blender_sample_bvh PROPERTIES TIMEOUT 600)
 endif()
+# Kill -9 soak of m23-train (issue 18): 3 SIGKILLs at random moments in CI, each resumed; the end equals
+# an uninterrupted run, log.csv has every step once, no temporary file is left (tests/soak_kill.sh; the
+# full soak is 20 kills: tests/soak_kill.sh build/release/apps/m23-train 20 400).
+if(TARGET m23-train AND TARGET m23-data AND NOT M23_SANITIZE)
+  add_test(NAME soak_kill COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/soak_kill.sh $<TARGET_FILE:m23-train> 3 150)
+  set_tests_properties(soak_kill PROPERTIES TIMEOUT 600)
+endif()
 # The layering (scripts/layering.cmake holds the table): every #include between libraries downward; and
 # the check itself refuses an upward include (a fixture tree with tensor/ including nn/).
 add_test(NAME layering COMMAND ${CMAKE_COMMAND} -DROOT=${PROJECT_SOURCE_DIR} -P

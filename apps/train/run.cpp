@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -46,10 +47,12 @@ void write_log(const fs::path& path, const std::vector<LogRow>& rows) {
   write_text_atomic(path, text, "m23-train");
 }
 
+// The log first, then the checkpoint: a run killed in between leaves a log ahead of its checkpoint,
+// whose extra rows --resume drops (read_log), never one behind it with steps missing for good.
 void save_all(const pipeline::Trainer& t, const RunOptions& o, const std::vector<LogRow>& rows) {
+  write_log(o.out / "log.csv", rows);
   t.save(o.out / "checkpoint.safetensors");
   if (o.keep) t.save(o.out / fmt::format("checkpoint_{:07d}.safetensors", t.steps_done()));
-  write_log(o.out / "log.csv", rows);
   std::vector<int64_t> steps;
   std::vector<double> losses;
   for (const LogRow& r : rows) steps.push_back(r.step), losses.push_back(r.loss);
@@ -86,7 +89,19 @@ pipeline::TrainData read_train_data(const std::string& data, const std::string& 
 
 fs::path run_training(pipeline::Trainer& t, const RunOptions& o) {
   fs::create_directories(o.out);
+  // What a killed run left half-written (checkpoint.safetensors.tmp.<pid>.<n>, 16 MB each) goes.
+  if (const int n = io_detail::remove_stale_temporaries(o.out); n > 0)
+    std::fprintf(stderr, "m23-train: removed %d temporary file(s) a killed run left in %s\n", n,
+                 o.out.string().c_str());
   std::vector<LogRow> rows = o.resumed ? read_log(o.out / "log.csv", t.steps_done()) : std::vector<LogRow>{};
+  if (o.resumed && !rows.empty() &&
+      (rows.back().step != t.steps_done() ||
+       rows.back().step - rows.front().step + 1 != static_cast<int64_t>(rows.size())))
+    std::fprintf(stderr,
+                 "m23-train: warning: %s has %zu rows for steps %lld..%lld, the checkpoint is at step %lld: "
+                 "the log has gaps\n",
+                 (o.out / "log.csv").string().c_str(), rows.size(), static_cast<long long>(rows.front().step),
+                 static_cast<long long>(rows.back().step), static_cast<long long>(t.steps_done()));
   const auto& c = t.config();
   std::fprintf(stderr,
                "m23-train: %s: %lld 3D clips%s%s, %lld video clips%s%s (%s), stage %s, %s, %lld trainable "
@@ -105,13 +120,19 @@ fs::path run_training(pipeline::Trainer& t, const RunOptions& o) {
   Progress progress(o.label, o.steps, t.steps_done());
   const auto t0 = std::chrono::steady_clock::now();
   const double before = rows.empty() ? 0.0 : rows.back().seconds;
-  double smooth = NAN;
+  // The progress line's average: the mean loss of the last kMeanOf steps, the resumed log's included.
+  constexpr size_t kMeanOf = 100;
+  double window = 0;
+  for (size_t i = rows.size() - std::min(rows.size(), kMeanOf); i < rows.size(); ++i) window += rows[i].loss;
   while (t.steps_done() < o.steps) {
     const pipeline::StepStats s = t.step();
     const double secs = before + std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     rows.push_back({t.steps_done(), s.loss, s.grad_norm, secs});
-    smooth = std::isnan(smooth) ? s.loss : 0.98 * smooth + 0.02 * s.loss;
-    progress.update(t.steps_done(), fmt::format("loss {:.4f} (avg {:.4f})", s.loss, smooth));
+    window += s.loss;
+    if (rows.size() > kMeanOf) window -= rows[rows.size() - 1 - kMeanOf].loss;
+    const size_t n = std::min(rows.size(), kMeanOf);
+    progress.update(t.steps_done(), fmt::format("loss {:.4f} (mean of last {} {:.4f})", s.loss, n,
+                                                window / static_cast<double>(n)));
     if (t.steps_done() % o.save_every == 0 || t.steps_done() == o.steps) save_all(t, o, rows);
   }
   const fs::path ckpt = o.out / "checkpoint.safetensors";
