@@ -248,9 +248,12 @@ int run(int argc, char** argv) {
             static_cast<long long>(te->config().max_tokens - 2));
     }
   const bool gif = !no_gif;
-  Generator gen(seed);
   for (size_t p = 0; p < texts.size(); ++p)
     for (int k = 0; k < num; ++k) {
+      // Each sample draws from its own stream, a function of --seed, its prompt and its index alone,
+      // so that it comes out the same whatever else is asked in the same run.
+      const uint64_t own_seed = pipeline::sample_seed(seed, texts[p], k);
+      Generator gen(own_seed);
       const std::string name = fmt::format("{:02d}_{:02d}_{}", p, k, slug(texts[p]));
       apps::Progress progress(name, so.sampler.steps == 0 ? schedule.steps : so.sampler.steps, 0, 25);
       const diffusion::ProgressFn on_step = [&](int done, int) { progress.update(done); };
@@ -316,6 +319,7 @@ int run(int argc, char** argv) {
       settings["ema"] = !flags.raw_weights;
       settings["seed"] = seed;
       settings["sample"] = k;
+      settings["sample_seed"] = own_seed;  // = pipeline::sample_seed(seed, text, sample)
       settings["skeleton_fit"] = oj.record;
       write_text_atomic(base.string() + ".json", settings.dump(2) + "\n", "m23-sample");
       std::fprintf(stderr, "m23-sample: %s.{npy,bvh,%sjson}\n", base.c_str(), gif ? "gif," : "");

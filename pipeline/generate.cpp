@@ -12,6 +12,7 @@
 #include "pipeline/features3d.h"
 #include "tensor/autograd.h"
 #include "tensor/error.h"
+#include "tensor/hash.h"
 #include "tensor/ops.h"
 
 namespace m23::pipeline {
@@ -60,6 +61,11 @@ diffusion::Model feature_model(nn::Denoiser& model, nn::TextEncoder& text,
     if (!guided) return out;
     return diffusion::guided(out.slice(0, 0, B).contiguous(), out.slice(0, B, N).contiguous(), guidance);
   };
+}
+
+uint64_t sample_seed(uint64_t seed, std::string_view prompt, int64_t index) {
+  uint64_t h = fnv1a(fmt::format("m23-sample seed {} index {} prompt ", seed, index));
+  return mix64(fnv1a(prompt, h));
 }
 
 double default_guidance(const TrainedModel& model) {

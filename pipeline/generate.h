@@ -10,6 +10,7 @@
 #include <cstdint>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "diffusion/sampler.h"
@@ -40,6 +41,10 @@ struct GeneratedMotion {
   Tensor joints;  // (F, 22, 3) HumanML3D conventions (metres, y up, floor 0, frame 0 facing +z)
   double fps = 30;
 };
+
+// The seed of sample `index` of `prompt` in an m23-sample run with --seed `seed`: its own stream,
+// independent of the other prompts and samples of the run (mix64 of FNV-1a over the three).
+uint64_t sample_seed(uint64_t seed, std::string_view prompt, int64_t index);
 
 // The guidance a model samples with by default: MDM's 2.5 for mdm3d, the released 1.0 otherwise.
 double default_guidance(const TrainedModel& model);

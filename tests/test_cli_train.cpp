@@ -22,6 +22,7 @@
 #include "geometry/bvh_smpl.h"
 #include "geometry/frame_array.h"
 #include "geometry/skeleton.h"
+#include "pipeline/generate.h"
 #include "pipeline/trained_model.h"
 #include "tensor/io_npy.h"
 #include "tensor/io_safetensors.h"
@@ -262,6 +263,29 @@ TEST_CASE("m23-sample on a checkpoint of m23-train: the four files per sample, d
   CHECK(fs::exists(dir / "b" / "01_01_someone_sways.bvh"));
   CHECK(slurp(dir / "a" / "01_01_someone_sways.npy") == slurp(dir / "b" / "01_01_someone_sways.npy"));
   CHECK(slurp(dir / "a" / "01_00_someone_sways.npy") != slurp(dir / "a" / "01_01_someone_sways.npy"));
+  // Each sample is its own: the second prompt alone gives the same samples as beside the first,
+  // and the JSON records the seed that regenerates it (pipeline::sample_seed(--seed, text, index)).
+  {
+    const m23::testing::CliRun alone =
+        run_cli(M23_SAMPLE_EXE,
+                fmt::format("--threads 2 --checkpoint '{}' --text 'someone sways' --frames 30 --views 3 "
+                            "--sampler ddim --steps 4 --num 2 --seed 7 --no-gif -o '{}'",
+                            ckpt, (dir / "alone").string()));
+    REQUIRE(alone.code == 0);
+    for (int k : {0, 1}) {
+      CAPTURE(k);
+      const std::string n = fmt::format("{:02d}_someone_sways", k);
+      CHECK(slurp(dir / "alone" / ("00_" + n + ".npy")) == slurp(dir / "a" / ("01_" + n + ".npy")));
+      const auto js = nlohmann::json::parse(slurp(dir / "alone" / ("00_" + n + ".json")));
+      CHECK(js.at("sample_seed").get<uint64_t>() == m23::pipeline::sample_seed(7, "someone sways", k));
+    }
+    CHECK(m23::pipeline::sample_seed(7, "someone sways", 0) !=
+          m23::pipeline::sample_seed(7, "someone sways", 1));
+    CHECK(m23::pipeline::sample_seed(7, "someone sways", 0) !=
+          m23::pipeline::sample_seed(8, "someone sways", 0));
+    CHECK(m23::pipeline::sample_seed(7, "someone sways", 0) !=
+          m23::pipeline::sample_seed(7, "someone sway", 0));
+  }
   // A checkpoint that is not one.
   std::ofstream(dir / "bad.safetensors") << "x";
   const m23::testing::CliRun bad =

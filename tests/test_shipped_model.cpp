@@ -1,7 +1,8 @@
-// The shipped checkpoints (models/README.md), sampled as m23-sample samples them (per sample its
-// own cameras from one seeded stream, 4 views, HumanML3D conventions: metres, y up, frame 0 at the
-// origin facing +z, 30 fps); their motions do what their prompts say. Each prompt is sampled five
-// times (one seeded stream); the median sample must pass, and every sample's figure is printed
+// The shipped checkpoints (models/README.md), sampled with m23-sample's settings (per sample its
+// own cameras, 4 views, HumanML3D conventions: metres, y up, frame 0 at the origin facing +z, 30 fps;
+// the five samples of a prompt drawn from one seeded stream, where m23-sample gives each sample a
+// stream of its own, pipeline::sample_seed); their motions do what their prompts say. Each prompt is
+// sampled five times; the median sample must pass, and every sample's figure is printed
 // (MESSAGE) so a model that passes narrowly shows it.
 //
 // m23-small-bandai (m23-sample's default, trained on all Bandai-Namco styles in 3D and Penn Action's
