@@ -1,4 +1,5 @@
 #include "render/render_views.h"
+#include "render/text.h"
 
 #include <algorithm>
 #include <cctype>
@@ -68,18 +69,6 @@ std::vector<double> scales_of(const ViewSet& s, const ViewPanelOptions& o) {
     out.push_back(room / std::max(r, 1e-6));
   }
   return out;
-}
-
-// 3x5 glyphs, rows top to bottom, bit 2 = the left column.
-const std::array<uint8_t, 5>* glyph(char c) {
-  static const std::array<uint8_t, 5> digits[10] = {
-      {7, 5, 5, 5, 7}, {2, 6, 2, 2, 7}, {7, 1, 7, 4, 7}, {7, 1, 7, 1, 7}, {5, 5, 7, 1, 1},
-      {7, 4, 7, 1, 7}, {7, 4, 7, 5, 7}, {7, 1, 1, 1, 1}, {7, 5, 7, 5, 7}, {7, 5, 7, 1, 7}};
-  static const std::array<uint8_t, 5> v = {5, 5, 5, 5, 2}, d = {6, 5, 5, 5, 6};
-  if (c >= '0' && c <= '9') return &digits[c - '0'];
-  if (c == 'V') return &v;
-  if (c == 'D') return &d;
-  return nullptr;
 }
 
 // Text in glyphs of 2-pixel squares from (x, y), its top-left corner.

@@ -119,7 +119,18 @@ TEST_CASE("m23-train: trains, logs, plots; stopped and resumed equals straight t
   };
   CHECK(la.rfind("step,loss,grad_norm,seconds\n", 0) == 0);
   CHECK(columns(la) == columns(lb));
-  CHECK(slurp(dir / "straight" / "loss.png").rfind("\x89PNG", 0) == 0);
+  {
+    // A PNG of 640x360 (its IHDR), the plot with labelled axes (render/text.h's glyphs).
+    const std::string png = slurp(dir / "straight" / "loss.png");
+    REQUIRE(png.size() > 24);
+    CHECK(png.rfind("\x89PNG", 0) == 0);
+    auto be32 = [&](size_t at) {
+      return (uint32_t(uint8_t(png[at])) << 24) | (uint32_t(uint8_t(png[at + 1])) << 16) |
+             (uint32_t(uint8_t(png[at + 2])) << 8) | uint32_t(uint8_t(png[at + 3]));
+    };
+    CHECK(be32(16) == 640);
+    CHECK(be32(20) == 360);
+  }
   // The published names are in the checkpoint, the text encoder under text.
   CHECK(a.find("seqTransDecoder.layers.0.self_attn.in_proj_weight") != nullptr);
   CHECK(a.find("text.token_embedding.weight") != nullptr);

@@ -1,6 +1,7 @@
 #pragma once
 // The loss curve of a run as a PNG: loss (log scale) against step, the raw values and a moving
-// average, on a grid of decades. No text: the CSV log beside it has the numbers.
+// average, on a grid of decades; labelled axes (each decade's value, round steps), the step range
+// and row count in the title. The CSV log beside it has the numbers.
 #include <cstdint>
 #include <filesystem>
 #include <vector>
