@@ -9,6 +9,7 @@
 #include <cmath>
 #include <fstream>
 #include <limits>
+#include <nlohmann/json.hpp>
 #include <random>
 #include <string>
 
@@ -159,6 +160,35 @@ TEST_CASE("m23-data joints2bvh -> bvh2joints round trip, and resampling by --fps
   const Tensor b30 = load_npy(dir / "b30.npy");
   CHECK(b30.size(0) == 67);
   CHECK(std::abs(b30.at({66, 0, 2}) - expected.at({44, 0, 2})) < 1e-4);
+
+  // The rate travels with the file: bvh2joints writes it beside the .npy (b30.json), and the tools
+  // that read joints take it from there: joints2bvh's frame time is 1/30 s, features resample from
+  // 30 fps (67 frames -> 44 at 20 fps -> 43 feature rows), render's GIF delay is 1/30 s; --fps 20 on
+  // that file is refused rather than played 1.5x slow.
+  CHECK(nlohmann::json::parse(slurp(dir / "b30.json")).at("fps") == 30);
+  REQUIRE(m23_data("joints2bvh " + quote(dir / "b30.npy") + " -o " + quote(dir / "m30.bvh")).code == 0);
+  CHECK(slurp(dir / "m30.bvh").find("Frame Time: 0.0333333333") != std::string::npos);
+  REQUIRE(m23_data("features " + quote(dir / "b30.npy") + " -o " + quote(dir / "f30.npy")).code == 0);
+  CHECK(load_npy(dir / "f30.npy").size(0) == 43);
+  REQUIRE(m23_data("render " + quote(dir / "b30.npy") + " -o " + quote(dir / "b30.gif")).code == 0);
+  const std::string gif = slurp(dir / "b30.gif");
+  const size_t gce = gif.find("\x21\xf9\x04");  // the first graphic control extension: delay at +4
+  REQUIRE(gce != std::string::npos);
+  CHECK((uint8_t(gif[gce + 4]) | (uint8_t(gif[gce + 5]) << 8)) == 3);  // 1/30 s in 1/100 s
+  plant(dir / "out.bvh");
+  for (const std::string cmd : {"joints2bvh", "features", "render"}) {
+    const CliRun r = m23_data(std::string(cmd) + " " + quote(dir / "b30.npy") + " --fps 20 -o " +
+                              quote(dir / (cmd == std::string("render") ? "out.gif" : "out.bvh")));
+    CAPTURE(cmd);
+    CHECK(r.code == 1);
+    CHECK(r.err.find("b30.npy is at 30 fps") != std::string::npos);
+    CHECK(r.err.find("--fps says 20") != std::string::npos);
+  }
+  CHECK(untouched(dir / "out.bvh"));
+  CHECK(!fs::exists(dir / "out.gif"));
+  // Without a sidecar: --fps, else 20.
+  REQUIRE(m23_data("joints2bvh " + quote(dir / "j.npy") + " -o " + quote(dir / "m20.bvh")).code == 0);
+  CHECK(slurp(dir / "m20.bvh").find("Frame Time: 0.05") != std::string::npos);
 }
 
 TEST_CASE("m23-data render writes a GIF and a PNG") {

@@ -9,6 +9,7 @@
 
 #include "apps/cli_checks.h"
 #include "apps/data/command.h"
+#include "apps/data/frame_rate.h"
 #include "geometry/amc.h"
 #include "geometry/resample.h"
 #include "geometry/retarget.h"
@@ -34,6 +35,7 @@ void run_amc2joints(const Amc2JointsArgs& a) {
   if (a.fps > 0 && std::abs(a.fps - a.source_fps) > 1e-9 * a.fps)
     joints = geometry::resample_fps(joints, a.source_fps, a.fps);
   save_npy(a.out, joints);
+  data_cli::write_fps_sidecar(a.out, a.fps > 0 ? a.fps : a.source_fps, "amc2joints");
   fmt::print("amc2joints: {} ({} frames at {:.4g} fps) -> {} {}\n", a.amc, amc.num_frames, a.source_fps,
              a.out, joints.shape());
 }

@@ -8,10 +8,12 @@
 
 #include <cmath>
 #include <memory>
+#include <optional>
 #include <string>
 
 #include "apps/cli_checks.h"
 #include "apps/data/command.h"
+#include "apps/data/frame_rate.h"
 #include "geometry/bvh.h"
 #include "geometry/bvh_smpl.h"
 #include "geometry/resample.h"
@@ -42,16 +44,19 @@ void run_bvh2joints(const Bvh2JointsArgs& a) {
   if (std::abs(src - std::round(src)) < 1e-3) src = std::round(src);
   if (a.fps > 0 && std::abs(a.fps - src) > 1e-9 * a.fps) joints = geometry::resample_fps(joints, src, a.fps);
   save_npy(a.out, joints);
-  fmt::print("bvh2joints: {} ({} frames at {:.4g} fps, map {}) -> {} {}\n", a.in, b.num_frames, src, map.name,
-             a.out, joints.shape());
+  data_cli::write_fps_sidecar(a.out, a.fps > 0 ? a.fps : src, "bvh2joints");
+  fmt::print("bvh2joints: {} ({} frames at {:.4g} fps, map {}) -> {} {} (+ {})\n", a.in, b.num_frames, src,
+             map.name, a.out, joints.shape(), data_cli::fps_sidecar(a.out).filename().string());
 }
 
 struct Joints2BvhArgs {
   std::string in, out;
   geometry::SmplBvhOptions opt;
+  std::optional<double> fps;
 };
 
-void run_joints2bvh(const Joints2BvhArgs& a) {
+void run_joints2bvh(Joints2BvhArgs a) {
+  a.opt.fps = data_cli::joints_fps(a.in, a.fps, "joints2bvh");
   const Tensor joints = load_npy(a.in);
   M23_CHECK(joints.ndim() == 3 && joints.size(0) >= 1 && joints.size(1) == 22 && joints.size(2) == 3,
             "joints2bvh: {}: expected joints of shape (F, 22, 3), got {}", a.in, joints.shape());
@@ -90,8 +95,9 @@ const data_cli::Registrar kJoints2Bvh(
       auto a = std::make_shared<Joints2BvhArgs>();
       sub.add_option("IN", a->in, "joints .npy, (F, 22, 3): SMPL-22 order, metres, y up")->required();
       sub.add_option("-o,--output", a->out, "BVH file to write (atomically)")->required();
-      sub.add_option("--fps", a->opt.fps, "frame rate of IN (the BVH's frame time is 1/fps)")
-          ->capture_default_str()
+      sub.add_option("--fps", a->fps,
+                     "frame rate of IN (the BVH's frame time is 1/fps); default: IN.json's 'fps' (m23-sample "
+                     "and m23-data write it), else 20. Given and different from IN.json's: an error")
           ->check(m23::apps::kPositive);
       sub.add_option("--units-per-metre", a->opt.units_per_metre,
                      "BVH length unit: 1 = metres, 100 = centimetres")

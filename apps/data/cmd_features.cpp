@@ -3,10 +3,12 @@
 //   (geometry/humanml3d.h). Joints not at 20 fps are first resampled linearly to 20 fps (SPEC §8).
 #include <cmath>
 #include <memory>
+#include <optional>
 #include <string>
 
 #include "apps/cli_checks.h"
 #include "apps/data/command.h"
+#include "apps/data/frame_rate.h"
 #include "apps/data/npy_checks.h"
 #include "geometry/humanml3d.h"
 #include "geometry/resample.h"
@@ -17,7 +19,7 @@ namespace {
 
 struct FeaturesArgs {
   std::string in, out;
-  double fps = 20.0;
+  std::optional<double> fps;
   double feet_threshold = m23::geometry::hml::kFeetThreshold;
   std::string reference;  // joints .npy whose frame 0 gives the target skeleton
 };
@@ -27,7 +29,8 @@ void run_features(const FeaturesArgs& a) {
   Tensor joints = load_npy(a.in);
   data_cli::require_shape(joints, a.in, "features", "joints", {-1, geometry::hml::kJoints, 3});
   data_cli::require_finite(joints, a.in, "features");
-  if (a.fps != 20.0) joints = geometry::resample_fps(joints, a.fps, 20.0);
+  const double fps = data_cli::joints_fps(a.in, a.fps, "features");
+  if (fps != 20.0) joints = geometry::resample_fps(joints, fps, 20.0);
   M23_CHECK(joints.size(0) >= 2, "features: {}: need at least 2 frames at 20 fps, got {}", a.in,
             joints.size(0));
   geometry::FeatureOptions opt;
@@ -51,9 +54,10 @@ const m23::data_cli::Registrar kFeatures(
           ->required();
       sub.add_option("-o,--output", a->out, "features .npy to write, (F-1, 263) float32 (atomically)")
           ->required();
-      sub.add_option("--fps", a->fps,
-                     "frame rate of IN; other than 20, it is resampled linearly to 20 fps first")
-          ->capture_default_str()
+      sub.add_option(
+             "--fps", a->fps,
+             "frame rate of IN (default: IN.json's 'fps', as m23-sample and m23-data write it, else 20; "
+             "given and different from IN.json's: an error); other than 20, resampled to 20 fps first")
           ->check(m23::apps::kPositive);
       sub.add_option("--feet-threshold", a->feet_threshold,
                      "foot contact when the squared displacement per frame (m^2) is below this")

@@ -8,6 +8,7 @@
 
 #include "apps/cli_checks.h"
 #include "apps/data/command.h"
+#include "apps/data/frame_rate.h"
 #include "apps/data/npy_checks.h"
 #include "geometry/humanml3d.h"
 #include "geometry/resample.h"
@@ -45,6 +46,7 @@ void run_recover(const RecoverArgs& a) {
     }
   }
   save_npy(a.out, joints);
+  if (joints.ndim() == 3) data_cli::write_fps_sidecar(a.out, a.fps > 0 ? a.fps : 20.0, "recover");
   fmt::print("recover: {} {} -> {} {}\n", a.in, feat.shape(), a.out, joints.shape());
 }
 

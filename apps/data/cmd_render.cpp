@@ -5,11 +5,13 @@
 #include <fmt/format.h>
 
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "apps/cli_checks.h"
 #include "apps/data/command.h"
+#include "apps/data/frame_rate.h"
 #include "render/render.h"
 #include "tensor/io_npy.h"
 
@@ -22,9 +24,11 @@ struct RenderArgs {
   render::RenderOptions opt;
   int64_t frame = -1;
   std::vector<int> size{320, 320};
+  std::optional<double> fps;
 };
 
 void run_render(RenderArgs a) {
+  a.opt.fps = data_cli::joints_fps(a.in, a.fps, "render");
   const Tensor joints = load_npy(a.in);
   M23_CHECK(joints.ndim() == 3 && joints.size(0) >= 1 && joints.size(1) == 22 && joints.size(2) == 3,
             "render: {}: expected joints of shape (F, 22, 3), got {}", a.in, joints.shape());
@@ -51,8 +55,10 @@ const data_cli::Registrar kRender(
       sub.add_option("--views", a->opt.views, "views side by side, evenly around the clip")
           ->capture_default_str()
           ->check(CLI::Range(1, 16));
-      sub.add_option("--fps", a->opt.fps, "frame rate of IN (GIF timing)")
-          ->capture_default_str()
+      sub.add_option(
+             "--fps", a->fps,
+             "frame rate of IN (GIF timing); default: IN.json's 'fps' (m23-sample and m23-data write it), "
+             "else 20. Given and different from IN.json's: an error")
           ->check(m23::apps::kPositive);
       sub.add_option("--frame", a->frame, "PNG: this frame only (default: a contact sheet of 8 frames)")
           ->check(m23::apps::kNonNegative);
