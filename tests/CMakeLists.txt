@@ -130,6 +130,12 @@ if(TARGET m23-train AND TARGET m23-data AND NOT M23_SANITIZE)
   add_test(NAME soak_kill COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/soak_kill.sh $<TARGET_FILE:m23-train> 3 150)
   set_tests_properties(soak_kill PROPERTIES TIMEOUT 600)
 endif()
+# docs/bad-input.md is what the CLI tests see (scripts/bad_input_table.sh): regenerated and compared.
+if(TARGET test_cli_data AND TARGET test_cli_train AND NOT M23_SANITIZE)
+  add_test(NAME bad_input_table_current
+           COMMAND bash -c "'${PROJECT_SOURCE_DIR}/scripts/bad_input_table.sh' '${PROJECT_BINARY_DIR}' \"$0\" >/dev/null && diff -u '${PROJECT_SOURCE_DIR}/docs/bad-input.md' \"$0\"" ${CMAKE_CURRENT_BINARY_DIR}/bad-input.md)
+  set_tests_properties(bad_input_table_current PROPERTIES TIMEOUT 600)
+endif()
 # The layering (scripts/layering.cmake holds the table): every #include between libraries downward; and
 # the check itself refuses an upward include (a fixture tree with tensor/ including nn/).
 add_test(NAME layering COMMAND ${CMAKE_COMMAND} -DROOT=${PROJECT_SOURCE_DIR} -P

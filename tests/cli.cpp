@@ -5,6 +5,7 @@
 
 #include <atomic>
 #include <cstdlib>
+#include <fstream>
 #include <system_error>
 
 #include <fmt/format.h>
@@ -30,6 +31,25 @@ CliRun run_cli(const std::filesystem::path& exe, const std::string& args) {
   std::filesystem::remove(out, ec);
   std::filesystem::remove(err, ec);
   return r;
+}
+
+void record_refusal(const std::string& input_class, const std::filesystem::path& exe, const std::string& args,
+                    const std::string& said, const std::filesystem::path& dir) {
+  const char* table = std::getenv("M23_BAD_INPUT_TABLE");
+  if (table == nullptr || *table == '\0') return;
+  auto clean = [&](std::string s) {
+    const std::string from = dir.string();
+    for (size_t at; !from.empty() && (at = s.find(from)) != std::string::npos;)
+      s.replace(at, from.size(), "DIR");
+    for (char& c : s)
+      if (c == '\t' || c == '\n' || c == '\r') c = ' ';
+    while (!s.empty() && s.back() == ' ') s.pop_back();
+    return s;
+  };
+  std::string first = said.substr(0, said.find('\n'));
+  std::ofstream f(table, std::ios::app);
+  f << clean(input_class) << '\t' << exe.filename().string() << ' ' << clean(args) << '\t' << clean(first)
+    << '\n';
 }
 
 }  // namespace m23::testing

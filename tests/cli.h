@@ -22,4 +22,11 @@ CliRun run_cli(const std::filesystem::path& exe, const std::string& args);
 // `p` in single quotes, for a shell command line.
 std::string quote(const std::filesystem::path& p);
 
+// The bad-input table (docs/bad-input.md) is made of what the tests see: with M23_BAD_INPUT_TABLE
+// set to a file, each call appends one row "input class<TAB>command<TAB>what the tool said" to it,
+// `dir` (the test's temporary directory) replaced by DIR and the executable by its name, so that
+// scripts/bad_input_table.sh can write the table from a test run. Without the variable: nothing.
+void record_refusal(const std::string& input_class, const std::filesystem::path& exe, const std::string& args,
+                    const std::string& said, const std::filesystem::path& dir);
+
 }  // namespace m23::testing

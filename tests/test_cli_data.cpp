@@ -203,8 +203,9 @@ TEST_CASE("m23-data render writes a GIF and a PNG") {
 TEST_CASE("m23-data: bad input gives exit code 1, one line naming the file, and overwrites nothing") {
   TempDir dir;
   plant(dir / "out.npy");
-  auto expect_refused = [&](const std::string& args, const std::string& needle) {
+  auto expect_refused = [&](const std::string& cls, const std::string& args, const std::string& needle) {
     const CliRun r = m23_data(args);
+    m23::testing::record_refusal(cls, M23_DATA_EXE, args, r.err, dir.path());
     INFO("args: ", args, "\nstderr: ", r.err);
     CHECK(r.code == 1);
     CHECK(r.err.find(needle) != std::string::npos);
@@ -212,32 +213,40 @@ TEST_CASE("m23-data: bad input gives exit code 1, one line naming the file, and 
     CHECK(untouched(dir / "out.npy"));
   };
   // A missing file.
-  expect_refused("features " + quote(dir / "missing.npy") + " -o " + quote(dir / "out.npy"), "missing.npy");
+  expect_refused("a missing file", "features " + quote(dir / "missing.npy") + " -o " + quote(dir / "out.npy"),
+                 "missing.npy");
   // A wrong shape.
   save_npy(dir / "wrong.npy", Tensor::zeros({10, 21, 3}));
-  expect_refused("features " + quote(dir / "wrong.npy") + " -o " + quote(dir / "out.npy"), "wrong.npy");
+  expect_refused("a wrong shape", "features " + quote(dir / "wrong.npy") + " -o " + quote(dir / "out.npy"),
+                 "wrong.npy");
   // NaN.
   Tensor nan = skeleton_motion(10);
   nan.set({4, 7, 1}, std::numeric_limits<float>::quiet_NaN());
   save_npy(dir / "nan.npy", nan);
-  expect_refused("features " + quote(dir / "nan.npy") + " -o " + quote(dir / "out.npy"), "nan.npy");
-  expect_refused("joints2bvh " + quote(dir / "nan.npy") + " -o " + quote(dir / "out.npy"), "nan.npy");
+  expect_refused("NaN in the joints", "features " + quote(dir / "nan.npy") + " -o " + quote(dir / "out.npy"),
+                 "nan.npy");
+  expect_refused("NaN in the joints",
+                 "joints2bvh " + quote(dir / "nan.npy") + " -o " + quote(dir / "out.npy"), "nan.npy");
   // A truncated .npy.
   save_npy(dir / "whole.npy", skeleton_motion(10));
   const std::string bytes = slurp(dir / "whole.npy");
   std::ofstream(dir / "cut.npy", std::ios::binary) << bytes.substr(0, bytes.size() - 100);
-  expect_refused("recover " + quote(dir / "cut.npy") + " -o " + quote(dir / "out.npy"), "cut.npy");
+  expect_refused("a truncated .npy", "recover " + quote(dir / "cut.npy") + " -o " + quote(dir / "out.npy"),
+                 "cut.npy");
   // A malformed BVH names the file and the line.
   std::ofstream(dir / "bad.bvh") << "HIERARCHY\nROOT hips\n{\n  OFFSET 0 zero 0\n";
-  expect_refused("bvh2joints " + quote(dir / "bad.bvh") + " -o " + quote(dir / "out.npy"), "bad.bvh:4");
+  expect_refused("a malformed BVH", "bvh2joints " + quote(dir / "bad.bvh") + " -o " + quote(dir / "out.npy"),
+                 "bad.bvh:4");
   // Cameras JSON that is not JSON.
   save_npy(dir / "p.npy", Tensor::zeros({2, 5, 22, 2}));
   std::ofstream(dir / "cams.json") << "{ not json";
-  expect_refused("triangulate " + quote(dir / "p.npy") + " --cameras " + quote(dir / "cams.json") + " -o " +
+  expect_refused("cameras JSON that is not JSON",
+                 "triangulate " + quote(dir / "p.npy") + " --cameras " + quote(dir / "cams.json") + " -o " +
                      quote(dir / "out.npy"),
                  "cams.json");
   // A bad option value of an importer: the library names its option, the tool the flag.
-  expect_refused("import-penn " + quote(dir / "penn") + " --sides bogus -o " + quote(dir / "out.npy"),
+  expect_refused("a bad option value",
+                 "import-penn " + quote(dir / "penn") + " --sides bogus -o " + quote(dir / "out.npy"),
                  "import-penn: --sides: must be auto, stored or swap, not 'bogus'");
   // An option out of range.
   save_npy(dir / "j.npy", skeleton_motion(10));
@@ -257,6 +266,7 @@ TEST_CASE("m23-data: bad input gives exit code 1, one line naming the file, and 
         "bvh2joints " + quote(dir / "walk.bvh") + " --metres-per-unit nan -o " + quote(dir / "out.npy"),
         "joints2bvh " + quote(dir / "walk.npy") + " --fps -inf -o " + quote(dir / "out.npy")}) {
     const CliRun f = m23_data(args);
+    m23::testing::record_refusal("a number that is not finite", M23_DATA_EXE, args, f.err, dir.path());
     INFO("args: ", args, "\nstderr: ", f.err);
     CHECK(f.code != 0);
     CHECK(f.err.find("must be a finite number") != std::string::npos);
@@ -269,16 +279,20 @@ TEST_CASE("m23-data: bad input gives exit code 1, one line naming the file, and 
     text = text.substr(0, last + 1) + "1e308" + text.substr(text.find(' ', last + 1));
     write_text_atomic(dir / "huge.bvh", text, "test");
   }
-  expect_refused("bvh2joints " + quote(dir / "huge.bvh") + " -o " + quote(dir / "out.npy"),
+  expect_refused("a BVH value no body has (1e308)",
+                 "bvh2joints " + quote(dir / "huge.bvh") + " -o " + quote(dir / "out.npy"),
                  "value 0 is 1e308, beyond");
   save_npy(dir / "zeros.npy", Tensor::zeros({10, 22, 3}));
-  expect_refused("render " + quote(dir / "zeros.npy") + " -o " + quote(dir / "out.gif"),
+  expect_refused("all-zero joints", "render " + quote(dir / "zeros.npy") + " -o " + quote(dir / "out.gif"),
                  "every joint of every frame is at the same point");
-  expect_refused("joints2bvh " + quote(dir / "zeros.npy") + " -o " + quote(dir / "out.npy"),
+  expect_refused("all-zero joints",
+                 "joints2bvh " + quote(dir / "zeros.npy") + " -o " + quote(dir / "out.npy"),
                  "every bone is 0 m long");
   // An endless input and a render that would need gigabytes: refused with the reason.
-  expect_refused("bvh2joints /dev/zero -o " + quote(dir / "out.npy"), "more than 1024 MiB");
+  expect_refused("an endless input (/dev/zero)", "bvh2joints /dev/zero -o " + quote(dir / "out.npy"),
+                 "more than 1024 MiB");
   expect_refused(
+      "a render that would need gigabytes",
       "render " + quote(dir / "walk.npy") + " --size 4096 4096 --views 16 -o " + quote(dir / "out.gif"),
       "more than the 1024 MiB a render may use");
   CHECK(!fs::exists(dir / "out.gif"));

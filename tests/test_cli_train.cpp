@@ -223,6 +223,8 @@ TEST_CASE("m23-sample on a checkpoint of m23-train: the four files per sample, d
         run_cli(M23_SAMPLE_EXE, fmt::format("--checkpoint '{}' --text 'a person walks' --text 'a \xc3( walk' "
                                             "--frames 12 --no-gif -o '{}'",
                                             ckpt, (dir / "utf8").string()));
+    m23::testing::record_refusal("a prompt that is not UTF-8", M23_SAMPLE_EXE, "--text 'a \\xc3( walk' ...",
+                                 u.err, dir.path());
     CHECK(u.code == 1);
     CHECK(u.err.find("--text 2: invalid UTF-8 at byte 2 (c3 28 20 77)") != std::string::npos);
     CHECK(!fs::exists(dir / "utf8"));
@@ -247,6 +249,7 @@ TEST_CASE("m23-sample on a checkpoint of m23-train: the four files per sample, d
     const m23::testing::CliRun r =
         run_cli(M23_SAMPLE_EXE, fmt::format("--checkpoint '{}' --text 'a person walks' --no-gif {} -o '{}'",
                                             ckpt, args, (dir / "refused").string()));
+    m23::testing::record_refusal("a request that cannot be met", M23_SAMPLE_EXE, args, r.err, dir.path());
     CAPTURE(args);
     CAPTURE(r.err);
     CHECK(r.code != 0);
@@ -321,9 +324,13 @@ TEST_CASE("m23-train: bad input") {
   // before any step (it used to train the whole run and fail at the first save); no output dir.
   write_data(dir / "bad_utf8");
   const fs::path texts = dir / "bad_utf8" / "texts";
-  const fs::path first = fs::directory_iterator(texts)->path();
+  fs::path first;  // the first by name (directory order differs between file systems)
+  for (const auto& e : fs::directory_iterator(texts))
+    if (first.empty() || e.path() < first) first = e.path();
   std::ofstream(first, std::ios::app) << "a person \xff walks#a/DET#0.0#0.0\n";
   CHECK(train(common(dir / "bad_utf8") + fmt::format(" --steps 2 -o '{}'", (dir / "u").string()), &err) == 1);
+  m23::testing::record_refusal("a caption file that is not UTF-8", M23_TRAIN_EXE,
+                               "--data DIR/bad_utf8 --steps 2 -o DIR/u", err, dir.path());
   CHECK(err.find(first.filename().string()) != std::string::npos);
   CHECK(err.find("invalid UTF-8 at byte 9 (ff 20 77 61)") != std::string::npos);
   CHECK(!fs::exists(dir / "u"));
