@@ -71,21 +71,6 @@ std::vector<double> scales_of(const ViewSet& s, const ViewPanelOptions& o) {
   return out;
 }
 
-// Text in glyphs of 2-pixel squares from (x, y), its top-left corner.
-void draw_label(Canvas& cv, int x, int y, const std::string& text, uint8_t color) {
-  constexpr int kPix = 2;
-  for (char c : text) {
-    const auto* g = glyph(c);
-    M23_CHECK(g != nullptr, "render: no glyph for '{}'", c);
-    for (int r = 0; r < 5; ++r)
-      for (int col = 0; col < 3; ++col)
-        if (((*g)[static_cast<size_t>(r)] >> (2 - col)) & 1)
-          for (int dy = 0; dy < kPix; ++dy)
-            for (int dx = 0; dx < kPix; ++dx) cv.put(x + col * kPix + dx, y + r * kPix + dy, color);
-    x += 4 * kPix;
-  }
-}
-
 void draw_border(Canvas& cv, uint8_t color) {
   for (int x = 0; x < cv.width(); ++x) cv.put(x, 0, color), cv.put(x, cv.height() - 1, color);
   for (int y = 0; y < cv.height(); ++y) cv.put(0, y, color), cv.put(cv.width() - 1, y, color);
@@ -95,7 +80,7 @@ IndexedImage panel_of(const ViewSet& s, int64_t v, int64_t f, double scale, cons
   IndexedImage img = detail::blank_image(o.size, o.size);
   Canvas cv(img, 0, 0, o.size, o.size);
   if (o.frame) draw_border(cv, kGrid);
-  if (o.label) draw_label(cv, 4, 4, fmt::format("V{}", v), kSpine);
+  if (o.label) draw_text(img, 4, 4, fmt::format("V{}", v), kSpine);  // inside the canvas at (0, 0)
   const auto px = [&](int64_t q) {
     // Point q of the local motion; q = -1 is the root.
     return q < 0 ? view_panel_pixel(0, 0, scale, o) : view_panel_pixel(s.x(v, f, q), s.y(v, f, q), scale, o);
@@ -130,7 +115,7 @@ IndexedImage compose(const PreviewLayout& L, const IndexedImage& scene, const Vi
   IndexedImage img = detail::blank_image(L.width, L.height);
   detail::blit(img, scene, 0, 0);
   Canvas cv(img, 0, 0, L.scene_width, L.scene_height);
-  draw_label(cv, 4, 4, "3D", kSpine);
+  draw_text(img, 4, 4, "3D", kSpine);
   for (int64_t v = 0; v < s.V; ++v) {
     const auto& at = L.panels[static_cast<size_t>(v)];
     detail::blit(img, panel_of(s, v, f, scales[static_cast<size_t>(v)], o), at[0], at[1]);
