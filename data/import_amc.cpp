@@ -26,7 +26,7 @@ using geometry::map_to_smpl22;
 using geometry::positions_from_tensor;
 using geometry::read_amc;
 using geometry::read_asf;
-using geometry::resample_fps;
+using geometry::resample_rate;
 using geometry::to_humanml3d_convention;
 
 namespace fs = std::filesystem;
@@ -233,7 +233,7 @@ Imported3D import_amc(const fs::path& tree, const AmcImportOptions& o) {
         // amc_world_positions is in metres already (scale 1).
         Tensor joints = to_humanml3d_convention(map_to_smpl22(
             amc_world_positions(asf, amc), amc_joint_names(asf), joint_map("cmu"), 1.0, e.asf.string()));
-        if (std::abs(o.source_fps - o.fps) > 1e-9 * o.fps) joints = resample_fps(joints, o.source_fps, o.fps);
+        if (std::abs(o.source_fps - o.fps) > 1e-9 * o.fps) joints = resample_rate(joints, o.source_fps, o.fps);
         M23_CHECK(joints.size(0) >= 2, "import-amc: {}: {} frames at {:g} fps are too short for {:g} fps",
                   e.amc.string(), amc.num_frames, o.source_fps, o.fps);
         Clip3D clip;

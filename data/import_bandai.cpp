@@ -12,6 +12,7 @@
 #include "geometry/retarget.h"
 #include "geometry/text_lines.h"
 #include "tensor/error.h"
+#include "tensor/io_common.h"
 
 namespace m23::data {
 using geometry::Bvh;
@@ -19,7 +20,7 @@ using geometry::bvh_world_positions;
 using geometry::joint_map;
 using geometry::positions_from_tensor;
 using geometry::read_bvh;
-using geometry::resample_fps;
+using geometry::resample_rate;
 using geometry::retarget_to_smpl22;
 
 namespace fs = std::filesystem;
@@ -27,8 +28,12 @@ namespace fs = std::filesystem;
 std::string BandaiClipInfo::name() const { return fs::path(file).stem().string(); }
 
 std::vector<BandaiClipInfo> read_bandai_clips(const fs::path& dir) {
-  const geometry::detail::TextLines t =
-      geometry::detail::TextLines::from_file(dir / "clips.tsv", "import-bandai");
+  const fs::path file = dir / "clips.tsv";
+  return parse_bandai_clips(read_text_file_bounded(file, "import-bandai"), file.string());
+}
+
+std::vector<BandaiClipInfo> parse_bandai_clips(std::string text, const std::string& source) {
+  const geometry::detail::TextLines t(std::move(text), "import-bandai", source);
   const std::vector<std::string_view> header = {"file", "dataset", "content", "style", "frames", "fps"};
   std::vector<BandaiClipInfo> clips;
   for (const geometry::detail::TextLine* row : t.table_rows(header)) {
@@ -85,7 +90,7 @@ Imported3D import_bandai(const fs::path& dir, const BandaiImportOptions& o) {
         // Frame times are stored rounded ("0.0333333"): snap to the whole rate, as bvh2joints does.
         double src = b.fps();
         if (std::abs(src - std::round(src)) < 1e-3) src = std::round(src);
-        if (std::abs(src - o.fps) > 1e-9 * o.fps) joints = resample_fps(joints, src, o.fps);
+        if (std::abs(src - o.fps) > 1e-9 * o.fps) joints = resample_rate(joints, src, o.fps);
         Clip3D clip;
         clip.name = c.name();
         clip.fps = o.fps;

@@ -39,6 +39,8 @@ struct BandaiClipInfo {
 
 // Reads clips.tsv (header "file dataset content style frames fps"); errors name file:line.
 std::vector<BandaiClipInfo> read_bandai_clips(const std::filesystem::path& dir);
+// The same from the file's text (`source` names it in errors).
+std::vector<BandaiClipInfo> parse_bandai_clips(std::string text, const std::string& source);
 
 // The known Bandai contents and styles (every label of labels/*.txt).
 const std::vector<std::string>& bandai_contents();

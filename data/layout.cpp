@@ -34,7 +34,7 @@ using geometry::KeypointSet;
 using geometry::kSmpl22Joints;
 using geometry::Positions;
 using geometry::positions_from_tensor;
-using geometry::resample_fps;
+using geometry::resample_rate;
 using geometry::to_smpl22;
 using geometry::to_tensor;
 using geometry::Vec3;
@@ -316,7 +316,7 @@ void detail::write_dataset3d_files(const fs::path& tmp, const std::vector<Clip3D
   std::vector<Tensor> train_features, all_features;
   for (const Clip3D& c : clips) {
     Tensor j = to_tensor(c.joints);
-    if (c.fps != 20.0) j = resample_fps(j, c.fps, 20.0);
+    if (c.fps != 20.0) j = resample_rate(j, c.fps, 20.0);
     M23_CHECK(j.size(0) >= 2, "{}: clip '{}': {} frames at 20 fps, need at least 2 for the features", op,
               c.name, j.size(0));
     const Tensor feat = joints_to_features(j);
@@ -443,25 +443,30 @@ void detail::write_dataset2d_files(const fs::path& tmp, const std::vector<Clip2D
 }
 
 Meta2D read_meta2d(const fs::path& dir) {
-  const char* op = "read_clips2d";
   const fs::path file = dir / "meta.json";
-  M23_CHECK(fs::is_regular_file(file), "{}: {}: missing (not the 2D keypoint layout)", op, file.string());
+  M23_CHECK(fs::is_regular_file(file), "read_clips2d: {}: missing (not the 2D keypoint layout)",
+            file.string());
+  return parse_meta2d(read_text_file(file, "read_clips2d"), file.string());
+}
+
+Meta2D parse_meta2d(const std::string& text, const std::string& file) {
+  const char* op = "read_clips2d";
   nlohmann::json j;
   try {
-    j = nlohmann::json::parse(read_text_file(file, op));
+    j = nlohmann::json::parse(text);
   } catch (const nlohmann::json::exception& e) {
-    throw Error(fmt::format("{}: {}: not valid JSON: {}", op, file.string(), e.what()));
+    throw Error(fmt::format("{}: {}: not valid JSON: {}", op, file, e.what()));
   }
   M23_CHECK(j.is_object() && j.contains("joint_set") && j["joint_set"].is_string(),
-            "{}: {}: needs a string \"joint_set\"", op, file.string());
+            "{}: {}: needs a string \"joint_set\"", op, file);
   M23_CHECK(j.contains("fps") && j["fps"].is_number() && j["fps"].get<double>() > 0,
-            "{}: {}: needs a number \"fps\" > 0", op, file.string());
+            "{}: {}: needs a number \"fps\" > 0", op, file);
   Meta2D m;
   const std::string set = j["joint_set"].get<std::string>();
   try {
     m.set = keypoint_set(set);
   } catch (const Error& e) {
-    throw Error(fmt::format("{}: {}: {}", op, file.string(), e.what()));
+    throw Error(fmt::format("{}: {}: {}", op, file, e.what()));
   }
   m.fps = j["fps"].get<double>();
   return m;

@@ -124,6 +124,8 @@ struct Meta2D {
   double fps = 30;
 };
 Meta2D read_meta2d(const std::filesystem::path& dir);
+// The same from meta.json's text (`source` names it in errors).
+Meta2D parse_meta2d(const std::string& text, const std::string& source);
 std::vector<Clip2D> read_clips2d(const std::filesystem::path& dir, std::string_view split,
                                  const ReadOptions& options, ReadReport* report = nullptr);
 

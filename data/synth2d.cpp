@@ -21,7 +21,7 @@ using geometry::KeypointClip;
 using geometry::KeypointSet;
 using geometry::Positions;
 using geometry::positions_from_tensor;
-using geometry::resample_fps;
+using geometry::resample_rate;
 using geometry::to_tensor;
 
 namespace fs = std::filesystem;
@@ -91,7 +91,7 @@ Synth2DView synth2d_view(const Clip3D& clip, int view, const Synth2DOptions& o) 
             "synth2d: invalid options (fps, image size, focal, box must be positive, box margin >= 1)");
   Synth2DView out;
   Tensor joints = to_tensor(clip.joints);
-  if (std::abs(clip.fps - o.fps) > 1e-9 * o.fps) joints = resample_fps(joints, clip.fps, o.fps);
+  if (std::abs(clip.fps - o.fps) > 1e-9 * o.fps) joints = resample_rate(joints, clip.fps, o.fps);
   const Positions P = positions_from_tensor(joints, clip.name);
   const int64_t F = P.frames;
   out.joints = joints;

@@ -213,7 +213,7 @@ CameraSet cameras_from_json(const std::string& text, const std::string& source) 
   json j;
   try {
     j = json::parse(text);
-  } catch (const json::parse_error& e) {
+  } catch (const json::exception& e) {
     rd.fail("parse", e.what());
   }
   if (!j.is_object()) rd.fail("top level", "is not a JSON object");

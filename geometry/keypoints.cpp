@@ -5,6 +5,7 @@
 #include "geometry/skeleton.h"
 #include "geometry/text_lines.h"
 #include "tensor/error.h"
+#include "tensor/io_common.h"
 #include "tensor/io_npy.h"
 
 namespace m23::geometry {
@@ -120,8 +121,14 @@ Smpl22Keypoints to_smpl22(const KeypointClip& clip) {
 }
 
 PennAction::PennAction(const std::filesystem::path& dir) {
+  // In this order, so that a missing folder is reported as its keypoints.npy.
   const HostArray kp = read_npy(dir / "keypoints.npy");
   const HostArray vis = read_npy(dir / "visibility.npy");
+  *this = PennAction(kp, vis, read_text_file_bounded(dir / "clips.tsv", "PennAction"), dir);
+}
+
+PennAction::PennAction(const HostArray& kp, const HostArray& vis, std::string clips_tsv,
+                       const std::filesystem::path& dir) {
   M23_CHECK(kp.dtype == DType::F32 && kp.shape.ndim() == 3 && kp.shape[1] == 13 && kp.shape[2] == 2,
             "PennAction: {}: expected float32 (N, 13, 2), got {} {}", (dir / "keypoints.npy").string(),
             dtype_name(kp.dtype), kp.shape);
@@ -131,7 +138,7 @@ PennAction::PennAction(const std::filesystem::path& dir) {
             dtype_name(vis.dtype), vis.shape);
   xy_ = kp.to_float();
   visible_ = vis.bytes;
-  const detail::TextLines t = detail::TextLines::from_file(dir / "clips.tsv", "PennAction");
+  const detail::TextLines t(std::move(clips_tsv), "PennAction", (dir / "clips.tsv").string());
   const std::vector<std::string_view> header = {"clip_id", "action", "first_frame", "num_frames",
                                                 "width",   "height", "train",       "pose_view"};
   for (const detail::TextLine* row : t.table_rows(header)) {

@@ -20,6 +20,7 @@
 #include <string_view>
 #include <vector>
 
+#include "tensor/io_common.h"
 #include "tensor/tensor.h"
 
 namespace m23::geometry {
@@ -60,6 +61,9 @@ class PennAction {
  public:
   // Reads clips.tsv and both arrays; malformed files are errors naming the file (and the line).
   explicit PennAction(const std::filesystem::path& dir);
+  // The same from the two arrays and the table's text; `source` (the folder) prefixes errors.
+  PennAction(const HostArray& keypoints, const HostArray& visibility, std::string clips_tsv,
+             const std::filesystem::path& source);
   const std::vector<PennActionClipInfo>& clips() const { return clips_; }
   // Index of a clip by id ("0001"), or an error.
   size_t find(std::string_view clip_id) const;

@@ -28,8 +28,10 @@ json read_checkpoint_json(const std::filesystem::path& path, const std::string& 
   } catch (const json::exception& e) {
     throw Error(fmt::format("{}: the config metadata is not JSON: {}", where, e.what()));
   }
-  M23_CHECK(j.value("format", "") == format, "{}: not an m23 {} checkpoint (format '{}')", where, kind,
-            j.value("format", ""));
+  M23_CHECK(j.is_object(), "{}: the config metadata is not a JSON object", where);
+  const std::string got =
+      j.contains("format") && j["format"].is_string() ? j["format"].get<std::string>() : "";
+  M23_CHECK(got == format, "{}: not an m23 {} checkpoint (format '{}')", where, kind, got);
   return j;
 }
 
@@ -44,7 +46,7 @@ TrainerMeta read_trainer_meta(const std::filesystem::path& path) {
       channel_tensor(json_get<std::vector<float>>(j, "channel_mean", where), C, where + ": channel_mean");
   m.stats.std =
       channel_tensor(json_get<std::vector<float>>(j, "channel_std", where), C, where + ": channel_std");
-  m.exported = j.value("exported", false);
+  m.exported = json_or<bool>(j, "exported", false, where);
   m.raw = j;
   return m;
 }

@@ -23,7 +23,6 @@ using detail::json;
 constexpr const char* kFormat = "m23-t2m-evaluator-1";
 constexpr int64_t kChunk = 64;    // rows per forward when embedding many
 constexpr float kWordStd = 0.4f;  // the learned word table's init (GloVe 6B components: std ~0.4)
-constexpr int kFeetChannels = 4;  // the movement encoder drops the foot contacts
 
 // The stats as a module so that they travel in the checkpoint (frozen, never optimised).
 class StatsModule : public nn::Module {
@@ -81,16 +80,17 @@ EvaluatorConfig EvaluatorConfig::from_json(const std::string& text) {
   json j;
   try {
     j = json::parse(text);
-    c.size = j.at("size").get<std::string>();
-    c.batch = j.at("batch").get<int64_t>();
-    c.min_frames = j.at("min_frames").get<int64_t>();
-    c.max_frames = j.at("max_frames").get<int64_t>();
-    c.lr = j.at("lr").get<double>();
-    c.margin = j.at("margin").get<double>();
-    c.seed = j.at("seed").get<uint64_t>();
-    c.data = j.value("data", "");
-    c.split = j.value("split", "train");
-    c.clips = j.value("clips", int64_t{0});
+    const std::string w = "evaluator config";
+    c.size = detail::json_get<std::string>(j, "size", w);
+    c.batch = detail::json_get<int64_t>(j, "batch", w);
+    c.min_frames = detail::json_get<int64_t>(j, "min_frames", w);
+    c.max_frames = detail::json_get<int64_t>(j, "max_frames", w);
+    c.lr = detail::json_get<double>(j, "lr", w);
+    c.margin = detail::json_get<double>(j, "margin", w);
+    c.seed = detail::json_get<uint64_t>(j, "seed", w);
+    c.data = detail::json_or<std::string>(j, "data", "", w);
+    c.split = detail::json_or<std::string>(j, "split", "train", w);
+    c.clips = detail::json_or<int64_t>(j, "clips", 0, w);
   } catch (const json::exception& e) {
     throw Error(fmt::format("evaluator config: {}", e.what()));
   }
@@ -172,8 +172,10 @@ std::unique_ptr<Evaluator> Evaluator::load(const std::filesystem::path& path) {
   data::MeanStd stats;
   try {
     cfg = EvaluatorConfig::from_json(j.at("evaluator").dump());
-    vocab = text::Vocabulary::from_text(j.at("vocabulary").get<std::string>(), where + " vocabulary");
-    const auto mean = j.at("mean").get<std::vector<float>>(), sd = j.at("std").get<std::vector<float>>();
+    vocab = text::Vocabulary::from_text(detail::json_get<std::string>(j, "vocabulary", where),
+                                        where + " vocabulary");
+    const auto mean = detail::json_get<std::vector<float>>(j, "mean", where),
+               sd = detail::json_get<std::vector<float>>(j, "std", where);
     M23_CHECK(mean.size() == geometry::hml::kDim && sd.size() == geometry::hml::kDim,
               "{}: mean/std must have {} values", where, geometry::hml::kDim);
     stats.mean = Tensor::from_vector({geometry::hml::kDim}, mean);

@@ -18,7 +18,7 @@ Tensor clip_features(const data::Clip3D& clip) {
             clip.name, clip.joints.joints, clip.fps);
   try {
     if (clip.fps == kFeatureFps) return geometry::joints_to_features(clip.joints);
-    const Tensor at20 = geometry::resample_fps(geometry::to_tensor(clip.joints), clip.fps, kFeatureFps);
+    const Tensor at20 = geometry::resample_rate(geometry::to_tensor(clip.joints), clip.fps, kFeatureFps);
     return geometry::joints_to_features(at20);
   } catch (const Error& e) {
     throw Error(fmt::format("mdm3d features: clip '{}': {}", clip.name, e.what()));
@@ -37,10 +37,10 @@ FeatureBatcher::FeatureBatcher(const std::vector<data::Clip3D>& clips, const dat
   // not depend on the thread count; an error names the first failing clip).
   std::vector<const data::Clip3D*> kept;
   for (const data::Clip3D& c : clips) {
-    const int64_t rows =
-        (c.fps == kFeatureFps ? c.joints.frames
-                              : geometry::resampled_length(c.joints.frames, c.fps, kFeatureFps)) -
-        1;
+    const int64_t rows = (c.fps == kFeatureFps || c.joints.frames < 1
+                              ? c.joints.frames
+                              : geometry::rate_length(c.joints.frames, c.fps, kFeatureFps)) -
+                         1;
     if (rows < options_.min_frames) {
       ++dropped_short_;
       continue;

@@ -1,5 +1,7 @@
 #include "pipeline/stage.h"
 
+#include <cmath>
+
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 
@@ -18,6 +20,7 @@ namespace {
 
 using detail::json;
 using detail::json_get;
+using detail::json_or;
 
 constexpr std::array<std::pair<Stage, const char*>, 5> kStages = {{{Stage::TwoD, "2d"},
                                                                    {Stage::MultiView, "mv"},
@@ -57,8 +60,8 @@ void TrainerConfig::check() const {
             "trainer: batch {} and frames {}..{} are not valid", c.batch, c.min_frames, c.max_frames);
   M23_CHECK(c.min_clip_frames >= 2, "trainer: the shortest clip kept ({} frames) must be at least 2 frames",
             c.min_clip_frames);
-  M23_CHECK(c.lr > 0 && c.weight_decay >= 0 && c.ema_decay >= 0 && c.ema_decay < 1 && c.dropout >= 0 &&
-                c.dropout < 1,
+  M23_CHECK(std::isfinite(c.lr) && std::isfinite(c.weight_decay) && c.lr > 0 && c.weight_decay >= 0 &&
+                c.ema_decay >= 0 && c.ema_decay < 1 && c.dropout >= 0 && c.dropout < 1,
             "trainer: lr {} weight decay {} EMA decay {} dropout {} are not valid", c.lr, c.weight_decay,
             c.ema_decay, c.dropout);
   M23_CHECK(c.view_dropout >= 0 && c.view_dropout < 1 && c.warmup_steps >= 0,
@@ -119,6 +122,16 @@ std::string TrainerConfig::to_json() const {
 }
 
 TrainerConfig TrainerConfig::from_json(const std::string& text) {
+  // Every malformed value (not JSON, a key of the wrong type) is an Error saying so, never the JSON
+  // library's own exception.
+  try {
+    return from_json_unchecked(text);
+  } catch (const json::exception& e) {
+    throw Error(fmt::format("trainer config: {}", e.what()));
+  }
+}
+
+TrainerConfig TrainerConfig::from_json_unchecked(const std::string& text) {
   const json j = json::parse(text);
   const std::string w = "trainer config";
   TrainerConfig c;
@@ -128,33 +141,35 @@ TrainerConfig TrainerConfig::from_json(const std::string& text) {
   c.batch = json_get<int64_t>(j, "batch", w);
   c.min_frames = json_get<int64_t>(j, "min_frames", w);
   c.max_frames = json_get<int64_t>(j, "max_frames", w);
-  c.min_clip_frames = j.value("min_clip_frames", c.min_frames);  // before it: every short clip left out
+  c.min_clip_frames =
+      json_or<int64_t>(j, "min_clip_frames", c.min_frames, w);  // before it: every short clip left out
   c.lr = json_get<double>(j, "lr", w);
   c.weight_decay = json_get<double>(j, "weight_decay", w);
   c.ema_decay = json_get<double>(j, "ema_decay", w);
   c.dropout = json_get<float>(j, "dropout", w);
   // Absent from the checkpoints before issue 13's switches: the behaviour they were trained with.
-  c.whole_clips = j.value("whole_clips", false);
-  c.warmup_steps = j.value("warmup_steps", int64_t{0});
-  c.view_dropout = j.value("view_dropout", 0.0f);
-  c.init_ema = j.value("init_ema", false);
-  c.train_text = j.value("train_text", false);
-  c.root_from_2d = j.value("root_from_2d", false);
+  c.whole_clips = json_or<bool>(j, "whole_clips", false, w);
+  c.warmup_steps = json_or<int64_t>(j, "warmup_steps", 0, w);
+  c.view_dropout = json_or<float>(j, "view_dropout", 0.0f, w);
+  c.init_ema = json_or<bool>(j, "init_ema", false, w);
+  c.train_text = json_or<bool>(j, "train_text", false, w);
+  c.root_from_2d = json_or<bool>(j, "root_from_2d", false, w);
   c.seed = json_get<uint64_t>(j, "seed", w);
   c.stats_batches = json_get<int64_t>(j, "stats_batches", w);
-  c.word_vectors = j.value("word_vectors", std::string());
-  c.max_words = j.value("max_words", int64_t{0});
+  c.word_vectors = json_or<std::string>(j, "word_vectors", "", w);
+  c.max_words = json_or<int64_t>(j, "max_words", 0, w);
   // Absent from the checkpoints of the trainer before video data: 3D data only.
-  c.video_fraction = j.value("video_fraction", 0.0);
-  c.min_confidence = j.value("min_confidence", kMinConfidence);
-  c.data = j.value("data", std::string());
-  c.data2d = j.value("data2d", std::string());
-  c.split = j.value("split", std::string("train"));
-  c.init = j.value("init", std::string());
-  c.clips3d = j.value("clips3d", int64_t{0});
-  c.clips2d = j.value("clips2d", int64_t{0});
-  c.data_id = j.value("data_id", std::string());
-  c.licences = j.value("licences", std::vector<std::string>());  // absent before licences were recorded
+  c.video_fraction = json_or<double>(j, "video_fraction", 0.0, w);
+  c.min_confidence = json_or<double>(j, "min_confidence", kMinConfidence, w);
+  c.data = json_or<std::string>(j, "data", "", w);
+  c.data2d = json_or<std::string>(j, "data2d", "", w);
+  c.split = json_or<std::string>(j, "split", "train", w);
+  c.init = json_or<std::string>(j, "init", "", w);
+  c.clips3d = json_or<int64_t>(j, "clips3d", 0, w);
+  c.clips2d = json_or<int64_t>(j, "clips2d", 0, w);
+  c.data_id = json_or<std::string>(j, "data_id", "", w);
+  c.licences =
+      json_or<std::vector<std::string>>(j, "licences", {}, w);  // absent before licences were recorded
   c.check();
   return c;
 }

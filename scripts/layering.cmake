@@ -13,6 +13,7 @@
 #   eval       the HumanML3D metrics and the physics metrics
 #   pipeline   training, sampling, evaluation protocols over all of the above
 #   apps / benchmarks / tests: anything below them (benchmarks also the op table, tests/op_cases.h).
+#   fuzz       the libFuzzer harnesses of the parsers: the libraries they parse with, not apps.
 # It also reads each library's CMakeLists.txt and fails when target_link_libraries(m23_LIB ...) names
 # an m23 library that LIB may not use.
 # A library may also have rooms, subdirectories that are layered the same way inside it: every .h/.cpp
@@ -32,6 +33,7 @@ set(M23_USES_diffusion tensor)
 set(M23_USES_eval tensor geometry)
 set(M23_USES_pipeline tensor text nn geometry data diffusion eval)
 set(M23_USES_benchmarks tensor text nn geometry data render diffusion eval pipeline benchmarks tests)
+set(M23_USES_fuzz tensor text nn geometry data eval pipeline fuzz)
 set(M23_USES_apps tensor text nn geometry data render diffusion eval pipeline apps benchmarks)
 set(M23_ROOMS_nn kernels modules models)
 set(M23_ROOM_USES_nn_kernels "")
@@ -41,7 +43,7 @@ set(M23_ROOM_USES_nn_models kernels modules)
 if(NOT DEFINED ROOT)
   message(FATAL_ERROR "layering: give -DROOT=<source dir>")
 endif()
-set(known ${M23_LAYERS} apps benchmarks tests)
+set(known ${M23_LAYERS} apps benchmarks tests fuzz)
 set(violations 0)
 set(checked 0)
 
@@ -64,7 +66,7 @@ function(room_of lib path out)
   set(${out} "${room}" PARENT_SCOPE)
 endfunction()
 
-foreach(lib ${M23_LAYERS} apps benchmarks)
+foreach(lib ${M23_LAYERS} apps benchmarks fuzz)
   if(NOT IS_DIRECTORY "${ROOT}/${lib}")
     continue()
   endif()

@@ -154,7 +154,8 @@ TEST_CASE("m23-data joints2bvh -> bvh2joints round trip, and resampling by --fps
   const Tensor expected = to_humanml3d_convention(joints);
   CHECK(m23::testing::max_abs_diff(expected, joints) > 0.1);  // the convention does change this clip
   CHECK(m23::testing::max_abs_diff(load_npy(dir / "b.npy"), expected) < 1e-4);
-  // 45 frames at 20 fps (2.2 s) -> 30 fps: 67 frames, the first and last equal.
+  // 45 frames at 20 fps (2.2 s) -> exactly 30 fps: 67 frames (t = 0, 1/30, ..., 2.2 s), the first
+  // and last equal.
   REQUIRE(m23_data("bvh2joints " + quote(dir / "m.bvh") + " --fps 30 -o " + quote(dir / "b30.npy")).code ==
           0);
   const Tensor b30 = load_npy(dir / "b30.npy");
@@ -163,13 +164,13 @@ TEST_CASE("m23-data joints2bvh -> bvh2joints round trip, and resampling by --fps
 
   // The rate travels with the file: bvh2joints writes it beside the .npy (b30.json), and the tools
   // that read joints take it from there: joints2bvh's frame time is 1/30 s, features resample from
-  // 30 fps (67 frames -> 44 at 20 fps -> 43 feature rows), render's GIF delay is 1/30 s; --fps 20 on
+  // 30 fps (67 frames -> 45 at exactly 20 fps -> 44 feature rows), render's GIF delay is 1/30 s; --fps 20 on
   // that file is refused rather than played 1.5x slow.
   CHECK(nlohmann::json::parse(slurp(dir / "b30.json")).at("fps") == 30);
   REQUIRE(m23_data("joints2bvh " + quote(dir / "b30.npy") + " -o " + quote(dir / "m30.bvh")).code == 0);
   CHECK(slurp(dir / "m30.bvh").find("Frame Time: 0.0333333333") != std::string::npos);
   REQUIRE(m23_data("features " + quote(dir / "b30.npy") + " -o " + quote(dir / "f30.npy")).code == 0);
-  CHECK(load_npy(dir / "f30.npy").size(0) == 43);
+  CHECK(load_npy(dir / "f30.npy").size(0) == 44);
   REQUIRE(m23_data("render " + quote(dir / "b30.npy") + " -o " + quote(dir / "b30.gif")).code == 0);
   const std::string gif = slurp(dir / "b30.gif");
   const size_t gce = gif.find("\x21\xf9\x04");  // the first graphic control extension: delay at +4

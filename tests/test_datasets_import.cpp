@@ -158,7 +158,7 @@ TEST_CASE("import: Bandai clips import, read back, holdout contents absent from 
     CHECK(c.fps == 20);
     CHECK(c.captions.size() >= 3);
     if (c.name == "dataset-1_walk_happy_001") {
-      CHECK(c.joints.frames == 142);  // int(213 * 20 / 30)
+      CHECK(c.joints.frames == 142);  // t = 0, 1.5, ..., 211.5 of its 213 frames at 30 fps
       // Walking forward: the root travels along +z (HumanML3D's facing at frame 0).
       CHECK(c.joints(c.joints.frames - 1, 0).z() > 1.0);
     }
@@ -235,9 +235,11 @@ TEST_CASE("import: the HDM05 sample imports with the built-in classes; unknown c
   std::map<std::string, const Clip3D*> by;
   for (const auto& c : d.clips) by[c.name] = &c;
   const Clip3D& kick = *by.at("HDM_bd_kickLFront1Reps_001_120");
-  CHECK(kick.joints.frames == 26);  // int(161 * 20 / 120)
+  // Every 6th of its 161 frames at 120 fps (0, 6, ..., 156), as HumanML3D converts: 27 frames at 20
+  // fps of the same 1.3 s (int(161 * 20 / 120) = 26 spread over all 161 ran 3.8% fast).
+  CHECK(kick.joints.frames == 27);
   CHECK(kick.captions[0].text == "a person kicks forward with the left leg.");
-  CHECK(by.at("HDM_bd_squat1Reps_001_120")->joints.frames == 23);
+  CHECK(by.at("HDM_bd_squat1Reps_001_120")->joints.frames == 24);
   CHECK(d.splits.train.size() == 3);
   // Bones are metres: the squat's head is ~1.5-1.8 m above the floor in its first frame.
   CHECK(by.at("HDM_bd_squat1Reps_001_120")->joints(0, 15).y() == doctest::Approx(1.6).epsilon(0.15));
@@ -376,7 +378,7 @@ TEST_CASE("synth2d: deterministic for a seed; noise-free output re-projects the 
   o.detector_errors = false;
   const Synth2DView v = synth2d_view(clip, 0, o);
   const int64_t F = v.joints.size(0);
-  CHECK(F == 120);  // 80 frames at 20 fps -> 30 fps
+  CHECK(F == 119);  // 80 frames at 20 fps (0 .. 3.95 s) -> exactly 30 fps: 0, 1/30, .. 3.933 s
   REQUIRE(v.cameras.size() == static_cast<size_t>(F));
   double err = 0, box_err = 0;
   for (int64_t t = 0; t < F; ++t)

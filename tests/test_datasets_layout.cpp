@@ -70,9 +70,11 @@ TEST_CASE("layout: 3D write -> read round trip (joints, captions, splits, featur
   CHECK(back[0].name == "000001");
   CHECK(back[0].fps == 20);
   CHECK(m23::testing::same_values(as_f32(back[0].joints), as_f32(clips[0].joints)));  // float precision
-  // The 30 fps clip is stored at 20 fps: int(90 · 20 / 30) = 60 frames, equal to resample_fps.
+  // The 30 fps clip is stored at exactly 20 fps: t = 0, 1.5, ..., 88.5 of its 90 frames = 60 frames,
+  // equal to resample_rate (resample_fps spreads 60 frames over all 90: 0.6% fast, another motion).
   CHECK(back[1].joints.frames == 60);
-  CHECK(m23::testing::same_values(as_f32(back[1].joints), resample_fps(as_f32(clips[1].joints), 30, 20)));
+  CHECK(m23::testing::same_values(as_f32(back[1].joints), resample_rate(as_f32(clips[1].joints), 30, 20)));
+  CHECK(!m23::testing::same_values(as_f32(back[1].joints), resample_fps(as_f32(clips[1].joints), 30, 20)));
   REQUIRE(back[0].captions.size() == 2);
   CHECK(back[0].captions[1].text == "he turns to the left");
   CHECK(back[0].captions[1].tokens == "he/PRON turn/VERB to/ADP the/DET left/NOUN");

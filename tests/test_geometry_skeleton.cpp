@@ -15,6 +15,7 @@
 #include "geometry/rotation.h"
 #include "geometry/skeleton.h"
 #include "tensor/error.h"
+#include "tests/test_util.h"
 
 using namespace m23;
 using namespace m23::geometry;
@@ -357,4 +358,40 @@ TEST_CASE("resample: frame counts and linear values (align_corners=True)") {
   CHECK(resample_length(x, 1).at({0, 1, 0}) == 5.0f);
   CHECK_THROWS_WITH_AS(resample_length(Tensor::zeros({0, 3}), 4), doctest::Contains("no frames"), Error);
   CHECK_THROWS_AS(resample_fps(Tensor::zeros({1, 3}), 30, 20), Error);  // int(0.67) = 0 frames
+}
+
+TEST_CASE("resample_rate: samples at exactly the target rate (the importers' conversion)") {
+  // A ramp of the input's time in seconds: at exactly dst fps, output frame i is time i / dst.
+  const auto seconds = [](int64_t F, double fps) {
+    std::vector<float> v;
+    for (int64_t i = 0; i < F; ++i) v.push_back(static_cast<float>(static_cast<double>(i) / fps));
+    return Tensor::from_vector({F, 1}, v);
+  };
+  // HDM05: 166 frames at 120 fps -> every 6th frame, 28 of them (HumanML3D's data[::6]), where
+  // resample_fps gives 27 frames spread over the whole span (each 6.3 source frames: 5% fast).
+  const Tensor h = resample_rate(seconds(166, 120), 120, 20);
+  REQUIRE(h.shape() == Shape{28, 1});
+  for (int64_t i = 0; i < 28; ++i)
+    CHECK(h.at({i, 0}) == static_cast<float>(static_cast<double>(6 * i) / 120.0));
+  CHECK(resample_fps(seconds(166, 120), 120, 20).size(0) == 27);
+  // Bandai: 30 -> 20 fps samples t = 0, 1.5, 3, ... (frames 0, between 1 and 2, 3, ...).
+  for (int64_t F : {2, 3, 4, 89, 90, 91, 128}) {
+    const Tensor b = resample_rate(seconds(F, 30), 30, 20);
+    CHECK(b.size(0) == (2 * (F - 1)) / 3 + 1);
+    for (int64_t i = 0; i < b.size(0); ++i)
+      CHECK(b.at({i, 0}) == doctest::Approx(static_cast<double>(i) / 20.0).epsilon(1e-6));
+  }
+  // Upsampling 20 -> 30 fps, and equal rates leave the motion as it is.
+  const Tensor u = resample_rate(seconds(41, 20), 20, 30);
+  CHECK(u.size(0) == 61);
+  for (int64_t i = 0; i < 61; ++i)
+    CHECK(u.at({i, 0}) == doctest::Approx(static_cast<double>(i) / 30.0).epsilon(1e-6));
+  const Tensor x = Tensor::from_vector({3, 2}, {1, 2, 3, 4, 5, 6});
+  CHECK(m23::testing::same_values(resample_rate(x, 25, 25), x));
+  CHECK(rate_length(1, 120, 20) == 1);
+  CHECK(rate_length(7, 120, 20) == 2);  // t = 0 and 6
+  CHECK(rate_length(6, 120, 20) == 1);  // t = 6 is past frame 5
+  CHECK_THROWS_AS(rate_length(0, 30, 20), Error);
+  CHECK_THROWS_AS(rate_length(10, 30, 0), Error);
+  CHECK_THROWS_WITH_AS(rate_length(1000, 1, 1e9), doctest::Contains("more than 1e8 frames"), Error);
 }

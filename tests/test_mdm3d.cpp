@@ -53,12 +53,12 @@ double mean_of(const std::vector<double>& v, size_t from, size_t to) {
 
 TEST_CASE("mdm3d: batches are crops of the clips' 20 fps HumanML3D features; statistics are theirs") {
   const auto data = clips();
-  // The features as the layout writer makes them: joints resampled to 20 fps, joints_to_features.
+  // The features as the layout writer makes them: joints resampled to exactly 20 fps, joints_to_features.
   std::vector<Tensor> feats;
   for (const data::Clip3D& c : data) {
     REQUIRE(c.fps == 30);  // the procedural generator's rate: the batcher must resample
     feats.push_back(geometry::joints_to_features(
-        geometry::resample_fps(geometry::to_tensor(c.joints), c.fps, kFeatureFps)));
+        geometry::resample_rate(geometry::to_tensor(c.joints), c.fps, kFeatureFps)));
   }
   const data::MeanStd ms = data::feature_mean_std(feats);
   Trainer t(mdm3d_config(), data);

@@ -33,7 +33,7 @@ void run_amc2joints(const Amc2JointsArgs& a) {
   Tensor joints = geometry::to_humanml3d_convention(geometry::map_to_smpl22(
       geometry::amc_world_positions(asf, amc), geometry::amc_joint_names(asf), map, 1.0, a.asf));
   if (a.fps > 0 && std::abs(a.fps - a.source_fps) > 1e-9 * a.fps)
-    joints = geometry::resample_fps(joints, a.source_fps, a.fps);
+    joints = geometry::resample_rate(joints, a.source_fps, a.fps);
   save_npy(a.out, joints);
   data_cli::write_fps_sidecar(a.out, a.fps > 0 ? a.fps : a.source_fps, "amc2joints");
   fmt::print("amc2joints: {} ({} frames at {:.4g} fps) -> {} {}\n", a.amc, amc.num_frames, a.source_fps,

@@ -42,7 +42,7 @@ void run_bvh2joints(const Bvh2JointsArgs& a) {
   // so that 195 frames at 30 fps give int(195 * 20 / 30) = 130 frames at 20 fps, not 129.
   double src = b.fps();
   if (std::abs(src - std::round(src)) < 1e-3) src = std::round(src);
-  if (a.fps > 0 && std::abs(a.fps - src) > 1e-9 * a.fps) joints = geometry::resample_fps(joints, src, a.fps);
+  if (a.fps > 0 && std::abs(a.fps - src) > 1e-9 * a.fps) joints = geometry::resample_rate(joints, src, a.fps);
   save_npy(a.out, joints);
   data_cli::write_fps_sidecar(a.out, a.fps > 0 ? a.fps : src, "bvh2joints");
   fmt::print("bvh2joints: {} ({} frames at {:.4g} fps, map {}) -> {} {} (+ {})\n", a.in, b.num_frames, src,

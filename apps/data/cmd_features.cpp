@@ -30,7 +30,7 @@ void run_features(const FeaturesArgs& a) {
   data_cli::require_shape(joints, a.in, "features", "joints", {-1, geometry::hml::kJoints, 3});
   data_cli::require_finite(joints, a.in, "features");
   const double fps = data_cli::joints_fps(a.in, a.fps, "features");
-  if (fps != 20.0) joints = geometry::resample_fps(joints, fps, 20.0);
+  if (fps != 20.0) joints = geometry::resample_rate(joints, fps, 20.0);
   M23_CHECK(joints.size(0) >= 2, "features: {}: need at least 2 frames at 20 fps, got {}", a.in,
             joints.size(0));
   geometry::FeatureOptions opt;

@@ -34,11 +34,11 @@ void run_recover(const RecoverArgs& a) {
   Tensor joints = a.from == "ric" ? geometry::recover_from_ric(feat) : geometry::recover_from_rot(feat);
   if (a.fps != 20.0) {
     if (joints.ndim() == 3) {
-      joints = geometry::resample_fps(joints, 20.0, a.fps);
+      joints = geometry::resample_rate(joints, 20.0, a.fps);
     } else {  // (B, F, 22, 3): resample each clip
       Tensor out;
       for (int64_t b = 0; b < joints.size(0); ++b) {
-        const Tensor r = geometry::resample_fps(joints.select(0, b), 20.0, a.fps);
+        const Tensor r = geometry::resample_rate(joints.select(0, b), 20.0, a.fps);
         if (!out.defined()) out = Tensor::empty({joints.size(0), r.size(0), r.size(1), r.size(2)});
         out.select(0, b).copy_(r);
       }

@@ -104,7 +104,7 @@ MLP::MLP(int64_t in, int64_t hidden, int64_t out, Generator& gen, Activation act
 // ---- Embedding ----
 
 Embedding::Embedding(int64_t num, int64_t dim, Generator& gen, float std)
-    : Module("Embedding"), num_(num), dim_(dim) {
+    : Module("Embedding"), num_(num) {
   M23_CHECK(num > 0 && dim > 0, "Embedding: sizes must be > 0, got ({}, {})", num, dim);
   Tensor w = randn({num, dim}, gen);
   if (std != 1.0f) {

@@ -123,7 +123,7 @@ class Embedding : public Module {
   const Tensor& weight() const { return weight_; }
 
  private:
-  int64_t num_, dim_;
+  int64_t num_;
   Tensor weight_;
 };
 

@@ -11,3 +11,10 @@ target_sources(m23_tensor PRIVATE
 set_source_files_properties(
   ${CMAKE_CURRENT_SOURCE_DIR}/gemm_avx512.cpp ${CMAKE_CURRENT_SOURCE_DIR}/gemm_avx2.cpp
   TARGET_DIRECTORY m23_tensor PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)
+# clang ignores `#pragma GCC target`: there the same instruction sets come as per-file flags.
+if(CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+  set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/gemm_avx512.cpp TARGET_DIRECTORY m23_tensor PROPERTIES
+                              COMPILE_OPTIONS "-mavx512f;-mavx512bw;-mavx512dq;-mavx512vl;-mfma;-Wno-unknown-pragmas")
+  set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/gemm_avx2.cpp TARGET_DIRECTORY m23_tensor PROPERTIES
+                              COMPILE_OPTIONS "-mavx2;-mfma;-Wno-unknown-pragmas")
+endif()

@@ -1,0 +1,30 @@
+# The parsers' fuzz harnesses (fuzz/README.md). Each fuzz_NAME.cpp is one libFuzzer entry point.
+#   M23_FUZZ=ON (cmake --preset fuzz, clang): fuzz_NAME, a libFuzzer binary (fuzz/run.sh runs them);
+#   otherwise, with the tests: fuzz_replay_NAME (fuzz/replay_main.cpp) and the ctest fuzz_replay_NAME,
+#   which runs the harness once on fuzz/corpus/NAME and fuzz/regressions/NAME (every finding fixed).
+set(M23_FUZZ_HARNESSES npy safetensors bvh amc tables penn json checkpoint)
+set(M23_FUZZ_LIBS_npy m23_tensor)
+set(M23_FUZZ_LIBS_safetensors m23_tensor)
+set(M23_FUZZ_LIBS_bvh m23_geometry)
+set(M23_FUZZ_LIBS_amc m23_geometry)
+set(M23_FUZZ_LIBS_tables m23_data)
+set(M23_FUZZ_LIBS_penn m23_geometry)
+set(M23_FUZZ_LIBS_json m23_pipeline m23_eval)
+set(M23_FUZZ_LIBS_checkpoint m23_pipeline)
+
+foreach(h ${M23_FUZZ_HARNESSES})
+  if(M23_FUZZ)
+    add_executable(fuzz_${h} fuzz_${h}.cpp)
+    target_link_libraries(fuzz_${h} PRIVATE ${M23_FUZZ_LIBS_${h}} m23_options)
+    target_link_options(fuzz_${h} PRIVATE -fsanitize=fuzzer)
+  elseif(M23_BUILD_TESTS)
+    add_executable(fuzz_replay_${h} fuzz_${h}.cpp replay_main.cpp)
+    target_link_libraries(fuzz_replay_${h} PRIVATE ${M23_FUZZ_LIBS_${h}} m23_options)
+    set(dirs "${CMAKE_CURRENT_SOURCE_DIR}/corpus/${h}")
+    if(IS_DIRECTORY "${CMAKE_CURRENT_SOURCE_DIR}/regressions/${h}")
+      list(APPEND dirs "${CMAKE_CURRENT_SOURCE_DIR}/regressions/${h}")
+    endif()
+    add_test(NAME fuzz_replay_${h} COMMAND fuzz_replay_${h} ${dirs})
+    set_tests_properties(fuzz_replay_${h} PROPERTIES TIMEOUT 300)
+  endif()
+endforeach()
