@@ -54,6 +54,7 @@ Asf parse(const TextLines& t) {
   const auto& lines = t.lines();
   std::string section;
   bool in_bone = false, in_hierarchy = false, hierarchy_done = false, has_bonedata = false;
+  bool hierarchy_begun = false;
   AsfBone bone;
   bool bone_dir = false, bone_len = false;
   std::vector<bool> has_parent;
@@ -65,6 +66,11 @@ Asf parse(const TextLines& t) {
       if (in_bone) t.fail(l.number, fmt::format("section '{}' inside a bone block (missing 'end')", w0));
       if (in_hierarchy) t.fail(l.number, fmt::format("section '{}' inside :hierarchy (missing 'end')", w0));
       section = w0;
+      // One :bonedata, then one :hierarchy (which names the bones): a bone added after the
+      // hierarchy, or a second hierarchy, would have no parent recorded.
+      if (section == ":bonedata" && (has_bonedata || hierarchy_begun))
+        t.fail(l.number, has_bonedata ? "a second ':bonedata' section" : "':bonedata' after ':hierarchy'");
+      if (section == ":hierarchy" && hierarchy_begun) t.fail(l.number, "a second ':hierarchy' section");
       if (section == ":bonedata") has_bonedata = true;
       static constexpr std::array<std::string_view, 8> kSections = {
           ":version", ":name", ":units", ":documentation", ":root", ":bonedata", ":hierarchy", ":skin"};
@@ -155,6 +161,8 @@ Asf parse(const TextLines& t) {
     } else if (section == ":hierarchy") {
       if (!in_hierarchy) {
         if (w0 != "begin") t.fail(l.number, fmt::format("expected 'begin' of the hierarchy, found '{}'", w0));
+        if (hierarchy_begun) t.fail(l.number, "a second hierarchy block");
+        hierarchy_begun = true;
         in_hierarchy = true;
         has_parent.assign(asf.bones.size(), false);
       } else if (w0 == "end") {
