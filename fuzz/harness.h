@@ -4,7 +4,7 @@
 // input only with m23::Error (a clear message naming the source); anything else is a finding:
 // another exception type (a library's raw exception, std::bad_alloc from an absurd size), a
 // sanitizer report, or a parse that succeeds with values the parser promises not to return
-// (require() below: non-finite numbers, sizes that disagree).
+// (M23_FUZZ_REQUIRE below: non-finite numbers, sizes that disagree).
 //
 // The same source builds two ways: with clang's -fsanitize=fuzzer (cmake --preset fuzz) as a fuzzer,
 // and with fuzz/replay_main.cpp as a plain program that runs each file of a directory once: ctest

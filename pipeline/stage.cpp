@@ -121,17 +121,10 @@ std::string TrainerConfig::to_json() const {
       .dump();
 }
 
-TrainerConfig TrainerConfig::from_json(const std::string& text) {
-  // Every malformed value (not JSON, a key of the wrong type) is an Error saying so, never the JSON
-  // library's own exception.
-  try {
-    return from_json_unchecked(text);
-  } catch (const json::exception& e) {
-    throw Error(fmt::format("trainer config: {}", e.what()));
-  }
-}
+namespace {
 
-TrainerConfig TrainerConfig::from_json_unchecked(const std::string& text) {
+// TrainerConfig::from_json without its translation of the JSON library's exceptions.
+TrainerConfig trainer_config_from_json(const std::string& text) {
   const json j = json::parse(text);
   const std::string w = "trainer config";
   TrainerConfig c;
@@ -173,6 +166,19 @@ TrainerConfig TrainerConfig::from_json_unchecked(const std::string& text) {
   c.check();
   return c;
 }
+
+}  // namespace
+
+TrainerConfig TrainerConfig::from_json(const std::string& text) {
+  // Every malformed value (not JSON, a key of the wrong type) is an Error saying so, never the JSON
+  // library's own exception.
+  try {
+    return trainer_config_from_json(text);
+  } catch (const json::exception& e) {
+    throw Error(fmt::format("trainer config: {}", e.what()));
+  }
+}
+
 
 std::shared_ptr<nn::TextEncoder> make_text_encoder(const TrainerConfig& config, const text::Vocabulary& vocab,
                                                    const nn::DenoiserConfig& model, float dropout,

@@ -97,11 +97,6 @@ struct TrainerConfig {
   void check() const;
   std::string to_json() const;
   static TrainerConfig from_json(const std::string& text);  // errors name the key; checked
-
- private:
-  static TrainerConfig from_json_unchecked(const std::string& text);  // may throw the JSON library's errors
-
- public:
 };
 
 // The clips of a run (each the train split of its dataset): 3D clips seen through virtual cameras,
