@@ -25,6 +25,10 @@ find_package(fmt REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(xtensor REQUIRED)
+# PyTorch's zip archives (tensor/io_torch.h). Through pkg-config: Debian 12's libzip CMake package
+# names tools (zipcmp) that libzip-dev does not install.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(LIBZIP REQUIRED IMPORTED_TARGET libzip)
 if(M23_BUILD_TESTS)
   find_package(doctest REQUIRED)
 endif()

@@ -23,6 +23,7 @@ add_executable(m23-data
   # subcommands: apps/data/cmd_*.cpp
   data/cmd_bvh.cpp
   data/cmd_amc.cpp
+  data/cmd_convert.cpp
   data/cmd_render.cpp
   data/cmd_project.cpp
   data/cmd_triangulate.cpp

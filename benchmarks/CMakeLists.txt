@@ -10,3 +10,7 @@ if(NOT TARGET m23_op_cases)  # defined by tests/ unless M23_BUILD_TESTS is off
 endif()
 add_executable(bench_ops bench_ops.cpp)
 target_link_libraries(bench_ops PRIVATE m23_op_cases m23_tensor m23_options benchmark::benchmark)
+#   build/release/benchmarks/bench_torch_load FILE   reading a PyTorch file: seconds and peak memory
+#   (benchmarks/torch_load.sh runs it beside torch.load on a 150 MB checkpoint)
+add_executable(bench_torch_load bench_torch_load.cpp)
+target_link_libraries(bench_torch_load PRIVATE m23_tensor m23_options)

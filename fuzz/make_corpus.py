@@ -123,6 +123,12 @@ def main():
     mean_h, mean_b = read_npy(os.path.join(data, "humanml3d_sample", "Mean.npy"))
     write("npy", "humanml3d_mean.npy", npy("<f4", (263,), mean_b[:263 * 4]))
 
+    # ---- PyTorch files: the tests' fixtures, written by torch (tests/fixtures/gen_torch_fixtures.py) ----
+    fixtures = os.path.join(ROOT, "tests", "fixtures", "torch")
+    for name in ("state_zip.pt", "state_legacy.pt", "nested.pt", "lightning.ckpt", "script.pt"):
+        with open(os.path.join(fixtures, name), "rb") as f:
+            write("torch", name, f.read())
+
     # ---- safetensors and checkpoint metadata ----
     write("safetensors", "f32_i32_meta.safetensors",
           safetensors({"a": ("F32", [2, 2], f32([1, 2, 3, 4])), "b": ("I32", [3], struct.pack("<3i", 1, 2, 3))},

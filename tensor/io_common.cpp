@@ -214,6 +214,18 @@ uint64_t checked_nbytes(const Shape& shape, size_t itemsize, std::string_view co
   return bytes;
 }
 
+float half_to_float(uint16_t h) {
+  const uint32_t sign = static_cast<uint32_t>(h & 0x8000u) << 16;
+  const uint32_t exp = (h >> 10) & 0x1fu;
+  const uint32_t mant = h & 0x3ffu;
+  if (exp == 0) {  // zero or subnormal: mant * 2^-24, exact in float
+    const float f = std::ldexp(static_cast<float>(mant), -24);
+    return sign ? -f : f;
+  }
+  if (exp == 31) return std::bit_cast<float>(sign | 0x7f800000u | (mant << 13));  // inf / nan
+  return std::bit_cast<float>(sign | ((exp + 112) << 23) | (mant << 13));         // rebias 15 -> 127
+}
+
 void convert_to_f32(DType dtype, const uint8_t* src, int64_t n, float* dst) {
   if (n <= 0) return;
   if (dtype == DType::F32) {

@@ -103,6 +103,15 @@ int64_t checked_numel(const Shape& shape, std::string_view context);
 // checked_numel(shape) * dtype bytes, checked for overflow.
 uint64_t checked_nbytes(const Shape& shape, size_t itemsize, std::string_view context);
 
+// IEEE half and bfloat16 to float32 (both exact).
+float half_to_float(uint16_t h);
+inline float bf16_to_float(uint16_t h) {
+  const uint32_t u = static_cast<uint32_t>(h) << 16;
+  float f;
+  std::memcpy(&f, &u, 4);
+  return f;
+}
+
 // Converts n little-endian elements of `dtype` at `src` (any alignment) to float32 at `dst`.
 void convert_to_f32(DType dtype, const uint8_t* src, int64_t n, float* dst);
 

@@ -46,25 +46,13 @@ const char* file_name_of(DType d) {
   throw Error("safetensors: invalid dtype");
 }
 
-float half_to_float(uint16_t h) {
-  const uint32_t sign = static_cast<uint32_t>(h & 0x8000u) << 16;
-  const uint32_t exp = (h >> 10) & 0x1fu;
-  const uint32_t mant = h & 0x3ffu;
-  if (exp == 0) {  // zero or subnormal: mant * 2^-24, exact in float
-    const float f = std::ldexp(static_cast<float>(mant), -24);
-    return sign ? -f : f;
-  }
-  if (exp == 31) return std::bit_cast<float>(sign | 0x7f800000u | (mant << 13));  // inf / nan
-  return std::bit_cast<float>(sign | ((exp + 112) << 23) | (mant << 13));         // rebias 15 -> 127
-}
-
 void to_f32(FileDType d, const uint8_t* src, int64_t n, float* dst) {
   if (n <= 0) return;
   if (d == FileDType::F16 || d == FileDType::BF16) {
     for (int64_t i = 0; i < n; ++i) {
       uint16_t h;
       std::memcpy(&h, src + 2 * i, 2);
-      dst[i] = d == FileDType::F16 ? half_to_float(h) : std::bit_cast<float>(static_cast<uint32_t>(h) << 16);
+      dst[i] = d == FileDType::F16 ? io_detail::half_to_float(h) : io_detail::bf16_to_float(h);
     }
     return;
   }
