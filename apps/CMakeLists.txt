@@ -24,6 +24,7 @@ add_executable(m23-data
   data/cmd_bvh.cpp
   data/cmd_amc.cpp
   data/cmd_convert.cpp
+  data/cmd_clip_tokenize.cpp
   data/cmd_render.cpp
   data/cmd_project.cpp
   data/cmd_triangulate.cpp
@@ -38,7 +39,7 @@ add_executable(m23-data
   data/cmd_synth2d.cpp
   data/cmd_merge2d.cpp
 )
-target_link_libraries(m23-data PRIVATE m23_data m23_render m23_geometry m23_tensor m23_options CLI11::CLI11 nlohmann_json::nlohmann_json
+target_link_libraries(m23-data PRIVATE m23_data m23_text m23_render m23_geometry m23_tensor m23_options CLI11::CLI11 nlohmann_json::nlohmann_json
                                        fmt::fmt)
 
 # m23-train: the Motion-2-to-3 trainer (pipeline/trainer.h) on a HumanML3D-layout dataset.

@@ -2,10 +2,11 @@
 #   M23_FUZZ=ON (cmake --preset fuzz, clang): fuzz_NAME, a libFuzzer binary (fuzz/run.sh runs them);
 #   otherwise, with the tests: fuzz_replay_NAME (fuzz/replay_main.cpp) and the ctest fuzz_replay_NAME,
 #   which runs the harness once on fuzz/corpus/NAME and fuzz/regressions/NAME (every finding fixed).
-set(M23_FUZZ_HARNESSES npy safetensors torch bvh amc tables penn json checkpoint)
+set(M23_FUZZ_HARNESSES npy safetensors torch clip bvh amc tables penn json checkpoint)
 set(M23_FUZZ_LIBS_npy m23_tensor)
 set(M23_FUZZ_LIBS_safetensors m23_tensor)
 set(M23_FUZZ_LIBS_torch m23_tensor)
+set(M23_FUZZ_LIBS_clip m23_text)
 set(M23_FUZZ_LIBS_bvh m23_geometry)
 set(M23_FUZZ_LIBS_amc m23_geometry)
 set(M23_FUZZ_LIBS_tables m23_data)

@@ -129,6 +129,13 @@ def main():
         with open(os.path.join(fixtures, name), "rb") as f:
             write("torch", name, f.read())
 
+    # ---- CLIP's text cleaning: the edge cases of the tokenizer's fixture ----
+    with open(os.path.join(ROOT, "tests", "fixtures", "text", "clip_tokens.jsonl"), encoding="utf-8") as f:
+        rows = [json.loads(l) for l in f]
+    edge = [r["text"] for r in rows if "clean" in r]
+    for k in range(0, len(edge), 8):
+        write("clip", f"edge_{k // 8:02d}.txt", "\n".join(edge[k:k + 8]).encode("utf-8"))
+
     # ---- safetensors and checkpoint metadata ----
     write("safetensors", "f32_i32_meta.safetensors",
           safetensors({"a": ("F32", [2, 2], f32([1, 2, 3, 4])), "b": ("I32", [3], struct.pack("<3i", 1, 2, 3))},

@@ -30,7 +30,7 @@ if [[ -z "$runs" && -z "$seconds" ]]; then
   exit 2
 fi
 if [[ ${#names[@]} -eq 0 ]]; then
-  names=(npy safetensors torch bvh amc tables penn json checkpoint)
+  names=(npy safetensors torch clip bvh amc tables penn json checkpoint)
 fi
 bin=${M23_FUZZ_BIN:-build/fuzz/fuzz}
 for n in "${names[@]}"; do

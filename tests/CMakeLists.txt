@@ -43,7 +43,7 @@ m23_add_test(test_torch_parity           m23_tensor           test_torch_parity.
 m23_add_test(test_io                     m23_tensor           test_io.cpp test_io_safetensors.cpp test_io_torch.cpp)
 m23_add_test(test_vmath                  m23_tensor           test_vmath.cpp)
 m23_add_test(test_gemm                   m23_tensor           test_gemm.cpp)
-m23_add_test(test_text                   m23_text             test_text.cpp)
+m23_add_test(test_text                   m23_text             test_text.cpp test_clip_tokenizer.cpp)
 m23_add_test(test_decoder_layers         m23_nn               test_decoder_layers.cpp)
 m23_add_test(test_attention              m23_nn               test_attention.cpp)
 # The dispatch forced to the AVX2 kernel (every machine m23 runs on has AVX2 + FMA): on an AVX-512
@@ -87,7 +87,7 @@ endif()
 # The command-line tools as people run them (only when they are built; the asan preset leaves them out),
 # through tests/cli.h; each links the libraries whose results it compares with the tool's.
 if(TARGET m23-data)
-  m23_add_test(test_cli_data             m23_geometry         test_cli_data.cpp)
+  m23_add_test(test_cli_data             m23_geometry         test_cli_data.cpp test_cli_data_torch.cpp)
   target_compile_definitions(test_cli_data PRIVATE M23_DATA_EXE="$<TARGET_FILE:m23-data>")
   add_dependencies(test_cli_data m23-data)
 endif()

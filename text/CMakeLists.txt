@@ -9,6 +9,11 @@ add_library(m23_text STATIC
   vocabulary.cpp
   t2m_tokens.cpp
   utf8.cpp
+  html_unescape.cpp
+  clip_tokenizer.cpp
 )
-target_link_libraries(m23_text PUBLIC m23_tensor)
+# ICU: Unicode categories, case mapping and normalization for CLIP's tokenizer; zlib: its .gz vocabulary.
+pkg_check_modules(ICU REQUIRED IMPORTED_TARGET icu-uc)
+find_package(ZLIB REQUIRED)
+target_link_libraries(m23_text PUBLIC m23_tensor PRIVATE PkgConfig::ICU ZLIB::ZLIB)
 add_library(m23::text ALIAS m23_text)
