@@ -28,6 +28,7 @@ add_library(m23_nn STATIC
   models/text_encoder.cpp
   models/word_vectors.cpp
   models/t2m_evaluator.cpp
+  models/clip_text.cpp
 )
 target_link_libraries(m23_nn PUBLIC m23_tensor m23_text)
 add_library(m23::nn ALIAS m23_nn)

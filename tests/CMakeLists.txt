@@ -56,7 +56,7 @@ m23_add_test(test_nn_core                m23_nn               test_nn_module.cpp
                                                               test_nn_checkpoint.cpp test_nn_init.cpp)
 m23_add_test(test_nn_recurrent           m23_nn               test_nn_recurrent.cpp)
 m23_add_test(test_denoiser               m23_nn               test_denoiser.cpp)
-m23_add_test(test_text_encoder           m23_nn               test_text_encoder.cpp)
+m23_add_test(test_text_encoder           m23_nn               test_text_encoder.cpp test_clip_text.cpp)
 m23_add_test(test_geometry_formats       m23_geometry m23_render
                                                               test_geometry_formats_bvh.cpp test_geometry_formats_retarget.cpp
                                                               test_geometry_formats_amc.cpp test_geometry_formats_keypoints.cpp
