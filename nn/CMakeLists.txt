@@ -29,6 +29,7 @@ add_library(m23_nn STATIC
   models/word_vectors.cpp
   models/t2m_evaluator.cpp
   models/clip_text.cpp
+  models/clip_text_encoder.cpp
 )
 target_link_libraries(m23_nn PUBLIC m23_tensor m23_text)
 add_library(m23::nn ALIAS m23_nn)

@@ -10,6 +10,7 @@
 #include <utility>
 
 #include "data/batching.h"
+#include "nn/models/clip_text_encoder.h"
 #include "nn/models/word_vectors.h"
 #include "pipeline/checkpoint_meta.h"
 #include "pipeline/features3d.h"
@@ -54,6 +55,13 @@ bool trains_denoiser(Stage stage) {
 
 void TrainerConfig::check() const {
   const TrainerConfig& c = *this;
+  if (!c.text_encoder.empty()) {
+    M23_CHECK(nn::parse_clip_spec(c.text_encoder, nullptr, nullptr),
+              "trainer: text encoder '{}': clip:WEIGHTS or clip-pooled:WEIGHTS", c.text_encoder);
+    M23_CHECK(c.word_vectors.empty(),
+              "trainer: word vectors ({}) and a CLIP text encoder ({}) are both given", c.word_vectors,
+              c.text_encoder);
+  }
   M23_CHECK(trains_denoiser(c.stage), "trainer: stage must be 2d, mv or mdm3d, got '{}'", to_string(c.stage));
   M23_CHECK(c.views >= 2 && c.views <= 16, "trainer: views must be in [2, 16], got {}", c.views);
   M23_CHECK(c.batch >= 1 && c.min_frames >= 2 && c.max_frames >= c.min_frames,
@@ -83,6 +91,12 @@ nn::DenoiserConfig model_config(const TrainerConfig& config, float dropout) {
   mc.dropout = dropout;
   mc.view_dropout = dropout > 0 ? config.view_dropout : 0.0f;  // training only, as the other dropouts
   if (mc.dim < 512) mc.text_dim = mc.dim;  // the small model's text encoder is as wide as it
+  std::string weights;
+  nn::ClipTextEncoder::Output out;
+  if (nn::parse_clip_spec(config.text_encoder, &weights, &out)) {  // CLIP's width (or projection)
+    const nn::ClipTextConfig& cc = nn::shared_clip_model(weights)->config();
+    mc.text_dim = out == nn::ClipTextEncoder::Output::Tokens ? cc.width : cc.embed_dim;
+  }
   return mc;
 }
 
@@ -108,6 +122,8 @@ std::string TrainerConfig::to_json() const {
               {"stats_batches", stats_batches},
               {"word_vectors", word_vectors},
               {"max_words", max_words},
+              {"text_encoder", text_encoder},
+              {"clip_vocab", clip_vocab},
               {"video_fraction", video_fraction},
               {"min_confidence", min_confidence},
               {"data", data},
@@ -151,6 +167,8 @@ TrainerConfig trainer_config_from_json(const std::string& text) {
   c.stats_batches = json_get<int64_t>(j, "stats_batches", w);
   c.word_vectors = json_or<std::string>(j, "word_vectors", "", w);
   c.max_words = json_or<int64_t>(j, "max_words", 0, w);
+  c.text_encoder = json_or<std::string>(j, "text_encoder", "", w);
+  c.clip_vocab = json_or<std::string>(j, "clip_vocab", "", w);
   // Absent from the checkpoints of the trainer before video data: 3D data only.
   c.video_fraction = json_or<double>(j, "video_fraction", 0.0, w);
   c.min_confidence = json_or<double>(j, "min_confidence", kMinConfidence, w);
@@ -179,10 +197,20 @@ TrainerConfig TrainerConfig::from_json(const std::string& text) {
   }
 }
 
-
 std::shared_ptr<nn::TextEncoder> make_text_encoder(const TrainerConfig& config, const text::Vocabulary& vocab,
                                                    const nn::DenoiserConfig& model, float dropout,
                                                    Generator& gen, std::shared_ptr<Generator> dropout_gen) {
+  std::string weights;
+  nn::ClipTextEncoder::Output out;
+  if (nn::parse_clip_spec(config.text_encoder, &weights, &out)) {
+    M23_CHECK(!config.clip_vocab.empty(),
+              "text encoder {}: CLIP's vocabulary file is not given (--clip-vocab)", config.text_encoder);
+    auto enc = std::make_shared<nn::ClipTextEncoder>(
+        nn::shared_clip_model(weights), std::make_shared<text::ClipTokenizer>(config.clip_vocab), out);
+    M23_CHECK(enc->dim() == model.text_dim, "text encoder {}: {} features, the denoiser takes {}",
+              config.text_encoder, enc->dim(), model.text_dim);
+    return enc;
+  }
   const nn::TextEncoderConfig tc = text_config_for(model, dropout);
   if (config.word_vectors.empty())
     return std::make_shared<nn::LearnedTextEncoder>(vocab, tc, gen, dropout_gen);

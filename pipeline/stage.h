@@ -75,6 +75,10 @@ struct TrainerConfig {
   // read again from this path when the checkpoint is loaded.
   std::string word_vectors;
   int64_t max_words = 0;  // of the word vectors (0 = all)
+  // Non-empty: CLIP's frozen text encoder instead (nn/models/clip_text_encoder.h), "clip:WEIGHTS"
+  // (the token features: Motion-2-to-3's) or "clip-pooled:WEIGHTS" (MDM's), with CLIP's
+  // vocabulary file clip_vocab; both read again from these paths when the checkpoint is loaded.
+  std::string text_encoder, clip_vocab;
   // Video data: the share of each batch from the 2D clips when both sources are given; the trainer
   // sets it to 0 (3D data only) or 1 (2D data only) otherwise.
   double video_fraction = 0.5;

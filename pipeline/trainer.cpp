@@ -102,6 +102,8 @@ Trainer::Trainer(const TrainerConfig& config, TrainData data, const std::filesys
     // The text encoder is the checkpoint's, so are its word vectors.
     cfg_.word_vectors = m.cfg.word_vectors;
     cfg_.max_words = m.cfg.max_words;
+    cfg_.text_encoder = m.cfg.text_encoder;
+    cfg_.clip_vocab = m.cfg.clip_vocab;
     cfg_.init = std::filesystem::absolute(init).lexically_normal().string();
     merge_licences(cfg_.licences, m.cfg.licences);
     vocab_ = std::move(m.vocab);

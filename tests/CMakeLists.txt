@@ -92,7 +92,7 @@ if(TARGET m23-data)
   add_dependencies(test_cli_data m23-data)
 endif()
 if(TARGET m23-train)
-  m23_add_test(test_cli_train            m23_pipeline         test_cli_train.cpp)
+  m23_add_test(test_cli_train            m23_pipeline         test_cli_train.cpp test_cli_train_clip.cpp)
   target_compile_definitions(test_cli_train PRIVATE M23_TRAIN_EXE="$<TARGET_FILE:m23-train>"
                                                     M23_SAMPLE_EXE="$<TARGET_FILE:m23-sample>")
   add_dependencies(test_cli_train m23-train m23-sample)

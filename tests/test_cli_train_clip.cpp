@@ -1,0 +1,124 @@
+// m23-train and m23-sample with CLIP's frozen text encoder (--text-encoder clip:WEIGHTS, issue 16):
+// weights of CLIP's vocabulary and context but a small width (written here at random in OpenAI's
+// names), CLIP's real vocabulary file (../shared/data/clip; skipped without it). The run records
+// both paths, stores none of CLIP's weights, and m23-sample reads them again.
+#include <doctest/doctest.h>
+#include <fmt/format.h>
+
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "data/layout.h"
+#include "data/procedural.h"
+#include "tensor/io_safetensors.h"
+#include "tests/cli.h"
+#include "tests/skip.h"
+#include "tests/test_util.h"
+
+namespace {
+
+namespace fs = std::filesystem;
+using m23::testing::run_cli;
+
+fs::path clip_vocab() { return fs::path(M23_SHARED_DIR) / "data" / "clip" / "bpe_simple_vocab_16e6.txt.gz"; }
+
+// CLIP's text tower, OpenAI's names: vocabulary 49,408, context 77, width 64 (1 head), 1 layer,
+// projection 32; values from a fixed linear congruential sequence in [-0.1, 0.1) (LayerNorm
+// weights near 1).
+void write_clip(const fs::path& path) {
+  uint64_t state = 12345;
+  const auto fill = [&](m23::Shape shape, float center) {
+    m23::Tensor t = m23::Tensor::zeros(shape);
+    for (int64_t i = 0; i < t.numel(); ++i) {
+      state = state * 6364136223846793005ULL + 1442695040888963407ULL;
+      t.data()[i] = center + (static_cast<float>(state >> 40) / static_cast<float>(1 << 24) - 0.5f) * 0.2f;
+    }
+    return t;
+  };
+  const int64_t W = 64;
+  std::map<std::string, m23::Tensor> sd;
+  sd["token_embedding.weight"] = fill({49408, W}, 0);
+  sd["positional_embedding"] = fill({77, W}, 0);
+  const std::string b = "transformer.resblocks.0.";
+  for (const char* ln : {"ln_1", "ln_2"}) {
+    sd[b + ln + ".weight"] = fill({W}, 1);
+    sd[b + ln + ".bias"] = fill({W}, 0);
+  }
+  sd[b + "attn.in_proj_weight"] = fill({3 * W, W}, 0);
+  sd[b + "attn.in_proj_bias"] = fill({3 * W}, 0);
+  sd[b + "attn.out_proj.weight"] = fill({W, W}, 0);
+  sd[b + "attn.out_proj.bias"] = fill({W}, 0);
+  sd[b + "mlp.c_fc.weight"] = fill({4 * W, W}, 0);
+  sd[b + "mlp.c_fc.bias"] = fill({4 * W}, 0);
+  sd[b + "mlp.c_proj.weight"] = fill({W, 4 * W}, 0);
+  sd[b + "mlp.c_proj.bias"] = fill({W}, 0);
+  sd["ln_final.weight"] = fill({W}, 1);
+  sd["ln_final.bias"] = fill({W}, 0);
+  sd["text_projection"] = fill({W, 32}, 0);
+  m23::save_safetensors(path, sd);
+}
+
+void write_data(const fs::path& dir) {
+  m23::data::ProceduralOptions o;
+  o.clips = 6;
+  o.seed = 2;
+  o.min_seconds = 2;
+  o.max_seconds = 3;
+  const std::vector<m23::data::Clip3D> clips = m23::data::generate_procedural(o);
+  m23::data::Splits s;
+  for (const auto& c : clips) s.train.push_back(c.name);
+  m23::data::write_dataset3d(dir, clips, s);
+}
+
+}  // namespace
+
+TEST_CASE("m23-train --text-encoder clip: trains on CLIP's features; m23-sample reads the weights again") {
+  if (!fs::exists(clip_vocab())) return m23::testing::skip("no " + clip_vocab().string());
+  m23::testing::TempDir dir;
+  write_data(dir / "data");
+  write_clip(dir / "clip.safetensors");
+  const std::string base = fmt::format(
+      "--threads 2 --data '{}' --batch 3 --min-frames 30 --max-frames 48 --seed 3 --steps 2 --clip-vocab "
+      "'{}'",
+      (dir / "data").string(), clip_vocab().string());
+  for (const char* kind : {"clip", "clip-pooled"}) {
+    INFO(kind);
+    const fs::path run = dir / kind;
+    const m23::testing::CliRun t =
+        run_cli(M23_TRAIN_EXE, fmt::format("{} --text-encoder {}:'{}' -o '{}'", base, kind,
+                                           (dir / "clip.safetensors").string(), run.string()));
+    INFO("stderr: ", t.err);
+    REQUIRE(t.code == 0);
+    std::map<std::string, std::string> meta;
+    const auto tensors = m23::load_safetensors(run / "checkpoint.safetensors", &meta);
+    for (const auto& [name, v] : tensors) CHECK(name.find("token_embedding") == std::string::npos);
+    const nlohmann::json cfg = nlohmann::json::parse(meta.at("config")).at("trainer");
+    CHECK(cfg.at("text_encoder") ==
+          fmt::format("{}:{}", kind, fs::absolute(dir / "clip.safetensors").lexically_normal().string()));
+    CHECK(cfg.at("clip_vocab") == fs::absolute(clip_vocab()).lexically_normal().string());
+    const m23::testing::CliRun s =
+        run_cli(M23_SAMPLE_EXE, fmt::format("--threads 2 --checkpoint '{}' --text 'a person walks forward' "
+                                            "--frames 30 --sampler ddim --steps 3 --seed 1 -o '{}'",
+                                            (run / "checkpoint.safetensors").string(), (dir / "s").string()));
+    INFO("sample stderr: ", s.err);
+    CHECK(s.code == 0);
+  }
+  // Refusals: no vocabulary, a weights file that is not there, an unknown kind.
+  const std::string data = fmt::format("--threads 2 --data '{}' --steps 1", (dir / "data").string());
+  m23::testing::CliRun r =
+      run_cli(M23_TRAIN_EXE, fmt::format("{} --text-encoder clip:'{}' -o '{}'", data,
+                                         (dir / "clip.safetensors").string(), (dir / "x").string()));
+  CHECK(r.code == 1);
+  CHECK(r.err.find("--clip-vocab") != std::string::npos);
+  r = run_cli(M23_TRAIN_EXE,
+              fmt::format("{} --text-encoder clip:'{}' --clip-vocab '{}' -o '{}'", data,
+                          (dir / "none.pt").string(), clip_vocab().string(), (dir / "x").string()));
+  CHECK(r.code == 1);
+  CHECK(r.err.find("none.pt") != std::string::npos);
+  r = run_cli(M23_TRAIN_EXE,
+              fmt::format("{} --text-encoder clipz:'{}' --clip-vocab '{}' -o '{}'", data,
+                          (dir / "clip.safetensors").string(), clip_vocab().string(), (dir / "x").string()));
+  CHECK(r.code == 1);
+  CHECK(r.err.find("write clip:WEIGHTS") != std::string::npos);
+  CHECK(!fs::exists(dir / "x" / "checkpoint.safetensors"));
+}
