@@ -82,6 +82,43 @@ TEST_CASE("m23-bench forward: unknown, missing or misshapen keys and bad inputs 
     write_safetensors(dir / "pe.safetensors", f);
     refused(forward_args("mv", dir / "pe.safetensors", in, out), "sequence_pos_encoder.pe");
   }
+  {  // torch's float32 table (up to ~4e-4 from m23's): loaded as the model's state, so the output moves
+    SafeTensorsFile f;
+    for (const auto& [k, a] : w.tensors) {
+      if (k != "sequence_pos_encoder.pe" && k != "embed_timestep.sequence_pos_encoder.pe") {
+        f.add(k, a);
+        continue;
+      }
+      std::vector<float> v = a.to_float();
+      for (size_t i = 0; i < v.size(); ++i) v[i] += (i % 7 == 3) ? 2.44e-4f : 0.0f;
+      f.add(k, HostArray::from_values<float>(a.shape, v));
+    }
+    write_safetensors(dir / "pe_f32.safetensors", f);
+    const CliRun r0 = bench(forward_args("mv", kDir / "mv__weights.safetensors", in, dir / "o0.safetensors"));
+    const CliRun r1 = bench(forward_args("mv", dir / "pe_f32.safetensors", in, dir / "o1.safetensors"));
+    INFO("stderr: ", r1.err);
+    REQUIRE(r0.code == 0);
+    REQUIRE(r1.code == 0);
+    const m23::Tensor o0 = load_safetensors(dir / "o0.safetensors").at("x0");
+    const m23::Tensor o1 = load_safetensors(dir / "o1.safetensors").at("x0");
+    const double d = m23::testing::max_abs_diff(o0, o1);
+    CHECK(d > 0);
+    CHECK(d < 1e-2);
+  }
+  {  // the two copies of the table differ
+    SafeTensorsFile f;
+    for (const auto& [k, a] : w.tensors) {
+      if (k != "embed_timestep.sequence_pos_encoder.pe") {
+        f.add(k, a);
+        continue;
+      }
+      std::vector<float> v = a.to_float();
+      v[5] += 1e-4f;
+      f.add(k, HostArray::from_values<float>(a.shape, v));
+    }
+    write_safetensors(dir / "pe2.safetensors", f);
+    refused(forward_args("mv", dir / "pe2.safetensors", in, out), "is not the same table as");
+  }
   // The 2D model's weights for the mv model: its mv_* keys are missing.
   refused(forward_args("mv", kDir / "2d__weights.safetensors", kDir / "2d__inputs.safetensors", out),
           "missing key");

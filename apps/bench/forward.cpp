@@ -75,20 +75,30 @@ void run_forward(const ForwardArgs& a) {
   // Every file key is a parameter or a checked buffer; every parameter is in the file.
   std::map<std::string, Tensor> params;
   for (const auto& [name, p] : model.named_parameters()) params.emplace(name, p);
+  Tensor pe_loaded;
+  std::string pe_key;
   for (const auto& [key, arr] : w.tensors) {
     bool buffer = false;
     for (std::string_view b : kPeBuffers) buffer = buffer || key == b;
     if (buffer) {
-      const Tensor pe = arr.to_tensor().reshape({arr.shape[0], -1});
-      const Tensor& ours =
-          static_cast<const nn::PositionalEncoding&>(model.submodule("sequence_pos_encoder")).pe();
-      M23_CHECK(pe.shape() == ours.shape(), "forward: {}: buffer '{}' has shape {}, expected ({}, 1, {})",
-                a.checkpoint.string(), key, arr.shape.str(), cfg.max_len, cfg.dim);
-      const auto x = pe.to_vector(), y = ours.to_vector();
-      double err = 0;
-      for (size_t i = 0; i < x.size(); ++i) err = std::max(err, std::abs(double(x[i]) - y[i]));
-      M23_CHECK(err <= 1e-4, "forward: {}: buffer '{}' differs from the sinusoidal table by {:.3g}",
-                a.checkpoint.string(), key, err);
+      // Loaded as the model's state (torch's float32 table differs from m23's by up to ~4e-4).
+      // The published code stores the one table twice (the timestep embedder shares it): the two
+      // must agree exactly.
+      auto& pe = static_cast<nn::PositionalEncoding&>(model.submodule("sequence_pos_encoder"));
+      const Tensor table = arr.to_tensor();
+      if (pe_loaded.defined()) {
+        M23_CHECK(table.shape() == pe_loaded.shape() && table.to_vector() == pe_loaded.to_vector(),
+                  "forward: {}: buffer '{}' is not the same table as '{}'", a.checkpoint.string(), key,
+                  pe_key);
+        continue;
+      }
+      try {
+        pe.set_pe(table);
+      } catch (const Error& e) {
+        throw Error(fmt::format("forward: {}: buffer '{}': {}", a.checkpoint.string(), key, e.what()));
+      }
+      pe_loaded = table;
+      pe_key = key;
       continue;
     }
     auto it = params.find(key);

@@ -10,9 +10,10 @@
 // cam (B, V, 5) f32 (multi-view; optional). Output: x0 (B, V, 44, F) f32.
 // The model's sizes are read from the weights' shapes (channels, width, layers, ff, text and camera
 // widths); the head count is not in any shape: --heads (default 4, the paper's). The buffers the
-// published code also saves (sequence_pos_encoder.pe, embed_timestep.sequence_pos_encoder.pe) are
-// accepted and checked against m23's own table; any other unknown or missing key is an error
-// naming it.
+// published code also saves (sequence_pos_encoder.pe, embed_timestep.sequence_pos_encoder.pe, the
+// same table twice) are loaded as the model's state: torch computed them in float32, and they differ
+// from m23's own table by up to ~4e-4 at the far positions; a table further than 1e-3 from the
+// sinusoid, or two that differ, is refused. Any other unknown or missing key is an error naming it.
 #include <filesystem>
 #include <string>
 

@@ -103,8 +103,7 @@ MLP::MLP(int64_t in, int64_t hidden, int64_t out, Generator& gen, Activation act
 
 // ---- Embedding ----
 
-Embedding::Embedding(int64_t num, int64_t dim, Generator& gen, float std)
-    : Module("Embedding"), num_(num) {
+Embedding::Embedding(int64_t num, int64_t dim, Generator& gen, float std) : Module("Embedding"), num_(num) {
   M23_CHECK(num > 0 && dim > 0, "Embedding: sizes must be > 0, got ({}, {})", num, dim);
   Tensor w = randn({num, dim}, gen);
   if (std != 1.0f) {
@@ -142,6 +141,23 @@ PositionalEncoding::PositionalEncoding(int64_t dim, int64_t max_len, float dropo
       pe[p * dim_ + 2 * i + 1] = static_cast<float>(std::cos(a));
     }
   }
+}
+
+void PositionalEncoding::set_pe(const Tensor& table, double tolerance) {
+  M23_CHECK(table.defined() && table.numel() == pe_.numel() &&
+                (table.ndim() == 2 || (table.ndim() == 3 && table.size(1) == 1)) && table.size(0) == max_len_,
+            "PositionalEncoding: a table of shape {} for ({}, {}) (or ({}, 1, {}))", shape_str(table),
+            max_len_, dim_, max_len_, dim_);
+  const Tensor t = table.reshape({max_len_, dim_}).contiguous();
+  double err = 0;
+  for (int64_t i = 0; i < pe_.numel(); ++i) {
+    const double d = std::abs(static_cast<double>(t.data()[i]) - pe_.data()[i]);
+    err = std::isfinite(d) ? std::max(err, d) : INFINITY;
+  }
+  M23_CHECK(err <= tolerance,
+            "PositionalEncoding: the table differs from the sinusoidal one by {:.3g} (> {:.3g})", err,
+            tolerance);
+  pe_ = t.clone();
 }
 
 Tensor PositionalEncoding::forward(const Tensor& x) {

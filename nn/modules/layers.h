@@ -143,6 +143,11 @@ class PositionalEncoding : public Module {
   Tensor rows(std::span<const int64_t> t) const;
 
   const Tensor& pe() const { return pe_; }  // (max_len, D)
+  // Replaces the table by one a checkpoint carries as its state (the published code's buffer, which
+  // torch computed in float32 and differs from this table's rounding by up to ~4e-4 at far
+  // positions): `table` (max_len, D), or (max_len, 1, D) as torch stores it. It must be the
+  // sinusoidal table to within `tolerance` (so a buffer of other sizes or order is refused).
+  void set_pe(const Tensor& table, double tolerance = 1e-3);
   int64_t dim() const { return dim_; }
   int64_t max_len() const { return max_len_; }
   Dropout& dropout() const { return *dropout_; }
