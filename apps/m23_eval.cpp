@@ -71,7 +71,11 @@ int run(int argc, char** argv) {
       "on "
       "a 3D dataset's split, with an evaluator from m23-train --stage evaluator. Writes a results table as "
       "JSON (-o; an existing file gets the method added or replaced) and Markdown (--markdown, and stdout)."};
-  app.add_option("--evaluator", a.evaluator, "evaluator checkpoint (m23-train --stage evaluator)");
+  app.add_option(
+      "--evaluator", a.evaluator,
+      "evaluator checkpoint (m23-train --stage evaluator), or t2m:DIR, the published T2M evaluator's "
+      "files (DIR/finest.tar, DIR/glove/our_vab_*, DIR/meta/mean.npy and std.npy; README: Using the "
+      "published weights)");
   app.add_option("--data", a.data, "3D dataset directory (HumanML3D layout) with the captions");
   app.add_option("--split", a.split, "split to evaluate on")->capture_default_str();
   app.add_option("--checkpoint", a.checkpoint, "the model to evaluate (m23-train checkpoint or export)");
@@ -160,7 +164,7 @@ int run(int argc, char** argv) {
             "--mm-gens {} must be >= --mm-times {}", a.protocol.mm_gens, a.protocol.mm_times);
   eval::ResultsTable table;
   if (!a.out.empty() && fs::exists(a.out)) table = eval::read_results_json(a.out);  // malformed: error now
-  auto ev = pipeline::Evaluator::load(a.evaluator);
+  auto ev = pipeline::Evaluator::open(a.evaluator);
   const auto clips = data::read_clips3d(a.data, a.split);
   const auto items = pipeline::evaluation_items(clips, ev->net().config().unit_length);
   M23_CHECK(!items.empty(), "--data {}: split '{}' has no clips with captions", a.data, a.split);
@@ -228,7 +232,9 @@ int run(int argc, char** argv) {
     if (m.name != name) kept.push_back(std::move(m));
   table.methods = std::move(kept);
   table.methods.push_back(std::move(res));
-  table.metadata["evaluator"] = fs::absolute(a.evaluator).lexically_normal().string();
+  table.metadata["evaluator"] = a.evaluator.starts_with("t2m:")
+                                    ? "t2m:" + fs::absolute(a.evaluator.substr(4)).lexically_normal().string()
+                                    : fs::absolute(a.evaluator).lexically_normal().string();
   table.metadata["data"] = fs::absolute(a.data).lexically_normal().string();
   write_outputs(table, a);
   return 0;

@@ -13,6 +13,7 @@ add_library(m23_pipeline STATIC
   features3d.cpp
   generate.cpp
   evaluator.cpp
+  evaluator_t2m.cpp
   evaluation.cpp
 )
 target_link_libraries(m23_pipeline PUBLIC m23_diffusion m23_data m23_geometry m23_nn m23_eval)

@@ -248,7 +248,10 @@ Tensor Evaluator::embed_features(const std::vector<Tensor>& features, bool grad)
   for (size_t first = 0; first < features.size(); first += kChunk) {
     const size_t n = std::min<size_t>(kChunk, features.size() - first);
     std::vector<int64_t> lens(n);
-    int64_t T = 0;
+    // Every motion padded with zeros to max_frames, as the original's loader pads to
+    // max_motion_length: the convolutions' last steps see 3 rows past a motion's end, so padding to
+    // the chunk's longest would make a motion's embedding depend on the others in its chunk.
+    const int64_t T = cfg_.max_frames;
     for (size_t i = 0; i < n; ++i) {
       const Tensor& f = features[first + i];
       M23_CHECK(f.ndim() == 2 && f.size(1) == geometry::hml::kDim,
@@ -257,7 +260,6 @@ Tensor Evaluator::embed_features(const std::vector<Tensor>& features, bool grad)
       lens[i] = std::min(f.size(0), cfg_.max_frames) / unit * unit;
       M23_CHECK(lens[i] >= unit, "embed_features: motion {} has {} rows, fewer than {}", first + i, f.size(0),
                 unit);
-      T = std::max(T, lens[i]);
     }
     const int64_t B = static_cast<int64_t>(n);
     std::vector<float> x(static_cast<size_t>(B * T * C), 0.0f);

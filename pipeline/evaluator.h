@@ -69,6 +69,15 @@ class Evaluator {
   // Fresh networks for `vocab` (the words the word table covers) and the feature statistics.
   Evaluator(const EvaluatorConfig& cfg, text::Vocabulary vocab, data::MeanStd stats);
   static std::unique_ptr<Evaluator> load(const std::filesystem::path& path);
+  // The published T2M evaluator (pipeline/evaluator_t2m.cpp), from a directory of its files:
+  //   finest.tar (or text_mot_match/model/finest.tar)  the networks, torch.save (legacy or zip)
+  //   glove/our_vab_data.npy, our_vab_words.pkl, our_vab_idx.pkl  the GloVe word table
+  //   meta/mean.npy, meta/std.npy (or mean.npy, std.npy)  the evaluator's feature statistics
+  // The sizes come from the weights (the "original", "small" or "tiny" preset they match); words
+  // without a vector read as unk with category OTHER, as the original's WordVectorizer.
+  static std::unique_ptr<Evaluator> load_t2m(const std::filesystem::path& dir);
+  // "t2m:DIR" -> load_t2m(DIR), anything else -> load(path).
+  static std::unique_ptr<Evaluator> open(const std::string& spec);
   ~Evaluator();
 
   // Captions' token fields (text::pos_tokens output; an empty field is the empty caption) ->

@@ -317,3 +317,30 @@ TEST_CASE("m23-eval --pose-test / --gait: one line per motion, the share with it
   CHECK(run(M23_EVAL_EXE, "--gait --motions '" + (dir / "nothing").string() + "'", &err) == 1);
   CHECK(err.find("no such file or directory") != std::string::npos);
 }
+
+TEST_CASE("m23-eval --evaluator t2m:DIR: the published evaluator's files measure real motion") {
+  TempDir dir;
+  const fs::path data = dir / "data";
+  write_data(data);
+  const fs::path t2m = fs::path(M23_FIXTURES_DIR) / "t2m" / "published";
+  const fs::path table = dir / "t2m.json";
+  std::string err, out;
+  const int code = run(M23_EVAL_EXE,
+                       fmt::format("--evaluator 't2m:{}' --data '{}' --split test --replications 2 "
+                                   "--diversity-times 5 --seed 1 --real --all-captions -o '{}'",
+                                   t2m.string(), data.string(), table.string()),
+                       &err, &out);
+  INFO("stderr: ", err);
+  REQUIRE(code == 0);
+  const auto j = nlohmann::json::parse(slurp(table));
+  CHECK(j.dump().find("t2m:") != std::string::npos);  // the evaluator is named in the table
+  CHECK(j.dump().find("fid") != std::string::npos);
+  // A directory without the files: one line naming what is missing.
+  fs::create_directories(dir / "empty");
+  CHECK(run(M23_EVAL_EXE,
+            fmt::format("--evaluator 't2m:{}' --data '{}' --split test --real -o '{}'",
+                        (dir / "empty").string(), data.string(), (dir / "x.json").string()),
+            &err) == 1);
+  CHECK(err.find("no finest.tar") != std::string::npos);
+  CHECK(!fs::exists(dir / "x.json"));
+}
