@@ -70,9 +70,12 @@ class Evaluator {
   Evaluator(const EvaluatorConfig& cfg, text::Vocabulary vocab, data::MeanStd stats);
   static std::unique_ptr<Evaluator> load(const std::filesystem::path& path);
   // The published T2M evaluator (pipeline/evaluator_t2m.cpp), from a directory of its files:
-  //   finest.tar (or text_mot_match/model/finest.tar)  the networks, torch.save (legacy or zip)
+  //   finest.tar (or text_mot_match/model/finest.tar, t2m/text_mot_match/model/finest.tar)  the
+  //       networks, torch.save (legacy or zip)
   //   glove/our_vab_data.npy, our_vab_words.pkl, our_vab_idx.pkl  the GloVe word table
-  //   meta/mean.npy, meta/std.npy (or mean.npy, std.npy)  the evaluator's feature statistics
+  //   meta/mean.npy, meta/std.npy (or mean.npy, t2m_mean.npy, dataset/t2m_mean.npy and the same
+  //       for std)  the evaluator's feature statistics
+  // so DIR may be a checkout of MDM's code after its download scripts (t2m/, glove/, dataset/).
   // The sizes come from the weights (the "original", "small" or "tiny" preset they match); words
   // without a vector read as unk with category OTHER, as the original's WordVectorizer.
   static std::unique_ptr<Evaluator> load_t2m(const std::filesystem::path& dir);

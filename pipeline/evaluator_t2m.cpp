@@ -47,8 +47,9 @@ std::unique_ptr<Evaluator> Evaluator::open(const std::string& spec) {
 
 std::unique_ptr<Evaluator> Evaluator::load_t2m(const fs::path& dir) {
   M23_CHECK(fs::is_directory(dir), "T2M evaluator {}: not a directory", dir.string());
-  const fs::path finest =
-      first_existing(dir, {"finest.tar", "text_mot_match/model/finest.tar"}, "finest.tar");
+  const fs::path finest = first_existing(
+      dir, {"finest.tar", "text_mot_match/model/finest.tar", "t2m/text_mot_match/model/finest.tar"},
+      "finest.tar");
   // The networks: finest.tar's three state dicts (its optimiser states are read and left).
   TorchReadOptions topt;
   topt.skip = {"numpy.core.multiarray.scalar", "numpy.dtype"};
@@ -121,8 +122,14 @@ std::unique_ptr<Evaluator> Evaluator::load_t2m(const fs::path& dir) {
   // The statistics.
   data::MeanStd stats;
   stats.mean =
-      read_npy(first_existing(dir, {"meta/mean.npy", "mean.npy"}, "mean.npy")).to_tensor().reshape({-1});
-  stats.std = read_npy(first_existing(dir, {"meta/std.npy", "std.npy"}, "std.npy")).to_tensor().reshape({-1});
+      read_npy(first_existing(dir, {"meta/mean.npy", "mean.npy", "t2m_mean.npy", "dataset/t2m_mean.npy"},
+                              "mean.npy"))
+          .to_tensor()
+          .reshape({-1});
+  stats.std = read_npy(first_existing(dir, {"meta/std.npy", "std.npy", "t2m_std.npy", "dataset/t2m_std.npy"},
+                                      "std.npy"))
+                  .to_tensor()
+                  .reshape({-1});
   M23_CHECK(stats.mean.numel() == got.dim_pose && stats.std.numel() == got.dim_pose,
             "T2M evaluator {}: mean/std have {}/{} values, the evaluator {}", dir.string(),
             stats.mean.numel(), stats.std.numel(), got.dim_pose);
