@@ -176,7 +176,7 @@ int run(int argc, char** argv) {
   nlohmann::json meta = nlohmann::json::object();
   std::string name = a.name;
   if (!a.real) {
-    model = pipeline::load_trained(a.checkpoint, !a.flags.raw_weights);
+    model = pipeline::load_trained(a.checkpoint, !a.flags.raw_weights, a.flags.text);
     pipeline::GenerateOptions g;
     a.flags.fill(g);
     g.skeleton_fit = a.skeleton_fit;

@@ -171,7 +171,7 @@ int run(int argc, char** argv) {
   }
   M23_CHECK(!texts.empty(), "m23-sample: no prompt (--text or --text-file)");
 
-  const pipeline::TrainedModel tm = pipeline::load_trained(checkpoint, !flags.raw_weights);
+  const pipeline::TrainedModel tm = pipeline::load_trained(checkpoint, !flags.raw_weights, flags.text);
   const bool mdm3d = tm.config.stage == pipeline::Stage::Mdm3d;
   const double fps = pipeline::model_fps(tm);
   if (frames == 0) frames = static_cast<int64_t>(std::lround(seconds * fps));

@@ -18,6 +18,7 @@
 #include "geometry/triangulation.h"
 #include "pipeline/generate.h"
 #include "pipeline/sample.h"
+#include "pipeline/trained_model.h"
 #include "tensor/error.h"
 
 namespace m23::apps {
@@ -30,7 +31,8 @@ struct SamplingFlags {
   std::optional<double> guidance;  // unset: pipeline::default_guidance(model)
   int views = 4;
   bool consistency_block = false;
-  bool raw_weights = false;  // --raw-weights / --no-ema: the raw weights instead of the EMA
+  bool raw_weights = false;            // --raw-weights / --no-ema: the raw weights instead of the EMA
+  pipeline::TextEncoderOverride text;  // --text-encoder / --clip-vocab: where a CLIP run's files are now
   std::string height_norm = geometry::height_norm_name(pipeline::SampleOptions{}.height_norm);
   std::string floor = geometry::floor_mode_name(pipeline::SampleOptions{}.floor);
   std::string chirality = geometry::chirality_name(pipeline::SampleOptions{}.chirality);
@@ -84,6 +86,13 @@ struct SamplingFlags {
     app.add_flag("--raw-weights,--no-ema", raw_weights,
                  "sample with a trainer checkpoint's raw weights instead of its EMA average (two spellings "
                  "of one flag)");
+    app.add_option("--text-encoder", text.text_encoder,
+                   "a checkpoint trained with CLIP's text encoder (m23-train --text-encoder): its weights "
+                   "file now, clip:WEIGHTS or clip-pooled:WEIGHTS, the same kind as trained (default: the "
+                   "path the checkpoint records)");
+    app.add_option(
+        "--clip-vocab", text.clip_vocab,
+        "CLIP's bpe_simple_vocab_16e6.txt.gz for such a checkpoint (default: the path it records)");
   }
 
   // The checks between flags, after parsing and before any work.

@@ -31,8 +31,24 @@ TrainedModel build_trained(const detail::TrainerMeta& m, nn::Module& state) {
 
 }  // namespace
 
-TrainedModel load_trained(const std::filesystem::path& checkpoint, bool ema) {
-  const detail::TrainerMeta m = detail::read_trainer_meta(checkpoint);
+TrainedModel load_trained(const std::filesystem::path& checkpoint, bool ema,
+                          const TextEncoderOverride& text) {
+  detail::TrainerMeta m = detail::read_trainer_meta(checkpoint);
+  if (!text.text_encoder.empty()) {
+    const auto kind = [](const std::string& s) { return s.substr(0, s.find(':')); };
+    M23_CHECK(!m.cfg.text_encoder.empty(),
+              "{}: trained with m23's own text encoder; --text-encoder {} does not apply",
+              checkpoint.string(), text.text_encoder);
+    M23_CHECK(kind(text.text_encoder) == kind(m.cfg.text_encoder),
+              "{}: trained with {}, not a {} text encoder", checkpoint.string(), m.cfg.text_encoder,
+              kind(text.text_encoder));
+    m.cfg.text_encoder = text.text_encoder;
+  }
+  if (!text.clip_vocab.empty()) {
+    M23_CHECK(!m.cfg.text_encoder.empty(),
+              "{}: trained with m23's own text encoder; --clip-vocab does not apply", checkpoint.string());
+    m.cfg.clip_vocab = text.clip_vocab;
+  }
   nn::Module state("TrainState");
   TrainedModel out = build_trained(m, state);
   if (m.exported) {

@@ -32,8 +32,14 @@ struct TrainedModel {
   std::shared_ptr<nn::TextEncoder> text;
   ChannelStats stats;
 };
+// Where a CLIP run's files are now, if not where its checkpoint records them (moved, another
+// machine): empty = the recorded path. A text encoder of another kind than the run's is an error.
+struct TextEncoderOverride {
+  std::string text_encoder, clip_vocab;
+};
 // An exported checkpoint (export_trained) holds one set of weights: `ema` is then ignored.
-TrainedModel load_trained(const std::filesystem::path& checkpoint, bool ema = true);
+TrainedModel load_trained(const std::filesystem::path& checkpoint, bool ema = true,
+                          const TextEncoderOverride& text = {});
 
 // Writes the weights of a trainer checkpoint (the EMA average when `ema`) with its metadata and no
 // optimizer, EMA or generator state: a file a quarter of the size that samples exactly as the

@@ -102,6 +102,29 @@ TEST_CASE("m23-train --text-encoder clip: trains on CLIP's features; m23-sample 
                                             (run / "checkpoint.safetensors").string(), (dir / "s").string()));
     INFO("sample stderr: ", s.err);
     CHECK(s.code == 0);
+    // The weights moved: the checkpoint's path no longer works, --text-encoder says where they are now.
+    if (std::string(kind) == "clip") {
+      fs::rename(dir / "clip.safetensors", dir / "moved.safetensors");
+      const std::string args = fmt::format(
+          "--threads 2 --checkpoint '{}' --text 'a person walks forward' --frames 30 "
+          "--sampler ddim --steps 3 --seed 1",
+          (run / "checkpoint.safetensors").string());
+      const m23::testing::CliRun gone =
+          run_cli(M23_SAMPLE_EXE, args + fmt::format(" -o '{}'", (dir / "s2").string()));
+      CHECK(gone.code == 1);
+      CHECK(gone.err.find("clip.safetensors") != std::string::npos);
+      const m23::testing::CliRun moved = run_cli(
+          M23_SAMPLE_EXE, args + fmt::format(" --text-encoder clip:'{}' -o '{}'",
+                                             (dir / "moved.safetensors").string(), (dir / "s3").string()));
+      INFO("moved stderr: ", moved.err);
+      CHECK(moved.code == 0);
+      const m23::testing::CliRun other = run_cli(
+          M23_SAMPLE_EXE, args + fmt::format(" --text-encoder clip-pooled:'{}' -o '{}'",
+                                             (dir / "moved.safetensors").string(), (dir / "s4").string()));
+      CHECK(other.code == 1);
+      CHECK(other.err.find("not a clip-pooled text encoder") != std::string::npos);
+      fs::rename(dir / "moved.safetensors", dir / "clip.safetensors");
+    }
   }
   // Refusals: no vocabulary, a weights file that is not there, an unknown kind.
   const std::string data = fmt::format("--threads 2 --data '{}' --steps 1", (dir / "data").string());
