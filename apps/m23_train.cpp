@@ -26,6 +26,7 @@
 #include "apps/train/evaluator_run.h"
 #include "apps/train/run.h"
 #include "data/layout.h"
+#include "nn/models/clip_text_encoder.h"
 #include "nn/modules/checkpoint.h"
 #include "pipeline/trained_model.h"
 #include "pipeline/trainer.h"
@@ -180,12 +181,12 @@ fs::path run_one(const CLI::App& app, Args& a) {
   p.cfg.data2d = absolute(a.data2d);
   if (!p.cfg.text_encoder.empty()) {
     // Recorded in the checkpoint, so absolute: m23-sample and --resume read them again from anywhere.
-    const size_t colon = p.cfg.text_encoder.find(':');
-    M23_CHECK(colon != std::string::npos, "--text-encoder {}: clip:WEIGHTS or clip-pooled:WEIGHTS",
-              p.cfg.text_encoder);
-    const std::string weights = p.cfg.text_encoder.substr(colon + 1);
+    std::string weights;
+    nn::ClipTextEncoder::Output output;
+    M23_CHECK(nn::parse_clip_spec(p.cfg.text_encoder, &weights, &output),
+              "--text-encoder {}: clip:WEIGHTS or clip-pooled:WEIGHTS", p.cfg.text_encoder);
     check_file(weights, "--text-encoder");
-    p.cfg.text_encoder = p.cfg.text_encoder.substr(0, colon + 1) + absolute(weights);
+    p.cfg.text_encoder = nn::clip_spec(output, absolute(weights));
     M23_CHECK(!p.cfg.clip_vocab.empty(), "--text-encoder {} needs CLIP's vocabulary: give --clip-vocab",
               p.cfg.text_encoder);
     check_file(p.cfg.clip_vocab, "--clip-vocab");

@@ -1,5 +1,6 @@
 #include "pipeline/trained_model.h"
 
+#include "nn/models/clip_text_encoder.h"
 #include "nn/modules/checkpoint.h"
 #include "pipeline/checkpoint_meta.h"
 #include "tensor/error.h"
@@ -35,13 +36,15 @@ TrainedModel load_trained(const std::filesystem::path& checkpoint, bool ema,
                           const TextEncoderOverride& text) {
   detail::TrainerMeta m = detail::read_trainer_meta(checkpoint);
   if (!text.text_encoder.empty()) {
-    const auto kind = [](const std::string& s) { return s.substr(0, s.find(':')); };
+    nn::ClipTextEncoder::Output want, have;
+    M23_CHECK(nn::parse_clip_spec(text.text_encoder, nullptr, &want),
+              "--text-encoder {}: clip:WEIGHTS or clip-pooled:WEIGHTS", text.text_encoder);
     M23_CHECK(!m.cfg.text_encoder.empty(),
               "{}: trained with m23's own text encoder; --text-encoder {} does not apply",
               checkpoint.string(), text.text_encoder);
-    M23_CHECK(kind(text.text_encoder) == kind(m.cfg.text_encoder),
+    M23_CHECK(nn::parse_clip_spec(m.cfg.text_encoder, nullptr, &have) && want == have,
               "{}: trained with {}, not a {} text encoder", checkpoint.string(), m.cfg.text_encoder,
-              kind(text.text_encoder));
+              text.text_encoder.substr(0, text.text_encoder.find(':')));
     m.cfg.text_encoder = text.text_encoder;
   }
   if (!text.clip_vocab.empty()) {

@@ -18,44 +18,40 @@ const char* kind_name(Kind k) {
   return names[static_cast<size_t>(k)];
 }
 
-size_t storage_type_size(StorageType t) {
-  switch (t) {
-    case StorageType::F32:
-    case StorageType::I32:
-      return 4;
-    case StorageType::F16:
-    case StorageType::BF16:
-      return 2;
-    case StorageType::F64:
-    case StorageType::I64:
-      return 8;
-    case StorageType::U8:
-    case StorageType::Bool:
-      return 1;
-  }
-  return 1;
+namespace {
+
+// torch's storage classes: the element type, its size and name.
+struct StorageClass {
+  const char* name;
+  StorageType type;
+  size_t size;
+  const char* dtype;
+};
+constexpr std::array<StorageClass, 8> kStorageClasses = {
+    {{"torch.FloatStorage", StorageType::F32, 4, "float32"},
+     {"torch.HalfStorage", StorageType::F16, 2, "float16"},
+     {"torch.BFloat16Storage", StorageType::BF16, 2, "bfloat16"},
+     {"torch.DoubleStorage", StorageType::F64, 8, "float64"},
+     {"torch.LongStorage", StorageType::I64, 8, "int64"},
+     {"torch.IntStorage", StorageType::I32, 4, "int32"},
+     {"torch.ByteStorage", StorageType::U8, 1, "uint8"},
+     {"torch.BoolStorage", StorageType::Bool, 1, "bool"}}};
+
+const StorageClass& class_of(StorageType t) {
+  for (const auto& c : kStorageClasses)
+    if (c.type == t) return c;
+  return kStorageClasses[0];
 }
 
-const char* storage_type_name(StorageType t) {
-  switch (t) {
-    case StorageType::F32:
-      return "float32";
-    case StorageType::F16:
-      return "float16";
-    case StorageType::BF16:
-      return "bfloat16";
-    case StorageType::F64:
-      return "float64";
-    case StorageType::I64:
-      return "int64";
-    case StorageType::I32:
-      return "int32";
-    case StorageType::U8:
-      return "uint8";
-    case StorageType::Bool:
-      return "bool";
-  }
-  return "?";
+}  // namespace
+
+size_t storage_type_size(StorageType t) { return class_of(t).size; }
+const char* storage_type_name(StorageType t) { return class_of(t).dtype; }
+
+std::optional<std::string> Value::key_name() const {
+  if (kind == Kind::Str) return s;
+  if (kind == Kind::Int) return std::to_string(i);
+  return std::nullopt;
 }
 
 const Value* Value::get(std::string_view key) const {
@@ -72,19 +68,6 @@ Value* Unpickled::make(Kind k) {
 }
 
 namespace {
-
-struct StorageClass {
-  const char* name;
-  StorageType type;
-};
-constexpr std::array<StorageClass, 8> kStorageClasses = {{{"torch.FloatStorage", StorageType::F32},
-                                                          {"torch.HalfStorage", StorageType::F16},
-                                                          {"torch.BFloat16Storage", StorageType::BF16},
-                                                          {"torch.DoubleStorage", StorageType::F64},
-                                                          {"torch.LongStorage", StorageType::I64},
-                                                          {"torch.IntStorage", StorageType::I32},
-                                                          {"torch.ByteStorage", StorageType::U8},
-                                                          {"torch.BoolStorage", StorageType::Bool}}};
 
 // Globals that are called (REDUCE / NEWOBJ) or passed as type markers.
 constexpr std::array<const char*, 20> kCallables = {"collections.OrderedDict",

@@ -30,6 +30,7 @@
 // Every length is checked against the bytes that remain before anything is allocated.
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <span>
 #include <string>
 #include <string_view>
@@ -78,6 +79,8 @@ struct Value {
   std::string location;                            // Storage: "cpu", "cuda:0", ...
   int ndim = 0;                                    // Tensor: items = size[ndim] + stride[ndim]
 
+  // A dict key as a name part: a str as it is, an int in decimal; anything else has none.
+  std::optional<std::string> key_name() const;
   // Dict with a Str key `key` (first match), else null.
   const Value* get(std::string_view key) const;
   bool is_str(std::string_view text) const { return kind == Kind::Str && s == text; }

@@ -192,17 +192,11 @@ class Flattener {
     };
     if (v->kind == Kind::Dict) {
       for (const auto& [k, x] : v->entries) {
-        std::string key;
-        if (k->kind == Kind::Str)
-          key = k->s;
-        else if (k->kind == Kind::Int)
-          key = std::to_string(k->i);
-        else if (!has_tensor(x, 0))
-          continue;
-        else
-          throw Error(fmt::format("read_torch: {}: '{}' holds tensors under a dict key of type {}", source_,
-                                  name, pickle::kind_name(k->kind)));
-        walk(x, child(key), depth + 1);
+        const std::optional<std::string> key = k->key_name();
+        if (!key && !has_tensor(x, 0)) continue;
+        M23_CHECK(key, "read_torch: {}: '{}' holds tensors under a dict key of type {}", source_, name,
+                  pickle::kind_name(k->kind));
+        walk(x, child(*key), depth + 1);
       }
     } else if (v->kind == Kind::Object) {
       if (v->state) walk(v->state, name, depth + 1);
@@ -593,15 +587,12 @@ nlohmann::ordered_json plain(const Value* v, const std::string& path, std::vecto
   if (v->kind == Kind::Dict) {
     out = nlohmann::ordered_json::object();
     for (const auto& [k, x] : v->entries) {
-      std::string key;
-      if (k->kind == Kind::Str)
-        key = k->s;
-      else if (k->kind == Kind::Int)
-        key = std::to_string(k->i);
-      else {
+      const std::optional<std::string> name = k->key_name();
+      if (!name) {
         if (dropped) dropped->push_back(child("?"));
         continue;
       }
+      const std::string& key = *name;
       nlohmann::ordered_json j = plain(x, child(key), dropped, on_path, depth + 1);
       if (j.is_discarded()) continue;
       try {

@@ -25,46 +25,6 @@ uint64_t pair_key(int32_t a, int32_t b) {
   return (static_cast<uint64_t>(static_cast<uint32_t>(a)) << 32) | static_cast<uint32_t>(b);
 }
 
-std::u32string decode(std::string_view s) {  // valid UTF-8 (checked before)
-  std::u32string out;
-  out.reserve(s.size());
-  for (size_t k = 0; k < s.size();) {
-    const auto c = static_cast<unsigned char>(s[k]);
-    const int n = c < 0x80 ? 1 : c < 0xe0 ? 2 : c < 0xf0 ? 3 : 4;
-    char32_t cp = n == 1 ? c : n == 2 ? (c & 0x1f) : n == 3 ? (c & 0x0f) : (c & 0x07);
-    for (int j = 1; j < n; ++j)
-      cp = (cp << 6) | (static_cast<unsigned char>(s[k + static_cast<size_t>(j)]) & 0x3f);
-    out.push_back(cp);
-    k += static_cast<size_t>(n);
-  }
-  return out;
-}
-
-void put_utf8(std::string& out, char32_t c) {
-  if (c < 0x80) {
-    out.push_back(static_cast<char>(c));
-  } else if (c < 0x800) {
-    out.push_back(static_cast<char>(0xc0 | (c >> 6)));
-    out.push_back(static_cast<char>(0x80 | (c & 0x3f)));
-  } else if (c < 0x10000) {
-    out.push_back(static_cast<char>(0xe0 | (c >> 12)));
-    out.push_back(static_cast<char>(0x80 | ((c >> 6) & 0x3f)));
-    out.push_back(static_cast<char>(0x80 | (c & 0x3f)));
-  } else {
-    out.push_back(static_cast<char>(0xf0 | (c >> 18)));
-    out.push_back(static_cast<char>(0x80 | ((c >> 12) & 0x3f)));
-    out.push_back(static_cast<char>(0x80 | ((c >> 6) & 0x3f)));
-    out.push_back(static_cast<char>(0x80 | (c & 0x3f)));
-  }
-}
-
-std::string encode_utf8(std::u32string_view s) {
-  std::string out;
-  out.reserve(s.size());
-  for (char32_t c : s) put_utf8(out, c);
-  return out;
-}
-
 icu::UnicodeString to_icu(std::u32string_view s) {
   return icu::UnicodeString::fromUTF32(reinterpret_cast<const UChar32*>(s.data()),
                                        static_cast<int32_t>(s.size()));
@@ -233,7 +193,7 @@ bool match_at(std::u32string_view s, size_t i, std::u32string_view lit) {
 
 std::string ClipTokenizer::clean(std::string_view text) {
   check_utf8(text, "CLIP tokenizer: the text");
-  std::u32string s = fix_text(decode(text));
+  std::u32string s = fix_text(to_utf32(text));
   s = html_unescape(html_unescape(s));
   s = strip(s);
   std::u32string w;
@@ -249,12 +209,12 @@ std::string ClipTokenizer::clean(std::string_view text) {
   w = strip(w);
   icu::UnicodeString u = to_icu(w);
   u.toLower(icu::Locale::getRoot());
-  return encode_utf8(from_icu(u));
+  return to_utf8(from_icu(u));
 }
 
 std::vector<std::string> ClipTokenizer::split(std::string_view cleaned) {
   check_utf8(cleaned, "CLIP tokenizer: the text");
-  const std::u32string s = decode(cleaned);
+  const std::u32string s = to_utf32(cleaned);
   static constexpr std::u32string_view kAlternatives[] = {
       U"<|startoftext|>", U"<|endoftext|>", U"'s", U"'t", U"'re", U"'ve", U"'m", U"'ll", U"'d"};
   std::vector<std::string> out;
@@ -262,7 +222,7 @@ std::vector<std::string> ClipTokenizer::split(std::string_view cleaned) {
     bool done = false;
     for (std::u32string_view lit : kAlternatives)
       if (match_at(s, i, lit)) {
-        out.push_back(encode_utf8(s.substr(i, lit.size())));
+        out.push_back(to_utf8(s.substr(i, lit.size())));
         i += lit.size();
         done = true;
         break;
@@ -279,7 +239,7 @@ std::vector<std::string> ClipTokenizer::split(std::string_view cleaned) {
       ++i;  // white space between pieces
       continue;
     }
-    out.push_back(encode_utf8(s.substr(i, j - i)));
+    out.push_back(to_utf8(s.substr(i, j - i)));
     i = j;
   }
   return out;
@@ -330,7 +290,7 @@ ClipTokenizer ClipTokenizer::from_merges(std::string_view text, std::string_view
   for (size_t k = 0; k < 256; ++k) {
     t.byte_id_[static_cast<size_t>(bs[k])] = static_cast<int32_t>(k);
     std::string sym;
-    put_utf8(sym, cs[k]);
+    append_utf8(sym, cs[k]);
     t.vocab_.push_back(sym);
   }
   for (size_t k = 0; k < 256; ++k) t.vocab_.push_back(t.vocab_[k] + "</w>");
@@ -421,13 +381,14 @@ std::vector<int64_t> ClipTokenizer::encode(std::string_view text) const {
 }
 
 std::vector<int64_t> ClipTokenizer::tokenize(std::string_view text, bool truncate, int context,
-                                             std::string_view what) const {
+                                             std::string_view what, bool* truncated) const {
   M23_CHECK(context >= 2, "ClipTokenizer::tokenize: a context of {} (at least 2)", context);
   std::vector<int64_t> ids{kStartOfText};
   const std::vector<int64_t> body = encode(text);
   ids.insert(ids.end(), body.begin(), body.end());
   ids.push_back(kEndOfText);
   const auto n = static_cast<size_t>(context);
+  if (truncated) *truncated = ids.size() > n;
   if (ids.size() > n) {
     M23_CHECK(
         truncate,

@@ -46,9 +46,10 @@ class ClipTokenizer {
   // The ids of `text`, without start- and end-of-text.
   std::vector<int64_t> encode(std::string_view text) const;
   // [start] + ids + [end], padded with 0 to `context` (openai/CLIP's clip.tokenize). Longer: an
-  // m23::Error naming `what` and the count, unless `truncate` (the first context-1 ids, then end).
+  // m23::Error naming `what` and the count, unless `truncate` (the first context-1 ids, then end;
+  // *truncated, if given, says whether it cut).
   std::vector<int64_t> tokenize(std::string_view text, bool truncate = false, int context = kContext,
-                                std::string_view what = "caption") const;
+                                std::string_view what = "caption", bool* truncated = nullptr) const;
   // The token's text (byte symbols, "</w>" kept), for messages and tests.
   const std::string& token(int64_t id) const;
 

@@ -4,6 +4,8 @@
 #include <cstdint>
 #include <iterator>
 
+#include "text/utf8.h"
+
 namespace m23::text {
 
 namespace {
@@ -22,18 +24,6 @@ struct CharRef {
 };
 #include "text/html_charrefs.inc"
 
-void append_utf8(std::u32string& out, std::string_view u) {
-  for (size_t k = 0; k < u.size();) {
-    const auto c = static_cast<unsigned char>(u[k]);
-    const int n = c < 0x80 ? 1 : c < 0xe0 ? 2 : c < 0xf0 ? 3 : 4;
-    char32_t cp = n == 1 ? c : n == 2 ? (c & 0x1f) : n == 3 ? (c & 0x0f) : (c & 0x07);
-    for (int j = 1; j < n && k + static_cast<size_t>(j) < u.size(); ++j)
-      cp = (cp << 6) | (static_cast<unsigned char>(u[k + static_cast<size_t>(j)]) & 0x3f);
-    out.push_back(cp);
-    k += static_cast<size_t>(n);
-  }
-}
-
 // The table's value for an ASCII-or-not name, or null. Names compare as UTF-8 bytes (the order
 // the generator sorted them in).
 const char* lookup(std::u32string_view name) {
@@ -51,7 +41,7 @@ const char* lookup(std::u32string_view name) {
 void numeric(std::u32string& out, uint64_t num) {
   for (const CharRef& r : kInvalidCharrefs)
     if (r.number == num) {
-      append_utf8(out, r.value);
+      out += to_utf32(r.value);
       return;
     }
   if ((num >= 0xD800 && num <= 0xDFFF) || num > 0x10FFFF) {
@@ -115,7 +105,7 @@ std::u32string html_unescape(std::u32string_view s) {
     if (j < s.size() && s[j] == U';') ++j;
     const std::u32string_view name = s.substr(start, j - start);
     if (const char* v = lookup(name)) {
-      append_utf8(out, v);
+      out += to_utf32(v);
       i = j;
       continue;
     }
@@ -123,7 +113,7 @@ std::u32string html_unescape(std::u32string_view s) {
     bool found = false;
     for (size_t x = name.size() - 1; x > 1; --x)
       if (const char* v = lookup(name.substr(0, x))) {
-        append_utf8(out, v);
+        out += to_utf32(v);
         out.append(name.substr(x));
         found = true;
         break;

@@ -15,4 +15,9 @@ std::optional<size_t> invalid_utf8_at(std::string_view s);
 // Throws "<what>: invalid UTF-8 at byte <k> (<hex bytes>)" unless `s` is valid UTF-8.
 void check_utf8(std::string_view s, std::string_view what);
 
+// Code points <-> UTF-8. to_utf32 expects valid UTF-8 (check_utf8 first; it does not validate).
+std::u32string to_utf32(std::string_view valid_utf8);
+void append_utf8(std::string& out, char32_t c);
+std::string to_utf8(std::u32string_view s);
+
 }  // namespace m23::text

@@ -35,10 +35,9 @@ void run_clip_tokenize(const ClipTokenizeArgs& a) {
     pos = end + 1;
     ++lines;
     const std::string what = fmt::format("clip-tokenize: {}: line {}", a.text_file, lines);
-    const std::vector<int64_t> row = tok.tokenize(line, a.truncate, a.context, what);
-    if (a.truncate && row.back() == text::ClipTokenizer::kEndOfText &&
-        tok.encode(line).size() + 2 > static_cast<size_t>(a.context))
-      ++cut;
+    bool was_cut = false;
+    const std::vector<int64_t> row = tok.tokenize(line, a.truncate, a.context, what, &was_cut);
+    cut += was_cut ? 1 : 0;
     ids.insert(ids.end(), row.begin(), row.end());
   }
   M23_CHECK(lines > 0, "clip-tokenize: {}: no lines", a.text_file);

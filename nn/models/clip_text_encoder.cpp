@@ -83,6 +83,10 @@ bool parse_clip_spec(const std::string& spec, std::string* weights, ClipTextEnco
   return true;
 }
 
+std::string clip_spec(ClipTextEncoder::Output output, const std::string& weights) {
+  return (output == ClipTextEncoder::Output::Tokens ? "clip:" : "clip-pooled:") + weights;
+}
+
 std::shared_ptr<const ClipTextModel> shared_clip_model(const std::string& weights) {
   static std::mutex m;
   static std::map<std::string, std::shared_ptr<const ClipTextModel>> loaded;

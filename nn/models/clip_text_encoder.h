@@ -48,6 +48,8 @@ class ClipTextEncoder : public TextEncoder {
 // "clip:WEIGHTS" (Tokens) or "clip-pooled:WEIGHTS" (Pooled); true if `spec` is one of them, with its
 // parts. Anything else starting with "clip" is an error naming it.
 bool parse_clip_spec(const std::string& spec, std::string* weights, ClipTextEncoder::Output* output);
+// The spec of `output` on `weights` (parse_clip_spec's inverse).
+std::string clip_spec(ClipTextEncoder::Output output, const std::string& weights);
 
 // The CLIP model of a weights file, loaded once per process and shared (it is frozen).
 std::shared_ptr<const ClipTextModel> shared_clip_model(const std::string& weights);
