@@ -15,7 +15,7 @@ add_executable(m23-bench
   bench/cases_model.cpp
   bench/forward.cpp
   ${PROJECT_SOURCE_DIR}/benchmarks/fma_peak.cpp)
-target_link_libraries(m23-bench PRIVATE m23_tensor m23_nn m23_diffusion m23_geometry m23_options CLI11::CLI11 nlohmann_json::nlohmann_json fmt::fmt)
+target_link_libraries(m23-bench PRIVATE m23_pipeline m23_tensor m23_nn m23_diffusion m23_geometry m23_options CLI11::CLI11 nlohmann_json::nlohmann_json fmt::fmt)
 
 # m23-data: motion data tools; one file per subcommand (apps/data/command.h), listed here.
 add_executable(m23-data

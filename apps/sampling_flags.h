@@ -31,8 +31,10 @@ struct SamplingFlags {
   std::optional<double> guidance;  // unset: pipeline::default_guidance(model)
   int views = 4;
   bool consistency_block = false;
-  bool raw_weights = false;            // --raw-weights / --no-ema: the raw weights instead of the EMA
-  pipeline::TextEncoderOverride text;  // --text-encoder / --clip-vocab: where a CLIP run's files are now
+  bool raw_weights = false;  // --raw-weights / --no-ema: the raw weights instead of the EMA
+  // --text-encoder / --clip-vocab: where a CLIP run's files are now (required for a published
+  // checkpoint); --stats / --heads: a published checkpoint's (pipeline/published.h)
+  pipeline::LoadOverrides text;
   std::string height_norm = geometry::height_norm_name(pipeline::SampleOptions{}.height_norm);
   std::string floor = geometry::floor_mode_name(pipeline::SampleOptions{}.floor);
   std::string chirality = geometry::chirality_name(pipeline::SampleOptions{}.chirality);
@@ -89,10 +91,17 @@ struct SamplingFlags {
     app.add_option("--text-encoder", text.text_encoder,
                    "a checkpoint trained with CLIP's text encoder (m23-train --text-encoder): its weights "
                    "file now, clip:WEIGHTS or clip-pooled:WEIGHTS, the same kind as trained (default: the "
-                   "path the checkpoint records)");
-    app.add_option(
-        "--clip-vocab", text.clip_vocab,
-        "CLIP's bpe_simple_vocab_16e6.txt.gz for such a checkpoint (default: the path it records)");
+                   "path the checkpoint records); for a published checkpoint (the released .ckpt) CLIP "
+                   "ViT-B/32, clip:ViT-B-32.pt, is required");
+    app.add_option("--clip-vocab", text.clip_vocab,
+                   "CLIP's bpe_simple_vocab_16e6.txt.gz for such a checkpoint (default: the path it records; "
+                   "required for a published checkpoint)");
+    app.add_option("--stats", text.stats,
+                   "a published checkpoint's channel statistics, a (2, 44) .npy of mean and std (default: "
+                   "the released model's, ALL_200H_NR of the published code)");
+    app.add_option("--heads", text.heads,
+                   "a published checkpoint's attention heads (default: its hyper-parameters, else 4)")
+        ->check(CLI::Range(1, 1024));
   }
 
   // The checks between flags, after parsing and before any work.

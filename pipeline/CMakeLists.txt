@@ -9,6 +9,8 @@ add_library(m23_pipeline STATIC
   checkpoint_meta.cpp
   batch_source.cpp
   trained_model.cpp
+  published.cpp
+  published_stats.cpp
   trainer.cpp
   features3d.cpp
   generate.cpp

@@ -3,6 +3,7 @@
 #include "nn/models/clip_text_encoder.h"
 #include "nn/modules/checkpoint.h"
 #include "pipeline/checkpoint_meta.h"
+#include "pipeline/published.h"
 #include "tensor/error.h"
 
 namespace m23::pipeline {
@@ -32,8 +33,12 @@ TrainedModel build_trained(const detail::TrainerMeta& m, nn::Module& state) {
 
 }  // namespace
 
-TrainedModel load_trained(const std::filesystem::path& checkpoint, bool ema,
-                          const TextEncoderOverride& text) {
+TrainedModel load_trained(const std::filesystem::path& checkpoint, bool ema, const LoadOverrides& text) {
+  if (is_published_checkpoint(checkpoint)) return load_published(checkpoint, text);
+  M23_CHECK(text.stats.empty() && text.heads == 0,
+            "{}: an m23 checkpoint records its channel statistics and heads: --stats and --heads are for "
+            "published checkpoints",
+            checkpoint.string());
   detail::TrainerMeta m = detail::read_trainer_meta(checkpoint);
   if (!text.text_encoder.empty()) {
     nn::ClipTextEncoder::Output want, have;

@@ -32,14 +32,21 @@ struct TrainedModel {
   std::shared_ptr<nn::TextEncoder> text;
   ChannelStats stats;
 };
-// Where a CLIP run's files are now, if not where its checkpoint records them (moved, another
-// machine): empty = the recorded path. A text encoder of another kind than the run's is an error.
-struct TextEncoderOverride {
+// What the user says about a model file at load time. text_encoder, clip_vocab: where a CLIP run's
+// files are now, if not where its checkpoint records them (moved, another machine): empty = the
+// recorded path; a text encoder of another kind than the run's is an error. A published checkpoint
+// (pipeline/published.h) records neither: both are required for it. stats and heads apply to
+// published checkpoints only (m23's own record theirs).
+struct LoadOverrides {
   std::string text_encoder, clip_vocab;
+  std::string stats;  // a (2, C) .npy of channel mean and std (ChannelStats::save); empty: the published
+  int64_t heads = 0;  // attention heads; 0: the checkpoint's hyper-parameters, else SPEC's 4
 };
-// An exported checkpoint (export_trained) holds one set of weights: `ema` is then ignored.
+// An exported checkpoint (export_trained) holds one set of weights: `ema` is then ignored. A published
+// checkpoint (pipeline/published.h: the released Motion-2-to-3 .ckpt or its state dict) is read by
+// load_published, `ema` ignored.
 TrainedModel load_trained(const std::filesystem::path& checkpoint, bool ema = true,
-                          const TextEncoderOverride& text = {});
+                          const LoadOverrides& overrides = {});
 
 // Writes the weights of a trainer checkpoint (the EMA average when `ema`) with its metadata and no
 // optimizer, EMA or generator state: a file a quarter of the size that samples exactly as the

@@ -77,6 +77,7 @@ m23_add_test(test_pipeline               m23_pipeline         test_pipeline.cpp 
                                                               test_trainer.cpp test_export.cpp test_pipeline_train2d.cpp
                                                               test_mdm3d.cpp test_trainer_switches.cpp)
 m23_add_test(test_evaluator              m23_pipeline         test_evaluator.cpp test_evaluator_t2m.cpp)
+m23_add_test(test_published_model        m23_pipeline         test_published_model.cpp)
 # The shipped checkpoint's motions do what their prompts say (a model check, not a code check: left out
 # of the sanitizer build, whose sampling paths test_pipeline covers).
 if(NOT M23_SANITIZE)

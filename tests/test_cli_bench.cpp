@@ -119,9 +119,11 @@ TEST_CASE("m23-bench forward: unknown, missing or misshapen keys and bad inputs 
     write_safetensors(dir / "pe2.safetensors", f);
     refused(forward_args("mv", dir / "pe2.safetensors", in, out), "is not the same table as");
   }
-  // The 2D model's weights for the mv model: its mv_* keys are missing.
+  // The 2D model's weights for the mv model (no mv_* keys), and the other way round.
   refused(forward_args("mv", kDir / "2d__weights.safetensors", kDir / "2d__inputs.safetensors", out),
-          "missing key");
+          "--model mv, but the weights are a 2D denoiser");
+  refused(forward_args("2d", kDir / "mv__weights.safetensors", in, out),
+          "--model 2d, but the weights are a multi-view denoiser");
   {  // t as float, and a length beyond the frames
     const SafeTensorsFile good = read_safetensors(in);
     SafeTensorsFile f;

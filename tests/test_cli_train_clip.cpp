@@ -1,15 +1,20 @@
 // m23-train and m23-sample with CLIP's frozen text encoder (--text-encoder clip:WEIGHTS, issue 16):
 // weights of CLIP's vocabulary and context but a small width (written here at random in OpenAI's
 // names), CLIP's real vocabulary file (../shared/data/clip; skipped without it). The run records
-// both paths, stores none of CLIP's weights, and m23-sample reads them again.
+// both paths, stores none of CLIP's weights, and m23-sample reads them again. And m23-sample on a
+// published checkpoint (the released layout, pipeline/published.h) with CLIP given by flag.
 #include <doctest/doctest.h>
 #include <fmt/format.h>
 
+#include <cmath>
 #include <nlohmann/json.hpp>
 #include <string>
 
 #include "data/layout.h"
 #include "data/procedural.h"
+#include "pipeline/published.h"
+#include "tensor/io_common.h"
+#include "tensor/io_npy.h"
 #include "tensor/io_safetensors.h"
 #include "tests/cli.h"
 #include "tests/skip.h"
@@ -144,4 +149,66 @@ TEST_CASE("m23-train --text-encoder clip: trains on CLIP's features; m23-sample 
   CHECK(r.code == 1);
   CHECK(r.err.find("write clip:WEIGHTS") != std::string::npos);
   CHECK(!fs::exists(dir / "x" / "checkpoint.safetensors"));
+}
+
+TEST_CASE("m23-sample on a published checkpoint (the released layout): CLIP and vocabulary by flag") {
+  if (!fs::exists(clip_vocab())) return m23::testing::skip("no " + clip_vocab().string());
+  m23::testing::TempDir dir;
+  write_clip(dir / "clip.safetensors");
+  // The fixture's released checkpoint (tests/fixtures/published), its text projection widened to this
+  // CLIP's 64 features, written as m23-data convert writes a state dict.
+  const fs::path ckpt = fs::path(M23_FIXTURES_DIR) / "published" / "released_mv.ckpt";
+  const m23::pipeline::PublishedState st = m23::pipeline::read_published_state(ckpt);
+  m23::SafeTensorsFile f;
+  for (const auto& [k, a] : st.tensors) {
+    if (k == "embed_text.weight") {
+      std::vector<float> v(static_cast<size_t>(a.shape[0]) * 64);
+      for (size_t i = 0; i < v.size(); ++i) v[i] = 0.05f * std::sin(0.37f * static_cast<float>(i));
+      f.add("pipeline.denoisermv." + k, m23::HostArray::from_values(m23::Shape({a.shape[0], 64}), v));
+    } else {
+      f.add("pipeline.denoisermv." + k, a);
+    }
+  }
+  const fs::path state = dir / "released.safetensors";
+  m23::write_safetensors(state, f);
+  const std::string base = fmt::format(
+      "--threads 2 --checkpoint '{}' --text 'a person walks forward' "
+      "--frames 30 --seed 4 --no-gif",
+      state.string());
+  const m23::testing::CliRun s =
+      run_cli(M23_SAMPLE_EXE, fmt::format("{} --text-encoder clip:'{}' --clip-vocab '{}' -o '{}'", base,
+                                          (dir / "clip.safetensors").string(), clip_vocab().string(),
+                                          (dir / "out").string()));
+  INFO("stderr: ", s.err);
+  REQUIRE(s.code == 0);
+  CHECK(s.err.find("denoiser under 'pipeline.denoisermv.'") != std::string::npos);
+  CHECK(s.err.find("heads from SPEC's default") !=
+        std::string::npos);  // a state dict has no hyper-parameters
+  const m23::Tensor joints = m23::load_npy(dir / "out" / "00_00_a_person_walks_forward.npy");
+  CHECK(joints.shape() == m23::Shape({30, 22, 3}));
+  for (float v : joints.to_vector()) REQUIRE(std::isfinite(v));
+  const nlohmann::json js = nlohmann::json::parse(
+      m23::read_text_file_bounded(dir / "out" / "00_00_a_person_walks_forward.json", "test"));
+  CHECK(js.at("stage") == "mv");
+  CHECK(js.at("sampler") == "ddpm");
+  CHECK(js.at("guidance") == 1.0);
+  CHECK(js.at("data_licences").at(0).get<std::string>().find("published weights") != std::string::npos);
+  // The same seed gives the same motion; CLIP is required, the pooled feature refused.
+  const m23::testing::CliRun again =
+      run_cli(M23_SAMPLE_EXE, fmt::format("{} --text-encoder clip:'{}' --clip-vocab '{}' -o '{}'", base,
+                                          (dir / "clip.safetensors").string(), clip_vocab().string(),
+                                          (dir / "again").string()));
+  REQUIRE(again.code == 0);
+  CHECK(m23::load_npy(dir / "again" / "00_00_a_person_walks_forward.npy").to_vector() == joints.to_vector());
+  const m23::testing::CliRun no_clip =
+      run_cli(M23_SAMPLE_EXE, fmt::format("{} -o '{}'", base, (dir / "x").string()));
+  CHECK(no_clip.code == 1);
+  CHECK(no_clip.err.find("holds no CLIP weights") != std::string::npos);
+  CHECK(!fs::exists(dir / "x"));
+  const m23::testing::CliRun pooled =
+      run_cli(M23_SAMPLE_EXE,
+              fmt::format("{} --text-encoder clip-pooled:'{}' --clip-vocab '{}' -o '{}'", base,
+                          (dir / "clip.safetensors").string(), clip_vocab().string(), (dir / "x").string()));
+  CHECK(pooled.code == 1);
+  CHECK(pooled.err.find("token features") != std::string::npos);
 }

@@ -1,10 +1,11 @@
 #pragma once
-// `m23-bench forward`: one forward pass of a denoiser whose weights come from a safetensors state
-// dict under the published parameter names (a PyTorch checkpoint converted with
-// safetensors.torch.save_file works as it is), on inputs from a safetensors file, written to a
-// safetensors file — so anyone can check the port against the published PyTorch model.
+// `m23-bench forward`: one forward pass of a denoiser whose weights come from a state dict under the
+// published parameter names — a safetensors file, or a PyTorch file as it is (the released Lightning
+// .ckpt: the denoiser is found under its prefix, pipeline/published.h) — on inputs from a
+// safetensors file, written to a safetensors file, so anyone can check the port against the
+// published PyTorch model.
 //
-//   m23-bench forward --model 2d|mv --checkpoint W.safetensors --inputs I.safetensors -o O.safetensors
+//   m23-bench forward --model 2d|mv --checkpoint W.{safetensors,ckpt,pt} --inputs I.safetensors -o O.safetensors
 //
 // Inputs: x (B, V, 44, F) f32, t (B) i64, text (B, M, 512) f32, text_len (B) i64, length (B) i64,
 // cam (B, V, 5) f32 (multi-view; optional). Output: x0 (B, V, 44, F) f32.
