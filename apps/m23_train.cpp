@@ -189,7 +189,9 @@ fs::path run_one(const CLI::App& app, Args& a) {
     p.cfg.text_encoder = nn::clip_spec(output, absolute(weights));
     M23_CHECK(!p.cfg.clip_vocab.empty(), "--text-encoder {} needs CLIP's vocabulary: give --clip-vocab",
               p.cfg.text_encoder);
-    check_file(p.cfg.clip_vocab, "--clip-vocab");
+    if (!std::filesystem::is_directory(
+            p.cfg.clip_vocab))  // a directory: Hugging Face's vocab.json + merges.txt
+      check_file(p.cfg.clip_vocab, "--clip-vocab");
     p.cfg.clip_vocab = absolute(p.cfg.clip_vocab);
   }
   p.cfg.split = a.split;
@@ -409,8 +411,10 @@ int run(int argc, char** argv) {
                  "features, as Motion-2-to-3) or clip-pooled:WEIGHTS (its pooled feature, as MDM); WEIGHTS "
                  "is OpenAI's ViT-B-32.pt, Hugging Face's model.safetensors or a converted state dict; "
                  "each caption is encoded once (README: Using the published weights)");
-  app.add_option("--clip-vocab", a.cfg.clip_vocab,
-                 "CLIP's bpe_simple_vocab_16e6.txt.gz, for --text-encoder (../shared/data/clip/)");
+  app.add_option(
+      "--clip-vocab", a.cfg.clip_vocab,
+      "CLIP's bpe_simple_vocab_16e6.txt.gz, for --text-encoder (../shared/data/clip/), or a directory "
+      "with Hugging Face's vocab.json and merges.txt");
   app.add_option("--max-words", a.cfg.max_words,
                  "read only the N most frequent words of --word-vectors (0: all)")
       ->capture_default_str()

@@ -271,9 +271,14 @@ TrainedModel load_published(const std::filesystem::path& path, const LoadOverrid
     }
   }
   nn::DenoiserConfig mc = infer_denoiser_config(find, source, heads);
-  if (const json* d = find_key(hp, "latent_dim"); d && d->is_number_integer())
-    M23_CHECK(d->get<int64_t>() == mc.dim, "{}: hyper_parameters say latent_dim {}, the weights {}", source,
-              d->get<int64_t>(), mc.dim);
+  // The sizes the hyper-parameters state must be the weights' (else the file is not what it says).
+  for (const auto& [key, have] : {std::pair<const char*, int64_t>{"latent_dim", mc.dim},
+                                  {"ff_size", mc.ff},
+                                  {"num_layers", mc.layers},
+                                  {"text_dim", mc.text_dim}})
+    if (const json* d = find_key(hp, key); d && d->is_number_integer())
+      M23_CHECK(d->get<int64_t>() == have, "{}: hyper_parameters say {} {}, the weights {}", source, key,
+                d->get<int64_t>(), have);
   // The released model's 2D condition (is_2dinput) is not used when sampling from text: its weights
   // are read past. Anything else unknown is an error (load_denoiser_state).
   std::vector<std::string> ignore;

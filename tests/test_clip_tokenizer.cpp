@@ -4,6 +4,7 @@
 // ../shared/data/clip (skipped without it).
 #include <doctest/doctest.h>
 
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -87,6 +88,47 @@ TEST_CASE("ClipTokenizer: bad vocabularies and text are errors naming them") {
     CHECK_ERROR(tok->token(49408), "id 49408 outside");
     CHECK_ERROR(tok->encode("\xff"), "invalid UTF-8");
   }
+}
+
+TEST_CASE(
+    "ClipTokenizer: Hugging Face's vocab.json + merges.txt give OpenAI's ids; a vocab.json that disagrees is "
+    "refused") {
+  const ClipTokenizer* tok = tokenizer();
+  if (!tok) return m23::testing::skip("no " + vocab_path().string());
+  // The pair as Hugging Face's openai/clip-vit-base-patch32 ships it: merges.txt is OpenAI's file's
+  // text (its first 48,894 merges are the ones used), vocab.json every symbol with its id.
+  m23::testing::TempDir dir;
+  const fs::path hf = dir / "hf";
+  fs::create_directories(hf);
+  std::string merges;
+  {
+    const std::string cmd =
+        "gzip -dc '" + vocab_path().string() + "' > '" + (hf / "merges.txt").string() + "'";
+    REQUIRE(std::system(cmd.c_str()) == 0);
+  }
+  nlohmann::ordered_json vocab;
+  for (int64_t id = 0; id < ClipTokenizer::kVocab; ++id) vocab[tok->token(id)] = id;
+  { std::ofstream(hf / "vocab.json") << vocab.dump(); }
+  for (const fs::path& p : {hf, hf / "vocab.json", hf / "merges.txt"}) {
+    INFO(p.string());
+    const ClipTokenizer t(p);
+    CHECK(t.encode("a photo of a cat") == std::vector<int64_t>{320, 1125, 539, 320, 2368});
+    CHECK(t.tokenize("A person walks forward, then turns left.") ==
+          tok->tokenize("A person walks forward, then turns left."));
+  }
+  // One id moved: refused, naming the symbol.
+  nlohmann::ordered_json bad = vocab;
+  bad["a</w>"] = 321;
+  { std::ofstream(hf / "vocab.json") << bad.dump(); }
+  CHECK_ERROR(ClipTokenizer(hf), "vocab.json", "'a</w>' -> 321, where the merges give it id 320");
+  bad = vocab;
+  bad.erase("<|endoftext|>");
+  { std::ofstream(hf / "vocab.json") << bad.dump(); }
+  CHECK_ERROR(ClipTokenizer(hf), "49407 entries; CLIP's vocabulary has 49408");
+  { std::ofstream(hf / "vocab.json") << "[1, 2"; }
+  CHECK_ERROR(ClipTokenizer(hf), "vocab.json", "not JSON");
+  fs::remove(hf / "merges.txt");
+  CHECK_ERROR(ClipTokenizer(hf), "needs vocab.json and merges.txt side by side");
 }
 
 TEST_CASE("html_unescape: Python's html.unescape rules") {

@@ -24,19 +24,11 @@
 namespace {
 
 using namespace m23;
+using m23::testing::error_of;
 namespace fs = std::filesystem;
 
 fs::path fixture(const char* name) { return fs::path(M23_FIXTURES_DIR) / "published" / name; }
 fs::path clip_fixture() { return fs::path(M23_FIXTURES_DIR) / "clip" / "openai.pt"; }
-
-std::string error_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
-}
 
 // Captions -> the CLIP fixture model's last hidden state of fixed ids (the fixture's caption and the
 // empty caption; its vocabulary is 200 ids, so not CLIP's tokenizer, which test_text tests).

@@ -15,5 +15,5 @@ add_library(m23_text STATIC
 # ICU: Unicode categories, case mapping and normalization for CLIP's tokenizer; zlib: its .gz vocabulary.
 pkg_check_modules(ICU REQUIRED IMPORTED_TARGET icu-uc)
 find_package(ZLIB REQUIRED)
-target_link_libraries(m23_text PUBLIC m23_tensor PRIVATE PkgConfig::ICU ZLIB::ZLIB)
+target_link_libraries(m23_text PUBLIC m23_tensor PRIVATE PkgConfig::ICU ZLIB::ZLIB nlohmann_json::nlohmann_json)
 add_library(m23::text ALIAS m23_text)

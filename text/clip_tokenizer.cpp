@@ -6,6 +6,7 @@
 #include <unicode/uchar.h>
 #include <unicode/unistr.h>
 #include <zlib.h>
+#include <nlohmann/json.hpp>
 
 #include <algorithm>
 #include <array>
@@ -245,10 +246,13 @@ std::vector<std::string> ClipTokenizer::split(std::string_view cleaned) {
   return out;
 }
 
-ClipTokenizer::ClipTokenizer(const std::filesystem::path& vocab) {
-  const std::string src = vocab.string();
+namespace {
+
+// A file's bytes (gunzipped if gzip), at most kMaxVocabBytes.
+std::string read_vocab_text(const std::filesystem::path& path) {
+  const std::string src = path.string();
   std::error_code ec;
-  M23_CHECK(std::filesystem::is_regular_file(vocab, ec), "ClipTokenizer: {}: no such file", src);
+  M23_CHECK(std::filesystem::is_regular_file(path, ec), "ClipTokenizer: {}: no such file", src);
   gzFile f = gzopen(src.c_str(), "rb");  // reads gzip, and plain text as it is
   M23_CHECK(f, "ClipTokenizer: {}: cannot open", src);
   std::string text;
@@ -270,7 +274,55 @@ ClipTokenizer::ClipTokenizer(const std::filesystem::path& vocab) {
     }
   }
   gzclose(f);
-  *this = from_merges(text, src);
+  return text;
+}
+
+}  // namespace
+
+ClipTokenizer::ClipTokenizer(const std::filesystem::path& vocab) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  fs::path json, merges;
+  if (fs::is_directory(vocab, ec)) {
+    json = vocab / "vocab.json";
+    merges = vocab / "merges.txt";
+  } else if (vocab.filename() == "vocab.json" || vocab.filename() == "merges.txt") {
+    json = vocab.parent_path() / "vocab.json";
+    merges = vocab.parent_path() / "merges.txt";
+  }
+  if (!json.empty()) {
+    M23_CHECK(fs::is_regular_file(json, ec) && fs::is_regular_file(merges, ec),
+              "ClipTokenizer: {}: Hugging Face's tokenizer needs vocab.json and merges.txt side by side",
+              vocab.string());
+    *this = from_hf(read_vocab_text(json), read_vocab_text(merges), json.string());
+    return;
+  }
+  *this = from_merges(read_vocab_text(vocab), vocab.string());
+}
+
+ClipTokenizer ClipTokenizer::from_hf(std::string_view vocab_json, std::string_view merges_txt,
+                                     std::string_view source) {
+  ClipTokenizer t = from_merges(merges_txt, source);
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(vocab_json);
+  } catch (const nlohmann::json::exception& e) {
+    throw Error(fmt::format("ClipTokenizer: {}: not JSON: {}", source, e.what()));
+  }
+  M23_CHECK(j.is_object(), "ClipTokenizer: {}: not a JSON object of symbol -> id", source);
+  M23_CHECK(j.size() == t.vocab_.size(), "ClipTokenizer: {}: {} entries; CLIP's vocabulary has {}", source,
+            j.size(), t.vocab_.size());
+  for (const auto& [sym, id] : j.items()) {
+    M23_CHECK(id.is_number_integer() && id.get<int64_t>() >= 0 &&
+                  id.get<int64_t>() < static_cast<int64_t>(t.vocab_.size()) &&
+                  t.vocab_[static_cast<size_t>(id.get<int64_t>())] == sym,
+              "ClipTokenizer: {}: '{}' -> {}, where the merges give it id {}", source, sym, id.dump(), [&] {
+                for (size_t k = 0; k < t.vocab_.size(); ++k)
+                  if (t.vocab_[k] == sym) return std::to_string(k);
+                return std::string("none (not a symbol of these merges)");
+              }());
+  }
+  return t;
 }
 
 ClipTokenizer ClipTokenizer::from_merges(std::string_view text, std::string_view source) {

@@ -34,8 +34,16 @@ class ClipTokenizer {
   static constexpr int64_t kStartOfText = 49406;
   static constexpr int64_t kEndOfText = 49407;
 
-  // bpe_simple_vocab_16e6.txt.gz (gzip, or the same text uncompressed); errors name the file.
+  // bpe_simple_vocab_16e6.txt.gz (gzip, or the same text uncompressed), or Hugging Face's files
+  // (openai/clip-vit-base-patch32): a directory holding vocab.json and merges.txt, or the path of
+  // either (the other beside it). Errors name the file.
   explicit ClipTokenizer(const std::filesystem::path& vocab);
+  // Hugging Face's pair: merges.txt is the same text as OpenAI's file (a version line, then the
+  // merges), and vocab.json must map every symbol to the id OpenAI's construction gives it (256
+  // bytes, 256 bytes + "</w>", one per merge, then the two specials): a file that maps any symbol
+  // otherwise, or has entries more or fewer, is refused naming the first such entry.
+  static ClipTokenizer from_hf(std::string_view vocab_json, std::string_view merges_txt,
+                               std::string_view source);
   // The merges text itself (the file's content after gunzip): "#version..." then "a b" lines.
   static ClipTokenizer from_merges(std::string_view text, std::string_view source);
 

@@ -49,7 +49,10 @@ void run_clip_tokenize(const ClipTokenizeArgs& a) {
 const m23::data_cli::Registrar kClipTokenize(
     "clip-tokenize", "captions (one per line) -> CLIP token ids (N, 77) int64 .npy", [](CLI::App& sub) {
       auto a = std::make_shared<ClipTokenizeArgs>();
-      sub.add_option("--vocab", a->vocab, "CLIP's bpe_simple_vocab_16e6.txt.gz (../shared/data/clip/)")
+      sub.add_option(
+             "--vocab", a->vocab,
+             "CLIP's bpe_simple_vocab_16e6.txt.gz (../shared/data/clip/), or a directory with Hugging "
+             "Face's vocab.json and merges.txt")
           ->required();
       sub.add_option("--text-file", a->text_file,
                      "UTF-8 text, one caption per line ('\\n'; an empty line is a caption)")
