@@ -1,5 +1,5 @@
 // CLIP's BPE tokenizer (text/clip_tokenizer.h) against a reference written in Python with Python's
-// own Unicode machinery (tests/fixtures/text/gen_clip_fixtures.py): 1,572 captions, their cleaned
+// own Unicode machinery (tests/fixtures/text/gen_clip_fixtures.py): 3,072 captions, their cleaned
 // text and ids; the HTML unescaping against Python's rules; errors. Needs CLIP's vocabulary from
 // ../shared/data/clip (skipped without it).
 #include <doctest/doctest.h>
@@ -67,7 +67,7 @@ TEST_CASE("ClipTokenizer: every caption of the reference: cleaned text and ids")
     }
     ++rows;
   }
-  CHECK(rows == 1572);
+  CHECK(rows == 3072);
   CHECK(long_rows >= 4);
   CHECK(wrong == 0);
   // Well-known ids: clip.tokenize("a photo of a cat").
