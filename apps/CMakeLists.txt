@@ -44,7 +44,7 @@ target_link_libraries(m23-data PRIVATE m23_data m23_text m23_render m23_geometry
 
 # m23-train: the Motion-2-to-3 trainer (pipeline/trainer.h) on a HumanML3D-layout dataset.
 add_executable(m23-train m23_train.cpp train/loss_plot.cpp train/run.cpp train/evaluator_run.cpp)
-target_link_libraries(m23-train PRIVATE m23_pipeline m23_data m23_render m23_geometry m23_options CLI11::CLI11 fmt::fmt)
+target_link_libraries(m23-train PRIVATE m23_dist m23_pipeline m23_data m23_render m23_geometry m23_options CLI11::CLI11 fmt::fmt)
 
 # m23-sample: text -> 3D motion with a trained checkpoint (pipeline/sample.h).
 add_executable(m23-sample m23_sample.cpp)

@@ -23,9 +23,11 @@
 
 #include "apps/cli_checks.h"
 #include "apps/tool_main.h"
+#include "apps/tool_main_mpi.h"
 #include "apps/train/evaluator_run.h"
 #include "apps/train/run.h"
 #include "data/layout.h"
+#include "dist/dist.h"
 #include "nn/models/clip_text_encoder.h"
 #include "nn/modules/checkpoint.h"
 #include "pipeline/trained_model.h"
@@ -50,6 +52,9 @@ struct Args {
   bool keep = false, from_scratch = false;
   int threads = 0;
   pipeline::TrainerConfig cfg;
+  // Data-parallel over MPI (dist/dist.h): the reduction's settings.
+  bool deterministic_reduce = false;
+  double bucket_mb = 4;
 };
 
 std::string absolute(const std::string& dir) {
@@ -133,6 +138,22 @@ fs::path run_stage(const CLI::App& app, const Args& a, StagePlan p, bool check_s
       if (!dir.empty()) pipeline::merge_licences(p.cfg.licences, {data::read_licence(dir)});
     t = std::make_unique<pipeline::Trainer>(p.cfg, std::move(p.data), p.init);
   }
+  // Started by mpirun / srun with N > 1 processes: this one is a rank of a data-parallel run.
+  const dist::World& world = dist::World::get();
+  std::unique_ptr<dist::GradientReducer> reducer;
+  if (world.size() > 1) {
+    dist::ReduceOptions ro;
+    ro.deterministic = a.deterministic_reduce;
+    ro.bucket_bytes = static_cast<size_t>(a.bucket_mb * (1 << 20));
+    reducer = std::make_unique<dist::GradientReducer>(world, t->trainable(), ro);
+    pipeline::DataParallel dp;
+    dp.rank = world.rank();
+    dp.size = world.size();
+    dp.grad_ready = reducer->hook();
+    dp.reduce_gradients = [r = reducer.get()](const std::vector<Tensor>&) { r->finish(); };
+    dp.sum = [&world](double v) { return world.sum(v); };
+    t->set_data_parallel(std::move(dp));
+  }
   apps::RunOptions o;
   o.out = p.out;
   o.steps = p.steps;
@@ -140,6 +161,7 @@ fs::path run_stage(const CLI::App& app, const Args& a, StagePlan p, bool check_s
   o.keep = a.keep;
   o.resumed = !p.resume.empty();
   o.label = to_string(t->config().stage);
+  o.reducer = reducer.get();
   return apps::run_training(*t, o);
 }
 
@@ -446,6 +468,15 @@ int run(int argc, char** argv) {
       "--licence", export_licences,
       "--export: also record this licence of the training data (repeatable; for a model whose data "
       "had no licence.txt when it was trained; m23-sample prints the licences)");
+  app.add_flag("--deterministic-reduce", a.deterministic_reduce,
+               "under mpirun: sum the gradients in a fixed order (rank 0, 1, ..) instead of MPI's "
+               "all-reduce, so that a run is bit-identical whatever the MPI algorithm or timing (N times "
+               "the traffic)");
+  app.add_option("--bucket-mb", a.bucket_mb,
+                 "under mpirun: MB of gradients per all-reduce, each started as soon as its gradients are "
+                 "complete in the backward pass")
+      ->capture_default_str()
+      ->check(CLI::Range(0.01, 1024.0));
   m23::apps::require_finite_numbers(app);
   try {
     app.parse(argc, argv);
@@ -453,6 +484,15 @@ int run(int argc, char** argv) {
     return app.exit(e);
   }
   if (a.threads > 0) set_num_threads(a.threads);
+  const dist::World& world = dist::World::get();
+  if (world.size() > 1) {
+    M23_CHECK(export_from.empty(), "--export runs as one process (not under mpirun with {} ranks)",
+              world.size());
+    M23_CHECK(a.stage != pipeline::Stage::Evaluator,
+              "--stage evaluator runs as one process (not under mpirun "
+              "with {} ranks)",
+              world.size());
+  }
   if (!export_from.empty()) {
     M23_CHECK(fs::path(a.out).extension() == ".safetensors" && !fs::is_directory(a.out),
               "m23-train --export: -o must name a .safetensors file, got '{}'", a.out);
@@ -492,10 +532,10 @@ int run(int argc, char** argv) {
   }
   if (a.stage == pipeline::Stage::All && !app.count("--lr")) a.cfg.lr = kLr;
   const fs::path ckpt = a.stage == pipeline::Stage::All ? run_all(app, a) : run_one(app, a);
-  std::printf("%s\n", ckpt.string().c_str());
+  if (world.is_root()) std::printf("%s\n", ckpt.string().c_str());
   return 0;
 }
 
 }  // namespace
 
-int main(int argc, char** argv) { return m23::apps::tool_main("m23-train", run, argc, argv); }
+int main(int argc, char** argv) { return m23::apps::tool_main_mpi("m23-train", run, argc, argv); }

@@ -1,6 +1,7 @@
 #include "pipeline/train_step.h"
 
 #include <cmath>
+#include <optional>
 
 #include "diffusion/gaussian.h"
 #include "tensor/error.h"
@@ -65,13 +66,47 @@ StepStats train_step(TrainContext& ctx, const ViewBatch& batch, const TrainStepO
       }
   }
 
+  // This process's rows (all of them with one process).
+  M23_CHECK(
+      options.shards >= 1 && options.shard >= 0 && options.shard < options.shards && B % options.shards == 0,
+      "train_step: shard {} of {} for a batch of {} (the batch must divide into equal shards)", options.shard,
+      options.shards, B);
+  Tensor xt_s = x_t, x0_s = x0, mask_s = batch.loss_mask, cam_s = cam;
+  std::vector<int64_t> t_s = t, len_s = batch.lengths;
+  double part = 1;  // this shard's valid entries over the whole batch's
+  if (options.shards > 1) {
+    const int64_t n = B / options.shards, b0 = n * options.shard;
+    std::vector<int64_t> rows(static_cast<size_t>(n));
+    for (int64_t i = 0; i < n; ++i) rows[static_cast<size_t>(i)] = b0 + i;
+    const auto valid = [](const Tensor& m) {
+      const Tensor c = m.contiguous();
+      int64_t k = 0;
+      for (int64_t i = 0; i < c.numel(); ++i) k += c.data()[i] != 0.f;
+      return k;
+    };
+    const int64_t all = valid(batch.loss_mask);
+    xt_s = index_select(x_t, 0, rows);
+    x0_s = index_select(x0, 0, rows);
+    mask_s = index_select(batch.loss_mask, 0, rows);
+    if (cam.defined()) cam_s = index_select(cam, 0, rows);
+    t_s.assign(t.begin() + b0, t.begin() + b0 + n);
+    len_s.assign(batch.lengths.begin() + b0, batch.lengths.begin() + b0 + n);
+    captions = std::vector<std::string>(captions.begin() + b0, captions.begin() + b0 + n);
+    part = all > 0 ? static_cast<double>(valid(mask_s)) / static_cast<double>(all) : 0.0;
+  }
+
   ctx.optim.zero_grad();
   const nn::TextMemory mem = ctx.text.encode(captions);
-  const Tensor pred = ctx.model.forward(x_t, t, mem.tokens, mem.lengths, batch.lengths, cam);
-  const Tensor loss = diffusion::x0_loss(pred, x0, batch.loss_mask);
+  const Tensor pred = ctx.model.forward(xt_s, t_s, mem.tokens, mem.lengths, len_s, cam_s);
+  Tensor loss = diffusion::x0_loss(pred, x0_s, mask_s);
+  if (options.shards > 1) loss = loss * static_cast<float>(part);
   st.loss = loss.item();
   M23_CHECK(std::isfinite(st.loss), "train_step: the loss is not finite ({})", st.loss);
-  loss.backward();
+  {
+    std::optional<GradReadyScope> scope;
+    if (ctx.grad_ready) scope.emplace(ctx.grad_ready);
+    loss.backward();
+  }
   std::vector<Tensor> params;
   for (auto& [name, p] : trainable_parameters(ctx.model, ctx.text)) params.push_back(p);
   if (ctx.reduce_gradients) ctx.reduce_gradients(params);

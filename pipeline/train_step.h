@@ -19,6 +19,7 @@
 #include "nn/models/text_encoder.h"
 #include "nn/modules/optim.h"
 #include "pipeline/views.h"
+#include "tensor/autograd.h"
 #include "tensor/rng.h"
 
 namespace m23::pipeline {
@@ -34,6 +35,11 @@ struct TrainStepOptions {
   // steps and the noise (B, V, C, F). Empty / undefined: drawn, as in training.
   std::vector<int64_t> steps;
   Tensor noise;
+  // Data-parallel (dist/dist.h): this process computes shard `shard` of `shards` equal row ranges of
+  // the batch. Every random draw is still made for the whole batch (so the shards together are the
+  // one-process step), and the loss is this shard's part of the whole batch's mean: the sum of the
+  // shards' gradients is the one-process gradient. StepStats::loss is then the part (the caller sums).
+  int shard = 0, shards = 1;
 };
 
 struct TrainContext {
@@ -45,6 +51,9 @@ struct TrainContext {
   Generator& gen;    // steps, noise, dropout of captions and cameras
   // Called with every trainable parameter after backward, before clipping; empty = one process.
   std::function<void(const std::vector<Tensor>& params)> reduce_gradients = {};
+  // Installed for the backward pass (tensor/autograd.h GradReadyScope): told of each gradient as it
+  // completes, so that a reduction can start before backward ends; empty = none.
+  GradReadyFn grad_ready = {};
 };
 
 struct StepStats {

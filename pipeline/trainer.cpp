@@ -210,11 +210,46 @@ std::unique_ptr<Trainer> Trainer::resume(const std::filesystem::path& checkpoint
   return t;
 }
 
+void Trainer::set_data_parallel(DataParallel dp) {
+  M23_CHECK(dp.size >= 1 && dp.rank >= 0 && dp.rank < dp.size, "trainer: rank {} of {}", dp.rank, dp.size);
+  M23_CHECK(cfg_.batch % dp.size == 0,
+            "trainer: a batch of {} does not divide over {} ranks (give --batch a multiple of {})",
+            cfg_.batch, dp.size, dp.size);
+  M23_CHECK(dp.size == 1 || (dp.reduce_gradients && dp.sum), "trainer: {} ranks need the reduction functions",
+            dp.size);
+  dp_ = std::move(dp);
+}
+
+std::vector<Tensor> Trainer::trainable() const {
+  std::vector<Tensor> out;
+  for (auto& [name, p] : trainable_parameters(*model_, *text_)) out.push_back(p);
+  return out;
+}
+
+namespace {
+uint64_t mix(uint64_t x) {  // splitmix64's finaliser
+  x += 0x9e3779b97f4a7c15ULL;
+  x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ULL;
+  x = (x ^ (x >> 27)) * 0x94d049bb133111ebULL;
+  return x ^ (x >> 31);
+}
+}  // namespace
+
 StepStats Trainer::step() {
   optim_->set_lr(nn::warmup_lr(step_, cfg_.lr, cfg_.warmup_steps));
   const ViewBatch vb = batch_views(step_, gen_);
   TrainContext ctx{*model_, *text_, schedule_, stats_, *optim_, gen_};
-  const StepStats s = train_step(ctx, vb);
+  TrainStepOptions opt;
+  if (dp_.size > 1) {
+    opt.shard = dp_.rank;
+    opt.shards = dp_.size;
+    ctx.reduce_gradients = dp_.reduce_gradients;
+    ctx.grad_ready = dp_.grad_ready;
+    *dropout_gen_ = Generator(
+        mix(mix(mix(cfg_.seed + 2) ^ static_cast<uint64_t>(step_)) ^ static_cast<uint64_t>(dp_.rank)));
+  }
+  StepStats s = train_step(ctx, vb, opt);
+  if (dp_.size > 1) s.loss = dp_.sum(s.loss);
   // The EMA's warm-up: an average over about the last (step / 10) steps early in a run, so that a
   // short run's EMA weights are not its initial ones; ema_decay from step ~10 / (1 - decay) on.
   const double decay = std::min(cfg_.ema_decay, (1.0 + double(step_)) / (10.0 + double(step_)));

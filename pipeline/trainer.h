@@ -31,6 +31,7 @@
 // for sampling and exporting it: pipeline/trained_model.h.
 #include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -47,6 +48,18 @@
 namespace m23::pipeline {
 
 class BatchSource;
+
+// A data-parallel run (dist/dist.h provides the pieces; the trainer stays free of MPI): this
+// process is rank `rank` of `size`, computes that shard of every batch, and sums the gradients and
+// the loss over the ranks with the given functions. Every rank then takes the same AdamW step and
+// EMA update. With size > 1 the dropout masks of step k on rank r come from a generator seeded by
+// (seed, k, r), so a run resumes bit for bit with the same number of ranks.
+struct DataParallel {
+  int rank = 0, size = 1;
+  std::function<void(const std::vector<Tensor>& params)> reduce_gradients;
+  GradReadyFn grad_ready;
+  std::function<double(double)> sum;  // a value summed over the ranks
+};
 
 class Trainer {
  public:
@@ -67,6 +80,11 @@ class Trainer {
   ~Trainer();
 
   StepStats step();  // one optimisation step on the next batch
+  // Makes this trainer one rank of a data-parallel run; the batch size must divide by dp.size.
+  void set_data_parallel(DataParallel dp);
+  const DataParallel& data_parallel() const { return dp_; }
+  // The parameters the optimizer updates, in its order (what a gradient reducer sums).
+  std::vector<Tensor> trainable() const;
   // The views of batch `index` (3D, video, or both concatenated: 3D samples first), drawing the
   // 3D clips' cameras from `gen`; for mdm3d the feature batch (B, 1, 263, F) (gen unused).
   ViewBatch batch_views(int64_t index, Generator& gen) const;
@@ -99,6 +117,7 @@ class Trainer {
   std::unique_ptr<nn::EMA> ema_;
   std::unique_ptr<BatchSource> source_;  // the stage's batches (pipeline/batch_source.h)
   int64_t step_ = 0;
+  DataParallel dp_;
 };
 
 }  // namespace m23::pipeline

@@ -4,6 +4,7 @@
 # the file, line and include, when DIR is neither the library itself nor one it may use. Strictly
 # downward: a library may use only those listed before it.
 #   tensor     fp32 tensors, autodiff, kernels, npy/safetensors I/O
+#   dist       data-parallel runs over MPI: the world, collectives, the gradient reducer
 #   text       tokenizer and vocabulary
 #   nn         modules, fused attention, the denoisers, the T2M evaluator
 #   geometry   cameras, projection, triangulation, skeletons, motion formats
@@ -22,8 +23,9 @@
 #   nn/kernels   fused autograd kernels (attention, view attention, the GRU recurrence)
 #   nn/modules   generic modules (Module, layers, Conv1d, GRU, Transformer layers, optimizers, checkpoints)
 #   nn/models    the denoisers, the text encoders, the T2M evaluator
-set(M23_LAYERS tensor text nn geometry data render diffusion eval pipeline)
+set(M23_LAYERS tensor dist text nn geometry data render diffusion eval pipeline)
 set(M23_USES_tensor "")
+set(M23_USES_dist tensor)
 set(M23_USES_text tensor)
 set(M23_USES_nn tensor text)
 set(M23_USES_geometry tensor)
@@ -31,10 +33,10 @@ set(M23_USES_data tensor text geometry)
 set(M23_USES_render tensor geometry)
 set(M23_USES_diffusion tensor)
 set(M23_USES_eval tensor geometry)
-set(M23_USES_pipeline tensor text nn geometry data diffusion eval)
-set(M23_USES_benchmarks tensor text nn geometry data render diffusion eval pipeline benchmarks tests)
-set(M23_USES_fuzz tensor text nn geometry data eval pipeline fuzz)
-set(M23_USES_apps tensor text nn geometry data render diffusion eval pipeline apps benchmarks)
+set(M23_USES_pipeline tensor dist text nn geometry data diffusion eval)
+set(M23_USES_benchmarks tensor dist text nn geometry data render diffusion eval pipeline benchmarks tests)
+set(M23_USES_fuzz tensor dist text nn geometry data eval pipeline fuzz)
+set(M23_USES_apps tensor dist text nn geometry data render diffusion eval pipeline apps benchmarks)
 set(M23_ROOMS_nn kernels modules models)
 set(M23_ROOM_USES_nn_kernels "")
 set(M23_ROOM_USES_nn_modules kernels)

@@ -110,6 +110,8 @@ void Node::accumulate(size_t i, Tensor g) {
   }
 }
 
+const GradReadyFn& grad_ready_hook();
+
 void run_backward(const Tensor& root, const Tensor& seed_in, bool retain_graph) {
   M23_CHECK(root.defined(), "backward: undefined tensor");
   M23_CHECK(
@@ -137,14 +139,18 @@ void run_backward(const Tensor& root, const Tensor& seed_in, bool retain_graph) 
     return;
   }
 
-  // Count, for every node reachable from the root, how many reachable nodes consume its output.
+  // Count, for every node reachable from the root, how many reachable nodes consume its output
+  // (and, with a grad-ready hook, for every leaf how many reachable nodes send it a part).
+  const GradReadyFn& hook = grad_ready_hook();
   std::unordered_map<Node*, int> consumers;
+  std::unordered_map<const AutogradMeta*, int> leaf_senders;
   std::vector<Node*> stack{root.grad_fn().get()};
   consumers[root.grad_fn().get()] = 0;
   while (!stack.empty()) {
     Node* n = stack.back();
     stack.pop_back();
     for (Edge& e : n->inputs) {
+      if (hook && e.leaf) ++leaf_senders[e.leaf.get()];
       if (!e.fn) continue;
       auto [it, fresh] = consumers.try_emplace(e.fn.get(), 0);
       ++it->second;
@@ -174,10 +180,22 @@ void run_backward(const Tensor& root, const Tensor& seed_in, bool retain_graph) 
       n->released = true;
     }
     for (Edge& e : n->inputs) {
+      if (hook && e.leaf && --leaf_senders[e.leaf.get()] == 0) hook(*e.leaf);
       if (!e.fn) continue;
       if (--consumers[e.fn.get()] == 0) ready.push_back(e.fn.get());
     }
   }
 }
+
+namespace {
+thread_local GradReadyFn t_grad_ready;
+}  // namespace
+
+const GradReadyFn& grad_ready_hook() { return t_grad_ready; }
+
+GradReadyScope::GradReadyScope(GradReadyFn fn) : prev_(std::move(t_grad_ready)) {
+  t_grad_ready = std::move(fn);
+}
+GradReadyScope::~GradReadyScope() { t_grad_ready = std::move(prev_); }
 
 }  // namespace m23

@@ -104,6 +104,23 @@ void attach(Tensor& out, std::shared_ptr<Node> node);
 // Runs backward from `root` (Tensor::backward calls this).
 void run_backward(const Tensor& root, const Tensor& seed, bool retain_graph);
 
+// Told, during a backward on this thread, of each leaf whose gradient is complete: the last node
+// of the graph that sends it a part has run, so its .grad holds its final value for this backward.
+// In the order the leaves complete (deterministic for a given graph). A data-parallel reduction
+// starts sending a bucket of gradients here while the rest of the backward runs. One hook per
+// thread, set while a GradReadyScope lives.
+using GradReadyFn = std::function<void(const AutogradMeta& leaf)>;
+class GradReadyScope {
+ public:
+  explicit GradReadyScope(GradReadyFn fn);
+  ~GradReadyScope();
+  GradReadyScope(const GradReadyScope&) = delete;
+  GradReadyScope& operator=(const GradReadyScope&) = delete;
+
+ private:
+  GradReadyFn prev_;
+};
+
 // ---------------------------------------------------------------------------------------------
 namespace detail {
 Edge edge_of(const Tensor& t);

@@ -37,6 +37,7 @@ endfunction()
 # (scripts/layering.cmake: tensor, text, nn, geometry, data, render, diffusion, eval, pipeline).
 #            test                        library              sources
 m23_add_test(test_grad                   m23_tensor           test_grad.cpp)
+m23_add_test(test_dist                   m23_dist             test_dist.cpp)
 m23_add_test(test_ops_table              m23_op_cases         test_ops_table.cpp)
 m23_add_test(test_tensor                 m23_tensor           test_tensor.cpp)
 m23_add_test(test_torch_parity           m23_tensor           test_torch_parity.cpp)
@@ -104,6 +105,13 @@ if(TARGET m23-train)
     target_compile_definitions(test_cli_sample_outputs PRIVATE M23_SAMPLE_EXE="$<TARGET_FILE:m23-sample>")
     add_dependencies(test_cli_sample_outputs m23-sample)
   endif()
+endif()
+# Data-parallel m23-train under mpirun (when the build has MPI): 2 and 3 ranks on loopback.
+if(TARGET m23-train AND M23_HAVE_MPI AND NOT M23_SANITIZE)
+  m23_add_test(test_cli_mpi              m23_pipeline         test_cli_mpi.cpp)
+  target_compile_definitions(test_cli_mpi PRIVATE M23_TRAIN_EXE="$<TARGET_FILE:m23-train>"
+                                                  M23_MPIEXEC="${MPIEXEC_EXECUTABLE}")
+  add_dependencies(test_cli_mpi m23-train)
 endif()
 if(TARGET m23-eval)
   m23_add_test(test_cli_eval             m23_pipeline         test_cli_eval.cpp)

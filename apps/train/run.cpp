@@ -87,7 +87,52 @@ pipeline::TrainData read_train_data(const std::string& data, const std::string& 
   return d;
 }
 
+namespace {
+
+// A digest of every parameter and buffer the checkpoint holds (FNV-1a over the bytes): the ranks of a
+// data-parallel run must hold the same model after every step.
+uint64_t state_digest(const pipeline::Trainer& t) {
+  uint64_t h = 1469598103934665603ULL;
+  const auto mix = [&h](const Tensor& p) {
+    const Tensor c = p.contiguous();
+    const auto* b = reinterpret_cast<const unsigned char*>(c.data());
+    for (size_t i = 0; i < static_cast<size_t>(c.numel()) * sizeof(float); ++i)
+      h = (h ^ b[i]) * 1099511628211ULL;
+  };
+  for (const Tensor& p : t.trainable()) mix(p);
+  return h;
+}
+
+}  // namespace
+
 fs::path run_training(pipeline::Trainer& t, const RunOptions& o) {
+  const dist::World& world = dist::World::get();
+  const bool root = world.is_root();
+  if (!root) {  // a rank of a data-parallel run: the same steps, and rank 0 writes
+    while (t.steps_done() < o.steps) {
+      t.step();
+      if (t.steps_done() % o.save_every == 0 || t.steps_done() == o.steps) {
+        const std::vector<uint64_t> d = world.all_gather(state_digest(t));
+        (void)d;  // rank 0 compares
+      }
+    }
+    world.barrier();  // rank 0 has written the last checkpoint
+    return o.out / "checkpoint.safetensors";
+  }
+  // Saves, after checking that every rank holds this model.
+  const auto checked_save = [&](const std::vector<LogRow>& rows) {
+    if (world.size() > 1) {
+      const std::vector<uint64_t> d = world.all_gather(state_digest(t));
+      for (size_t r = 1; r < d.size(); ++r)
+        M23_CHECK(
+            d[r] == d[0],
+            "data-parallel run: rank {} holds other parameters than rank 0 after step {} (the ranks "
+            "diverged: an MPI library whose all-reduce gives ranks different sums? --deterministic-reduce "
+            "avoids that)",
+            r, t.steps_done());
+    }
+    save_all(t, o, rows);
+  };
   fs::create_directories(o.out);
   // What a killed run left half-written (checkpoint.safetensors.tmp.<pid>.<n>, 16 MB each) goes.
   if (const int n = io_detail::remove_stale_temporaries(o.out); n > 0)
@@ -117,7 +162,16 @@ fs::path run_training(pipeline::Trainer& t, const RunOptions& o) {
                  "m23-train: warning: %lld clips shorter than %lld frames at 30 fps are left out "
                  "(--min-clip-frames)\n",
                  static_cast<long long>(t.clips_left_out()), static_cast<long long>(c.shortest_clip()));
-  Progress progress(o.label, o.steps, t.steps_done());
+  if (world.size() > 1)
+    std::fprintf(
+        stderr,
+        "m23-train: data-parallel over %d ranks (MPI): %lld samples per rank and step, %lld gradient "
+        "buckets (%.1f MB per step)%s\n",
+        world.size(), static_cast<long long>(c.batch / world.size()),
+        o.reducer ? static_cast<long long>(o.reducer->stats().buckets) : 0LL,
+        o.reducer ? o.reducer->stats().bytes / 1e6 : 0.0, "");
+  Progress progress(world.size() > 1 ? fmt::format("{} x{} ranks", o.label, world.size()) : o.label, o.steps,
+                    t.steps_done());
   const auto t0 = std::chrono::steady_clock::now();
   const double before = rows.empty() ? 0.0 : rows.back().seconds;
   // The progress line's average: the mean loss of the last kMeanOf steps, the resumed log's included.
@@ -133,10 +187,22 @@ fs::path run_training(pipeline::Trainer& t, const RunOptions& o) {
     const size_t n = std::min(rows.size(), kMeanOf);
     progress.update(t.steps_done(), fmt::format("loss {:.4f} (mean of last {} {:.4f})", s.loss, n,
                                                 window / static_cast<double>(n)));
-    if (t.steps_done() % o.save_every == 0 || t.steps_done() == o.steps) save_all(t, o, rows);
+    if (t.steps_done() % o.save_every == 0 || t.steps_done() == o.steps) checked_save(rows);
   }
   const fs::path ckpt = o.out / "checkpoint.safetensors";
   if (!fs::is_regular_file(ckpt) || rows.empty() || rows.back().step != t.steps_done()) save_all(t, o, rows);
+  if (world.size() > 1) {
+    world.barrier();
+    if (o.reducer && o.reducer->stats().steps > 0) {
+      const dist::ReduceStats& r = o.reducer->stats();
+      const double steps = static_cast<double>(r.steps);
+      std::fprintf(stderr,
+                   "m23-train: all-reduce: %.1f MB per step in %lld buckets, %.1f ms per step waiting after "
+                   "backward, %.0f%% of buckets started during backward\n",
+                   r.bytes / 1e6, static_cast<long long>(r.buckets), 1e3 * r.wait_seconds / steps,
+                   100.0 * r.launched_early / (steps * static_cast<double>(r.buckets)));
+    }
+  }
   std::fprintf(stderr, "m23-train: %s at step %lld\n", ckpt.string().c_str(),
                static_cast<long long>(t.steps_done()));
   return ckpt;

@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <string>
 
+#include "dist/dist.h"
 #include "pipeline/trainer.h"
 
 namespace m23::apps {
@@ -22,6 +23,9 @@ struct RunOptions {
   bool keep = false;     // also checkpoint_STEP.safetensors at every save
   bool resumed = false;  // continue OUT/log.csv up to the trainer's step
   std::string label = "train";
+  // Set in a data-parallel run (m23-train under mpirun): its figures go into the progress line and
+  // the end-of-run summary; rank 0 alone writes the run directory and prints progress.
+  const dist::GradientReducer* reducer = nullptr;
 };
 
 // Trains `t` until options.steps (nothing when it is there already), saving every save_every

@@ -1,0 +1,156 @@
+#include <fmt/format.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+
+#include "dist/dist.h"
+#include "tensor/error.h"
+
+#ifdef M23_HAVE_MPI
+#include <mpi.h>
+#endif
+
+namespace m23::dist {
+
+bool built_with_mpi() {
+#ifdef M23_HAVE_MPI
+  return true;
+#else
+  return false;
+#endif
+}
+
+namespace {
+World* g_world = nullptr;
+
+#ifdef M23_HAVE_MPI
+void check_mpi(int rc, const char* what) {
+  if (rc == MPI_SUCCESS) return;
+  char msg[MPI_MAX_ERROR_STRING];
+  int len = 0;
+  MPI_Error_string(rc, msg, &len);
+  throw Error(fmt::format("MPI: {} failed: {}", what, std::string(msg, static_cast<size_t>(len))));
+}
+#endif
+}  // namespace
+
+World& World::init(int* argc, char*** argv) {
+  if (g_world) return *g_world;
+  g_world = new World();  // lives until exit (finalize() at exit)
+#ifdef M23_HAVE_MPI
+  int provided = 0;
+  check_mpi(MPI_Init_thread(argc, argv, MPI_THREAD_FUNNELED, &provided), "MPI_Init_thread");
+  // Errors come back as return codes (turned into m23::Error) instead of aborting inside MPI.
+  MPI_Comm_set_errhandler(MPI_COMM_WORLD, MPI_ERRORS_RETURN);
+  MPI_Comm_rank(MPI_COMM_WORLD, &g_world->rank_);
+  MPI_Comm_size(MPI_COMM_WORLD, &g_world->size_);
+  char name[MPI_MAX_PROCESSOR_NAME];
+  int len = 0;
+  MPI_Get_processor_name(name, &len);
+  g_world->processor_ = std::string(name, static_cast<size_t>(len));
+  g_world->initialised_ = true;
+  std::atexit([] { g_world->finalize(); });
+#else
+  (void)argc;
+  (void)argv;
+#endif
+  return *g_world;
+}
+
+World& World::get() {
+  if (!g_world) g_world = new World();
+  return *g_world;
+}
+
+void World::finalize() {
+#ifdef M23_HAVE_MPI
+  if (initialised_ && !finalised_) {
+    finalised_ = true;
+    int done = 0;
+    MPI_Finalized(&done);
+    if (!done) MPI_Finalize();
+  }
+#endif
+}
+
+void World::barrier() const {
+#ifdef M23_HAVE_MPI
+  if (size_ > 1) check_mpi(MPI_Barrier(MPI_COMM_WORLD), "MPI_Barrier");
+#endif
+}
+
+double World::sum(double v) const {
+#ifdef M23_HAVE_MPI
+  if (size_ > 1) {
+    double out = 0;
+    check_mpi(MPI_Allreduce(&v, &out, 1, MPI_DOUBLE, MPI_SUM, MPI_COMM_WORLD), "MPI_Allreduce");
+    return out;
+  }
+#endif
+  return v;
+}
+
+std::vector<double> World::all_gather(double v) const {
+  std::vector<double> out(static_cast<size_t>(size_), v);
+#ifdef M23_HAVE_MPI
+  if (size_ > 1)
+    check_mpi(MPI_Allgather(&v, 1, MPI_DOUBLE, out.data(), 1, MPI_DOUBLE, MPI_COMM_WORLD), "MPI_Allgather");
+#endif
+  return out;
+}
+
+std::vector<uint64_t> World::all_gather(uint64_t v) const {
+  std::vector<uint64_t> out(static_cast<size_t>(size_), v);
+#ifdef M23_HAVE_MPI
+  if (size_ > 1)
+    check_mpi(MPI_Allgather(&v, 1, MPI_UINT64_T, out.data(), 1, MPI_UINT64_T, MPI_COMM_WORLD),
+              "MPI_Allgather");
+#endif
+  return out;
+}
+
+std::vector<std::string> World::gather_bytes(const std::string& mine) const {
+  if (size_ == 1) return {mine};
+  std::vector<std::string> out;
+#ifdef M23_HAVE_MPI
+  const uint64_t n = mine.size();
+  const std::vector<uint64_t> sizes = all_gather(n);
+  if (rank_ == 0) {
+    out.resize(static_cast<size_t>(size_));
+    out[0] = mine;
+    for (int r = 1; r < size_; ++r) {
+      out[static_cast<size_t>(r)].resize(sizes[static_cast<size_t>(r)]);
+      check_mpi(MPI_Recv(out[static_cast<size_t>(r)].data(), static_cast<int>(sizes[static_cast<size_t>(r)]),
+                         MPI_BYTE, r, 7, MPI_COMM_WORLD, MPI_STATUS_IGNORE),
+                "MPI_Recv");
+    }
+  } else {
+    check_mpi(MPI_Send(mine.data(), static_cast<int>(n), MPI_BYTE, 0, 7, MPI_COMM_WORLD), "MPI_Send");
+  }
+#endif
+  return out;
+}
+
+std::string World::broadcast_bytes(const std::string& from_root) const {
+  if (size_ == 1) return from_root;
+  std::string out = from_root;
+#ifdef M23_HAVE_MPI
+  uint64_t n = from_root.size();
+  check_mpi(MPI_Bcast(&n, 1, MPI_UINT64_T, 0, MPI_COMM_WORLD), "MPI_Bcast");
+  out.resize(n);
+  check_mpi(MPI_Bcast(out.data(), static_cast<int>(n), MPI_BYTE, 0, MPI_COMM_WORLD), "MPI_Bcast");
+#endif
+  return out;
+}
+
+void World::abort(int code) const {
+  std::fflush(stdout);
+  std::fflush(stderr);
+#ifdef M23_HAVE_MPI
+  if (initialised_ && size_ > 1) MPI_Abort(MPI_COMM_WORLD, code);
+#endif
+  std::exit(code);
+}
+
+}  // namespace m23::dist
