@@ -54,7 +54,7 @@ struct Args {
   pipeline::TrainerConfig cfg;
   // Data-parallel over MPI (dist/dist.h): the reduction's settings.
   bool deterministic_reduce = false;
-  double bucket_mb = 4;
+  double bucket_mb = 4, mpi_timeout = 600;
 };
 
 std::string absolute(const std::string& dir) {
@@ -477,6 +477,12 @@ int run(int argc, char** argv) {
                  "complete in the backward pass")
       ->capture_default_str()
       ->check(CLI::Range(0.01, 1024.0));
+  app.add_option(
+         "--mpi-timeout", a.mpi_timeout,
+         "under mpirun: seconds a rank waits for the others' gradients before it ends the job (a rank "
+         "that hangs without dying); 0: no limit")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 1e6));
   m23::apps::require_finite_numbers(app);
   try {
     app.parse(argc, argv);
@@ -484,7 +490,8 @@ int run(int argc, char** argv) {
     return app.exit(e);
   }
   if (a.threads > 0) set_num_threads(a.threads);
-  const dist::World& world = dist::World::get();
+  dist::World& world = dist::World::get();
+  world.set_timeout(a.mpi_timeout);
   if (world.size() > 1) {
     M23_CHECK(export_from.empty(), "--export runs as one process (not under mpirun with {} ranks)",
               world.size());

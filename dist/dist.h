@@ -51,12 +51,21 @@ class World {
   [[noreturn]] void abort(int code) const;
   // MPI_Finalize (at exit; idempotent).
   void finalize();
+  // Every collective above (and the reducer's) waits at most this long for the other ranks, then
+  // throws naming this rank (the tool then ends the job): OpenMPI's collectives have no timeout of
+  // their own, so a rank that hangs without dying would stall the others forever. 0: no limit.
+  void set_timeout(double seconds) { timeout_ = seconds; }
+  double timeout() const { return timeout_; }
+  // Waits for a request (an MPI_Request*, as void* so that this header needs no mpi.h) with the
+  // timeout; `what` names the operation in the error.
+  void wait(void* request, const char* what) const;
 
  private:
   World() = default;
   int rank_ = 0, size_ = 1;
   bool initialised_ = false, finalised_ = false;
   std::string processor_ = "localhost";
+  double timeout_ = 600;
 };
 
 struct ReduceOptions {

@@ -154,7 +154,7 @@ void GradientReducer::finish() {
   for (Bucket& b : buckets_) {
     if (b.early) stats_.launched_early += 1;
 #ifdef M23_HAVE_MPI
-    if (b.req != MPI_REQUEST_NULL) check_mpi(MPI_Wait(&b.req, MPI_STATUS_IGNORE), "MPI_Wait");
+    if (b.req != MPI_REQUEST_NULL) world_.wait(&b.req, "gradient all-reduce");
     if (world_.size() > 1 && options_.deterministic) {
       // The sum in rank order, the same on every rank.
       const size_t n = b.buf.size();

@@ -1,8 +1,10 @@
 #include <fmt/format.h>
 
+#include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <thread>
 
 #include "dist/dist.h"
 #include "tensor/error.h"
@@ -74,9 +76,34 @@ void World::finalize() {
 #endif
 }
 
+void World::wait(void* request, const char* what) const {
+#ifdef M23_HAVE_MPI
+  auto* req = static_cast<MPI_Request*>(request);
+  const auto t0 = std::chrono::steady_clock::now();
+  for (int done = 0; *req != MPI_REQUEST_NULL;) {
+    check_mpi(MPI_Test(req, &done, MPI_STATUS_IGNORE), what);
+    if (done) break;
+    const double waited = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    M23_CHECK(
+        timeout_ <= 0 || waited < timeout_,
+        "rank {} of {}: {}: no answer from the other ranks for {:.0f} s (a rank hangs, or the network is "
+        "down; --mpi-timeout)",
+        rank_, size_, what, waited);
+    std::this_thread::yield();
+  }
+#else
+  (void)request;
+  (void)what;
+#endif
+}
+
 void World::barrier() const {
 #ifdef M23_HAVE_MPI
-  if (size_ > 1) check_mpi(MPI_Barrier(MPI_COMM_WORLD), "MPI_Barrier");
+  if (size_ > 1) {
+    MPI_Request req;
+    check_mpi(MPI_Ibarrier(MPI_COMM_WORLD, &req), "MPI_Ibarrier");
+    wait(&req, "barrier");
+  }
 #endif
 }
 
@@ -84,7 +111,9 @@ double World::sum(double v) const {
 #ifdef M23_HAVE_MPI
   if (size_ > 1) {
     double out = 0;
-    check_mpi(MPI_Allreduce(&v, &out, 1, MPI_DOUBLE, MPI_SUM, MPI_COMM_WORLD), "MPI_Allreduce");
+    MPI_Request req;
+    check_mpi(MPI_Iallreduce(&v, &out, 1, MPI_DOUBLE, MPI_SUM, MPI_COMM_WORLD, &req), "MPI_Iallreduce");
+    wait(&req, "sum");
     return out;
   }
 #endif
@@ -94,8 +123,12 @@ double World::sum(double v) const {
 std::vector<double> World::all_gather(double v) const {
   std::vector<double> out(static_cast<size_t>(size_), v);
 #ifdef M23_HAVE_MPI
-  if (size_ > 1)
-    check_mpi(MPI_Allgather(&v, 1, MPI_DOUBLE, out.data(), 1, MPI_DOUBLE, MPI_COMM_WORLD), "MPI_Allgather");
+  if (size_ > 1) {
+    MPI_Request req;
+    check_mpi(MPI_Iallgather(&v, 1, MPI_DOUBLE, out.data(), 1, MPI_DOUBLE, MPI_COMM_WORLD, &req),
+              "MPI_Iallgather");
+    wait(&req, "all_gather");
+  }
 #endif
   return out;
 }
@@ -103,9 +136,12 @@ std::vector<double> World::all_gather(double v) const {
 std::vector<uint64_t> World::all_gather(uint64_t v) const {
   std::vector<uint64_t> out(static_cast<size_t>(size_), v);
 #ifdef M23_HAVE_MPI
-  if (size_ > 1)
-    check_mpi(MPI_Allgather(&v, 1, MPI_UINT64_T, out.data(), 1, MPI_UINT64_T, MPI_COMM_WORLD),
-              "MPI_Allgather");
+  if (size_ > 1) {
+    MPI_Request req;
+    check_mpi(MPI_Iallgather(&v, 1, MPI_UINT64_T, out.data(), 1, MPI_UINT64_T, MPI_COMM_WORLD, &req),
+              "MPI_Iallgather");
+    wait(&req, "all_gather");
+  }
 #endif
   return out;
 }
@@ -116,17 +152,20 @@ std::vector<std::string> World::gather_bytes(const std::string& mine) const {
 #ifdef M23_HAVE_MPI
   const uint64_t n = mine.size();
   const std::vector<uint64_t> sizes = all_gather(n);
+  MPI_Request req;
   if (rank_ == 0) {
     out.resize(static_cast<size_t>(size_));
     out[0] = mine;
     for (int r = 1; r < size_; ++r) {
-      out[static_cast<size_t>(r)].resize(sizes[static_cast<size_t>(r)]);
-      check_mpi(MPI_Recv(out[static_cast<size_t>(r)].data(), static_cast<int>(sizes[static_cast<size_t>(r)]),
-                         MPI_BYTE, r, 7, MPI_COMM_WORLD, MPI_STATUS_IGNORE),
-                "MPI_Recv");
+      std::string& o = out[static_cast<size_t>(r)];
+      o.resize(sizes[static_cast<size_t>(r)]);
+      check_mpi(MPI_Irecv(o.data(), static_cast<int>(o.size()), MPI_BYTE, r, 7, MPI_COMM_WORLD, &req),
+                "MPI_Irecv");
+      wait(&req, "gather");
     }
   } else {
-    check_mpi(MPI_Send(mine.data(), static_cast<int>(n), MPI_BYTE, 0, 7, MPI_COMM_WORLD), "MPI_Send");
+    check_mpi(MPI_Isend(mine.data(), static_cast<int>(n), MPI_BYTE, 0, 7, MPI_COMM_WORLD, &req), "MPI_Isend");
+    wait(&req, "gather");
   }
 #endif
   return out;
@@ -137,9 +176,12 @@ std::string World::broadcast_bytes(const std::string& from_root) const {
   std::string out = from_root;
 #ifdef M23_HAVE_MPI
   uint64_t n = from_root.size();
-  check_mpi(MPI_Bcast(&n, 1, MPI_UINT64_T, 0, MPI_COMM_WORLD), "MPI_Bcast");
+  MPI_Request req;
+  check_mpi(MPI_Ibcast(&n, 1, MPI_UINT64_T, 0, MPI_COMM_WORLD, &req), "MPI_Ibcast");
+  wait(&req, "broadcast");
   out.resize(n);
-  check_mpi(MPI_Bcast(out.data(), static_cast<int>(n), MPI_BYTE, 0, MPI_COMM_WORLD), "MPI_Bcast");
+  check_mpi(MPI_Ibcast(out.data(), static_cast<int>(n), MPI_BYTE, 0, MPI_COMM_WORLD, &req), "MPI_Ibcast");
+  wait(&req, "broadcast");
 #endif
   return out;
 }

@@ -34,7 +34,8 @@ using m23::testing::run_cli;
 // mpirun as CI runs it: as root, more ranks than cores, loopback TCP only, 1 thread per rank.
 std::string mpirun_args(int np, const std::string& train_args) {
   return fmt::format(
-      "-np {} --allow-run-as-root --oversubscribe --bind-to none --mca btl self,tcp --mca btl_tcp_if_include lo "
+      "-np {} --allow-run-as-root --oversubscribe --bind-to none --mca btl self,tcp --mca btl_tcp_if_include "
+      "lo "
       "--mca oob_tcp_if_include lo -x OMP_NUM_THREADS=1 '{}' --threads 1 {}",
       np, M23_TRAIN_EXE, train_args);
 }
@@ -94,7 +95,8 @@ struct Runs {
 
 }  // namespace
 
-TEST_CASE("mpirun -np 2 m23-train: the one-process run up to float sums; deterministic reduce bit-identical") {
+TEST_CASE(
+    "mpirun -np 2 m23-train: the one-process run up to float sums; deterministic reduce bit-identical") {
   Runs r;
   r.go(1, "one", "--steps 50 --save-every 50 --dropout 0");
   const CliRun two = r.go(2, "two", "--steps 50 --save-every 50 --dropout 0");
@@ -114,12 +116,14 @@ TEST_CASE("mpirun -np 2 m23-train: the one-process run up to float sums; determi
   CHECK(max_diff(r.ck("det1"), r.ck("one")) < 1e-4);
 }
 
-TEST_CASE("mpirun m23-train --resume: the same ranks bit for bit (dropout on); other rank counts that divide the batch") {
+TEST_CASE(
+    "mpirun m23-train --resume: the same ranks bit for bit (dropout on); other rank counts that divide the "
+    "batch") {
   Runs r;
   r.go(2, "full", "--steps 40 --save-every 20");
   r.go(2, "part", "--steps 20 --save-every 20");
-  const CliRun res = train(2, fmt::format("--resume '{}' --steps 40 -o '{}'", r.ck("part").string(),
-                                          (r.dir / "part").string()));
+  const CliRun res = train(
+      2, fmt::format("--resume '{}' --steps 40 -o '{}'", r.ck("part").string(), (r.dir / "part").string()));
   INFO("resume stderr:\n", res.err);
   REQUIRE(res.code == 0);
   bool same = false;
@@ -128,16 +132,16 @@ TEST_CASE("mpirun m23-train --resume: the same ranks bit for bit (dropout on); o
   // Another number of ranks: 2 -> 1 (dropout 0, so that it is the same computation up to float sums).
   r.go(2, "full0", "--steps 40 --save-every 20 --dropout 0");
   r.go(2, "half0", "--steps 20 --save-every 20 --dropout 0");
-  const CliRun one = train(1, fmt::format("--resume '{}' --steps 40 -o '{}'", r.ck("half0").string(),
-                                          (r.dir / "half0").string()));
+  const CliRun one = train(
+      1, fmt::format("--resume '{}' --steps 40 -o '{}'", r.ck("half0").string(), (r.dir / "half0").string()));
   REQUIRE(one.code == 0);
   const double d = max_diff(r.ck("full0"), r.ck("half0"));
   MESSAGE("2 ranks for 40 steps vs 2 ranks for 20 then 1 process for 20: max |difference| " << d);
   CHECK(d < 1e-4);
   // 3 ranks do not divide a batch of 4: every rank says so, nothing is written.
   const auto before = fs::last_write_time(r.ck("half0"));
-  const CliRun three = train(3, fmt::format("--resume '{}' --steps 60 -o '{}'", r.ck("half0").string(),
-                                            (r.dir / "half0").string()));
+  const CliRun three = train(
+      3, fmt::format("--resume '{}' --steps 60 -o '{}'", r.ck("half0").string(), (r.dir / "half0").string()));
   CHECK(three.code != 0);
   CHECK(three.err.find("a batch of 4 does not divide over 3 ranks") != std::string::npos);
   CHECK(three.err.find("rank ") != std::string::npos);
@@ -170,4 +174,31 @@ TEST_CASE("mpirun m23-train: a rank killed with SIGKILL ends the job; the last c
   const m23::pipeline::TrainedModel m = m23::pipeline::load_trained(run / "checkpoint.safetensors");
   CHECK(m.step >= 5);
   CHECK(m.step % 5 == 0);
+}
+
+TEST_CASE(
+    "mpirun m23-train --mpi-timeout: a rank that hangs (SIGSTOP) ends the job with the waiting rank's "
+    "message") {
+  Runs r;
+  const fs::path run = r.dir / "hung";
+  const std::string script = fmt::format(
+      "'{}' {} --steps 100000 --save-every 5 --mpi-timeout 3 -o '{}' > '{}' 2>&1 & job=$!; "
+      "for i in $(seq 600); do [ -f '{}' ] && break; sleep 0.1; done; sleep 0.5; "
+      "victim=$(pgrep -f -- \"-o {}\" | grep -v \"^$job$\" | tail -1); "
+      "start=$(date +%s%N); kill -STOP $victim; wait $job; code=$?; end=$(date +%s%N); kill -9 $victim "
+      "2>/dev/null; "
+      "echo \"code=$code ms=$(( (end - start) / 1000000 ))\"\n",
+      M23_MPIEXEC, mpirun_args(2, r.base), run.string(), (r.dir / "job.log").string(),
+      (run / "checkpoint.safetensors").string(), run.string());
+  { std::ofstream(r.dir / "hang.sh") << script; }
+  const CliRun k = run_cli("/bin/bash", m23::testing::quote(r.dir / "hang.sh"));
+  const std::string log = m23::testing::slurp(r.dir / "job.log");
+  INFO("script output: ", k.out, "\njob log:\n", log);
+  REQUIRE(k.code == 0);
+  CHECK(k.out.find("code=0 ") == std::string::npos);
+  const double secs = std::stod(k.out.substr(k.out.find("ms=") + 3)) / 1000.0;
+  MESSAGE("the job ended " << secs << " s after one rank stopped (--mpi-timeout 3)");
+  CHECK(secs < 60);
+  CHECK(log.find("no answer from the other ranks for") != std::string::npos);
+  CHECK(m23::pipeline::load_trained(run / "checkpoint.safetensors").step % 5 == 0);
 }
