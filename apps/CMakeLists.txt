@@ -48,7 +48,7 @@ target_link_libraries(m23-train PRIVATE m23_dist m23_pipeline m23_data m23_rende
 
 # m23-sample: text -> 3D motion with a trained checkpoint (pipeline/sample.h).
 add_executable(m23-sample m23_sample.cpp)
-target_link_libraries(m23-sample PRIVATE m23_pipeline m23_render m23_geometry m23_options CLI11::CLI11 nlohmann_json::nlohmann_json
+target_link_libraries(m23-sample PRIVATE m23_dist m23_pipeline m23_render m23_geometry m23_options CLI11::CLI11 nlohmann_json::nlohmann_json
                                          fmt::fmt)
 # Its default --checkpoint: the small model shipped in models/ (models/README.md says how it was trained).
 target_compile_definitions(m23-sample PRIVATE M23_SHIPPED_CHECKPOINT="${M23_SHIPPED_CHECKPOINT}")

@@ -20,7 +20,11 @@
 #include <fmt/format.h>
 #include <CLI/CLI.hpp>
 
+#include <unistd.h>
+
+#include <algorithm>
 #include <cctype>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -31,7 +35,8 @@
 #include "apps/cli_checks.h"
 #include "apps/progress.h"
 #include "apps/sampling_flags.h"
-#include "apps/tool_main.h"
+#include "apps/tool_main_mpi.h"
+#include "dist/dist.h"
 #include "geometry/bvh.h"
 #include "geometry/bvh_smpl.h"
 #include "geometry/humanml3d.h"
@@ -93,6 +98,50 @@ OutputJoints output_joints(const Tensor& joints, const std::optional<geometry::S
                               {"max_foot_displacement_m", fit.max_foot_displacement},
                               {"degenerate_bones", fit.degenerate}};
   return {joints, fit.bone_lengths, std::move(r)};
+}
+
+// A directory's regular files as one string (name length, name, size, bytes; 8-byte little-endian
+// counts), and back: how the ranks of a data-parallel run send rank 0 what they wrote.
+std::string pack_files(const fs::path& dir) {
+  std::string out;
+  const auto put = [&out](uint64_t n) { out.append(reinterpret_cast<const char*>(&n), sizeof n); };
+  std::vector<fs::path> files;
+  for (const auto& e : fs::directory_iterator(dir))
+    if (e.is_regular_file()) files.push_back(e.path());
+  std::sort(files.begin(), files.end());
+  for (const fs::path& f : files) {
+    std::ifstream in(f, std::ios::binary);
+    const std::string name = f.filename().string(),
+                      bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    M23_CHECK(in.good() || in.eof(), "m23-sample: cannot read {}", f.string());
+    put(name.size());
+    out += name;
+    put(bytes.size());
+    out += bytes;
+  }
+  return out;
+}
+
+void unpack_files(const std::string& packed, const fs::path& dir) {
+  size_t at = 0;
+  const auto get = [&]() {
+    uint64_t n = 0;
+    M23_CHECK(at + sizeof n <= packed.size(), "m23-sample: a rank's files arrived truncated");
+    std::memcpy(&n, packed.data() + at, sizeof n);
+    at += sizeof n;
+    M23_CHECK(n <= packed.size() - at, "m23-sample: a rank's files arrived truncated");
+    return n;
+  };
+  while (at < packed.size()) {
+    const uint64_t nn = get();
+    const std::string name = packed.substr(at, nn);
+    at += nn;
+    M23_CHECK(name.find('/') == std::string::npos && name != "." && name != "..",
+              "m23-sample: bad file name '{}'", name);
+    const uint64_t nb = get();
+    write_text_atomic(dir / name, std::string_view(packed).substr(at, nb), "m23-sample");
+    at += nb;
+  }
 }
 
 int run(int argc, char** argv) {
@@ -217,19 +266,33 @@ int run(int argc, char** argv) {
       std::error_code ec;
       if (armed && fs::is_directory(dir, ec) && fs::is_empty(dir, ec)) fs::remove(dir, ec);
     }
-  } const cleanup{out, !fs::exists(out)};
-  fs::create_directories(out);
-  std::fprintf(stderr,
-               "m23-sample: %s (stage %s, %s, step %lld, %s), %zu prompt(s) x %d, %lld frames at %g fps, %s, "
-               "%s, guidance %g%s\n",
-               checkpoint.c_str(), to_string(tm.config.stage), tm.model->config().str().c_str(),
-               static_cast<long long>(tm.step), flags.raw_weights ? "raw weights" : "EMA weights",
-               texts.size(), num, static_cast<long long>(frames), fps,
-               mdm3d ? "HumanML3D features" : fmt::format("{} views", views).c_str(), flags.sampler.c_str(),
-               guidance, cb ? ", consistency block" : "");
+  };
+  // Under mpirun the samples are shared out over the ranks (sample i to rank i mod N; each sample's
+  // noise is its own stream, so the files are those one process writes); the other ranks write into
+  // a directory of their own and send rank 0 their files at the end.
+  const dist::World& world = dist::World::get();
+  const fs::path own_dir =
+      world.is_root()
+          ? fs::path(out)
+          : fs::temp_directory_path() / fmt::format("m23-sample-rank{}-{}", world.rank(), ::getpid());
+  const RemoveIfEmpty cleanup{out, world.is_root() && !fs::exists(out)};
+  fs::create_directories(own_dir);
+  if (world.is_root())
+    std::fprintf(
+        stderr,
+        "m23-sample: %s (stage %s, %s, step %lld, %s), %zu prompt(s) x %d, %lld frames at %g fps, %s, "
+        "%s, guidance %g%s\n",
+        checkpoint.c_str(), to_string(tm.config.stage), tm.model->config().str().c_str(),
+        static_cast<long long>(tm.step), flags.raw_weights ? "raw weights" : "EMA weights", texts.size(), num,
+        static_cast<long long>(frames), fps,
+        mdm3d ? "HumanML3D features" : fmt::format("{} views", views).c_str(), flags.sampler.c_str(),
+        guidance, cb ? ", consistency block" : "");
   // The licences of the data the model learned from travel with it (and into every sample's JSON).
   for (const std::string& l : tm.config.licences)
-    std::fprintf(stderr, "m23-sample: trained on data under: %s\n", l.c_str());
+    if (world.is_root()) std::fprintf(stderr, "m23-sample: trained on data under: %s\n", l.c_str());
+  if (world.size() > 1 && world.is_root())
+    std::fprintf(stderr, "m23-sample: %zu samples over %d ranks (MPI)\n",
+                 texts.size() * static_cast<size_t>(num), world.size());
   // What the model cannot read of a prompt is said, not silently changed.
   if (const auto* te = dynamic_cast<const nn::TransformerTextEncoder*>(tm.text.get()))
     for (size_t p = 0; p < texts.size(); ++p) {
@@ -248,8 +311,10 @@ int run(int argc, char** argv) {
             static_cast<long long>(te->config().max_tokens - 2));
     }
   const bool gif = !no_gif;
+  size_t item = 0;
   for (size_t p = 0; p < texts.size(); ++p)
     for (int k = 0; k < num; ++k) {
+      if (item++ % static_cast<size_t>(world.size()) != static_cast<size_t>(world.rank())) continue;
       // Each sample draws from its own stream, a function of --seed, its prompt and its index alone,
       // so that it comes out the same whatever else is asked in the same run.
       const uint64_t own_seed = pipeline::sample_seed(seed, texts[p], k);
@@ -257,7 +322,7 @@ int run(int argc, char** argv) {
       const std::string name = fmt::format("{:02d}_{:02d}_{}", p, k, slug(texts[p]));
       apps::Progress progress(name, so.sampler.steps == 0 ? schedule.steps : so.sampler.steps, 0, 25);
       const diffusion::ProgressFn on_step = [&](int done, int) { progress.update(done); };
-      const fs::path base = fs::path(out) / name;
+      const fs::path base = own_dir / name;
       Tensor joints, view_images;
       std::optional<geometry::SkeletonFit> fit;
       double view_disagreement = 0;
@@ -322,11 +387,22 @@ int run(int argc, char** argv) {
       settings["sample_seed"] = own_seed;  // = pipeline::sample_seed(seed, text, sample)
       settings["skeleton_fit"] = oj.record;
       write_text_atomic(base.string() + ".json", settings.dump(2) + "\n", "m23-sample");
-      std::fprintf(stderr, "m23-sample: %s.{npy,bvh,%sjson}\n", base.c_str(), gif ? "gif," : "");
+      std::fprintf(stderr, "m23-sample: %s.{npy,bvh,%sjson}\n", (fs::path(out) / name).c_str(),
+                   gif ? "gif," : "");
     }
+  if (world.size() > 1) {
+    const std::vector<std::string> got =
+        world.gather_bytes(world.is_root() ? std::string() : pack_files(own_dir));
+    if (world.is_root()) {
+      for (size_t r = 1; r < got.size(); ++r) unpack_files(got[r], out);
+    } else {
+      std::error_code ec;
+      fs::remove_all(own_dir, ec);
+    }
+  }
   return 0;
 }
 
 }  // namespace
 
-int main(int argc, char** argv) { return m23::apps::tool_main("m23-sample", run, argc, argv); }
+int main(int argc, char** argv) { return m23::apps::tool_main_mpi("m23-sample", run, argc, argv); }

@@ -8,10 +8,13 @@
 //   - --resume with the same ranks bit for bit (dropout on), and with another rank count as long as
 //     the batch divides (and an error saying so when it does not);
 //   - a rank killed with SIGKILL ends the job within a bounded time, and the last checkpoint stays valid;
-//     an error on one rank ends every rank with that rank's message.
+//     an error on one rank ends every rank with that rank's message; a rank that hangs (SIGSTOP) ends
+//     the job after --mpi-timeout;
+//   - m23-sample --num K under mpirun writes the files one process writes.
 #include <doctest/doctest.h>
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <fstream>
@@ -201,4 +204,41 @@ TEST_CASE(
   CHECK(secs < 60);
   CHECK(log.find("no answer from the other ranks for") != std::string::npos);
   CHECK(m23::pipeline::load_trained(run / "checkpoint.safetensors").step % 5 == 0);
+}
+
+TEST_CASE(
+    "mpirun -np 2 m23-sample --num K: the samples shared out over the ranks, the files those of one "
+    "process") {
+  m23::testing::TempDir dir;
+  const std::string args = fmt::format(
+      "--checkpoint '{}' --text 'a person walks forward' --text 'a person jumps' --num 3 --frames 24 "
+      "--sampler ddim "
+      "--steps 4 --seed 9",
+      M23_PROCEDURAL_CHECKPOINT);
+  const CliRun one =
+      run_cli(M23_SAMPLE_EXE, fmt::format("--threads 1 {} -o '{}'", args, (dir / "one").string()));
+  INFO("one: ", one.err);
+  REQUIRE(one.code == 0);
+  const std::string mpi = fmt::format(
+      "-np 2 --allow-run-as-root --oversubscribe --bind-to none --mca btl self,tcp --mca btl_tcp_if_include "
+      "lo --mca oob_tcp_if_include lo -x OMP_NUM_THREADS=1 '{}' --threads 1 {} -o '{}'",
+      M23_SAMPLE_EXE, args, (dir / "two").string());
+  const CliRun two = run_cli(M23_MPIEXEC, mpi);
+  INFO("two: ", two.err);
+  REQUIRE(two.code == 0);
+  CHECK(two.err.find("6 samples over 2 ranks") != std::string::npos);
+  std::vector<std::string> names;
+  for (const auto& e : fs::directory_iterator(dir / "one")) names.push_back(e.path().filename().string());
+  std::sort(names.begin(), names.end());
+  CHECK(names.size() == 24);  // 6 samples x npy, bvh, gif, json
+  size_t n2 = 0;
+  for (const auto& e : fs::directory_iterator(dir / "two")) {
+    (void)e;
+    ++n2;
+  }
+  CHECK(n2 == names.size());
+  for (const std::string& n : names) {
+    INFO(n);
+    CHECK(m23::testing::slurp(dir / "two" / n) == m23::testing::slurp(dir / "one" / n));
+  }
 }
