@@ -55,5 +55,5 @@ target_compile_definitions(m23-sample PRIVATE M23_SHIPPED_CHECKPOINT="${M23_SHIP
 
 # m23-eval: the HumanML3D metrics of a model or the real motions (pipeline/evaluation.h), results as JSON and Markdown.
 add_executable(m23-eval m23_eval.cpp eval/motion_checks.cpp)
-target_link_libraries(m23-eval PRIVATE m23_pipeline m23_eval m23_geometry m23_options CLI11::CLI11 nlohmann_json::nlohmann_json
+target_link_libraries(m23-eval PRIVATE m23_dist m23_pipeline m23_eval m23_geometry m23_options CLI11::CLI11 nlohmann_json::nlohmann_json
                                        fmt::fmt)

@@ -13,9 +13,11 @@
 #include <CLI/CLI.hpp>
 
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <optional>
 #include <string>
 #include <vector>
@@ -24,8 +26,9 @@
 #include "apps/eval/motion_checks.h"
 #include "apps/progress.h"
 #include "apps/sampling_flags.h"
-#include "apps/tool_main.h"
+#include "apps/tool_main_mpi.h"
 #include "data/layout.h"
+#include "dist/dist.h"
 #include "eval/report.h"
 #include "pipeline/evaluation.h"
 #include "pipeline/generate.h"
@@ -168,8 +171,19 @@ int run(int argc, char** argv) {
   const auto clips = data::read_clips3d(a.data, a.split);
   const auto items = pipeline::evaluation_items(clips, ev->net().config().unit_length);
   M23_CHECK(!items.empty(), "--data {}: split '{}' has no clips with captions", a.data, a.split);
-  std::fprintf(stderr, "m23-eval: %zu clips of %s (%s), %d replications, evaluator %s\n", items.size(),
-               a.data.c_str(), a.split.c_str(), a.protocol.replications, a.evaluator.c_str());
+  // Under mpirun the replications are shared out over the ranks (replication r on rank r mod N) and
+  // rank 0 gathers them: the table is the one one process writes.
+  const dist::World& world = dist::World::get();
+  M23_CHECK(world.size() <= a.protocol.replications,
+            "m23-eval: {} ranks for {} replications: at most one rank per replication", world.size(),
+            a.protocol.replications);
+  a.protocol.shard = world.rank();
+  a.protocol.shards = world.size();
+  if (world.is_root())
+    std::fprintf(stderr, "m23-eval: %zu clips of %s (%s), %d replications%s, evaluator %s\n", items.size(),
+                 a.data.c_str(), a.split.c_str(), a.protocol.replications,
+                 world.size() > 1 ? fmt::format(" over {} ranks", world.size()).c_str() : "",
+                 a.evaluator.c_str());
 
   std::optional<pipeline::TrainedModel> model;
   pipeline::MotionSource source;
@@ -221,6 +235,29 @@ int run(int argc, char** argv) {
   eval::MethodResult res = pipeline::evaluate(
       *ev, items, a.real ? nullptr : &source, a.protocol, name,
       [](const std::string& line) { std::fprintf(stderr, "m23-eval: %s\n", line.c_str()); }, transform);
+  if (world.size() > 1) {
+    // Rank r holds replications r, r + N, ...: its k-th value of a metric is replication r + k N.
+    const nlohmann::json mine = {{"values", res.values}, {"metadata", res.metadata}};
+    const std::vector<std::string> all = world.gather_bytes(mine.dump());
+    if (!world.is_root()) return 0;
+    std::map<std::string, std::vector<double>> merged;
+    double gen_seconds = 0;
+    for (size_t r = 0; r < all.size(); ++r) {
+      const nlohmann::json j = nlohmann::json::parse(all[r]);
+      gen_seconds += j.at("metadata").value("generation_seconds", 0.0);
+      for (const auto& [key, vals] : j.at("values").items()) {
+        std::vector<double>& m = merged[key];
+        m.resize(static_cast<size_t>(a.protocol.replications), std::nan(""));
+        for (size_t k = 0; k < vals.size(); ++k) m[r + k * all.size()] = vals[k].get<double>();
+      }
+    }
+    for (const auto& [key, vals] : merged)
+      for (size_t i = 0; i < vals.size(); ++i)
+        M23_CHECK(!std::isnan(vals[i]), "m23-eval: replication {} of {} came back from no rank", i, key);
+    res.values = std::move(merged);
+    res.metadata["generation_seconds"] = gen_seconds;
+    res.metadata["ranks"] = world.size();
+  }
   res.note = a.note;
   for (auto& [k, v] : meta.items()) res.metadata[k] = v;
   res.metadata["seconds"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -242,4 +279,4 @@ int run(int argc, char** argv) {
 
 }  // namespace
 
-int main(int argc, char** argv) { return m23::apps::tool_main("m23-eval", run, argc, argv); }
+int main(int argc, char** argv) { return m23::apps::tool_main_mpi("m23-eval", run, argc, argv); }

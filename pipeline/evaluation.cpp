@@ -143,7 +143,10 @@ eval::MethodResult evaluate(Evaluator& evaluator, const std::vector<EvalItem>& i
   res.name = name;
   int64_t n_rows = 0, n_items = 0, div_times = 0;
   double gen_seconds = 0;
+  M23_CHECK(o.shards >= 1 && o.shard >= 0 && o.shard < o.shards, "evaluate: shard {} of {}", o.shard,
+            o.shards);
   for (int r = 0; r < o.replications; ++r) {
+    if (r % o.shards != o.shard) continue;
     const uint64_t seed = o.seed * 1000003ULL + static_cast<uint64_t>(r);
     const std::vector<Draw> draws = draw_replication(items, o, unit, seed);
     const int64_t N = static_cast<int64_t>(draws.size());

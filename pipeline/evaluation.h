@@ -54,6 +54,10 @@ struct ProtocolOptions {
   int64_t diversity_times = 300;
   int64_t mm_texts = 0, mm_gens = 10, mm_times = 5;  // MultiModality (off when mm_texts = 0)
   uint64_t seed = 0;
+  // Data-parallel (m23-eval under mpirun): replication r runs where r % shards == shard; each
+  // replication's draws depend on its own seed only, so the shards' replications are those of one
+  // process (the caller gathers them: merge_replication_shards).
+  int shard = 0, shards = 1;
 };
 
 // What a method draws: the raw features of N motions (each with at least unit_length rows; more

@@ -111,9 +111,10 @@ if(TARGET m23-train AND M23_HAVE_MPI AND NOT M23_SANITIZE)
   m23_add_test(test_cli_mpi              m23_pipeline         test_cli_mpi.cpp)
   target_compile_definitions(test_cli_mpi PRIVATE M23_TRAIN_EXE="$<TARGET_FILE:m23-train>"
                                                   M23_SAMPLE_EXE="$<TARGET_FILE:m23-sample>"
+                                                  M23_EVAL_EXE="$<TARGET_FILE:m23-eval>"
                                                   M23_PROCEDURAL_CHECKPOINT="${M23_PROCEDURAL_CHECKPOINT}"
                                                   M23_MPIEXEC="${MPIEXEC_EXECUTABLE}")
-  add_dependencies(test_cli_mpi m23-train m23-sample)
+  add_dependencies(test_cli_mpi m23-train m23-sample m23-eval)
 endif()
 if(TARGET m23-eval)
   m23_add_test(test_cli_eval             m23_pipeline         test_cli_eval.cpp)

@@ -10,7 +10,7 @@
 //   - a rank killed with SIGKILL ends the job within a bounded time, and the last checkpoint stays valid;
 //     an error on one rank ends every rank with that rank's message; a rank that hangs (SIGSTOP) ends
 //     the job after --mpi-timeout;
-//   - m23-sample --num K under mpirun writes the files one process writes.
+//   - m23-sample --num K and m23-eval (its replications) under mpirun write what one process writes.
 #include <doctest/doctest.h>
 #include <fmt/format.h>
 
@@ -19,6 +19,7 @@
 #include <cmath>
 #include <fstream>
 #include <map>
+#include <nlohmann/json.hpp>
 #include <string>
 
 #include "data/layout.h"
@@ -241,4 +242,61 @@ TEST_CASE(
     INFO(n);
     CHECK(m23::testing::slurp(dir / "two" / n) == m23::testing::slurp(dir / "one" / n));
   }
+}
+
+TEST_CASE("mpirun -np 2 m23-eval: the replications shared out over the ranks, the table of one process") {
+  m23::testing::TempDir dir;
+  m23::data::ProceduralOptions po;
+  po.clips = 40;
+  po.seed = 4;
+  po.min_seconds = 2;
+  po.max_seconds = 3;
+  const std::vector<m23::data::Clip3D> clips = m23::data::generate_procedural(po);
+  m23::data::Splits s;
+  for (size_t i = 0; i < clips.size(); ++i) (i < 30 ? s.train : s.test).push_back(clips[i].name);
+  m23::data::write_dataset3d(dir / "data", clips, s);
+  const std::string data = (dir / "data").string();
+  REQUIRE(run_cli(M23_TRAIN_EXE,
+                  fmt::format("--threads 1 --data '{}' --stage evaluator --evaluator-size tiny "
+                              "--batch 8 --min-frames 24 --max-frames 60 --steps 10 --seed 1 -o '{}'",
+                              data, (dir / "ev").string()))
+              .code == 0);
+  REQUIRE(run_cli(M23_TRAIN_EXE, fmt::format("--threads 1 --data '{}' --stage 2d --batch 3 --min-frames 30 "
+                                             "--max-frames 48 --steps 2 --seed 3 -o '{}'",
+                                             data, (dir / "m").string()))
+              .code == 0);
+  const std::string args = fmt::format(
+      "--evaluator '{}' --data '{}' --split test --all-captions --replications 3 --diversity-times 5 --seed "
+      "1 "
+      "--checkpoint '{}' --sampler ddim --steps 3",
+      (dir / "ev" / "evaluator.safetensors").string(), data, (dir / "m" / "checkpoint.safetensors").string());
+  const CliRun one =
+      run_cli(M23_EVAL_EXE, fmt::format("--threads 1 {} -o '{}'", args, (dir / "one.json").string()));
+  INFO("one: ", one.err);
+  REQUIRE(one.code == 0);
+  const std::string mpi = fmt::format(
+      "-np 2 --allow-run-as-root --oversubscribe --bind-to none --mca btl self,tcp --mca btl_tcp_if_include "
+      "lo "
+      "--mca oob_tcp_if_include lo -x OMP_NUM_THREADS=1 '{}' --threads 1 {} -o '{}'",
+      M23_EVAL_EXE, args, (dir / "two.json").string());
+  const CliRun two = run_cli(M23_MPIEXEC, mpi);
+  INFO("two: ", two.err);
+  REQUIRE(two.code == 0);
+  CHECK(two.err.find("3 replications over 2 ranks") != std::string::npos);
+  const nlohmann::json a = nlohmann::json::parse(m23::testing::slurp(dir / "one.json"));
+  const nlohmann::json b = nlohmann::json::parse(m23::testing::slurp(dir / "two.json"));
+  const nlohmann::json& va = a.at("methods").at(0).at("metrics");
+  const nlohmann::json& vb = b.at("methods").at(0).at("metrics");
+  CHECK(va.size() >= 6);
+  CHECK(va == vb);  // every metric of every replication (and the mean and interval), exactly
+  CHECK(b.at("methods").at(0).at("metadata").at("ranks") == 2);
+  // More ranks than replications: refused.
+  const CliRun three =
+      run_cli(M23_MPIEXEC,
+              fmt::format("-np 4 --allow-run-as-root --oversubscribe --bind-to none --mca btl self,tcp --mca "
+                          "btl_tcp_if_include lo --mca oob_tcp_if_include lo '{}' --threads 1 {} -o '{}'",
+                          M23_EVAL_EXE, args, (dir / "x.json").string()));
+  CHECK(three.code != 0);
+  CHECK(three.err.find("4 ranks for 3 replications") != std::string::npos);
+  CHECK(!fs::exists(dir / "x.json"));
 }
