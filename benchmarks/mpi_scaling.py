@@ -20,8 +20,8 @@ import argparse
 # Measured on one 2-core AVX-512 machine (benchmarks/RESULTS.md "Data-parallel training"): seconds
 # per step at 2 threads, gradient MB per step, buckets of 4 MB.
 CASES = {
-    "train_step_2d_32 (paper size, batch 32 per machine)": (3.524, 130.0, 31),
-    "train_step_mv_8x4views (paper size, batch 8 per machine)": (3.778, 42.1, 9),
+    "train_step_2d_32 (paper size, batch 32 per machine)": (3.496, 130.0, 31),
+    "train_step_mv_8x4views (paper size, batch 8 per machine)": (3.653, 42.1, 9),
 }
 BACKWARD_FRACTION = 2.0 / 3.0
 
@@ -59,7 +59,7 @@ def main():
         compute *= a.compute_scale
         print(f"\n**{name}**: {compute:.2f} s compute per step, {mb:.1f} MB of gradients in {buckets} buckets, "
               f"latency {a.latency_us:g} us per ring message\n")
-        print("| network | overlap | " + " | ".join(f"N={n}" for n in ns) + " | largest N at >= 80% |")
+        print("| network | overlap | " + " | ".join(f"N={n}" for n in ns) + " | largest N (<= 64) at >= 80% |")
         print("|---|---|" + "---:|" * len(ns) + "---:|")
         for gbit in (1, 10, 100):
             for overlap in (False, True):
