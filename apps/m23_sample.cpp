@@ -42,6 +42,7 @@
 #include "geometry/humanml3d.h"
 #include "geometry/skeleton_fit.h"
 #include "geometry/triangulation.h"
+#include "nn/models/clip_text_encoder.h"
 #include "nn/models/text_encoder.h"
 #include "pipeline/generate.h"
 #include "pipeline/sample.h"
@@ -310,6 +311,15 @@ int run(int argc, char** argv) {
             p + 1, static_cast<long long>(c.words), static_cast<long long>(c.dropped),
             static_cast<long long>(te->config().max_tokens - 2));
     }
+  if (const auto* ce = dynamic_cast<const nn::ClipTextEncoder*>(tm.text.get()))
+    for (size_t p = 0; p < texts.size(); ++p)
+      if (const int64_t n = ce->token_count(texts[p]); n > ce->context() && world.is_root())
+        std::fprintf(
+            stderr,
+            "m23-sample: warning: prompt %zu: %lld CLIP tokens, more than its context of %lld: the model "
+            "reads the first %lld and end-of-text (openai/CLIP's truncate=True)\n",
+            p + 1, static_cast<long long>(n), static_cast<long long>(ce->context()),
+            static_cast<long long>(ce->context() - 2));
   const bool gif = !no_gif;
   size_t item = 0;
   for (size_t p = 0; p < texts.size(); ++p)

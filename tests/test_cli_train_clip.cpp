@@ -193,6 +193,19 @@ TEST_CASE("m23-sample on a published checkpoint (the released layout): CLIP and 
   CHECK(js.at("sampler") == "ddpm");
   CHECK(js.at("guidance") == 1.0);
   CHECK(js.at("data_licences").at(0).get<std::string>().find("published weights") != std::string::npos);
+  // A prompt longer than CLIP's context is read cut, and said so.
+  std::string lng = "a person";
+  for (int i = 0; i < 40; ++i) lng += " walks and turns";
+  const m23::testing::CliRun cut = run_cli(
+      M23_SAMPLE_EXE,
+      fmt::format(
+          "--threads 2 --checkpoint '{}' --text '{}' --frames 30 --seed 4 --no-gif --sampler ddim --steps 2 "
+          "--text-encoder clip:'{}' --clip-vocab '{}' -o '{}'",
+          state.string(), lng, (dir / "clip.safetensors").string(), clip_vocab().string(),
+          (dir / "cut").string()));
+  INFO("cut stderr: ", cut.err);
+  CHECK(cut.code == 0);
+  CHECK(cut.err.find("warning: prompt 1: 124 CLIP tokens, more than its context of 77") != std::string::npos);
   // The same seed gives the same motion; CLIP is required, the pooled feature refused.
   const m23::testing::CliRun again =
       run_cli(M23_SAMPLE_EXE, fmt::format("{} --text-encoder clip:'{}' --clip-vocab '{}' -o '{}'", base,

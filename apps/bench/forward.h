@@ -5,8 +5,7 @@
 // safetensors file, written to a safetensors file, so anyone can check the port against the
 // published PyTorch model.
 //
-//   m23-bench forward --model 2d|mv --checkpoint W.{safetensors,ckpt,pt} --inputs I.safetensors -o
-//   O.safetensors
+//   m23-bench forward --model 2d|mv --checkpoint W --inputs I.safetensors -o O.safetensors
 //
 // Inputs: x (B, V, 44, F) f32, t (B) i64, text (B, M, 512) f32, text_len (B) i64, length (B) i64,
 // cam (B, V, 5) f32 (multi-view; optional). Output: x0 (B, V, 44, F) f32.

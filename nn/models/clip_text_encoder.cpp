@@ -22,6 +22,12 @@ ClipTextEncoder::ClipTextEncoder(std::shared_ptr<const ClipTextModel> model,
             model_->config().vocab, text::ClipTokenizer::kVocab);
 }
 
+int64_t ClipTextEncoder::token_count(const std::string& caption) const {
+  return static_cast<int64_t>(tokenizer_->encode(caption).size()) + 2;
+}
+
+int64_t ClipTextEncoder::context() const { return model_->config().context; }
+
 TextMemory ClipTextEncoder::encode(const std::vector<std::string>& captions) {
   M23_CHECK(!captions.empty(), "ClipTextEncoder::encode: no captions");
   const int64_t T = model_->config().context, D = dim();

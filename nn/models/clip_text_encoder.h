@@ -30,6 +30,10 @@ class ClipTextEncoder : public TextEncoder {
   TextMemory encode(const std::vector<std::string>& captions) override;
 
   Output output() const { return output_; }
+  // The ids CLIP's tokenizer gives `caption` (start- and end-of-text included), before the cut to
+  // the context: more than context() means encode() reads a truncated caption.
+  int64_t token_count(const std::string& caption) const;
+  int64_t context() const;
   const ClipTextModel& model() const { return *model_; }
   size_t cached() const { return cache_.size(); }
 
