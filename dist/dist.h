@@ -25,6 +25,12 @@ namespace m23::dist {
 // Whether this build has MPI.
 bool built_with_mpi();
 
+// The number of processes a launcher (mpirun / mpiexec: OMPI_COMM_WORLD_SIZE, PMI_SIZE; Slurm's
+// srun: SLURM_STEP_NUM_TASKS) says it started for this job, from the environment; 1 if none says.
+// World::init refuses more than 1 in a build without MPI: the processes would each train alone and
+// write the same run directory.
+int launcher_processes();
+
 class World {
  public:
   // Initialises MPI (when built with it) once per process; later calls return the same world.

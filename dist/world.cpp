@@ -37,7 +37,27 @@ void check_mpi(int rc, const char* what) {
 #endif
 }  // namespace
 
+int launcher_processes() {
+  for (const char* v : {"OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "SLURM_STEP_NUM_TASKS"}) {
+    const char* e = std::getenv(v);
+    if (e == nullptr || *e == '\0') continue;
+    char* end = nullptr;
+    const long n = std::strtol(e, &end, 10);
+    if (end != e && *end == '\0' && n > 1 && n < (1L << 30)) return static_cast<int>(n);
+  }
+  return 1;
+}
+
 World& World::init(int* argc, char*** argv) {
+#ifndef M23_HAVE_MPI
+  const int launched = launcher_processes();
+  M23_CHECK(
+      launched == 1,
+      "started as one of {} processes (mpirun / srun), but this m23 was built without MPI: each process "
+      "would run alone and write the same files. Install libopenmpi-dev and rebuild (cmake -DM23_MPI=ON), "
+      "or run one process",
+      launched);
+#endif
   if (g_world) return *g_world;
   g_world = new World();  // lives until exit (finalize() at exit)
 #ifdef M23_HAVE_MPI

@@ -4,10 +4,14 @@
 // reached or not). The runs over several ranks are test_cli_mpi's (mpirun).
 #include <doctest/doctest.h>
 
+#include <cstdlib>
 #include <map>
+#include <string>
+#include <vector>
 
 #include "dist/dist.h"
 #include "tensor/autograd.h"
+#include "tensor/error.h"
 #include "tensor/ops.h"
 #include "tensor/rng.h"
 
@@ -94,4 +98,41 @@ TEST_CASE("GradientReducer in a world of one: gradients out and back unchanged, 
   CHECK(r.stats().launched_early > 0);  // buckets went out before backward ended
   CHECK(world.sum(2.5) == 2.5);
   CHECK(world.gather_bytes("abc") == std::vector<std::string>{"abc"});
+}
+
+TEST_CASE("launcher_processes: what mpirun or srun says it started, from the environment") {
+  const char* vars[] = {"OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "SLURM_STEP_NUM_TASKS"};
+  std::vector<std::string> saved;
+  for (const char* v : vars) {
+    const char* e = std::getenv(v);
+    saved.push_back(e ? e : "");
+    unsetenv(v);
+  }
+  CHECK(dist::launcher_processes() == 1);
+  setenv("PMI_SIZE", "4", 1);
+  CHECK(dist::launcher_processes() == 4);
+  setenv("PMI_SIZE", "x4", 1);
+  CHECK(dist::launcher_processes() == 1);
+  unsetenv("PMI_SIZE");
+  setenv("SLURM_STEP_NUM_TASKS", "2", 1);
+  CHECK(dist::launcher_processes() == 2);
+  unsetenv("SLURM_STEP_NUM_TASKS");
+  if (!dist::built_with_mpi()) {  // the asan build: mpirun of an m23 without MPI is refused
+    setenv("OMPI_COMM_WORLD_SIZE", "2", 1);
+    int argc = 1;
+    char name[] = "test_dist";
+    char* argv_[] = {name, nullptr};
+    char** argv = argv_;
+    std::string msg;
+    try {
+      dist::World::init(&argc, &argv);
+    } catch (const Error& e) {
+      msg = e.what();
+    }
+    CHECK(msg.find("started as one of 2 processes (mpirun / srun), but this m23 was built without MPI") !=
+          std::string::npos);
+    unsetenv("OMPI_COMM_WORLD_SIZE");
+  }
+  for (size_t i = 0; i < saved.size(); ++i)
+    if (!saved[i].empty()) setenv(vars[i], saved[i].c_str(), 1);
 }
