@@ -69,7 +69,7 @@ class World {
  private:
   World() = default;
   int rank_ = 0, size_ = 1;
-  bool initialised_ = false, finalised_ = false;
+  [[maybe_unused]] bool initialised_ = false, finalised_ = false;  // (used with MPI only)
   std::string processor_ = "localhost";
   double timeout_ = 600;
 };
@@ -116,7 +116,7 @@ class GradientReducer {
   void launch(size_t b);
   void progress();
 
-  const World& world_;
+  [[maybe_unused]] const World& world_;  // (used with MPI only)
   std::vector<Tensor> params_;
   ReduceOptions options_;
   std::vector<Bucket> buckets_;

@@ -312,15 +312,21 @@ ClipTokenizer ClipTokenizer::from_hf(std::string_view vocab_json, std::string_vi
   M23_CHECK(j.is_object(), "ClipTokenizer: {}: not a JSON object of symbol -> id", source);
   M23_CHECK(j.size() == t.vocab_.size(), "ClipTokenizer: {}: {} entries; CLIP's vocabulary has {}", source,
             j.size(), t.vocab_.size());
-  for (const auto& [sym, id] : j.items()) {
-    M23_CHECK(id.is_number_integer() && id.get<int64_t>() >= 0 &&
-                  id.get<int64_t>() < static_cast<int64_t>(t.vocab_.size()) &&
-                  t.vocab_[static_cast<size_t>(id.get<int64_t>())] == sym,
-              "ClipTokenizer: {}: '{}' -> {}, where the merges give it id {}", source, sym, id.dump(), [&] {
-                for (size_t k = 0; k < t.vocab_.size(); ++k)
-                  if (t.vocab_[k] == sym) return std::to_string(k);
-                return std::string("none (not a symbol of these merges)");
-              }());
+  for (const auto& item : j.items()) {
+    const std::string sym = item.key();
+    const nlohmann::json& id = item.value();
+    if (id.is_number_integer() && id.get<int64_t>() >= 0 &&
+        id.get<int64_t>() < static_cast<int64_t>(t.vocab_.size()) &&
+        t.vocab_[static_cast<size_t>(id.get<int64_t>())] == sym)
+      continue;
+    std::string want = "none (not a symbol of these merges)";
+    for (size_t k = 0; k < t.vocab_.size(); ++k)
+      if (t.vocab_[k] == sym) {
+        want = std::to_string(k);
+        break;
+      }
+    throw Error(fmt::format("ClipTokenizer: {}: '{}' -> {}, where the merges give it id {}", source, sym,
+                            id.dump(), want));
   }
   return t;
 }
