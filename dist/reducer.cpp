@@ -9,6 +9,9 @@
 
 #ifdef M23_HAVE_MPI
 #include <mpi.h>
+
+#include "dist/mpi_check.h"
+using m23::dist::detail::check_mpi;
 #endif
 
 namespace m23::dist {
@@ -29,17 +32,7 @@ struct GradientReducer::Index {
   std::vector<char> ready;                                                   // per param, this step
 };
 
-namespace {
-#ifdef M23_HAVE_MPI
-void check_mpi(int rc, const char* what) {
-  if (rc == MPI_SUCCESS) return;
-  char msg[MPI_MAX_ERROR_STRING];
-  int len = 0;
-  MPI_Error_string(rc, msg, &len);
-  throw Error(fmt::format("MPI: {} failed: {}", what, std::string(msg, static_cast<size_t>(len))));
-}
-#endif
-}  // namespace
+namespace {}  // namespace
 
 GradientReducer::GradientReducer(const World& world, std::vector<Tensor> params, ReduceOptions options)
     : world_(world), params_(std::move(params)), options_(options), index_(std::make_unique<Index>()) {

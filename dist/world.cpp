@@ -11,6 +11,9 @@
 
 #ifdef M23_HAVE_MPI
 #include <mpi.h>
+
+#include "dist/mpi_check.h"
+using m23::dist::detail::check_mpi;
 #endif
 
 namespace m23::dist {
@@ -26,15 +29,6 @@ bool built_with_mpi() {
 namespace {
 World* g_world = nullptr;
 
-#ifdef M23_HAVE_MPI
-void check_mpi(int rc, const char* what) {
-  if (rc == MPI_SUCCESS) return;
-  char msg[MPI_MAX_ERROR_STRING];
-  int len = 0;
-  MPI_Error_string(rc, msg, &len);
-  throw Error(fmt::format("MPI: {} failed: {}", what, std::string(msg, static_cast<size_t>(len))));
-}
-#endif
 }  // namespace
 
 int launcher_processes() {
@@ -140,31 +134,27 @@ double World::sum(double v) const {
   return v;
 }
 
-std::vector<double> World::all_gather(double v) const {
-  std::vector<double> out(static_cast<size_t>(size_), v);
 #ifdef M23_HAVE_MPI
-  if (size_ > 1) {
+namespace {
+// One value of every rank, in rank order.
+template <class T>
+std::vector<T> all_gather_of(const World& w, T v, MPI_Datatype type) {
+  std::vector<T> out(static_cast<size_t>(w.size()), v);
+  if (w.size() > 1) {
     MPI_Request req;
-    check_mpi(MPI_Iallgather(&v, 1, MPI_DOUBLE, out.data(), 1, MPI_DOUBLE, MPI_COMM_WORLD, &req),
-              "MPI_Iallgather");
-    wait(&req, "all_gather");
+    check_mpi(MPI_Iallgather(&v, 1, type, out.data(), 1, type, MPI_COMM_WORLD, &req), "MPI_Iallgather");
+    w.wait(&req, "all_gather");
   }
-#endif
   return out;
 }
+}  // namespace
 
-std::vector<uint64_t> World::all_gather(uint64_t v) const {
-  std::vector<uint64_t> out(static_cast<size_t>(size_), v);
-#ifdef M23_HAVE_MPI
-  if (size_ > 1) {
-    MPI_Request req;
-    check_mpi(MPI_Iallgather(&v, 1, MPI_UINT64_T, out.data(), 1, MPI_UINT64_T, MPI_COMM_WORLD, &req),
-              "MPI_Iallgather");
-    wait(&req, "all_gather");
-  }
+std::vector<double> World::all_gather(double v) const { return all_gather_of(*this, v, MPI_DOUBLE); }
+std::vector<uint64_t> World::all_gather(uint64_t v) const { return all_gather_of(*this, v, MPI_UINT64_T); }
+#else
+std::vector<double> World::all_gather(double v) const { return {v}; }
+std::vector<uint64_t> World::all_gather(uint64_t v) const { return {v}; }
 #endif
-  return out;
-}
 
 std::vector<std::string> World::gather_bytes(const std::string& mine) const {
   if (size_ == 1) return {mine};

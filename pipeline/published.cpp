@@ -169,17 +169,28 @@ void load_denoiser_state(nn::Denoiser& model, const std::vector<std::pair<std::s
 }
 
 bool is_published_checkpoint(const std::filesystem::path& path) {
-  const std::string b = head_bytes(path);
-  if (is_torch_bytes(b)) return true;
+  if (is_torch_bytes(head_bytes(path))) return true;
   // safetensors: m23's checkpoints carry their trainer metadata; a converted state dict does not.
-  std::map<std::string, std::string> meta;
-  const SafeTensorsFile f = read_safetensors(path);
-  if (auto it = f.metadata.find("config");
-      it != f.metadata.end() && it->second.find("\"format\"") != std::string::npos)
+  // Only the header is read (the normal reader reports a malformed file).
+  std::ifstream f(path, std::ios::binary);
+  uint64_t n = 0;
+  std::error_code ec;
+  const uintmax_t size = std::filesystem::file_size(path, ec);
+  if (!f.read(reinterpret_cast<char*>(&n), sizeof n) || ec || n > size - sizeof n ||
+      n > (uint64_t{100} << 20))
     return false;
-  for (const auto& [name, a] : f.tensors)
-    if (name.size() >= std::string(kInputKey).size() &&
-        name.compare(name.size() - std::string(kInputKey).size(), std::string::npos, kInputKey) == 0)
+  std::string header(n, '\0');
+  if (!f.read(header.data(), static_cast<std::streamsize>(n))) return false;
+  const json h = json::parse(header, nullptr, /*allow_exceptions=*/false);
+  if (!h.is_object()) return false;
+  if (auto m = h.find("__metadata__"); m != h.end() && m->is_object())
+    if (auto c = m->find("config");
+        c != m->end() && c->is_string() && c->get<std::string>().find("\"format\"") != std::string::npos)
+      return false;
+  const std::string suffix = kInputKey;
+  for (const auto& [name, v] : h.items())
+    if (name.size() >= suffix.size() &&
+        name.compare(name.size() - suffix.size(), std::string::npos, suffix) == 0)
       return true;
   return false;
 }

@@ -35,13 +35,16 @@ namespace fs = std::filesystem;
 using m23::testing::CliRun;
 using m23::testing::run_cli;
 
-// mpirun as CI runs it: as root, more ranks than cores, loopback TCP only, 1 thread per rank.
-std::string mpirun_args(int np, const std::string& train_args) {
+// mpirun as CI runs it: as root, more ranks than cores, loopback TCP only, 1 thread per rank, on `exe`.
+std::string mpirun_args(int np, const std::string& exe, const std::string& args) {
   return fmt::format(
       "-np {} --allow-run-as-root --oversubscribe --bind-to none --mca btl self,tcp --mca btl_tcp_if_include "
       "lo "
       "--mca oob_tcp_if_include lo -x OMP_NUM_THREADS=1 '{}' --threads 1 {}",
-      np, M23_TRAIN_EXE, train_args);
+      np, exe, args);
+}
+std::string mpirun_args(int np, const std::string& train_args) {
+  return mpirun_args(np, M23_TRAIN_EXE, train_args);
 }
 
 CliRun train(int np, const std::string& args) {
@@ -220,10 +223,8 @@ TEST_CASE(
       run_cli(M23_SAMPLE_EXE, fmt::format("--threads 1 {} -o '{}'", args, (dir / "one").string()));
   INFO("one: ", one.err);
   REQUIRE(one.code == 0);
-  const std::string mpi = fmt::format(
-      "-np 2 --allow-run-as-root --oversubscribe --bind-to none --mca btl self,tcp --mca btl_tcp_if_include "
-      "lo --mca oob_tcp_if_include lo -x OMP_NUM_THREADS=1 '{}' --threads 1 {} -o '{}'",
-      M23_SAMPLE_EXE, args, (dir / "two").string());
+  const std::string mpi =
+      mpirun_args(2, M23_SAMPLE_EXE, fmt::format("{} -o '{}'", args, (dir / "two").string()));
   const CliRun two = run_cli(M23_MPIEXEC, mpi);
   INFO("two: ", two.err);
   REQUIRE(two.code == 0);
@@ -274,11 +275,8 @@ TEST_CASE("mpirun -np 2 m23-eval: the replications shared out over the ranks, th
       run_cli(M23_EVAL_EXE, fmt::format("--threads 1 {} -o '{}'", args, (dir / "one.json").string()));
   INFO("one: ", one.err);
   REQUIRE(one.code == 0);
-  const std::string mpi = fmt::format(
-      "-np 2 --allow-run-as-root --oversubscribe --bind-to none --mca btl self,tcp --mca btl_tcp_if_include "
-      "lo "
-      "--mca oob_tcp_if_include lo -x OMP_NUM_THREADS=1 '{}' --threads 1 {} -o '{}'",
-      M23_EVAL_EXE, args, (dir / "two.json").string());
+  const std::string mpi =
+      mpirun_args(2, M23_EVAL_EXE, fmt::format("{} -o '{}'", args, (dir / "two.json").string()));
   const CliRun two = run_cli(M23_MPIEXEC, mpi);
   INFO("two: ", two.err);
   REQUIRE(two.code == 0);
@@ -291,11 +289,8 @@ TEST_CASE("mpirun -np 2 m23-eval: the replications shared out over the ranks, th
   CHECK(va == vb);  // every metric of every replication (and the mean and interval), exactly
   CHECK(b.at("methods").at(0).at("metadata").at("ranks") == 2);
   // More ranks than replications: refused.
-  const CliRun three =
-      run_cli(M23_MPIEXEC,
-              fmt::format("-np 4 --allow-run-as-root --oversubscribe --bind-to none --mca btl self,tcp --mca "
-                          "btl_tcp_if_include lo --mca oob_tcp_if_include lo '{}' --threads 1 {} -o '{}'",
-                          M23_EVAL_EXE, args, (dir / "x.json").string()));
+  const CliRun three = run_cli(
+      M23_MPIEXEC, mpirun_args(4, M23_EVAL_EXE, fmt::format("{} -o '{}'", args, (dir / "x.json").string())));
   CHECK(three.code != 0);
   CHECK(three.err.find("4 ranks for 3 replications") != std::string::npos);
   CHECK(!fs::exists(dir / "x.json"));
