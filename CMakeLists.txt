@@ -13,6 +13,10 @@ endif()
 
 option(M23_WERROR "Treat warnings as errors" OFF)
 option(M23_NATIVE "Tune generic code for this CPU (-march=native); the GEMM kernels dispatch at run time either way" ON)
+# The target of the generic (not run-time dispatched) code when it is not this CPU, e.g.
+# x86-64-v3 (AVX2 + FMA: the `avx2` preset, which builds on an AVX-512 machine what a CPU without
+# AVX-512 runs). Overrides M23_NATIVE.
+set(M23_MARCH "" CACHE STRING "-march for the generic code (empty: -march=native if M23_NATIVE)")
 option(M23_SANITIZE "Build with -fsanitize=address,undefined" OFF)
 option(M23_BUILD_TESTS "Build the doctest suite" ON)
 option(M23_BUILD_BENCHMARKS "Build the Google Benchmark binaries" ON)
@@ -64,7 +68,9 @@ endif()
 if(M23_WERROR)
   target_compile_options(m23_options INTERFACE -Werror)
 endif()
-if(M23_NATIVE)
+if(M23_MARCH)
+  target_compile_options(m23_options INTERFACE -march=${M23_MARCH})
+elseif(M23_NATIVE)
   target_compile_options(m23_options INTERFACE -march=native)
 endif()
 if(M23_SANITIZE)

@@ -10,6 +10,7 @@ add_executable(m23-bench
   bench/cases_fma.cpp
   bench/cases_mlp.cpp
   bench/cases_attn.cpp
+  bench/cases_sample.cpp
   bench/cases_layer.cpp
   bench/cases_geometry.cpp
   bench/cases_model.cpp

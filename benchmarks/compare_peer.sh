@@ -7,7 +7,8 @@
 #
 #   benchmarks/compare_peer.sh [--cases gemm,fma_peak] [--reps 7] [--warmup 2] [--threads 2]
 #                              [--build build/release] [--raw DIR] [--wait-idle] [--peer-rss]
-#                              [--m23-per-case] [--omp-wait active|passive]
+#                              [--m23-per-case] [--omp-wait active|passive] [--isa avx2|avx512]
+#                              [--ort]
 #
 # --cases goes to both; tokens the peer does not know (m23-only groups such as gemm_t, fma_peak)
 # go to m23-bench only. --raw DIR keeps both JSON outputs (peer.jsonl, m23.jsonl). --wait-idle
@@ -21,9 +22,19 @@
 # POLICY sets OMP_WAIT_POLICY (active or passive) for both sides: libgomp's threads spin while
 # they wait by default, which on an oversubscribed machine burns the time slices the other thread
 # needs (both m23 and torch run their loops on libgomp).
+# --isa avx2 measures both sides' AVX2 paths on any machine (an AVX-512 one included): m23 with
+# M23_ISA=avx2 from the build of `cmake --preset avx2` (build/avx2: the generic code compiled for
+# x86-64-v3, as on a CPU without AVX-512), the peer with PEER_CORETYPE=Haswell (OpenBLAS's AVX2
+# kernels) and ATEN_CPU_CAPABILITY=avx2 (torch's own vectorised loops). --isa avx512 requires
+# AVX-512. Without --isa each side takes the widest ISA the CPU has.
+# --ort adds the ONNX Runtime peer (../shared/peer/ort) for denoise_step_1x4views_cfg: the
+# paper-size multi-view denoiser exported by export_onnx.py (torch) and timed by ort_peer.js
+# (npm onnxruntime-node@$M23_ORT_VERSION, default 1.30.0, installed once with --ignore-scripts
+# into $M23_ORT_DIR, default ~/.cache/m23/ort). ONNX Runtime picks its kernels from the CPU
+# itself: --isa cannot pin it.
 set -euo pipefail
 repo=$(cd "$(dirname "$0")/.." && pwd)
-cases=gemm reps=7 warmup=2 threads=2 build=build/release raw="" wait_idle=0 peer_rss=0 per_case=0
+cases=gemm reps=7 warmup=2 threads=2 build="" raw="" wait_idle=0 peer_rss=0 per_case=0 isa="" ort=0
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --cases) cases=$2; shift 2 ;;
@@ -38,6 +49,10 @@ while [[ $# -gt 0 ]]; do
     --omp-wait)
       [[ "$2" == active || "$2" == passive ]] || { echo "compare_peer: --omp-wait takes active or passive, got '$2'" >&2; exit 2; }
       export OMP_WAIT_POLICY=$2; shift 2 ;;
+    --isa)
+      [[ "$2" == avx2 || "$2" == avx512 ]] || { echo "compare_peer: --isa takes avx2 or avx512, got '$2'" >&2; exit 2; }
+      isa=$2; shift 2 ;;
+    --ort) ort=1; shift ;;
     -h|--help) awk 'NR > 1 && /^#/ { sub(/^# ?/, ""); print; next } NR > 1 { exit }' "$0"; exit 0 ;;
     *) echo "compare_peer: unknown argument '$1' (--help lists them)" >&2; exit 2 ;;
   esac
@@ -48,7 +63,23 @@ if [[ ! -f "$peer" ]]; then
   echo "compare_peer: the peer is missing: $peer (it lives in the team's shared folder)" >&2
   exit 1
 fi
+if [[ -z "$build" ]]; then
+  build=build/release
+  [[ "$isa" == avx2 ]] && build=build/avx2
+fi
 [[ "$build" = /* ]] || build="$repo/$build"
+flags=$(grep -m1 '^flags' /proc/cpuinfo | grep -o -w 'avx2\|fma\|avx512f\|avx512bw\|avx512dq\|avx512vl' | xargs || true)
+if [[ "$isa" == avx512 && "$flags" != *avx512vl* ]]; then
+  echo "compare_peer: --isa avx512: this CPU has no AVX-512 (flags: $flags)" >&2
+  exit 1
+fi
+if [[ "$isa" == avx2 ]]; then
+  export M23_ISA=avx2 PEER_CORETYPE=Haswell ATEN_CPU_CAPABILITY=avx2
+elif [[ "$isa" == avx512 ]]; then
+  export M23_ISA=avx512
+  unset PEER_CORETYPE ATEN_CPU_CAPABILITY
+fi
+echo "compare_peer: $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs), $(nproc) cores, vector flags: $flags; --isa ${isa:-widest}" >&2
 bench="$build/apps/m23-bench"
 if [[ ! -x "$bench" ]]; then
   echo "compare_peer: $bench is not built (cmake --preset release && cmake --build --preset release)" >&2
@@ -139,6 +170,24 @@ for cfg in ("plain", "huge", "huge1"):
 print(json.dumps(min(rows, key=lambda r: r["ms_med"])))
 PY
 fi
+: > "$tmp/ort.jsonl"
+if [[ $ort -eq 1 ]]; then
+  ortdir=${M23_ORT_DIR:-$HOME/.cache/m23/ort}
+  ortsrc="$repo/../shared/peer/ort"
+  command -v node > /dev/null || { echo "compare_peer: --ort needs node (Debian's nodejs)" >&2; exit 1; }
+  if [[ ! -d "$ortdir/node_modules/onnxruntime-node" ]]; then
+    echo "compare_peer: npm install --ignore-scripts onnxruntime-node into $ortdir" >&2
+    mkdir -p "$ortdir"
+    npm install --silent --no-audit --no-fund --ignore-scripts --prefix "$ortdir" "onnxruntime-node@${M23_ORT_VERSION:-1.30.0}" >&2
+  fi
+  if [[ ! -f "$ortdir/model/denoiser_mv.onnx" || "$ortsrc/export_onnx.py" -nt "$ortdir/model/denoiser_mv.onnx" ]]; then
+    echo "compare_peer: export_onnx.py $ortdir/model" >&2
+    /usr/bin/python3 "$ortsrc/export_onnx.py" "$ortdir/model" >&2
+  fi
+  echo "compare_peer: ort_peer.js --threads $threads --reps $reps" >&2
+  wait_idle
+  NODE_PATH="$ortdir/node_modules" node "$ortsrc/ort_peer.js" "$ortdir/model" "$threads" "$reps" > "$tmp/ort.jsonl"
+fi
 echo "compare_peer: m23-bench --cases $cases --reps $reps --warmup $warmup --threads $threads" >&2
 wait_idle
 if [[ $per_case -eq 1 ]]; then
@@ -158,13 +207,13 @@ else
 fi
 if [[ -n "$raw" ]]; then
   mkdir -p "$raw"
-  cp "$tmp/peer.jsonl" "$tmp/m23.jsonl" "$raw/"
+  cp "$tmp/peer.jsonl" "$tmp/m23.jsonl" "$tmp/ort.jsonl" "$raw/"
 fi
 
 # Standard library only: /usr/bin/python3 has torch, but the table needs nothing of it.
 py=/usr/bin/python3
 [[ -x "$py" ]] || py=python3
-"$py" - "$tmp/peer.jsonl" "$tmp/m23.jsonl" <<'PY'
+"$py" - "$tmp/peer.jsonl" "$tmp/m23.jsonl" "$tmp/ort.jsonl" <<'PY'
 import json, os, sys
 
 def load(path):
@@ -176,7 +225,7 @@ def load(path):
             out[r["case"]] = r
     return out
 
-peer, m23 = load(sys.argv[1]), load(sys.argv[2])
+peer, m23, ort = load(sys.argv[1]), load(sys.argv[2]), load(sys.argv[3])
 def fmt(v, spec):
     width = int(spec.split(".")[0])
     return format(v, spec) if isinstance(v, (int, float)) else "-".rjust(width)
@@ -184,7 +233,15 @@ def fmt(v, spec):
 impls = sorted({r["impl"] for r in list(peer.values()) + list(m23.values())})
 threads = sorted({r["threads"] for r in list(peer.values()) + list(m23.values())})
 print(f"threads {','.join(map(str, threads))}; impls {', '.join(impls)};"
-      f" OMP_WAIT_POLICY {os.environ.get('OMP_WAIT_POLICY', 'unset')}")
+      f" OMP_WAIT_POLICY {os.environ.get('OMP_WAIT_POLICY', 'unset')};"
+      f" M23_ISA {os.environ.get('M23_ISA', 'unset')}; PEER_CORETYPE {os.environ.get('PEER_CORETYPE', 'unset')}")
+for case, o in ort.items():
+    m = m23.get(case)
+    ratio = f"{o['ms_med'] / m['ms_med']:.3f}" if m and m["ms_med"] > 0 else "-"
+    print(f"ONNX Runtime peer ({o.get('peer', 'onnxruntime-node')}, {o['threads']} threads): {case}"
+          f" {o['ms_med']:.3f} ms (min {o['ms_min']:.3f}, max {o['ms_max']:.3f}), ort/m23 {ratio},"
+          f" output |sum| rel. error vs torch {o.get('abs_sum_rel_err', float('nan')):.2e},"
+          f" peak RSS {o.get('peak_rss_mib', '-')} MiB")
 hdr = (f"{'case':<26} {'peer ms':>9} {'m23 ms':>9} {'peer/m23':>9} {'peer GF/s':>10} {'m23 GF/s':>9}"
        f" {'peer flt/rep':>12} {'m23 flt/rep':>11} {'peer MiB':>8} {'m23 MiB':>8}  peer config")
 print(hdr)

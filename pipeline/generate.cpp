@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <map>
+#include <memory>
 
 #include "diffusion/gaussian.h"
 #include "geometry/humanml3d.h"
@@ -51,13 +52,15 @@ diffusion::Model feature_model(nn::Denoiser& model, nn::TextEncoder& text,
     NoGradGuard g;
     mem = text.encode(all);
   }
-  return [&model, mem, len, B, guided, guidance](const Tensor& x, int64_t t) {
+  auto encoded = std::make_shared<nn::DenoiserText>();  // as denoiser_model: once, at the first step
+  return [&model, mem, len, B, guided, guidance, encoded](const Tensor& x, int64_t t) {
     NoGradGuard g;
     M23_CHECK(x.size(0) == B, "sample_features: x has {} samples, the captions {}", x.size(0), B);
     const Tensor xin = guided ? concat({x, x}, 0) : x;
     const int64_t N = xin.size(0);
+    if (encoded->views != x.size(1)) *encoded = model.encode_text(mem.tokens, mem.lengths, x.size(1));
     const std::vector<int64_t> steps(static_cast<size_t>(N), t);
-    const Tensor out = model.forward(xin, steps, mem.tokens, mem.lengths, len);
+    const Tensor out = model.forward(xin, steps, *encoded, len);
     if (!guided) return out;
     return diffusion::guided(out.slice(0, 0, B).contiguous(), out.slice(0, B, N).contiguous(), guidance);
   };

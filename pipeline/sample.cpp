@@ -2,6 +2,8 @@
 
 #include <fmt/format.h>
 
+#include <memory>
+
 #include "diffusion/gaussian.h"
 #include "geometry/retarget.h"
 #include "geometry/triangulation.h"
@@ -84,13 +86,17 @@ diffusion::Model denoiser_model(nn::Denoiser& model, nn::TextEncoder& text,
         !guided ? cam_c
                 : concat({cam_c, uncond_cam == UncondCamera::Zero ? Tensor::zeros(cam_c.shape()) : cam_c}, 0);
   }
-  return [&model, mem, cam_all, B, guided, guidance](const Tensor& x, int64_t t) {
+  // The text's keys and values of every layer, projected at the first step (when the views are
+  // known) and reused by the others: the text is the same at every step.
+  auto encoded = std::make_shared<nn::DenoiserText>();
+  return [&model, mem, cam_all, B, guided, guidance, encoded](const Tensor& x, int64_t t) {
     NoGradGuard g;
     M23_CHECK(x.size(0) == B, "denoiser_model: x has {} samples, the captions {}", x.size(0), B);
     const Tensor xin = guided ? concat({x, x}, 0) : x;
-    const int64_t N = xin.size(0), F = x.size(3);
+    const int64_t N = xin.size(0), V = x.size(1), F = x.size(3);
+    if (encoded->views != V) *encoded = model.encode_text(mem.tokens, mem.lengths, V);
     const std::vector<int64_t> steps(static_cast<size_t>(N), t), lengths(static_cast<size_t>(N), F);
-    const Tensor out = model.forward(xin, steps, mem.tokens, mem.lengths, lengths, cam_all);
+    const Tensor out = model.forward(xin, steps, *encoded, lengths, cam_all);
     if (!guided) return out;
     return diffusion::guided(out.slice(0, 0, B).contiguous(), out.slice(0, B, N).contiguous(), guidance);
   };

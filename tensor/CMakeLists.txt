@@ -4,6 +4,7 @@ add_library(m23_tensor STATIC
   tensor.cpp
   autograd.cpp
   threads.cpp
+  cpu.cpp
   rng.cpp
   iter.cpp
   ops_elementwise.cpp

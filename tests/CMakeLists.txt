@@ -47,12 +47,14 @@ m23_add_test(test_gemm                   m23_tensor           test_gemm.cpp)
 m23_add_test(test_text                   m23_text             test_text.cpp test_clip_tokenizer.cpp)
 m23_add_test(test_decoder_layers         m23_nn               test_decoder_layers.cpp)
 m23_add_test(test_attention              m23_nn               test_attention.cpp)
-# The dispatch forced to the AVX2 kernel (every machine m23 runs on has AVX2 + FMA): on an AVX-512
+# The dispatch forced to the AVX2 kernel (M23_ISA=avx2; every machine m23 runs on has AVX2 + FMA): on an AVX-512
 # machine this is the path an AVX2-only user's GEMM takes. test_attention too: its ops sit on GEMM.
+# test_denoiser too: the whole model against PyTorch's on the AVX2 GEMM.
 add_test(NAME test_gemm_forced_avx2 COMMAND test_gemm)
 add_test(NAME test_attention_forced_avx2 COMMAND test_attention)
-set_tests_properties(test_gemm_forced_avx2 test_attention_forced_avx2 PROPERTIES ENVIRONMENT M23_GEMM=avx2
-                     TIMEOUT 600)
+add_test(NAME test_denoiser_forced_avx2 COMMAND test_denoiser)
+set_tests_properties(test_gemm_forced_avx2 test_attention_forced_avx2 test_denoiser_forced_avx2 PROPERTIES
+                     ENVIRONMENT M23_ISA=avx2 TIMEOUT 600)
 m23_add_test(test_nn_core                m23_nn               test_nn_module.cpp test_nn_layers.cpp test_nn_optim.cpp
                                                               test_nn_checkpoint.cpp test_nn_init.cpp)
 m23_add_test(test_nn_recurrent           m23_nn               test_nn_recurrent.cpp)

@@ -304,6 +304,53 @@ TEST_CASE("attention: no-grad forward, strided inputs and same-valued distinct i
                "no bias");
 }
 
+TEST_CASE("attention: a projected memory gives bitwise the cross-attention of the memory") {
+  // Sampling's path: the text memory's keys and values projected once, reused at every step.
+  const int64_t N = 4, Lq = 7, Lk = 9, D = 16, H = 4;
+  const Params p = make_params(D, 90);
+  const Tensor q = randn_leaf({N, Lq, D}, 91), mem = randn_leaf({N, Lk, D}, 92);
+  const Tensor mask = length_mask({9, 3, 0, 5}, Lk);  // sequence 2 attends to nothing
+  for (const bool bias : {true, false}) {
+    CAPTURE(bias);
+    const Tensor b_in = bias ? p.b_in : Tensor(), b_out = bias ? p.b_out : Tensor();
+    for (const Tensor& m : {mask, Tensor()}) {
+      NoGradGuard ng;
+      const Tensor want = nn::multihead_attention(q, mem, p.w_in, b_in, p.w_out, b_out, H, m);
+      const nn::AttentionMemory pm = nn::project_memory(mem, p.w_in, b_in, H, m);
+      CHECK(pm.sequences() == N);
+      CHECK(pm.keys() == Lk);
+      // Twice: the first call must not change the projected memory (its biases are in already).
+      for (int rep = 0; rep < 2; ++rep)
+        CHECK(bitwise_equal(nn::multihead_attention(q, pm, p.w_in, b_in, p.w_out, b_out, H), want));
+      // And a different query of another length against the same memory.
+      const Tensor q2 = randn_leaf({N, 3, D}, 93);
+      CHECK(bitwise_equal(nn::multihead_attention(q2, pm, p.w_in, b_in, p.w_out, b_out, H),
+                          nn::multihead_attention(q2, mem, p.w_in, b_in, p.w_out, b_out, H, m)));
+    }
+  }
+  // Errors: with grad enabled, other weights, other heads, another batch, an empty memory.
+  nn::AttentionMemory pm;
+  {
+    NoGradGuard ng;
+    pm = nn::project_memory(mem, p.w_in, p.b_in, H, mask);
+  }
+  CHECK_THROWS_WITH(nn::multihead_attention(q, pm, p.w_in, p.b_in, p.w_out, p.b_out, H),
+                    doctest::Contains("inference (no grad)"));
+  NoGradGuard ng;
+  const Params other = make_params(D, 94);
+  CHECK_THROWS_WITH(nn::multihead_attention(q, pm, other.w_in, p.b_in, p.w_out, p.b_out, H),
+                    doctest::Contains("projected with other weights"));
+  CHECK_THROWS_WITH(nn::multihead_attention(q, pm, p.w_in, p.b_in, p.w_out, p.b_out, 2),
+                    doctest::Contains("projected with other weights or heads"));
+  CHECK_THROWS_WITH(
+      nn::multihead_attention(randn_leaf({2, Lq, D}, 95), pm, p.w_in, p.b_in, p.w_out, p.b_out, H),
+      doctest::Contains("does not match query"));
+  CHECK_THROWS_WITH(nn::multihead_attention(q, nn::AttentionMemory(), p.w_in, p.b_in, p.w_out, p.b_out, H),
+                    doctest::Contains("empty AttentionMemory"));
+  CHECK_THROWS_WITH(nn::project_memory(mem, p.w_in, p.b_in, H, length_mask({9, 3}, Lk)),
+                    doctest::Contains("key_padding_mask must be"));
+}
+
 TEST_CASE("attention: clear errors for wrong shapes") {
   const int64_t D = 8;
   const Params p = make_params(D, 90);

@@ -142,6 +142,33 @@ TEST_CASE("Denoiser: masks, the zero-initialised camera embedding, the frozen ba
         2 * (16 * 2 + 3 * 16 * 16 + 3 * 16 + 16 * 16 + 16 + 16 * 16 + 16) + 5 * 16 + 16 + 16 * 2 + 2);
 }
 
+TEST_CASE("Denoiser: the text encoded once gives bitwise the forward of the text") {
+  // Sampling encodes the text's keys and values once (encode_text) and reuses them at every step.
+  for (const bool multiview : {true, false}) {
+    CAPTURE(multiview);
+    Generator gen(6);
+    DenoiserConfig cfg = tiny(multiview);
+    Denoiser model(cfg, gen);
+    model.eval();
+    const int64_t B = 2, V = multiview ? 3 : 1, F = 9, M = 6;
+    Generator data(7);
+    const Tensor text = randn({B, M, 512}, data);
+    const Tensor cam = multiview ? randn({B, V, 5}, data) : Tensor();
+    const std::vector<int64_t> tl = {4, 0}, len = {5, 9};
+    NoGradGuard g;
+    const DenoiserText enc = model.encode_text(text, tl, V);
+    for (const std::vector<int64_t>& t : {std::vector<int64_t>{3, 70}, std::vector<int64_t>{99, 0}}) {
+      const Tensor x = randn({B, V, 44, F}, data);
+      CHECK(m23::testing::same_values(model.forward(x, t, enc, len, cam),
+                                      model.forward(x, t, text, tl, len, cam)));
+    }
+    // Encoded for other views or another batch: refused.
+    const Tensor x = randn({B, V + 1, 44, F}, data);
+    CHECK_THROWS_WITH(model.forward(x, std::vector<int64_t>{1, 2}, enc, len),
+                      doctest::Contains("encoded text"));
+  }
+}
+
 TEST_CASE("Denoiser: presets and errors") {
   const DenoiserConfig paper = DenoiserConfig::preset("paper", true);
   CHECK(paper.layers == 8);

@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "tensor/cpu.h"
 #include "tensor/kernels/gemm.h"
 #include "tensor/kernels/gemm_internal.h"
 #include "tensor/threads.h"
@@ -58,11 +59,10 @@ struct Impl {
 
 std::vector<Impl> impls() {
   std::vector<Impl> out{{"dispatch", nullptr}};
-  if (__builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
-      __builtin_cpu_supports("avx512dq") && __builtin_cpu_supports("avx512vl"))
-    out.push_back({"avx512", m23::kernels::detail::gemm_avx512_block});
-  if (__builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma"))
-    out.push_back({"avx2", m23::kernels::detail::gemm_avx2_block});
+  if (m23::cpu_supports(m23::Isa::kAvx512))
+    out.push_back({"avx512", m23::kernels::detail::gemm_avx512_kernel().block});
+  if (m23::cpu_supports(m23::Isa::kAvx2))
+    out.push_back({"avx2", m23::kernels::detail::gemm_avx2_kernel().block});
   return out;
 }
 
@@ -122,10 +122,12 @@ TEST_CASE("gemm: the dispatch names its kernel; which kernels this machine tests
   const std::string name = m23::kernels::gemm_kernel_name();
   CHECK((name == "avx512" || name == "avx2" || name == "eigen"));
   const char* forced = std::getenv("M23_GEMM");
-  if (__builtin_cpu_supports("avx512f") && !forced) CHECK(name == "avx512");
+  if (!forced || !*forced) forced = std::getenv("M23_ISA");
+  if (forced && std::string(forced) == "generic") forced = "eigen";
+  if (m23::cpu_supports(m23::Isa::kAvx512) && !forced) CHECK(name == "avx512");
   if (forced) CHECK(name == std::string(forced));
   // Every tuned kernel the CPU can run is tested below, called directly (the AVX2 one on AVX-512
-  // machines too), besides the dispatch; ctest also runs this file with M23_GEMM=avx2
+  // machines too), besides the dispatch; ctest also runs this file with M23_ISA=avx2
   // (test_gemm_forced_avx2), so that the dispatch itself takes the AVX2 path there.
   std::string tested, untested;
   for (const Impl& impl : impls()) tested += std::string(tested.empty() ? "" : ", ") + impl.name;
@@ -225,4 +227,26 @@ TEST_CASE("gemm: a tuned kernel gives bitwise the same C for any split of C into
       CHECK(std::memcmp(whole.data(), parts.data(), whole.v.size() * sizeof(float)) == 0);
     }
   }
+}
+
+TEST_CASE("cpu: M23_ISA's values, and a clear error for one the CPU lacks") {
+  CHECK(m23::parse_isa("generic", "M23_ISA") == m23::Isa::kGeneric);
+  CHECK_THROWS_WITH(m23::parse_isa("avx3", "M23_ISA"),
+                    doctest::Contains("M23_ISA='avx3': expected avx512, avx2"));
+  for (const m23::Isa isa : {m23::Isa::kAvx2, m23::Isa::kAvx512}) {
+    const std::string name = m23::isa_name(isa);
+    if (m23::cpu_supports(isa))
+      CHECK(m23::parse_isa(name, "M23_ISA") == isa);
+    else
+      CHECK_THROWS_WITH(m23::parse_isa(name, "M23_ISA"), doctest::Contains("this CPU has no"));
+  }
+  // The ISA in use is one the CPU has, and the GEMM kernel follows it unless M23_GEMM says otherwise.
+  CHECK(m23::cpu_supports(m23::cpu_isa()));
+  const char* gemm_forced = std::getenv("M23_GEMM");
+  if (!gemm_forced || !*gemm_forced) {
+    const std::string want = m23::cpu_isa() == m23::Isa::kGeneric ? "eigen" : m23::isa_name(m23::cpu_isa());
+    CHECK(m23::kernels::gemm_kernel_name() == want);
+  }
+  MESSAGE("cpu vector flags: " << m23::cpu_vector_flags()
+                               << "; in use: " << std::string(m23::isa_name(m23::cpu_isa())));
 }

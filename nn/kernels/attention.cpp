@@ -122,11 +122,19 @@ void check_args(const Tensor& q, const Tensor& kv, const Tensor& w_in, const Ten
             mask.defined() ? mask.shape() : Shape{});
 }
 
+// Adds one head's key and value biases (b: its key bias; its value bias is b + D) to its c key rows.
+void add_kv_bias(const HeadOperands& o, int64_t c, int64_t dh, int64_t D, const float* b) {
+  detail::add_bias_block(o.k, c, dh, o.ldkv, b);
+  detail::add_bias_block(o.v, c, dh, o.ldkv, b + D);
+}
+
 // The per-(sequence, head) part of the forward: biases, scores, softmax, weighted values. p is the
 // saved probabilities buffer, or null (no grad): then each thread uses a scratch block. With
 // dropout and a saved p, the dropped probabilities go to a scratch block (p keeps the softmax).
-void core_forward(const MhaDims& d, const KeyPlan& plan, float* qkv, float* kv, const float* b_in, float* p,
-                  float* attn) {
+// b_kv: the key and value biases (in_proj_bias + D) to add to k and v, or null (no bias, or a
+// projected memory whose kv already holds them: then kv is only read).
+void core_forward(const MhaDims& d, const KeyPlan& plan, float* qkv, float* kv, const float* b_q,
+                  const float* b_kv, float* p, float* attn) {
   const int threads = num_threads();
   const int64_t dh = d.dh, D = d.D, per = d.Lq * plan.max_count + 16;
   const bool drop = d.drop_p > 0.0f;
@@ -138,11 +146,9 @@ void core_forward(const MhaDims& d, const KeyPlan& plan, float* qkv, float* kv, 
   for (int64_t t = 0; t < tasks; ++t) {
     const int64_t n = t / d.H, h = t % d.H, c = plan.count[static_cast<size_t>(n)];
     const HeadOperands o = detail::head_operands(d, plan, qkv, kv, n, h);
-    if (b_in) {  // this head's biases, on the rows it reads
-      detail::add_bias_block(o.q, d.Lq, dh, o.ldq, b_in + h * dh);
-      detail::add_bias_block(o.k, c, dh, o.ldkv, b_in + D + h * dh);
-      detail::add_bias_block(o.v, c, dh, o.ldkv, b_in + 2 * D + h * dh);
-    }
+    // This head's biases, on the rows it reads.
+    if (b_q) detail::add_bias_block(o.q, d.Lq, dh, o.ldq, b_q + h * dh);
+    if (b_kv) add_kv_bias(o, c, dh, D, b_kv + h * dh);
     float* a = attn + n * d.Lq * D + h * dh;
     if (c == 0) {  // every key masked: the head attends to nothing
       detail::zero_block(a, d.Lq, dh, D);
@@ -228,8 +234,9 @@ Tensor multihead_attention(const Tensor& query_in, const Tensor& kv_in, const Te
   // 2. Per (sequence, head): scores, softmax, weighted values.
   Tensor p = node ? Tensor::empty({std::max<int64_t>(d.H * d.Lq * Kc, 1)}) : Tensor();
   Tensor attn = Tensor::empty({Rq, D});
-  core_forward(d, plan, qkv.data(), kv.defined() ? kv.data() : nullptr,
-               b_in.defined() ? b_in.data() : nullptr, p.defined() ? p.data() : nullptr, attn.data());
+  const float* bias = b_in.defined() ? b_in.data() : nullptr;
+  core_forward(d, plan, qkv.data(), kv.defined() ? kv.data() : nullptr, bias, bias ? bias + D : nullptr,
+               p.defined() ? p.data() : nullptr, attn.data());
 
   // 3. Output projection, starting from the bias rows.
   Tensor out = Tensor::empty({N, d.Lq, D});
@@ -256,6 +263,103 @@ Tensor multihead_attention(const Tensor& query_in, const Tensor& kv_in, const Te
     if (need_wout) node->attn = std::move(attn);
     attach(out, node);
   }
+  return out;
+}
+
+}  // namespace m23::nn
+
+// ---- A projected memory (sampling: the text memory is the same at every step) ----
+
+namespace m23::nn {
+
+struct AttentionMemory::Impl {
+  detail::KeyPlan plan;
+  int64_t N = 0, Lk = 0, D = 0, H = 0;
+  Tensor kv;                    // (max(Kc, 1), 2D): [k | v] of the unmasked rows, biases added
+  const float* w_in = nullptr;  // the in-projection it was made with (checked at use)
+};
+
+AttentionMemory::AttentionMemory(std::shared_ptr<const Impl> impl) : impl_(std::move(impl)) {}
+
+int64_t AttentionMemory::sequences() const { return impl_ ? impl_->N : 0; }
+int64_t AttentionMemory::keys() const { return impl_ ? impl_->Lk : 0; }
+
+AttentionMemory project_memory(const Tensor& kv_in, const Tensor& in_proj_weight, const Tensor& in_proj_bias,
+                               int64_t heads, const Tensor& key_padding_mask) {
+  M23_CHECK(kv_in.defined() && kv_in.ndim() == 3, "project_memory: memory must be (N, Lk, D), got {}",
+            kv_in.defined() ? kv_in.shape() : Shape{});
+  const int64_t N = kv_in.size(0), Lk = kv_in.size(1), D = kv_in.size(2);
+  // The same checks as multihead_attention (a query of one token stands in for the real one).
+  check_args(Tensor::empty({N, 1, D}), kv_in, in_proj_weight, in_proj_bias, Tensor::empty({D, D}), Tensor(),
+             heads, key_padding_mask);
+  NoGradGuard ng;
+  auto impl = std::make_shared<AttentionMemory::Impl>();
+  impl->N = N;
+  impl->Lk = Lk;
+  impl->D = D;
+  impl->H = heads;
+  impl->w_in = in_proj_weight.data();
+  const Tensor mask = key_padding_mask.defined() ? key_padding_mask.contiguous() : Tensor();
+  impl->plan = detail::make_key_plan(mask, N, Lk);
+  const int64_t Kc = impl->plan.total();
+  const Tensor m_all = kv_in.contiguous(), w_in = in_proj_weight.contiguous();
+  Tensor mem = m_all;
+  if (!impl->plan.full) {
+    mem = Tensor::empty({std::max<int64_t>(Kc, 1), D});
+    detail::gather_key_rows(impl->plan, m_all.data(), Lk, D, mem.data());
+  }
+  impl->kv = Tensor::empty({std::max<int64_t>(Kc, 1), 2 * D});
+  kernels::gemm(false, true, Kc, 2 * D, D, 1.0f, mem.data(), D, w_in.data() + D * D, D, 0.0f, impl->kv.data(),
+                2 * D);
+  if (in_proj_bias.defined()) {  // as core_forward adds them: per (sequence, head) block
+    const Tensor b = in_proj_bias.contiguous();
+    MhaDims d;
+    d.N = N;
+    d.Lk = Lk;
+    d.D = D;
+    d.H = heads;
+    d.dh = D / heads;
+    for (int64_t n = 0; n < N; ++n)
+      for (int64_t h = 0; h < heads; ++h) {
+        const HeadOperands o = detail::head_operands(d, impl->plan, nullptr, impl->kv.data(), n, h);
+        add_kv_bias(o, impl->plan.count[static_cast<size_t>(n)], d.dh, D, b.data() + D + h * d.dh);
+      }
+  }
+  return AttentionMemory(std::move(impl));
+}
+
+Tensor multihead_attention(const Tensor& query_in, const AttentionMemory& memory,
+                           const Tensor& in_proj_weight, const Tensor& in_proj_bias,
+                           const Tensor& out_proj_weight, const Tensor& out_proj_bias, int64_t heads) {
+  M23_CHECK(memory.impl_, "multihead_attention: an empty AttentionMemory (make it with project_memory)");
+  const AttentionMemory::Impl& m = *memory.impl_;
+  M23_CHECK(!GradMode::enabled(), "multihead_attention: a projected memory is for inference (no grad)");
+  check_args(query_in, Tensor::empty({m.N, m.Lk, m.D}), in_proj_weight, in_proj_bias, out_proj_weight,
+             out_proj_bias, heads, Tensor());
+  M23_CHECK(heads == m.H && in_proj_weight.data() == m.w_in,
+            "multihead_attention: the memory was projected with other weights or heads ({} heads)", m.H);
+  MhaDims d;
+  d.N = m.N;
+  d.Lq = query_in.size(1);
+  d.Lk = m.Lk;
+  d.D = m.D;
+  d.H = heads;
+  d.dh = d.D / heads;
+  d.scale = 1.0f / std::sqrt(static_cast<float>(d.dh));
+  const int64_t D = d.D, Rq = d.N * d.Lq;
+  const Tensor x = query_in.contiguous(), w_in = in_proj_weight.contiguous(),
+               w_out = out_proj_weight.contiguous();
+  const Tensor b_in = in_proj_bias.defined() ? in_proj_bias.contiguous() : Tensor();
+  const Tensor b_out = out_proj_bias.defined() ? out_proj_bias.contiguous() : Tensor();
+  Tensor q = Tensor::empty({Rq, D});
+  kernels::gemm(false, true, Rq, D, D, 1.0f, x.data(), D, w_in.data(), D, 0.0f, q.data(), D);
+  Tensor attn = Tensor::empty({Rq, D});
+  // kv is only read: its biases are in (b_kv null).
+  core_forward(d, m.plan, q.data(), const_cast<float*>(m.kv.data()), b_in.defined() ? b_in.data() : nullptr,
+               nullptr, nullptr, attn.data());
+  Tensor out = Tensor::empty({d.N, d.Lq, D});
+  detail::fill_rows(out.data(), Rq, D, D, b_out.defined() ? b_out.data() : nullptr);
+  kernels::gemm(false, true, Rq, D, D, 1.0f, attn.data(), D, w_out.data(), D, 1.0f, out.data(), D);
   return out;
 }
 

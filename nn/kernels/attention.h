@@ -9,6 +9,7 @@
 //
 // Letters: N sequences, Lq query tokens, Lk key tokens, D model width, H heads, dh = D / H.
 #include <cstdint>
+#include <memory>
 
 #include "tensor/rng.h"
 #include "tensor/tensor.h"
@@ -46,5 +47,34 @@ Tensor multihead_attention(const Tensor& query_in, const Tensor& kv_in, const Te
                            const Tensor& in_proj_bias, const Tensor& out_proj_weight,
                            const Tensor& out_proj_bias, int64_t heads,
                            const Tensor& key_padding_mask = Tensor(), const AttentionDropout& dropout = {});
+
+// The key/value side of a cross-attention whose memory does not change between calls (sampling:
+// the text memory is the same at every denoising step): the unmasked memory rows projected to
+// keys and values, biases added, once. multihead_attention(query_in, project_memory(kv_in, w_in,
+// b_in, heads, mask), w_in, b_in, ...) is bitwise multihead_attention(query_in, kv_in, w_in, b_in,
+// ..., mask), without grad. Valid while the in-projection's values do not change (it is checked
+// to be the same tensor, not the same values). Cheap to copy (shared).
+class AttentionMemory {
+ public:
+  AttentionMemory() = default;
+  int64_t sequences() const;  // N
+  int64_t keys() const;       // Lk
+
+  struct Impl;
+
+ private:
+  explicit AttentionMemory(std::shared_ptr<const Impl> impl);
+  std::shared_ptr<const Impl> impl_;
+  friend AttentionMemory project_memory(const Tensor&, const Tensor&, const Tensor&, int64_t, const Tensor&);
+  friend Tensor multihead_attention(const Tensor&, const AttentionMemory&, const Tensor&, const Tensor&,
+                                    const Tensor&, const Tensor&, int64_t);
+};
+// kv_in (N, Lk, D), key_padding_mask (N, Lk) or undefined: as multihead_attention's.
+AttentionMemory project_memory(const Tensor& kv_in, const Tensor& in_proj_weight, const Tensor& in_proj_bias,
+                               int64_t heads, const Tensor& key_padding_mask = Tensor());
+// Inference only (an error with grad enabled): query_in (N, Lq, D) with N = memory.sequences().
+Tensor multihead_attention(const Tensor& query_in, const AttentionMemory& memory,
+                           const Tensor& in_proj_weight, const Tensor& in_proj_bias,
+                           const Tensor& out_proj_weight, const Tensor& out_proj_bias, int64_t heads);
 
 }  // namespace m23::nn

@@ -23,6 +23,7 @@
 #include <memory>
 #include <span>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "nn/modules/layers.h"
@@ -52,6 +53,15 @@ struct DenoiserConfig {
   std::string str() const;  // "mv 8x512 h4 ff1024 dropout 0.1"
 };
 
+// The text side of one batch (B samples x V views), for inference: the token features through
+// embed_text and every layer's cross-attention keys and values, computed once by
+// Denoiser::encode_text and reused by every forward on that batch (sampling: all of its steps).
+// Valid while the model's weights do not change.
+struct DenoiserText {
+  int64_t batch = 0, views = 0;
+  std::vector<AttentionMemory> layers;
+};
+
 class Denoiser : public Module {
  public:
   Denoiser(const DenoiserConfig& cfg, Generator& gen, std::shared_ptr<Generator> dropout_gen = nullptr);
@@ -61,6 +71,11 @@ class Denoiser : public Module {
   Tensor forward(const Tensor& x, std::span<const int64_t> t, const Tensor& text,
                  std::span<const int64_t> text_len, std::span<const int64_t> length,
                  const Tensor& cam = Tensor());
+  // Inference (no grad) with the text encoded once: forward(x, t, encode_text(text, text_len, V),
+  // length, cam) is bitwise forward(x, t, text, text_len, length, cam) for x of V views.
+  DenoiserText encode_text(const Tensor& text, std::span<const int64_t> text_len, int64_t views);
+  Tensor forward(const Tensor& x, std::span<const int64_t> t, const DenoiserText& text,
+                 std::span<const int64_t> length, const Tensor& cam = Tensor());
 
   const DenoiserConfig& config() const { return cfg_; }
   // The multi-view stage's split (SPEC §3): freezes everything, then unfreezes the mv_* blocks, the
@@ -73,6 +88,16 @@ class Denoiser : public Module {
   void init_root_from_output();
 
  private:
+  // The pieces of forward: the checks of x, t, length and cam; the token sequence (B, V, L, D);
+  // the frames' padding mask (B*V, L); the output heads on the sequence.
+  void check_inputs(const Tensor& x, std::span<const int64_t> t, std::span<const int64_t> length,
+                    const Tensor& cam) const;
+  Tensor tokens(const Tensor& x, std::span<const int64_t> t, const Tensor& cam);
+  Tensor frame_padding(int64_t B, int64_t V, int64_t L, std::span<const int64_t> length) const;
+  Tensor heads(const Tensor& seq);
+  // The text memory (B*V, M, D) and its padding mask (B*V, M).
+  std::pair<Tensor, Tensor> text_memory(const Tensor& text, std::span<const int64_t> text_len, int64_t V);
+
   DenoiserConfig cfg_;
   std::shared_ptr<Generator> dropout_gen_;
   std::shared_ptr<PositionalEncoding> pe_;

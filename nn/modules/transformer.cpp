@@ -60,6 +60,16 @@ Tensor MultiheadAttention::forward(const Tensor& query_in, const Tensor& kv_in,
                              out_proj_->bias(), heads_, key_padding_mask, drop);
 }
 
+AttentionMemory MultiheadAttention::project_memory(const Tensor& kv_in,
+                                                   const Tensor& key_padding_mask) const {
+  return nn::project_memory(kv_in, in_proj_weight_, in_proj_bias_, heads_, key_padding_mask);
+}
+
+Tensor MultiheadAttention::forward(const Tensor& query_in, const AttentionMemory& memory) {
+  return multihead_attention(query_in, memory, in_proj_weight_, in_proj_bias_, out_proj_->weight(),
+                             out_proj_->bias(), heads_);
+}
+
 // ---- ViewAttention ----
 
 ViewAttention::ViewAttention(int64_t dim, int64_t heads, Generator& gen, float dropout,
@@ -119,17 +129,41 @@ void TransformerDecoderLayer::build(Generator& gen) {
 
 Tensor TransformerDecoderLayer::forward(const Tensor& x, const Tensor& memory, const Tensor& tgt_pad,
                                         const Tensor& mem_pad) {
+  return forward_impl(x, memory, tgt_pad, mem_pad, nullptr);
+}
+
+AttentionMemory TransformerDecoderLayer::project_memory(const Tensor& memory, const Tensor& mem_pad) const {
+  M23_CHECK(memory.defined() && memory.ndim() == 3 && memory.size(2) == cfg_.dim,
+            "{}: memory must be (N, M, {}), got {}", type_name(), cfg_.dim, shape_str(memory));
+  check_mask(mem_pad, memory.size(0), memory.size(1), type_name().c_str(), "mem_pad");
+  return multihead_attn_->project_memory(memory, mem_pad);
+}
+
+Tensor TransformerDecoderLayer::forward(const Tensor& x, const AttentionMemory& memory,
+                                        const Tensor& tgt_pad) {
+  return forward_impl(x, Tensor(), tgt_pad, Tensor(), &memory);
+}
+
+Tensor TransformerDecoderLayer::forward_impl(const Tensor& x, const Tensor& memory, const Tensor& tgt_pad,
+                                             const Tensor& mem_pad, const AttentionMemory* projected) {
   const char* layer = type_name().c_str();
   M23_CHECK(x.defined() && x.ndim() == 3 && x.size(2) == cfg_.dim, "{}: x must be (N, L, {}), got {}", layer,
             cfg_.dim, shape_str(x));
-  M23_CHECK(
-      memory.defined() && memory.ndim() == 3 && memory.size(0) == x.size(0) && memory.size(2) == cfg_.dim,
-      "{}: memory must be ({}, M, {}) for x {}, got {}", layer, x.size(0), cfg_.dim, x.shape().str(),
-      shape_str(memory));
+  if (projected) {
+    M23_CHECK(projected->sequences() == x.size(0), "{}: the projected memory has {} sequences, x {}", layer,
+              projected->sequences(), x.shape().str());
+  } else {
+    M23_CHECK(
+        memory.defined() && memory.ndim() == 3 && memory.size(0) == x.size(0) && memory.size(2) == cfg_.dim,
+        "{}: memory must be ({}, M, {}) for x {}, got {}", layer, x.size(0), cfg_.dim, x.shape().str(),
+        shape_str(memory));
+    check_mask(mem_pad, memory.size(0), memory.size(1), layer, "mem_pad");
+  }
   check_mask(tgt_pad, x.size(0), x.size(1), layer, "tgt_pad");
-  check_mask(mem_pad, memory.size(0), memory.size(1), layer, "mem_pad");
   Tensor h = norm1_->forward(x + dropout1_->forward(self_attn_->forward(x, x, tgt_pad)));
-  h = norm2_->forward(h + dropout2_->forward(multihead_attn_->forward(h, memory, mem_pad)));
+  const Tensor cross =
+      projected ? multihead_attn_->forward(h, *projected) : multihead_attn_->forward(h, memory, mem_pad);
+  h = norm2_->forward(h + dropout2_->forward(cross));
   Tensor ff;
   if (dropout_->is_training() && dropout_->p() > 0.0f) {
     ff = linear2_->forward(dropout_->forward(gelu(linear1_->forward(h))));
@@ -161,9 +195,22 @@ Tensor MVTransformerDecoderLayer::forward(const Tensor& x, const Tensor& memory,
   M23_CHECK(x.defined() && x.ndim() == 4 && x.size(3) == cfg_.dim,
             "MVTransformerDecoderLayer: x must be (B, V, L, {}), got {}", cfg_.dim, shape_str(x));
   const int64_t B = x.size(0), V = x.size(1), L = x.size(2), D = cfg_.dim;
-  Tensor h = x + mv_norm_->forward(mv_linear_->forward(mv_dropout_->forward(mv_attn_->forward(x))));
-  h = TransformerDecoderLayer::forward(h.reshape({B * V, L, D}), memory, tgt_pad, mem_pad);
+  const Tensor h =
+      TransformerDecoderLayer::forward(view_block(x).reshape({B * V, L, D}), memory, tgt_pad, mem_pad);
   return h.reshape({B, V, L, D});
+}
+
+Tensor MVTransformerDecoderLayer::forward(const Tensor& x, const AttentionMemory& memory,
+                                          const Tensor& tgt_pad) {
+  M23_CHECK(x.defined() && x.ndim() == 4 && x.size(3) == cfg_.dim,
+            "MVTransformerDecoderLayer: x must be (B, V, L, {}), got {}", cfg_.dim, shape_str(x));
+  const int64_t B = x.size(0), V = x.size(1), L = x.size(2), D = cfg_.dim;
+  const Tensor h = TransformerDecoderLayer::forward(view_block(x).reshape({B * V, L, D}), memory, tgt_pad);
+  return h.reshape({B, V, L, D});
+}
+
+Tensor MVTransformerDecoderLayer::view_block(const Tensor& x) {
+  return x + mv_norm_->forward(mv_linear_->forward(mv_dropout_->forward(mv_attn_->forward(x))));
 }
 
 // ---- TransformerEncoderLayer ----

@@ -25,6 +25,7 @@
 #include <cstdint>
 #include <memory>
 
+#include "nn/kernels/attention.h"
 #include "nn/modules/layers.h"
 #include "nn/modules/module.h"
 #include "tensor/rng.h"
@@ -43,6 +44,9 @@ class MultiheadAttention : public Module {
   // query_in (N, Lq, D), kv_in (N, Lk, D), key_padding_mask (N, Lk) or undefined -> (N, Lq, D).
   // Pass the same tensor as query_in and kv_in for self-attention (one fused QKV projection).
   Tensor forward(const Tensor& query_in, const Tensor& kv_in, const Tensor& key_padding_mask = Tensor());
+  // Inference with a fixed memory (nn/kernels/attention.h): its keys and values projected once.
+  AttentionMemory project_memory(const Tensor& kv_in, const Tensor& key_padding_mask = Tensor()) const;
+  Tensor forward(const Tensor& query_in, const AttentionMemory& memory);
 
   int64_t dim() const { return dim_; }
   int64_t heads() const { return heads_; }
@@ -106,6 +110,10 @@ class TransformerDecoderLayer : public Module {
   // -> (N, L, D)
   Tensor forward(const Tensor& x, const Tensor& memory, const Tensor& tgt_pad = Tensor(),
                  const Tensor& mem_pad = Tensor());
+  // Inference with a fixed memory: project_memory(memory, mem_pad) once, then forward(x, it,
+  // tgt_pad) as often as needed; bitwise forward(x, memory, tgt_pad, mem_pad).
+  AttentionMemory project_memory(const Tensor& memory, const Tensor& mem_pad = Tensor()) const;
+  Tensor forward(const Tensor& x, const AttentionMemory& memory, const Tensor& tgt_pad = Tensor());
 
   const DecoderLayerConfig& config() const { return cfg_; }
 
@@ -115,6 +123,10 @@ class TransformerDecoderLayer : public Module {
   TransformerDecoderLayer(const DecoderLayerConfig& cfg, std::shared_ptr<Generator> dropout_gen,
                           const char* type);
   void build(Generator& gen);
+  // The layer on (N, L, D), its cross-attention given as one of: memory + mem_pad, or a projected
+  // memory (`projected` non-null).
+  Tensor forward_impl(const Tensor& x, const Tensor& memory, const Tensor& tgt_pad, const Tensor& mem_pad,
+                      const AttentionMemory* projected);
 
   DecoderLayerConfig cfg_;
   std::shared_ptr<Generator> dropout_gen_;
@@ -137,8 +149,11 @@ class MVTransformerDecoderLayer : public TransformerDecoderLayer {
   // undefined -> (B, V, L, D)
   Tensor forward(const Tensor& x, const Tensor& memory, const Tensor& tgt_pad = Tensor(),
                  const Tensor& mem_pad = Tensor());
+  // With a projected memory (TransformerDecoderLayer::project_memory of the (B*V, M, D) memory).
+  Tensor forward(const Tensor& x, const AttentionMemory& memory, const Tensor& tgt_pad = Tensor());
 
  private:
+  Tensor view_block(const Tensor& x);  // x + mv_norm(mv_linear(mv_dropout(mv_attn(x))))
   std::shared_ptr<LayerNorm> mv_norm_;
   std::shared_ptr<ViewAttention> mv_attn_;
   std::shared_ptr<Linear> mv_linear_;

@@ -18,3 +18,11 @@ if(CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
   set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/gemm_avx2.cpp TARGET_DIRECTORY m23_tensor PROPERTIES
                               COMPILE_OPTIONS "-mavx2;-mfma;-Wno-unknown-pragmas")
 endif()
+# Tuning builds only (benchmarks/RESULTS.md, "Tuning record: the AVX2 kernel"): compile definitions
+# for gemm_avx2.cpp alone, e.g. -DM23_GEMM_AVX2_TUNING="M23_GEMM_AVX2_KC=384;M23_GEMM_AVX2_MC_PANELS=20",
+# so that trying a blocking recompiles one file.
+set(M23_GEMM_AVX2_TUNING "" CACHE STRING "Tuning builds only: compile definitions for gemm_avx2.cpp")
+if(M23_GEMM_AVX2_TUNING)
+  set_property(SOURCE ${CMAKE_CURRENT_SOURCE_DIR}/gemm_avx2.cpp TARGET_DIRECTORY m23_tensor APPEND PROPERTY
+               COMPILE_DEFINITIONS ${M23_GEMM_AVX2_TUNING})
+endif()

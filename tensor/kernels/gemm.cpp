@@ -2,7 +2,7 @@
 // across the OpenMP threads.
 //
 // Threads get disjoint rectangles of C and each runs the whole K loop of its rectangle, so no sum is
-// ever split across threads; with K blocking fixed by K alone (see gemm_avx512.cpp), every element
+// ever split across threads; with K blocking fixed by K alone (see gemm_blocked.h), every element
 // is computed by the same instructions in the same order for any thread count: bitwise identical.
 #include "tensor/kernels/gemm.h"
 
@@ -14,6 +14,7 @@
 #include <cstring>
 #include <string>
 
+#include "tensor/cpu.h"
 #include "tensor/error.h"
 #include "tensor/kernels/gemm_internal.h"
 #include "tensor/threads.h"
@@ -27,25 +28,24 @@ using detail::TileShape;
 enum class Kernel { kAvx512, kAvx2, kEigen };
 
 Kernel pick_kernel() {
-  // M23_GEMM=eigen|avx2 forces a slower kernel (benchmarks, debugging a suspected kernel bug).
+  // M23_GEMM=eigen|avx2|avx512 forces one kernel (benchmarks, debugging a suspected kernel bug);
+  // otherwise the kernel follows cpu_isa() (M23_ISA, else the widest ISA the CPU has).
   const char* force = std::getenv("M23_GEMM");
-  const bool avx512 = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
-                      __builtin_cpu_supports("avx512dq") && __builtin_cpu_supports("avx512vl");
-  const bool avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  Isa isa = cpu_isa();
   if (force && *force) {
     const std::string f = force;
-    M23_CHECK(f == "eigen" || f == "avx2" || f == "avx512", "M23_GEMM='{}': expected eigen, avx2 or avx512",
-              f);
     if (f == "eigen") return Kernel::kEigen;
-    if (f == "avx2") {
-      M23_CHECK(avx2, "M23_GEMM=avx2: this CPU has no AVX2+FMA");
-      return Kernel::kAvx2;
-    }
-    M23_CHECK(avx512, "M23_GEMM=avx512: this CPU has no AVX-512 (F, BW, DQ, VL)");
-    return Kernel::kAvx512;
+    M23_CHECK(f == "avx2" || f == "avx512", "M23_GEMM='{}': expected eigen, avx2 or avx512", f);
+    isa = parse_isa(f, "M23_GEMM");
   }
-  if (avx512) return Kernel::kAvx512;
-  if (avx2) return Kernel::kAvx2;
+  switch (isa) {
+    case Isa::kAvx512:
+      return Kernel::kAvx512;
+    case Isa::kAvx2:
+      return Kernel::kAvx2;
+    case Isa::kGeneric:
+      return Kernel::kEigen;
+  }
   return Kernel::kEigen;
 }
 
@@ -132,35 +132,35 @@ void run_static(const GemmArgs& g, BlockFn block, TileShape tile, int threads) {
 // for too little work.
 constexpr int64_t kMinChunkTiles = 2;
 
-// AVX-512, tall C (>= 2 * tile.mc rows per thread) with op(B) small enough to pack whole (all of
-// m23's forward products): the threads pack op(B) together (each a share of the panels), then
-// take rows of C in chunks from a shared counter, largest first (tile.mc rows) and shrinking as
-// the rows run out, so that a thread the OS delays leaves its remaining rows to the others instead
-// of keeping them all waiting. Otherwise (short C: every chunk would re-read op(B) for little
-// work; deep K, as in weight gradients: op(B) is better packed per K block, see
-// gemm_avx512_block) C is split statically.
-void run_avx512(const GemmArgs& g) {
-  const TileShape tile = detail::gemm_avx512_tile();
+// A blocked kernel (gemm_blocked.h). Tall C (>= 2 * tile.mc rows per thread) with op(B) small
+// enough to pack whole (all of m23's forward products): the threads pack op(B) together (each a
+// share of the panels), then take rows of C in chunks from a shared counter, largest first
+// (tile.mc rows) and shrinking as the rows run out, so that a thread the OS delays leaves its
+// remaining rows to the others instead of keeping them all waiting. Otherwise (short C: every
+// chunk would re-read op(B) for little work; deep K, as in weight gradients: op(B) is better
+// packed per K block, see Blocked::block) C is split statically.
+void run_blocked(const GemmArgs& g, const detail::BlockedKernel& kern) {
+  const TileShape tile = kern.tile;
   const int threads = threads_for(g);
   const int64_t mtiles = (g.M + tile.mr - 1) / tile.mr;
-  const int64_t krange = detail::gemm_avx512_k_range(g, g.N);
+  const int64_t krange = kern.k_range(g, g.N);
   if (threads > 1 && (mtiles * tile.mr < 2 * tile.mc * threads || krange < g.K)) {
-    run_static(g, detail::gemm_avx512_block, tile, threads);
+    run_static(g, kern.block, tile, threads);
     return;
   }
   if (threads == 1) {
-    detail::gemm_avx512_block(g, 0, g.M, 0, g.N);
+    kern.block(g, 0, g.M, 0, g.N);
     return;
   }
   const int64_t max_chunk = std::max<int64_t>(1, tile.mc / tile.mr);
   for (int64_t k0 = 0; k0 < g.K; k0 += krange) {
     const detail::BRange r{k0, std::min(g.K, k0 + krange), 0, g.N};
-    float* bpack = detail::gemm_avx512_b_buffer(detail::gemm_avx512_packed_b_floats(g, r));
+    float* bpack = kern.b_buffer(kern.packed_b_floats(g, r));
     std::atomic<int64_t> next{0};  // first row tile not yet taken
 #pragma omp parallel num_threads(threads)
     {
       const int64_t parts = omp_get_num_threads();
-      detail::gemm_avx512_pack_b(g, r, bpack, omp_get_thread_num(), parts);
+      kern.pack_b(g, r, bpack, omp_get_thread_num(), parts);
 #pragma omp barrier
       for (;;) {
         int64_t start = next.load(std::memory_order_relaxed), chunk = 0;
@@ -169,7 +169,7 @@ void run_avx512(const GemmArgs& g) {
           chunk = std::clamp((mtiles - start) / (2 * parts), kMinChunkTiles, max_chunk);
         } while (!next.compare_exchange_weak(start, start + chunk, std::memory_order_relaxed));
         if (start >= mtiles) break;
-        detail::gemm_avx512_rows(g, r, bpack, start * tile.mr, std::min(g.M, (start + chunk) * tile.mr));
+        kern.rows(g, r, bpack, start * tile.mr, std::min(g.M, (start + chunk) * tile.mr));
       }
     }
   }
@@ -192,10 +192,10 @@ void gemm(bool trans_a, bool trans_b, int64_t M, int64_t N, int64_t K, float alp
   const GemmArgs g{trans_a, trans_b, M, N, K, alpha, A, lda, B, ldb, beta, C, ldc};
   switch (kernel()) {
     case Kernel::kAvx512:
-      run_avx512(g);
+      run_blocked(g, detail::gemm_avx512_kernel());
       return;
     case Kernel::kAvx2:
-      run_static(g, detail::gemm_avx2_block, detail::gemm_avx2_tile(), threads_for(g));
+      run_blocked(g, detail::gemm_avx2_kernel());
       return;
     case Kernel::kEigen:
       gemm_reference(trans_a, trans_b, M, N, K, alpha, A, lda, B, ldb, beta, C, ldc);

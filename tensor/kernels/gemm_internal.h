@@ -28,8 +28,9 @@ struct TileShape {
   int64_t mr = 1, nr = 1, mc = 1;
 };
 
-// AVX-512 kernel (gemm_avx512.cpp). For K >= 1 and alpha != 0 (gemm.cpp handles the degenerate
-// cases); each call is single-threaded and uses the calling thread's packing buffers.
+// A blocked x86 kernel (gemm_blocked.h, instantiated by gemm_avx512.cpp and gemm_avx2.cpp). For
+// K >= 1 and alpha != 0 (gemm.cpp handles the degenerate cases); each call is single-threaded and
+// uses the calling thread's packing buffers.
 //
 // In parts, so that the threads share one packed B. A BRange is the part of op(B) packed at once:
 // K rows [k0, k1) (k0 a multiple of the kernel's K block; k_range() gives the step) and columns
@@ -40,21 +41,24 @@ struct TileShape {
 //   pack_b: packs share `part` of `parts` of it (threads pack disjoint shares concurrently);
 //   rows: adds the K range's part of the product to C[m0:m1, n0:n1] (the range with k0 = 0 applies
 //         beta), reading op(B) from bpack. Concurrent calls on disjoint rows are safe.
+//   block: all of it, on one thread: C[m0:m1, n0:n1] = alpha * op(A)[m0:m1, :] * op(B)[:, n0:n1]
+//          + beta * C.
 struct BRange {
   int64_t k0 = 0, k1 = 0, n0 = 0, n1 = 0;
 };
-int64_t gemm_avx512_k_range(const GemmArgs& g, int64_t ncols);
-size_t gemm_avx512_packed_b_floats(const GemmArgs& g, const BRange& r);
-float* gemm_avx512_b_buffer(size_t floats);
-void gemm_avx512_pack_b(const GemmArgs& g, const BRange& r, float* bpack, int64_t part, int64_t parts);
-void gemm_avx512_rows(const GemmArgs& g, const BRange& r, const float* bpack, int64_t m0, int64_t m1);
-// All of it, on one thread: C[m0:m1, n0:n1] = alpha * op(A)[m0:m1, :] * op(B)[:, n0:n1] + beta * C.
-void gemm_avx512_block(const GemmArgs& g, int64_t m0, int64_t m1, int64_t n0, int64_t n1);
-TileShape gemm_avx512_tile();
-
-// AVX2 + FMA kernel (gemm_avx2.cpp), single-threaded on C[m0:m1, n0:n1] with its own packing.
-void gemm_avx2_block(const GemmArgs& g, int64_t m0, int64_t m1, int64_t n0, int64_t n1);
-TileShape gemm_avx2_tile();
+struct BlockedKernel {
+  TileShape tile;
+  int64_t (*k_range)(const GemmArgs& g, int64_t ncols);
+  size_t (*packed_b_floats)(const GemmArgs& g, const BRange& r);
+  float* (*b_buffer)(size_t floats);
+  void (*pack_b)(const GemmArgs& g, const BRange& r, float* bpack, int64_t part, int64_t parts);
+  void (*rows)(const GemmArgs& g, const BRange& r, const float* bpack, int64_t m0, int64_t m1);
+  void (*block)(const GemmArgs& g, int64_t m0, int64_t m1, int64_t n0, int64_t n1);
+};
+// AVX-512 (F, BW, DQ, VL) with a 14 x 32 register tile; AVX2 + FMA with 6 x 16. Call only on CPUs
+// that have the ISA.
+const BlockedKernel& gemm_avx512_kernel();
+const BlockedKernel& gemm_avx2_kernel();
 
 // Makes gemm_reference() single-threaded from now on (Eigen's own OpenMP split sizes its blocks by
 // the thread count, so its sums would depend on it). gemm.cpp calls it when the reference is the
