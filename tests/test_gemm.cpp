@@ -250,3 +250,28 @@ TEST_CASE("cpu: M23_ISA's values, and a clear error for one the CPU lacks") {
   MESSAGE("cpu vector flags: " << m23::cpu_vector_flags()
                                << "; in use: " << std::string(m23::isa_name(m23::cpu_isa())));
 }
+
+TEST_CASE("gemm: the AVX2 and AVX-512 kernels give bitwise the same C") {
+  // Both sum every element over k in the same order (the same K blocks, one FMA per k, the same
+  // epilogue), so switching ISA (M23_ISA) does not change a result.
+  if (!m23::cpu_supports(m23::Isa::kAvx512) || !m23::cpu_supports(m23::Isa::kAvx2)) {
+    MESSAGE("skipped: this CPU lacks AVX-512 or AVX2");
+    return;
+  }
+  const auto& k512 = m23::kernels::detail::gemm_avx512_kernel();
+  const auto& k2 = m23::kernels::detail::gemm_avx2_kernel();
+  for (int t = 0; t < 4; ++t)
+    for (const int64_t K : {1, 37, 512, 513, 1300}) {
+      const bool ta = t & 1, tb = t & 2;
+      const int64_t M = 45, N = 70;
+      CAPTURE(ta);
+      CAPTURE(tb);
+      CAPTURE(K);
+      Mat a(ta ? K : M, ta ? M : K, 1, 21), b(tb ? N : K, tb ? K : N, 2, 22), c1(M, N, 0, 23), c2 = c1;
+      GemmArgs g{ta, tb, M, N, K, 0.75f, a.data(), a.ld, b.data(), b.ld, 0.5f, c1.data(), c1.ld};
+      k512.block(g, 0, M, 0, N);
+      g.C = c2.data();
+      k2.block(g, 0, M, 0, N);
+      CHECK(std::memcmp(c1.v.data(), c2.v.data(), c1.v.size() * sizeof(float)) == 0);
+    }
+}

@@ -48,6 +48,7 @@ Result run_latency(const Options& opt, const std::string& config, diffusion::Sam
                    double guidance) {
   Generator gen(0);
   nn::DenoiserConfig cfg = nn::DenoiserConfig::preset(config, true);
+  cfg.dropout = 0;  // inference: dropout is off anyway (eval), and then needs no generator
   nn::Denoiser model(cfg, gen);
   model.eval();
   FixedText text;

@@ -28,10 +28,10 @@
 // The K block and the rows of an A block. Overridable only for tuning builds
 // (-DM23_GEMM_AVX2_KC=... -DM23_GEMM_AVX2_MC_PANELS=...); the defaults are the measured best.
 #ifndef M23_GEMM_AVX2_KC
-#define M23_GEMM_AVX2_KC 256
+#define M23_GEMM_AVX2_KC 512
 #endif
 #ifndef M23_GEMM_AVX2_MC_PANELS
-#define M23_GEMM_AVX2_MC_PANELS 40
+#define M23_GEMM_AVX2_MC_PANELS 20
 #endif
 
 namespace m23::kernels::detail {
@@ -97,10 +97,13 @@ inline void transpose8(__m256 r[8]) {
 
 struct Avx2 {
   static constexpr int64_t kMR = 6, kNR = 16;
-  // A B panel is kKCMax * 16 * 4 B (16 KiB at 256: in L1 with the A panel); C is read and written
-  // once per kKCMax of K.
+  // Measured (benchmarks/tune_gemm_avx2.sh, RESULTS.md) over K blocks of 256, 384 and 512 and A
+  // blocks of 120, 240 and 480 rows: every setting within 3% of the best on the gemm and gemm_t
+  // cases, 512 x 120 the best by 1-2%. A B panel is then 512 * 16 * 4 B = 32 KiB (it streams from
+  // L2 with the A panel, as the AVX-512 kernel's 64 KiB one does), C is read and written once per
+  // 512 of K, and an A block is 120 * 512 * 4 B = 240 KiB, within a 512 KiB L2 with room for the
+  // B panels.
   static constexpr int64_t kKCMax = M23_GEMM_AVX2_KC;
-  // An A block is kMC * kKCMax * 4 B (240 KiB at 240 x 256: in a 512 KiB L2 with the B panels).
   static constexpr int64_t kMC = kMR * M23_GEMM_AVX2_MC_PANELS;
 
   template <int64_t R>
