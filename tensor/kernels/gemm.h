@@ -12,11 +12,12 @@ namespace m23::kernels {
 void gemm(bool trans_a, bool trans_b, int64_t M, int64_t N, int64_t K, float alpha, const float* A,
           int64_t lda, const float* B, int64_t ldb, float beta, float* C, int64_t ldc);
 
-// The readable reference (Eigen), used by tests and as the fallback on CPUs without AVX-512.
+// The readable reference (Eigen), used by tests and as the fallback on CPUs without AVX2 + FMA.
 void gemm_reference(bool trans_a, bool trans_b, int64_t M, int64_t N, int64_t K, float alpha, const float* A,
                     int64_t lda, const float* B, int64_t ldb, float beta, float* C, int64_t ldc);
 
-// Name of the kernel gemm() dispatches to on this CPU ("avx512", "eigen", ...).
+// Name of the kernel gemm() dispatches to on this CPU ("avx512", "avx2", "eigen"): cpu_isa()'s, or
+// M23_GEMM's.
 const char* gemm_kernel_name();
 
 }  // namespace m23::kernels
