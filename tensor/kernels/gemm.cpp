@@ -25,34 +25,22 @@ namespace {
 using detail::GemmArgs;
 using detail::TileShape;
 
-enum class Kernel { kAvx512, kAvx2, kEigen };
-
-Kernel pick_kernel() {
-  // M23_GEMM=eigen|avx2|avx512 forces one kernel (benchmarks, debugging a suspected kernel bug);
-  // otherwise the kernel follows cpu_isa() (M23_ISA, else the widest ISA the CPU has).
+// The ISA whose kernel gemm() runs; Isa::kGeneric is the Eigen reference. M23_GEMM=eigen|avx2|avx512
+// forces one kernel (benchmarks, debugging a suspected kernel bug); otherwise it is cpu_isa()
+// (M23_ISA, else the widest ISA the CPU has).
+Isa pick_kernel() {
   const char* force = std::getenv("M23_GEMM");
-  Isa isa = cpu_isa();
-  if (force && *force) {
-    const std::string f = force;
-    if (f == "eigen") return Kernel::kEigen;
-    M23_CHECK(f == "avx2" || f == "avx512", "M23_GEMM='{}': expected eigen, avx2 or avx512", f);
-    isa = parse_isa(f, "M23_GEMM");
-  }
-  switch (isa) {
-    case Isa::kAvx512:
-      return Kernel::kAvx512;
-    case Isa::kAvx2:
-      return Kernel::kAvx2;
-    case Isa::kGeneric:
-      return Kernel::kEigen;
-  }
-  return Kernel::kEigen;
+  if (!force || !*force) return cpu_isa();
+  const std::string f = force;
+  if (f == "eigen") return Isa::kGeneric;
+  M23_CHECK(f == "avx2" || f == "avx512", "M23_GEMM='{}': expected eigen, avx2 or avx512", f);
+  return parse_isa(f, "M23_GEMM");
 }
 
-Kernel kernel() {
-  static const Kernel k = [] {
-    const Kernel picked = pick_kernel();
-    if (picked == Kernel::kEigen) detail::gemm_reference_single_threaded();  // see gemm_internal.h
+Isa kernel() {
+  static const Isa k = [] {
+    const Isa picked = pick_kernel();
+    if (picked == Isa::kGeneric) detail::gemm_reference_single_threaded();  // see gemm_internal.h
     return picked;
   }();
   return k;
@@ -191,28 +179,18 @@ void gemm(bool trans_a, bool trans_b, int64_t M, int64_t N, int64_t K, float alp
   }
   const GemmArgs g{trans_a, trans_b, M, N, K, alpha, A, lda, B, ldb, beta, C, ldc};
   switch (kernel()) {
-    case Kernel::kAvx512:
+    case Isa::kAvx512:
       run_blocked(g, detail::gemm_avx512_kernel());
       return;
-    case Kernel::kAvx2:
+    case Isa::kAvx2:
       run_blocked(g, detail::gemm_avx2_kernel());
       return;
-    case Kernel::kEigen:
+    case Isa::kGeneric:
       gemm_reference(trans_a, trans_b, M, N, K, alpha, A, lda, B, ldb, beta, C, ldc);
       return;
   }
 }
 
-const char* gemm_kernel_name() {
-  switch (kernel()) {
-    case Kernel::kAvx512:
-      return "avx512";
-    case Kernel::kAvx2:
-      return "avx2";
-    case Kernel::kEigen:
-      return "eigen";
-  }
-  return "eigen";
-}
+const char* gemm_kernel_name() { return kernel() == Isa::kGeneric ? "eigen" : isa_name(kernel()); }
 
 }  // namespace m23::kernels
