@@ -92,7 +92,8 @@ void check_resume_flags(const CLI::App& app, const pipeline::TrainerConfig& want
       {"--view-dropout", fmt::format("{}", want.view_dropout), fmt::format("{}", have.view_dropout)},
       {"--init-weights", want.init_ema ? "ema" : "raw", have.init_ema ? "ema" : "raw"},
       {"--train-text", want.train_text ? "on" : "off", have.train_text ? "on" : "off"},
-      {"--root-init", want.root_from_2d ? "2d" : "random", have.root_from_2d ? "2d" : "random"}};
+      {"--root-init", want.root_from_2d ? "2d" : "random", have.root_from_2d ? "2d" : "random"},
+      {"--foot-contact", fmt::format("{}", want.foot_contact), fmt::format("{}", have.foot_contact)}};
   if (check_stage) items.push_back({"--stage", to_string(want.stage), to_string(have.stage)});
   if (have.stage == pipeline::Stage::MultiView)
     items.push_back({"--views", fmt::format("{}", want.views), fmt::format("{}", have.views)});
@@ -407,6 +408,12 @@ int run(int argc, char** argv) {
                  "as good)")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 0.99));
+  app.add_option("--foot-contact", a.cfg.foot_contact,
+                 "weight of a foot-contact loss (MDM's, in the views: a foot that stands still in the "
+                 "training motion stands still in the prediction; pipeline/foot_contact.h); 0: the "
+                 "published x0 loss alone")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 100.0));
   app.add_option(
          "--init-weights", init_weights,
          "mv stage with --init: the 2D checkpoint's raw last-step weights or its ema weights (what it "

@@ -2,7 +2,9 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <set>
 
 #include "tensor/error.h"
@@ -69,6 +71,73 @@ const std::map<std::string, std::vector<std::string>, std::less<>>& action_phras
 }
 
 }  // namespace
+
+const std::vector<std::string>& penn_repetition_actions() {
+  static const std::vector<std::string> v = {"bench_press", "jumping_jacks", "pullup",
+                                             "pushup",      "situp",         "squat"};
+  return v;
+}
+
+double penn_return_ratio(const KeypointClip& clip) {
+  const Tensor xy = clip.xy.contiguous();
+  M23_CHECK(clip.set == geometry::KeypointSet::Penn13 && xy.ndim() == 3 && xy.size(1) == 13 && xy.size(0) >= 2,
+            "penn_return_ratio: a penn13 clip of at least 2 frames is needed, got {} frames of {} joints",
+            xy.ndim() == 3 ? xy.size(0) : 0, xy.ndim() == 3 ? xy.size(1) : 0);
+  const int64_t F = xy.size(0);
+  const float* p = xy.data();
+  // Hips 7, 8; shoulders 1, 2 (either side convention: only their midpoints are used).
+  std::vector<double> pose(static_cast<size_t>(F * 26));
+  double scale = 0;
+  for (int64_t f = 0; f < F; ++f) {
+    const float* q = p + f * 26;
+    const double hx = 0.5 * (q[14] + q[16]), hy = 0.5 * (q[15] + q[17]);
+    const double sx = 0.5 * (q[2] + q[4]) - hx, sy = 0.5 * (q[3] + q[5]) - hy;
+    scale += std::sqrt(sx * sx + sy * sy);
+    for (int j = 0; j < 13; ++j) {
+      pose[static_cast<size_t>(f * 26 + 2 * j)] = q[2 * j] - hx;
+      pose[static_cast<size_t>(f * 26 + 2 * j + 1)] = q[2 * j + 1] - hy;
+    }
+  }
+  scale /= static_cast<double>(F);
+  if (!(scale > 1e-6)) return 0;
+  const auto dist = [&](int64_t a, int64_t b) {
+    double d = 0;
+    for (int i = 0; i < 26; ++i)
+      d += std::abs(pose[static_cast<size_t>(a * 26 + i)] - pose[static_cast<size_t>(b * 26 + i)]);
+    return d / (26 * scale);
+  };
+  double far = 0;
+  for (int64_t f = 1; f < F; ++f) far = std::max(far, dist(0, f));
+  return far > 1e-9 ? dist(0, F - 1) / far : 0;
+}
+
+KeypointClip repeat_repetitions(const KeypointClip& clip, int64_t times) {
+  const Tensor xy = clip.xy.contiguous(), conf = clip.confidence.contiguous();
+  M23_CHECK(xy.ndim() == 3 && xy.size(2) == 2 && xy.size(0) >= 2 && conf.shape() == Shape({xy.size(0), xy.size(1)}),
+            "repeat_repetitions: a clip of at least 2 frames with its confidence is needed");
+  M23_CHECK(times >= 1 && times <= 1000, "repeat_repetitions: times must be in [1, 1000], got {}", times);
+  M23_CHECK(clip.set == geometry::KeypointSet::Penn13, "repeat_repetitions: penn13 clips only");
+  const int64_t F = xy.size(0), J = xy.size(1), out_f = F + (times - 1) * (F - 1);
+  const float* p = xy.data();
+  const float* c = conf.data();
+  const auto hips = [&](int64_t f, int a) { return 0.5f * (p[(f * J + 7) * 2 + a] + p[(f * J + 8) * 2 + a]); };
+  const float drift[2] = {hips(F - 1, 0) - hips(0, 0), hips(F - 1, 1) - hips(0, 1)};
+  KeypointClip out;
+  out.set = clip.set;
+  out.fps = clip.fps;
+  out.xy = Tensor::zeros({out_f, J, 2});
+  out.confidence = Tensor::zeros({out_f, J});
+  float* o = out.xy.data();
+  float* oc = out.confidence.data();
+  int64_t g = 0;
+  for (int64_t k = 0; k < times; ++k)
+    for (int64_t f = k == 0 ? 0 : 1; f < F; ++f, ++g)
+      for (int64_t j = 0; j < J; ++j) {
+        for (int a = 0; a < 2; ++a) o[(g * J + j) * 2 + a] = p[(f * J + j) * 2 + a] + static_cast<float>(k) * drift[a];
+        oc[g * J + j] = c[f * J + j];
+      }
+  return out;
+}
 
 const std::vector<std::string>& penn_actions() {
   static const std::vector<std::string> v = [] {
@@ -152,7 +221,11 @@ Imported2D import_penn(const fs::path& dir, const PennImportOptions& o, PennSide
   }
   Imported2D out;
   std::vector<Clip2D> clips(idx.size());
-  std::vector<char> keep(idx.size(), 0), outside(idx.size(), 0);
+  std::vector<char> keep(idx.size(), 0), outside(idx.size(), 0), repeated(idx.size(), 0);
+  M23_CHECK(std::isfinite(o.repeat_seconds) && o.repeat_seconds >= 0 && o.repeat_seconds <= 3600 &&
+                std::isfinite(o.repeat_max_return) && o.repeat_max_return >= 0,
+            "import-penn: repeat seconds {} must be in [0, 3600] and the return ratio {} >= 0", o.repeat_seconds,
+            o.repeat_max_return);
   for_each_clip(
       static_cast<int64_t>(idx.size()),
       [&](int64_t n) {
@@ -169,10 +242,26 @@ Imported2D import_penn(const fs::path& dir, const PennImportOptions& o, PennSide
             break;
           }
         keep[static_cast<size_t>(n)] = o.min_frames <= 0 || info.num_frames >= o.min_frames;
+        if (o.repeat_seconds > 0 && info.num_frames >= 2 &&
+            std::find(penn_repetition_actions().begin(), penn_repetition_actions().end(), info.action) !=
+                penn_repetition_actions().end()) {
+          if (penn_return_ratio(c.keypoints) <= o.repeat_max_return) {
+            const double want = o.repeat_seconds * c.keypoints.fps;
+            const int64_t F = info.num_frames;
+            int64_t times = 1;
+            while (F + (times - 1) * (F - 1) < want) ++times;
+            if (times > 1) {
+              c.keypoints = repeat_repetitions(c.keypoints, times);
+              repeated[static_cast<size_t>(n)] = 1;
+            }
+          } else {
+            repeated[static_cast<size_t>(n)] = 2;
+          }
+        }
       },
       o.progress ? "import-penn" : "");
   std::vector<std::string> train;
-  int64_t n_outside = 0, n_short = 0, n_dropped = 0;
+  int64_t n_outside = 0, n_short = 0, n_dropped = 0, n_repeated = 0, n_not_repeated = 0;
   for (size_t n = 0; n < idx.size(); ++n) {
     const PennActionClipInfo& info = data.clips()[idx[n]];
     if (!keep[n]) {
@@ -180,8 +269,10 @@ Imported2D import_penn(const fs::path& dir, const PennImportOptions& o, PennSide
       continue;
     }
     n_outside += outside[n];
+    n_repeated += repeated[n] == 1;
+    n_not_repeated += repeated[n] == 2;
     n_short += info.num_frames < 40 ? 1 : 0;
-    (info.train ? train : out.splits.test).push_back(clips[n].name);
+    (info.train || o.all_train ? train : out.splits.test).push_back(clips[n].name);
     out.summary.frames += clips[n].keypoints.xy.size(0);
     out.summary.motion_seconds += static_cast<double>(clips[n].keypoints.xy.size(0)) / clips[n].keypoints.fps;
     out.clips.push_back(std::move(clips[n]));
@@ -193,6 +284,10 @@ Imported2D import_penn(const fs::path& dir, const PennImportOptions& o, PennSide
   if (n_dropped) out.summary.skipped[fmt::format("shorter than {} frames", o.min_frames)] = n_dropped;
   out.summary.remarks["kept with keypoints outside the stated image"] = n_outside;
   out.summary.remarks["kept shorter than 40 frames"] = n_short;
+  if (o.repeat_seconds > 0) {
+    out.summary.remarks[fmt::format("repetitions played back to back to {} s", o.repeat_seconds)] = n_repeated;
+    out.summary.remarks["repetition clips not ending where they start (kept once)"] = n_not_repeated;
+  }
   out.licence = o.licence;
   out.summary.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return out;

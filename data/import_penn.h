@@ -61,6 +61,21 @@ PennSideReport penn_side_analysis(const geometry::PennAction& data);
 const std::vector<std::string>& penn_actions();
 std::vector<Caption> penn_action_captions(std::string_view action);
 
+// The actions people do as repetitions, one after another: bench_press, jumping_jacks, pullup,
+// pushup, situp, squat.
+const std::vector<std::string>& penn_repetition_actions();
+
+// How far a clip's last pose is from its first, against the farthest any frame gets from the first:
+// poses centred on the hips' midpoint and scaled by the mean hips-to-shoulders distance, the mean
+// absolute coordinate difference over the 13 joints. 0: it ends where it starts; about 1: it ends
+// at its farthest. A clip that never moves (or has no extent) gives 0. penn13 clips (F >= 2).
+double penn_return_ratio(const geometry::KeypointClip& clip);
+
+// The clip played `times` times back to back (times >= 1): each copy after the first leaves out its
+// first frame (the pose the previous copy ended in) and is shifted in the image by the hips' drift
+// over one copy, so that the person goes on from where the previous copy ended. Confidence copied.
+geometry::KeypointClip repeat_repetitions(const geometry::KeypointClip& clip, int64_t times);
+
 // The licence the import records (licence.txt, layout.h), from the data's README in ../shared/data.
 inline constexpr const char* kPennLicence =
     "no licence given, research use with citation: Penn Action, W. Zhang, M. Zhu, K. G. Derpanis, From "
@@ -72,6 +87,14 @@ struct PennImportOptions {
   double val_fraction = 0.1;           // of the train clips
   uint64_t seed = 0;
   int64_t min_frames = 0;         // shorter clips are skipped (counted); 0 keeps all
+  // > 0: a clip of a repetition exercise (penn_repetition_actions) that is ONE repetition, ending
+  // in the pose it starts with (penn_return_ratio <= repeat_max_return), is played back to back
+  // until it lasts at least this many seconds (repeat_repetitions); counted in the summary. Penn's
+  // videos of these actions are single repetitions (the median jumping-jacks clip is 30 frames,
+  // closed-open-closed), so a model trained on them has never seen a second one.
+  double repeat_seconds = 0;
+  double repeat_max_return = 0.35;
+  bool all_train = false;  // every clip in train (the dataset's test flag ignored), val still carved
   std::vector<std::string> only;  // clip ids to import (empty = all); for tests
   bool progress = false;
 };

@@ -3,6 +3,7 @@
 # diffusion/, geometry/ and nn/).
 add_library(m23_pipeline STATIC
   views.cpp
+  foot_contact.cpp
   train_step.cpp
   sample.cpp
   stage.cpp

@@ -43,6 +43,7 @@ ViewBatch concat_views(const ViewBatch& a, const ViewBatch& b) {
     out.box_sizes.insert(out.box_sizes.end(), v->box_sizes.begin(), v->box_sizes.end());
     out.lengths.insert(out.lengths.end(), v->lengths.begin(), v->lengths.end());
     out.captions.insert(out.captions.end(), v->captions.begin(), v->captions.end());
+    out.video.insert(out.video.end(), v->video.begin(), v->video.end());
   }
   out.projection = a.projection;
   return out;

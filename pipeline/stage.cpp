@@ -78,6 +78,10 @@ void TrainerConfig::check() const {
   M23_CHECK(c.video_fraction >= 0 && c.video_fraction <= 1 && c.min_confidence >= 0 && c.min_confidence < 1,
             "trainer: video fraction {} must be in [0, 1] and the minimum confidence {} in [0, 1)",
             c.video_fraction, c.min_confidence);
+  M23_CHECK(std::isfinite(c.foot_contact) && c.foot_contact >= 0 && (c.foot_contact == 0 || c.stage != Stage::Mdm3d),
+            "trainer: the foot-contact weight {} must be >= 0, and 0 for the mdm3d stage (its features are "
+            "not views)",
+            c.foot_contact);
   (void)nn::DenoiserConfig::preset(c.model, false);  // names the known presets
 }
 
@@ -118,6 +122,7 @@ std::string TrainerConfig::to_json() const {
               {"init_ema", init_ema},
               {"train_text", train_text},
               {"root_from_2d", root_from_2d},
+              {"foot_contact", foot_contact},
               {"seed", seed},
               {"stats_batches", stats_batches},
               {"word_vectors", word_vectors},
@@ -163,6 +168,7 @@ TrainerConfig trainer_config_from_json(const std::string& text) {
   c.init_ema = json_or<bool>(j, "init_ema", false, w);
   c.train_text = json_or<bool>(j, "train_text", false, w);
   c.root_from_2d = json_or<bool>(j, "root_from_2d", false, w);
+  c.foot_contact = json_or<double>(j, "foot_contact", 0.0, w);
   c.seed = json_get<uint64_t>(j, "seed", w);
   c.stats_batches = json_get<int64_t>(j, "stats_batches", w);
   c.word_vectors = json_or<std::string>(j, "word_vectors", "", w);

@@ -68,6 +68,9 @@ struct TrainerConfig {
   bool train_text = false;    // on the frozen base: also train the text path (text encoder, embed_text,
                               // every cross-attention) [false]
   bool root_from_2d = false;  // the root head starts as the 2D output's next-root rows [false]
+  // 2d / mv: the weight of the foot-contact loss (pipeline/foot_contact.h), added to the x0 loss;
+  // 0: the published loss alone [0]
+  double foot_contact = 0;
   uint64_t seed = 0;
   int64_t stats_batches = 8;  // batches the channel statistics are estimated from (not mdm3d: all rows)
   // Empty: the learned token encoder (the default). Otherwise fixed word vectors under a learned

@@ -71,7 +71,8 @@ StepStats train_step(TrainContext& ctx, const ViewBatch& batch, const TrainStepO
       options.shards >= 1 && options.shard >= 0 && options.shard < options.shards && B % options.shards == 0,
       "train_step: shard {} of {} for a batch of {} (the batch must divide into equal shards)", options.shard,
       options.shards, B);
-  Tensor xt_s = x_t, x0_s = x0, mask_s = batch.loss_mask, cam_s = cam;
+  Tensor xt_s = x_t, x0_s = x0, mask_s = batch.loss_mask, cam_s = cam, x0box_s = x;
+  std::vector<uint8_t> video_s = batch.video;
   std::vector<int64_t> t_s = t, len_s = batch.lengths;
   double part = 1;  // this shard's valid entries over the whole batch's
   if (options.shards > 1) {
@@ -87,6 +88,8 @@ StepStats train_step(TrainContext& ctx, const ViewBatch& batch, const TrainStepO
     const int64_t all = valid(batch.loss_mask);
     xt_s = index_select(x_t, 0, rows);
     x0_s = index_select(x0, 0, rows);
+    x0box_s = index_select(x, 0, rows);
+    if (!video_s.empty()) video_s.assign(batch.video.begin() + b0, batch.video.begin() + b0 + n);
     mask_s = index_select(batch.loss_mask, 0, rows);
     if (cam.defined()) cam_s = index_select(cam, 0, rows);
     t_s.assign(t.begin() + b0, t.begin() + b0 + n);
@@ -101,6 +104,20 @@ StepStats train_step(TrainContext& ctx, const ViewBatch& batch, const TrainStepO
   Tensor loss = diffusion::x0_loss(pred, x0_s, mask_s);
   if (options.shards > 1) loss = loss * static_cast<float>(part);
   st.loss = loss.item();
+  if (options.foot_contact > 0) {
+    M23_CHECK(C == kChannels, "train_step: the foot-contact loss needs the {} 2D channels, not {}", kChannels, C);
+    M23_CHECK(std::isfinite(options.foot_contact), "train_step: foot-contact weight {}", options.foot_contact);
+    const Tensor contact = foot_contact_mask(x0box_s, mask_s, len_s, video_s, options.foot_contact_speed);
+    const Tensor scale = ctx.stats.std.slice(0, 2 * 21, 2 * 22);
+    Tensor fc = foot_contact_loss(ctx.stats.denormalize(pred), contact, scale);
+    if (options.shards > 1) {  // this shard's part of the whole batch's contact entries
+      const Tensor all = foot_contact_mask(x, batch.loss_mask, batch.lengths, batch.video, options.foot_contact_speed);
+      const double n_all = sum(all).item(), n_here = sum(contact).item();
+      fc = fc * static_cast<float>(n_all > 0 ? n_here / n_all : 0.0);
+    }
+    st.foot_contact = fc.item();
+    loss = loss + fc * static_cast<float>(options.foot_contact);
+  }
   M23_CHECK(std::isfinite(st.loss), "train_step: the loss is not finite ({})", st.loss);
   {
     std::optional<GradReadyScope> scope;

@@ -18,6 +18,7 @@
 #include "nn/models/denoiser.h"
 #include "nn/models/text_encoder.h"
 #include "nn/modules/optim.h"
+#include "pipeline/foot_contact.h"
 #include "pipeline/views.h"
 #include "tensor/autograd.h"
 #include "tensor/rng.h"
@@ -30,6 +31,10 @@ struct TrainStepOptions {
   double text_dropout = kTextDropout;
   double camera_dropout = kCameraDropout;
   double max_grad_norm = kMaxGradNorm;
+  // The foot-contact loss's weight (pipeline/foot_contact.h; 0: the published x0 loss alone) and
+  // its contact speed (box units per frame).
+  double foot_contact = 0;
+  double foot_contact_speed = kFootContactSpeed;
   bool world_noise = true;  // multi-view batches (V > 1): noise drawn in 3D and projected (SPEC §4)
   // Fixed draws instead of ctx.gen's (a test's independent check of the loss): the B diffusion
   // steps and the noise (B, V, C, F). Empty / undefined: drawn, as in training.
@@ -58,6 +63,7 @@ struct TrainContext {
 
 struct StepStats {
   double loss = 0;       // the masked x0 MSE, before the update
+  double foot_contact = 0;  // the foot-contact term, unweighted (0 when its weight is 0)
   double grad_norm = 0;  // the total gradient norm before clipping
   // Classifier-free guidance dropout in this step: captions replaced by "", and (mv) views whose
   // camera embedding was zeroed, of B and B x V.

@@ -240,6 +240,7 @@ StepStats Trainer::step() {
   const ViewBatch vb = batch_views(step_, gen_);
   TrainContext ctx{*model_, *text_, schedule_, stats_, *optim_, gen_};
   TrainStepOptions opt;
+  opt.foot_contact = cfg_.foot_contact;
   if (dp_.size > 1) {
     opt.shard = dp_.rank;
     opt.shards = dp_.size;

@@ -49,6 +49,7 @@ ViewBatch empty_views(int64_t B, int64_t V, int64_t F, const std::vector<int64_t
   out.lengths = lengths;
   out.captions = captions;
   out.box_sizes.assign(static_cast<size_t>(B), 0.0);
+  out.video.assign(static_cast<size_t>(B), 0);
   for (int64_t b = 0; b < B; ++b)
     for (int64_t f = 0; f < lengths[static_cast<size_t>(b)]; ++f) out.frame_mask.data()[b * F + f] = 1.f;
   return out;
@@ -104,6 +105,7 @@ ViewBatch views_from_2d(const data::Batch2D& batch, double min_confidence) {
   M23_CHECK(batch.confidence.shape() == Shape({B, F, 22}),
             "views_from_2d: confidence must be ({}, {}, 22), got {}", B, F, batch.confidence.shape());
   ViewBatch out = empty_views(B, 1, F, batch.lengths, batch.captions);
+  out.video.assign(static_cast<size_t>(B), 1);
   const Tensor kp = batch.keypoints.contiguous(), conf = batch.confidence.contiguous();
   const float *k = kp.data(), *c = conf.data();
   auto ok = [&](int64_t b, int64_t f, int64_t j) {

@@ -31,6 +31,9 @@ struct ViewBatch {
   std::vector<double> box_sizes;                       // (B) normalize_kp_2d's S, pixels
   std::vector<int64_t> lengths;                        // (B)
   std::vector<std::string> captions;                   // (B)
+  // (B) 1: a video sample (views_from_2d: its camera may move, nothing in it is known to stand
+  // still in the world), 0: seen by the virtual cameras of a 3D clip
+  std::vector<uint8_t> video;
   geometry::Projection projection = geometry::Projection::Orthographic;
 };
 

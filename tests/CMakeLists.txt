@@ -77,6 +77,7 @@ m23_add_test(test_eval_metrics           m23_eval             test_eval_metrics.
 m23_add_test(test_eval_physics           m23_eval             test_eval_physics.cpp)
 m23_add_test(test_eval_pose              m23_eval m23_data    test_eval_pose.cpp)
 m23_add_test(test_pipeline               m23_pipeline         test_pipeline.cpp test_train_step.cpp test_sample.cpp
+                                                              test_foot_contact.cpp
                                                               test_trainer.cpp test_export.cpp test_pipeline_train2d.cpp
                                                               test_mdm3d.cpp test_trainer_switches.cpp)
 m23_add_test(test_evaluator              m23_pipeline         test_evaluator.cpp test_evaluator_t2m.cpp)

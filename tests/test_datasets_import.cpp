@@ -490,3 +490,73 @@ TEST_CASE("synth2d: noise statistics, dropped joints, coco17, read-back") {
   CHECK(back[0].captions[0].text == "a person walks forward.");
   CHECK(m23::testing::max_abs_diff(back[1].keypoints.xy, out.clips[3].keypoints.xy) == 0);
 }
+
+namespace {
+// A penn13 clip of F frames: a standing pose whose wrists go up and down once (sin over one full
+// period: it ends where it starts) when `returns`, or rise steadily (it ends at its farthest) when
+// not; the whole figure drifts `drift` pixels per frame in x.
+KeypointClip one_repetition(int64_t F, bool returns, float drift) {
+  KeypointClip c;
+  c.set = KeypointSet::Penn13;
+  c.xy = Tensor::zeros({F, 13, 2});
+  c.confidence = Tensor::ones({F, 13});
+  const float pose[13][2] = {{0, -60}, {-15, -45}, {15, -45}, {-18, -20}, {18, -20}, {-20, 0}, {20, 0},
+                             {-10, 0}, {10, 0},    {-10, 30}, {10, 30},  {-10, 60}, {10, 60}};
+  for (int64_t f = 0; f < F; ++f) {
+    const double s = static_cast<double>(f) / static_cast<double>(F - 1);
+    const float lift = static_cast<float>(returns ? 70 * std::sin(M_PI * s) * std::sin(M_PI * s) : 70 * s);
+    for (int j = 0; j < 13; ++j) {
+      c.xy.data()[(f * 13 + j) * 2] = 200 + pose[j][0] + drift * static_cast<float>(f);
+      c.xy.data()[(f * 13 + j) * 2 + 1] = 150 + pose[j][1] - (j == 5 || j == 6 ? lift : 0.f);
+    }
+  }
+  c.confidence.data()[5] = 0.f;  // one invisible joint, copied along
+  return c;
+}
+}  // namespace
+
+TEST_CASE("import: one repetition played back to back; whether a clip ends where it starts") {
+  const KeypointClip rep = one_repetition(20, true, 0.5f), away = one_repetition(20, false, 0.f);
+  CHECK(penn_return_ratio(rep) < 0.01);
+  CHECK(penn_return_ratio(away) == doctest::Approx(1.0));
+  CHECK(penn_return_ratio(one_repetition(20, true, 0.f)) < 0.01);
+  const KeypointClip r3 = repeat_repetitions(rep, 3);
+  REQUIRE(r3.xy.size(0) == 20 + 2 * 19);
+  CHECK(r3.set == KeypointSet::Penn13);
+  // Copy k is the clip without its first frame, shifted by k times the hips' drift over one copy
+  // (19 frames x 0.5 px): the figure goes on drifting at 0.5 px per frame across the seams.
+  for (int64_t g = 0; g < r3.xy.size(0); ++g) {
+    const int64_t k = g == 0 ? 0 : (g - 1) / 19, f = g == 0 ? 0 : g - 19 * k;
+    for (int j = 0; j < 13; ++j) {
+      CHECK(r3.xy.at({g, j, 0}) == doctest::Approx(rep.xy.at({f, j, 0}) + 9.5f * static_cast<float>(k)));
+      CHECK(r3.xy.at({g, j, 1}) == rep.xy.at({f, j, 1}));
+      CHECK(r3.confidence.at({g, j}) == rep.confidence.at({f, j}));
+    }
+    if (g > 0) CHECK(r3.xy.at({g, 7, 0}) - r3.xy.at({g - 1, 7, 0}) == doctest::Approx(0.5f));
+  }
+  CHECK(repeat_repetitions(rep, 1).xy.size(0) == 20);
+  CHECK_ERROR(repeat_repetitions(rep, 0), "repeat_repetitions", "times must be in [1, 1000]");
+  CHECK(penn_repetition_actions().size() == 6);
+}
+
+TEST_CASE("import: Penn Action's one-repetition clips repeated to a length, the others as recorded") {
+  const auto dir = m23::testing::shared_data("penn_action");
+  if (dir.empty()) return;
+  PennImportOptions o;
+  o.only = {"0001", "1040"};  // baseball_pitch (test), jumping_jacks (27 frames: closed, open, closed)
+  o.repeat_seconds = 6;
+  o.all_train = true;
+  const Imported2D d = import_penn(dir, o);
+  REQUIRE(d.clips.size() == 2);
+  CHECK(d.clips[0].keypoints.xy.size(0) == 151);  // a pitch is not a repetition exercise
+  const int64_t F = d.clips[1].keypoints.xy.size(0);
+  CHECK(F >= 180);
+  CHECK((F - 27) % 26 == 0);
+  CHECK(d.summary.remarks.at("repetitions played back to back to 6 s") == 1);
+  CHECK(d.splits.test.empty());  // --all-train: the test clip 0001 trains too
+  CHECK(in_split(d.splits, "penn_0001"));
+  o.repeat_max_return = 0.0;  // nothing ends exactly where it starts: kept once, counted
+  const Imported2D once = import_penn(dir, o);
+  CHECK(once.clips[1].keypoints.xy.size(0) == 27);
+  CHECK(once.summary.remarks.at("repetition clips not ending where they start (kept once)") == 1);
+}

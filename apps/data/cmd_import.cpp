@@ -221,6 +221,20 @@ const data_cli::Registrar kImportPenn(
       sub.add_option("--min-frames", a->opt.min_frames, "skip (and count) shorter clips; 0 keeps all")
           ->capture_default_str()
           ->check(m23::apps::kNonNegative);
+      sub.add_option("--repeat-reps", a->opt.repeat_seconds,
+                     "play each one-repetition clip of a repetition exercise (bench press, jumping jacks, "
+                     "pull-up, push-up, sit-up, squat) back to back until it lasts this many seconds "
+                     "(0: as recorded)")
+          ->capture_default_str()
+          ->check(CLI::Range(0.0, 3600.0));
+      sub.add_option("--repeat-max-return", a->opt.repeat_max_return,
+                     "--repeat-reps: a clip counts as one repetition if its last pose is within this "
+                     "share of its farthest pose from the first")
+          ->capture_default_str()
+          ->check(CLI::Range(0.0, 1.0));
+      sub.add_flag("--all-train", a->opt.all_train,
+                   "every clip in the train split (the dataset's test videos too: for a model whose "
+                   "measures do not use them)");
       sub.add_option(
              "--licence", a->opt.licence,
              "the data's licence, one line, written to licence.txt and recorded by m23-train in every "

@@ -1,0 +1,44 @@
+#pragma once
+// A foot-contact loss for the Motion-2-to-3 denoisers (MDM's, Tevet et al. 2023, "lambda_fc",
+// carried into the 2D views): where a foot stands still in the training motion, the predicted
+// motion's foot should stand still too. Not part of the published recipe (SPEC §4 has only the x0
+// loss); m23-train --foot-contact W adds it with weight W (0, the default, leaves it out).
+//
+// In the model's layout (pipeline/views.h) a view's image position of local point p at frame t is
+// root[t] + p[t] (the cameras follow the root, and the next-root point r[t] = root[t+1] - root[t]),
+// so a foot's displacement from frame t to t+1 in the view is
+//   d[t] = p[t+1] - p[t] + r[t],   t = 0 .. length - 2,
+// for the four foot points (SMPL-22 ankles 7, 8 and feet 10, 11: local points 6, 7, 9, 10), in the
+// box-normalised units of x0. A foot is in contact at (sample, view, foot, t) when the TARGET's
+// |d[t]| (both coordinates) is below `speed` (0.01 box units per frame: about 1.2 cm at 30 fps,
+// 0.36 m/s, for a 2.4 m box), t + 1 < length, and the loss mask keeps the foot at t and t+1 and the
+// next-root point at t. Video samples (ViewBatch::video) never count: their cameras may move.
+//
+// The loss is the mean over contact entries (both coordinates) of (d_pred / s)^2, s the next-root
+// point's channel std (ChannelStats, per coordinate), so that it is in the units of the x0 loss on
+// the next-root channels; 0 with zero gradients when nothing is in contact.
+#include <cstdint>
+#include <vector>
+
+#include "pipeline/views.h"
+#include "tensor/tensor.h"
+
+namespace m23::pipeline {
+
+inline constexpr double kFootContactSpeed = 0.01;  // box units per frame at 30 fps
+inline constexpr int kFootPoints[4] = {6, 7, 9, 10};  // local points of SMPL-22 joints 7, 8, 10, 11
+
+// d[t] for the four feet: x (B, V, 44, F) box units -> (B, V, 8, F - 1), channel 2k + a =
+// coordinate a of foot k. Differentiable in x.
+Tensor foot_displacement(const Tensor& x);
+
+// The contact mask (B, V, 8, F - 1) of the target x0 (B, V, 44, F) (see above); `video` (B) or
+// empty (no sample is a video).
+Tensor foot_contact_mask(const Tensor& x0, const Tensor& loss_mask, const std::vector<int64_t>& lengths,
+                         const std::vector<uint8_t>& video, double speed = kFootContactSpeed);
+
+// mean over mask of (foot_displacement(pred) / scale)^2; pred (B, V, 44, F) in box units
+// (denormalised), scale (2) the next-root channels' std.
+Tensor foot_contact_loss(const Tensor& pred, const Tensor& mask, const Tensor& scale);
+
+}  // namespace m23::pipeline

@@ -1,0 +1,155 @@
+// pipeline/foot_contact: the feet's displacement in the views, the contact mask (checked on a 3D
+// clip seen by the views' own cameras, so the layout is the views', not this file's idea of it),
+// the loss against a loop and by finite differences, and train_step with and without it.
+#include <doctest/doctest.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include "pipeline/foot_contact.h"
+#include "pipeline/train_step.h"
+#include "pipeline/views.h"
+#include "tensor/ops.h"
+#include "tests/gradcheck.h"
+#include "tests/pipeline_test_util.h"
+
+using namespace m23;
+using namespace m23::pipeline;
+
+namespace {
+
+// A figure gliding along +x at 3 cm per frame (0.9 m/s at 30 fps) whose left ankle and left foot
+// (SMPL 7, 10) stand still in the world while its right ones (8, 11) move at twice its speed.
+data::Batch3D planted_left_foot(int64_t F) {
+  const Tensor base = m23::testing::synthetic_joints(1);
+  data::Batch3D b;
+  b.joints = Tensor::zeros({1, F, 22, 3});
+  for (int64_t t = 0; t < F; ++t)
+    for (int64_t j = 0; j < 22; ++j)
+      for (int a = 0; a < 3; ++a) {
+        float v = base.data()[j * 3 + a];
+        if (a == 0) {
+          const float x = 0.03f * static_cast<float>(t);
+          v += j == 7 || j == 10 ? 0.f : j == 8 || j == 11 ? 2 * x : x;
+        }
+        b.joints.data()[(t * 22 + j) * 3 + a] = v;
+      }
+  b.lengths = {F};
+  b.captions = {"a person walks"};
+  b.names = {"planted"};
+  return b;
+}
+
+}  // namespace
+
+TEST_CASE("foot contact: a foot standing still in the world is in contact in every view; moving, padded "
+          "and video frames are not") {
+  const int64_t F = 12;
+  Generator g(3);
+  ViewBatch vb = views_from_3d(planted_left_foot(F), 4, g);
+  const Tensor d = foot_displacement(vb.x0);
+  REQUIRE(d.shape() == Shape({1, 4, 8, F - 1}));
+  // The formula against the layout by hand: point p's channels 2p, 2p + 1, the next root 42, 43.
+  const Tensor x = vb.x0.contiguous();
+  for (int64_t v = 0; v < 4; ++v)
+    for (int k = 0; k < 4; ++k)
+      for (int a = 0; a < 2; ++a)
+        for (int64_t t = 0; t + 1 < F; ++t) {
+          const auto at = [&](int64_t ch, int64_t f) { return x.data()[(v * 44 + ch) * F + f]; };
+          const int p = kFootPoints[k];
+          const float want = at(2 * p + a, t + 1) - at(2 * p + a, t) + at(42 + a, t);
+          CHECK(d.data()[((v * 8) + 2 * k + a) * (F - 1) + t] == doctest::Approx(want).epsilon(1e-6));
+        }
+  // The planted foot does not move in any view; the moving one does.
+  const auto speed_at = [&](int64_t v, int k, int64_t t) {
+    return std::hypot(static_cast<double>(d.data()[(v * 8 + 2 * k) * (F - 1) + t]),
+                      static_cast<double>(d.data()[(v * 8 + 2 * k + 1) * (F - 1) + t]));
+  };
+  double still = 0, moving = 1e9;
+  for (int64_t v = 0; v < 4; ++v)
+    for (int64_t t = 0; t + 1 < F; ++t) {
+      for (int k : {0, 2}) still = std::max(still, speed_at(v, k, t));
+      for (int k : {1, 3}) moving = std::min(moving, speed_at(v, k, t));
+    }
+  MESSAGE("planted foot's largest displacement ", still, ", moving foot's smallest ", moving, " box units");
+  CHECK(still < 1e-5);
+  // Sideways views see the gliding foot move; views along x see it only through the 5-degree elevation.
+  CHECK(moving > 0);
+
+  const Tensor m = foot_contact_mask(vb.x0, vb.loss_mask, vb.lengths, vb.video);
+  REQUIRE(m.shape() == d.shape());
+  for (int64_t v = 0; v < 4; ++v)
+    for (int k = 0; k < 4; ++k)
+      for (int64_t t = 0; t + 1 < F; ++t) {
+        const float got = m.data()[(v * 8 + 2 * k) * (F - 1) + t];
+        CHECK(got == m.data()[(v * 8 + 2 * k + 1) * (F - 1) + t]);  // both coordinates alike
+        CHECK(got == (speed_at(v, k, t) < kFootContactSpeed ? 1.f : 0.f));
+        if (k == 0 || k == 2) CHECK(got == 1.f);
+      }
+  CHECK(sum(m).item() < 4 * 8 * (F - 1));  // the moving foot is out of contact in some view
+
+  // Frames at or beyond the length, a joint the loss mask leaves out, and a video sample never count.
+  const Tensor shorter = foot_contact_mask(vb.x0, vb.loss_mask, {5}, vb.video);
+  for (int64_t v = 0; v < 4; ++v)
+    for (int64_t t = 4; t + 1 < F; ++t) CHECK(shorter.data()[(v * 8) * (F - 1) + t] == 0.f);
+  CHECK(shorter.data()[0] == 1.f);
+  Tensor lm = vb.loss_mask.clone();
+  for (int64_t v = 0; v < 4; ++v) lm.data()[(v * 44 + 2 * 6) * F + 3] = 0.f;  // ankle x at frame 3
+  const Tensor masked = foot_contact_mask(vb.x0, lm, vb.lengths, vb.video);
+  CHECK(masked.data()[2] == 0.f);  // t = 2 uses frame 3
+  CHECK(masked.data()[3] == 0.f);  // t = 3 too
+  CHECK(masked.data()[4] == 1.f);
+  CHECK(sum(foot_contact_mask(vb.x0, vb.loss_mask, vb.lengths, {1})).item() == 0.0);
+  CHECK_THROWS_WITH_AS(foot_contact_mask(vb.x0, vb.loss_mask, {5, 6}, {}),
+                       doctest::Contains("2 lengths and 0 video flags for a batch of 1"), Error);
+  CHECK_THROWS_WITH_AS(foot_displacement(Tensor::zeros({1, 1, 40, 4})), doctest::Contains("(B, V, 44, F)"),
+                       Error);
+}
+
+TEST_CASE("foot contact loss: the masked mean of (d / s)^2, by a loop and by finite differences") {
+  const int64_t B = 2, V = 2, F = 6;
+  const Tensor pred = m23::testing::randn_leaf({B, V, 44, F}, 11, 0.1f);
+  Tensor mask = Tensor::zeros({B, V, 8, F - 1});
+  for (int64_t i = 0; i < mask.numel(); i += 3) mask.data()[i] = 1.f;
+  const Tensor scale = Tensor::from_vector({2}, {0.025f, 0.012f});
+  const Tensor d = foot_displacement(pred).contiguous();
+  double se = 0, n = 0;
+  for (int64_t i = 0; i < d.numel(); ++i) {
+    const int64_t ch = (i / (F - 1)) % 8;
+    const double s = scale.data()[ch % 2], q = d.data()[i] / s;
+    se += mask.data()[i] * q * q;
+    n += mask.data()[i];
+  }
+  CHECK(foot_contact_loss(pred, mask, scale).item() == doctest::Approx(se / n).epsilon(1e-5));
+  CHECK(foot_contact_loss(pred, Tensor::zeros(mask.shape()), scale).item() == 0.0);
+  m23::testing::GradCheckOptions opt;
+  opt.eps = 1e-3f;
+  const auto r = m23::testing::check_gradients(
+      "foot_contact_loss",
+      [&](const std::vector<Tensor>& v) { return foot_contact_loss(v[0], mask, scale) * 1e-3f; }, {pred}, opt);
+  CHECK_MESSAGE(r.ok, r.message);
+  CHECK(r.checked > 0);
+}
+
+TEST_CASE("train_step: weight 0 is the published x0 loss alone; a weight adds the foot term to the gradient") {
+  Generator g(4);
+  const ViewBatch vb = views_from_3d(planted_left_foot(16), 4, g);
+  StepStats st[2];
+  for (int w = 0; w < 2; ++w) {
+    Generator init(1);
+    nn::Denoiser model(m23::testing::tiny_denoiser(32, 2, true), init);
+    nn::LearnedTextEncoder text(text::Vocabulary::build({"a person walks"}), m23::testing::tiny_text(32), init);
+    const diffusion::NoiseSchedule schedule = diffusion::make_schedule();
+    const ChannelStats stats = ChannelStats::estimate(vb.x0, vb.loss_mask);
+    nn::AdamW optim(trainable_parameters(model, text), nn::AdamWOptions{1e-3});
+    Generator gen(9);
+    TrainContext ctx{model, text, schedule, stats, optim, gen};
+    TrainStepOptions o;
+    o.foot_contact = w;
+    st[w] = train_step(ctx, vb, o);
+  }
+  CHECK(st[0].foot_contact == 0.0);
+  CHECK(st[1].foot_contact > 0.0);
+  CHECK(st[1].loss == st[0].loss);  // StepStats::loss is the x0 term either way
+  CHECK(st[1].grad_norm != st[0].grad_norm);
+}
