@@ -8,7 +8,7 @@
 #   experiments/shipped.sh [BUILD_DIR] [OUT_DIR]          (defaults: build/release, experiments/out)
 # Needs experiments/scarce.sh's data and evaluator (OUT/scarce). Sizes (environment): STEPS_2D
 # (6000, kept every KEEP_2D 1500), STEPS_MV (3000, kept every KEEP_MV 1000), THREADS (1 per job).
-# ONLY (comma separated: train,curve,guidance,export; guidance is not in the default) limits what runs; CURVE_2D / CURVE_MV (steps, space
+# ONLY (comma separated: train,curve,guidance,reps,export; guidance and reps are not in the default) limits what runs; CURVE_2D / CURVE_MV (steps, space
 # separated) pick the kept checkpoints the curve evaluates (default: all). Clips shorter than the
 # crops train whole (m23-train --min-clip-frames 16, its default: Penn's jumping jacks are 18-42 frames). The steps curve is sampled with DDIM 20
 # trailing, 1 replication (a curve, not a table row); the export is the last mv checkpoint.
@@ -66,6 +66,22 @@ if wants guidance; then
   for g in ${GUIDANCE:-1 1.5 2.5 4}; do
     evaluate guidance "Motion-2-to-3, mv step $step, guidance $g" --checkpoint "$runs/mv/checkpoint.safetensors" \
       --guidance "$g"
+  done
+fi
+if wants reps; then
+  # Repetitions and feet (REPORT.md, "The shipped model's candidate: repetitions and feet"): Penn
+  # Action with its one-repetition clips of repetition exercises played back to back to 6 s and
+  # all its videos in train (no measure here uses Penn's test videos); the 12,000-step 2D base
+  # (2d_12k) fine-tuned on it; mv stages with the foot-contact loss on that base and on the old one.
+  shared="${SHARED:-../shared}"
+  [ -f "$runs/penn_reps/train.txt" ] || "$bin/m23-data" import-penn "$shared/data/penn_action" -o "$runs/penn_reps" \
+    --repeat-reps 6 --all-train -q
+  [ -f "$runs/2d_12k/checkpoint.safetensors" ] || { echo "shipped: $runs/2d_12k is missing" >&2; exit 1; }
+  train 2d_reps --data "$d" --data2d "$runs/penn_reps" --init "$runs/2d_12k/checkpoint.safetensors" --stage 2d \
+    --steps "${STEPS_REPS:-3000}" --model small --batch 32 --lr 2e-4 --seed 2 --threads "$threads" --save-every 500 --keep
+  for base in 2d_12k 2d_reps; do
+    train "mv_${base#2d_}_fc${FOOT_CONTACT:-1}" --data "$d" --init "$runs/$base/checkpoint.safetensors" --stage mv \
+      --batch 8 --seed 1 --threads "$threads" --save-every 1000 --keep --steps "$STEPS_MV" --foot-contact "${FOOT_CONTACT:-1}"
   done
 fi
 if wants export; then

@@ -68,15 +68,20 @@ Tensor foot_contact_mask(const Tensor& x0, const Tensor& loss_mask, const std::v
   return out;
 }
 
-Tensor foot_contact_loss(const Tensor& pred, const Tensor& mask, const Tensor& scale) {
+Tensor foot_contact_loss(const Tensor& pred, const Tensor& mask, float scale, const std::vector<float>& weights) {
   check_layout(pred, "pred");
-  M23_CHECK(mask.shape() == Shape({pred.size(0), pred.size(1), 8, pred.size(3) - 1}),
+  const int64_t B = pred.size(0);
+  M23_CHECK(mask.shape() == Shape({B, pred.size(1), 8, pred.size(3) - 1}),
             "foot contact: the mask {} does not fit pred {}", shape_str(mask), shape_str(pred));
-  M23_CHECK(scale.defined() && scale.numel() == 2, "foot contact: the scale must hold 2 values");
-  const Tensor s = concat({scale.reshape({2}), scale.reshape({2}), scale.reshape({2}), scale.reshape({2})}, 0)
-                       .reshape({1, 1, 8, 1});
-  const Tensor d = foot_displacement(pred) / s;
-  return masked_mse(d, Tensor::zeros(d.shape()), mask);
+  M23_CHECK(std::isfinite(scale) && scale > 0, "foot contact: the scale must be > 0, got {}", scale);
+  M23_CHECK(weights.empty() || static_cast<int64_t>(weights.size()) == B,
+            "foot contact: {} weights for a batch of {}", weights.size(), B);
+  Tensor m = mask;
+  if (!weights.empty()) m = mask * Tensor::from_vector({B, 1, 1, 1}, weights);
+  const double n = sum(mask).item();
+  const Tensor d = foot_displacement(pred) / scale;
+  if (n == 0) return sum(square(d) * 0.f);
+  return sum(square(d) * m) / static_cast<float>(n);
 }
 
 }  // namespace m23::pipeline

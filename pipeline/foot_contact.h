@@ -14,9 +14,13 @@
 // 0.36 m/s, for a 2.4 m box), t + 1 < length, and the loss mask keeps the foot at t and t+1 and the
 // next-root point at t. Video samples (ViewBatch::video) never count: their cameras may move.
 //
-// The loss is the mean over contact entries (both coordinates) of (d_pred / s)^2, s the next-root
-// point's channel std (ChannelStats, per coordinate), so that it is in the units of the x0 loss on
-// the next-root channels; 0 with zero gradients when nothing is in contact.
+// The loss is sum over contact entries (both coordinates) of w_b (d_pred / s)^2, divided by the
+// number of contact entries: s one scale for both image coordinates (train_step: the RMS of the
+// next-root point's two channel stds, ChannelStats, so that it is in about the units of the x0 loss
+// on those channels), w_b a per-sample weight (train_step: abar_t of the sample's diffusion step,
+// so that the heavily noised steps, whose best x0 is a blur of many motions, hardly count: with
+// equal weights at every step, weight 1 taught the mv stage to stand still, experiments/REPORT.md).
+// 0 with zero gradients when nothing is in contact.
 #include <cstdint>
 #include <vector>
 
@@ -37,8 +41,8 @@ Tensor foot_displacement(const Tensor& x);
 Tensor foot_contact_mask(const Tensor& x0, const Tensor& loss_mask, const std::vector<int64_t>& lengths,
                          const std::vector<uint8_t>& video, double speed = kFootContactSpeed);
 
-// mean over mask of (foot_displacement(pred) / scale)^2; pred (B, V, 44, F) in box units
-// (denormalised), scale (2) the next-root channels' std.
-Tensor foot_contact_loss(const Tensor& pred, const Tensor& mask, const Tensor& scale);
+// The loss above; pred (B, V, 44, F) in box units (denormalised), scale > 0, weights (B) or empty
+// (all 1).
+Tensor foot_contact_loss(const Tensor& pred, const Tensor& mask, float scale, const std::vector<float>& weights = {});
 
 }  // namespace m23::pipeline

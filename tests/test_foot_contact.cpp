@@ -106,27 +106,32 @@ TEST_CASE("foot contact: a foot standing still in the world is in contact in eve
                        Error);
 }
 
-TEST_CASE("foot contact loss: the masked mean of (d / s)^2, by a loop and by finite differences") {
+TEST_CASE("foot contact loss: the weighted sum of (d / s)^2 over contact entries, by a loop and by finite "
+          "differences") {
   const int64_t B = 2, V = 2, F = 6;
   const Tensor pred = m23::testing::randn_leaf({B, V, 44, F}, 11, 0.1f);
   Tensor mask = Tensor::zeros({B, V, 8, F - 1});
   for (int64_t i = 0; i < mask.numel(); i += 3) mask.data()[i] = 1.f;
-  const Tensor scale = Tensor::from_vector({2}, {0.025f, 0.012f});
+  const float scale = 0.02f;
+  const std::vector<float> w = {0.9f, 0.25f};
   const Tensor d = foot_displacement(pred).contiguous();
-  double se = 0, n = 0;
+  double se = 0, plain = 0, n = 0;
   for (int64_t i = 0; i < d.numel(); ++i) {
-    const int64_t ch = (i / (F - 1)) % 8;
-    const double s = scale.data()[ch % 2], q = d.data()[i] / s;
-    se += mask.data()[i] * q * q;
+    const double q = d.data()[i] / scale;
+    se += mask.data()[i] * w[static_cast<size_t>(i / (V * 8 * (F - 1)))] * q * q;
+    plain += mask.data()[i] * q * q;
     n += mask.data()[i];
   }
-  CHECK(foot_contact_loss(pred, mask, scale).item() == doctest::Approx(se / n).epsilon(1e-5));
+  CHECK(foot_contact_loss(pred, mask, scale, w).item() == doctest::Approx(se / n).epsilon(1e-5));
+  CHECK(foot_contact_loss(pred, mask, scale).item() == doctest::Approx(plain / n).epsilon(1e-5));
   CHECK(foot_contact_loss(pred, Tensor::zeros(mask.shape()), scale).item() == 0.0);
+  CHECK_THROWS_WITH_AS(foot_contact_loss(pred, mask, scale, {1.f}), doctest::Contains("1 weights for a batch of 2"),
+                       Error);
   m23::testing::GradCheckOptions opt;
   opt.eps = 1e-3f;
   const auto r = m23::testing::check_gradients(
       "foot_contact_loss",
-      [&](const std::vector<Tensor>& v) { return foot_contact_loss(v[0], mask, scale) * 1e-3f; }, {pred}, opt);
+      [&](const std::vector<Tensor>& v) { return foot_contact_loss(v[0], mask, scale, w) * 1e-3f; }, {pred}, opt);
   CHECK_MESSAGE(r.ok, r.message);
   CHECK(r.checked > 0);
 }
