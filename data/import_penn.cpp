@@ -80,9 +80,10 @@ const std::vector<std::string>& penn_repetition_actions() {
 
 double penn_return_ratio(const KeypointClip& clip) {
   const Tensor xy = clip.xy.contiguous();
-  M23_CHECK(clip.set == geometry::KeypointSet::Penn13 && xy.ndim() == 3 && xy.size(1) == 13 && xy.size(0) >= 2,
-            "penn_return_ratio: a penn13 clip of at least 2 frames is needed, got {} frames of {} joints",
-            xy.ndim() == 3 ? xy.size(0) : 0, xy.ndim() == 3 ? xy.size(1) : 0);
+  M23_CHECK(
+      clip.set == geometry::KeypointSet::Penn13 && xy.ndim() == 3 && xy.size(1) == 13 && xy.size(0) >= 2,
+      "penn_return_ratio: a penn13 clip of at least 2 frames is needed, got {} frames of {} joints",
+      xy.ndim() == 3 ? xy.size(0) : 0, xy.ndim() == 3 ? xy.size(1) : 0);
   const int64_t F = xy.size(0);
   const float* p = xy.data();
   // Hips 7, 8; shoulders 1, 2 (either side convention: only their midpoints are used).
@@ -113,14 +114,17 @@ double penn_return_ratio(const KeypointClip& clip) {
 
 KeypointClip repeat_repetitions(const KeypointClip& clip, int64_t times) {
   const Tensor xy = clip.xy.contiguous(), conf = clip.confidence.contiguous();
-  M23_CHECK(xy.ndim() == 3 && xy.size(2) == 2 && xy.size(0) >= 2 && conf.shape() == Shape({xy.size(0), xy.size(1)}),
-            "repeat_repetitions: a clip of at least 2 frames with its confidence is needed");
+  M23_CHECK(
+      xy.ndim() == 3 && xy.size(2) == 2 && xy.size(0) >= 2 && conf.shape() == Shape({xy.size(0), xy.size(1)}),
+      "repeat_repetitions: a clip of at least 2 frames with its confidence is needed");
   M23_CHECK(times >= 1 && times <= 1000, "repeat_repetitions: times must be in [1, 1000], got {}", times);
   M23_CHECK(clip.set == geometry::KeypointSet::Penn13, "repeat_repetitions: penn13 clips only");
   const int64_t F = xy.size(0), J = xy.size(1), out_f = F + (times - 1) * (F - 1);
   const float* p = xy.data();
   const float* c = conf.data();
-  const auto hips = [&](int64_t f, int a) { return 0.5f * (p[(f * J + 7) * 2 + a] + p[(f * J + 8) * 2 + a]); };
+  const auto hips = [&](int64_t f, int a) {
+    return 0.5f * (p[(f * J + 7) * 2 + a] + p[(f * J + 8) * 2 + a]);
+  };
   const float drift[2] = {hips(F - 1, 0) - hips(0, 0), hips(F - 1, 1) - hips(0, 1)};
   KeypointClip out;
   out.set = clip.set;
@@ -133,7 +137,8 @@ KeypointClip repeat_repetitions(const KeypointClip& clip, int64_t times) {
   for (int64_t k = 0; k < times; ++k)
     for (int64_t f = k == 0 ? 0 : 1; f < F; ++f, ++g)
       for (int64_t j = 0; j < J; ++j) {
-        for (int a = 0; a < 2; ++a) o[(g * J + j) * 2 + a] = p[(f * J + j) * 2 + a] + static_cast<float>(k) * drift[a];
+        for (int a = 0; a < 2; ++a)
+          o[(g * J + j) * 2 + a] = p[(f * J + j) * 2 + a] + static_cast<float>(k) * drift[a];
         oc[g * J + j] = c[f * J + j];
       }
   return out;
@@ -224,8 +229,8 @@ Imported2D import_penn(const fs::path& dir, const PennImportOptions& o, PennSide
   std::vector<char> keep(idx.size(), 0), outside(idx.size(), 0), repeated(idx.size(), 0);
   M23_CHECK(std::isfinite(o.repeat_seconds) && o.repeat_seconds >= 0 && o.repeat_seconds <= 3600 &&
                 std::isfinite(o.repeat_max_return) && o.repeat_max_return >= 0,
-            "import-penn: repeat seconds {} must be in [0, 3600] and the return ratio {} >= 0", o.repeat_seconds,
-            o.repeat_max_return);
+            "import-penn: repeat seconds {} must be in [0, 3600] and the return ratio {} >= 0",
+            o.repeat_seconds, o.repeat_max_return);
   for_each_clip(
       static_cast<int64_t>(idx.size()),
       [&](int64_t n) {
@@ -285,7 +290,8 @@ Imported2D import_penn(const fs::path& dir, const PennImportOptions& o, PennSide
   out.summary.remarks["kept with keypoints outside the stated image"] = n_outside;
   out.summary.remarks["kept shorter than 40 frames"] = n_short;
   if (o.repeat_seconds > 0) {
-    out.summary.remarks[fmt::format("repetitions played back to back to {} s", o.repeat_seconds)] = n_repeated;
+    out.summary.remarks[fmt::format("repetitions played back to back to {} s", o.repeat_seconds)] =
+        n_repeated;
     out.summary.remarks["repetition clips not ending where they start (kept once)"] = n_not_repeated;
   }
   out.licence = o.licence;

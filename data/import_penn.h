@@ -86,7 +86,7 @@ struct PennImportOptions {
   std::string sides = "auto";          // "auto" (from penn_side_analysis), "stored" (as stored), "swap"
   double val_fraction = 0.1;           // of the train clips
   uint64_t seed = 0;
-  int64_t min_frames = 0;         // shorter clips are skipped (counted); 0 keeps all
+  int64_t min_frames = 0;  // shorter clips are skipped (counted); 0 keeps all
   // > 0: a clip of a repetition exercise (penn_repetition_actions) that is ONE repetition, ending
   // in the pose it starts with (penn_return_ratio <= repeat_max_return), is played back to back
   // until it lasts at least this many seconds (repeat_repetitions); counted in the summary. Penn's
@@ -94,7 +94,7 @@ struct PennImportOptions {
   // closed-open-closed), so a model trained on them has never seen a second one.
   double repeat_seconds = 0;
   double repeat_max_return = 0.35;
-  bool all_train = false;  // every clip in train (the dataset's test flag ignored), val still carved
+  bool all_train = false;         // every clip in train (the dataset's test flag ignored), val still carved
   std::vector<std::string> only;  // clip ids to import (empty = all); for tests
   bool progress = false;
 };

@@ -34,8 +34,9 @@ Tensor foot_contact_mask(const Tensor& x0, const Tensor& loss_mask, const std::v
   M23_CHECK(loss_mask.shape() == x0.shape(), "foot contact: the loss mask {} is not x0's shape {}",
             shape_str(loss_mask), shape_str(x0));
   const int64_t B = x0.size(0), V = x0.size(1), F = x0.size(3);
-  M23_CHECK(static_cast<int64_t>(lengths.size()) == B && (video.empty() || static_cast<int64_t>(video.size()) == B),
-            "foot contact: {} lengths and {} video flags for a batch of {}", lengths.size(), video.size(), B);
+  M23_CHECK(
+      static_cast<int64_t>(lengths.size()) == B && (video.empty() || static_cast<int64_t>(video.size()) == B),
+      "foot contact: {} lengths and {} video flags for a batch of {}", lengths.size(), video.size(), B);
   M23_CHECK(std::isfinite(speed) && speed > 0, "foot contact: the contact speed must be > 0, got {}", speed);
   const Tensor d = foot_displacement(x0).contiguous();
   const Tensor m = loss_mask.contiguous();
@@ -68,7 +69,8 @@ Tensor foot_contact_mask(const Tensor& x0, const Tensor& loss_mask, const std::v
   return out;
 }
 
-Tensor foot_contact_loss(const Tensor& pred, const Tensor& mask, float scale, const std::vector<float>& weights) {
+Tensor foot_contact_loss(const Tensor& pred, const Tensor& mask, float scale,
+                         const std::vector<float>& weights) {
   check_layout(pred, "pred");
   const int64_t B = pred.size(0);
   M23_CHECK(mask.shape() == Shape({B, pred.size(1), 8, pred.size(3) - 1}),

@@ -29,7 +29,7 @@
 
 namespace m23::pipeline {
 
-inline constexpr double kFootContactSpeed = 0.01;  // box units per frame at 30 fps
+inline constexpr double kFootContactSpeed = 0.01;     // box units per frame at 30 fps
 inline constexpr int kFootPoints[4] = {6, 7, 9, 10};  // local points of SMPL-22 joints 7, 8, 10, 11
 
 // d[t] for the four feet: x (B, V, 44, F) box units -> (B, V, 8, F - 1), channel 2k + a =
@@ -43,6 +43,7 @@ Tensor foot_contact_mask(const Tensor& x0, const Tensor& loss_mask, const std::v
 
 // The loss above; pred (B, V, 44, F) in box units (denormalised), scale > 0, weights (B) or empty
 // (all 1).
-Tensor foot_contact_loss(const Tensor& pred, const Tensor& mask, float scale, const std::vector<float>& weights = {});
+Tensor foot_contact_loss(const Tensor& pred, const Tensor& mask, float scale,
+                         const std::vector<float>& weights = {});
 
 }  // namespace m23::pipeline

@@ -78,7 +78,8 @@ void TrainerConfig::check() const {
   M23_CHECK(c.video_fraction >= 0 && c.video_fraction <= 1 && c.min_confidence >= 0 && c.min_confidence < 1,
             "trainer: video fraction {} must be in [0, 1] and the minimum confidence {} in [0, 1)",
             c.video_fraction, c.min_confidence);
-  M23_CHECK(std::isfinite(c.foot_contact) && c.foot_contact >= 0 && (c.foot_contact == 0 || c.stage != Stage::Mdm3d),
+  M23_CHECK(std::isfinite(c.foot_contact) && c.foot_contact >= 0 &&
+                (c.foot_contact == 0 || c.stage != Stage::Mdm3d),
             "trainer: the foot-contact weight {} must be >= 0, and 0 for the mdm3d stage (its features are "
             "not views)",
             c.foot_contact);

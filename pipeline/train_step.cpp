@@ -105,16 +105,20 @@ StepStats train_step(TrainContext& ctx, const ViewBatch& batch, const TrainStepO
   if (options.shards > 1) loss = loss * static_cast<float>(part);
   st.loss = loss.item();
   if (options.foot_contact > 0) {
-    M23_CHECK(C == kChannels, "train_step: the foot-contact loss needs the {} 2D channels, not {}", kChannels, C);
-    M23_CHECK(std::isfinite(options.foot_contact), "train_step: foot-contact weight {}", options.foot_contact);
+    M23_CHECK(C == kChannels, "train_step: the foot-contact loss needs the {} 2D channels, not {}", kChannels,
+              C);
+    M23_CHECK(std::isfinite(options.foot_contact), "train_step: foot-contact weight {}",
+              options.foot_contact);
     const Tensor contact = foot_contact_mask(x0box_s, mask_s, len_s, video_s, options.foot_contact_speed);
     const Tensor sd = ctx.stats.std.contiguous();
     const float scale = std::sqrt(0.5f * (sd.data()[42] * sd.data()[42] + sd.data()[43] * sd.data()[43]));
     std::vector<float> abar;
-    for (const int64_t step : t_s) abar.push_back(static_cast<float>(ctx.schedule.alpha_bars[static_cast<size_t>(step)]));
+    for (const int64_t step : t_s)
+      abar.push_back(static_cast<float>(ctx.schedule.alpha_bars[static_cast<size_t>(step)]));
     Tensor fc = foot_contact_loss(ctx.stats.denormalize(pred), contact, scale, abar);
     if (options.shards > 1) {  // this shard's part of the whole batch's contact entries
-      const Tensor all = foot_contact_mask(x, batch.loss_mask, batch.lengths, batch.video, options.foot_contact_speed);
+      const Tensor all =
+          foot_contact_mask(x, batch.loss_mask, batch.lengths, batch.video, options.foot_contact_speed);
       const double n_all = sum(all).item(), n_here = sum(contact).item();
       fc = fc * static_cast<float>(n_all > 0 ? n_here / n_all : 0.0);
     }

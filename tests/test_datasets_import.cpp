@@ -501,7 +501,7 @@ KeypointClip one_repetition(int64_t F, bool returns, float drift) {
   c.xy = Tensor::zeros({F, 13, 2});
   c.confidence = Tensor::ones({F, 13});
   const float pose[13][2] = {{0, -60}, {-15, -45}, {15, -45}, {-18, -20}, {18, -20}, {-20, 0}, {20, 0},
-                             {-10, 0}, {10, 0},    {-10, 30}, {10, 30},  {-10, 60}, {10, 60}};
+                             {-10, 0}, {10, 0},    {-10, 30}, {10, 30},   {-10, 60}, {10, 60}};
   for (int64_t f = 0; f < F; ++f) {
     const double s = static_cast<double>(f) / static_cast<double>(F - 1);
     const float lift = static_cast<float>(returns ? 70 * std::sin(M_PI * s) * std::sin(M_PI * s) : 70 * s);

@@ -42,8 +42,9 @@ data::Batch3D planted_left_foot(int64_t F) {
 
 }  // namespace
 
-TEST_CASE("foot contact: a foot standing still in the world is in contact in every view; moving, padded "
-          "and video frames are not") {
+TEST_CASE(
+    "foot contact: a foot standing still in the world is in contact in every view; moving, padded "
+    "and video frames are not") {
   const int64_t F = 12;
   Generator g(3);
   ViewBatch vb = views_from_3d(planted_left_foot(F), 4, g);
@@ -106,8 +107,9 @@ TEST_CASE("foot contact: a foot standing still in the world is in contact in eve
                        Error);
 }
 
-TEST_CASE("foot contact loss: the weighted sum of (d / s)^2 over contact entries, by a loop and by finite "
-          "differences") {
+TEST_CASE(
+    "foot contact loss: the weighted sum of (d / s)^2 over contact entries, by a loop and by finite "
+    "differences") {
   const int64_t B = 2, V = 2, F = 6;
   const Tensor pred = m23::testing::randn_leaf({B, V, 44, F}, 11, 0.1f);
   Tensor mask = Tensor::zeros({B, V, 8, F - 1});
@@ -125,36 +127,83 @@ TEST_CASE("foot contact loss: the weighted sum of (d / s)^2 over contact entries
   CHECK(foot_contact_loss(pred, mask, scale, w).item() == doctest::Approx(se / n).epsilon(1e-5));
   CHECK(foot_contact_loss(pred, mask, scale).item() == doctest::Approx(plain / n).epsilon(1e-5));
   CHECK(foot_contact_loss(pred, Tensor::zeros(mask.shape()), scale).item() == 0.0);
-  CHECK_THROWS_WITH_AS(foot_contact_loss(pred, mask, scale, {1.f}), doctest::Contains("1 weights for a batch of 2"),
-                       Error);
+  CHECK_THROWS_WITH_AS(foot_contact_loss(pred, mask, scale, {1.f}),
+                       doctest::Contains("1 weights for a batch of 2"), Error);
   m23::testing::GradCheckOptions opt;
   opt.eps = 1e-3f;
   const auto r = m23::testing::check_gradients(
       "foot_contact_loss",
-      [&](const std::vector<Tensor>& v) { return foot_contact_loss(v[0], mask, scale, w) * 1e-3f; }, {pred}, opt);
+      [&](const std::vector<Tensor>& v) { return foot_contact_loss(v[0], mask, scale, w) * 1e-3f; }, {pred},
+      opt);
   CHECK_MESSAGE(r.ok, r.message);
   CHECK(r.checked > 0);
 }
 
-TEST_CASE("train_step: weight 0 is the published x0 loss alone; a weight adds the foot term to the gradient") {
+namespace {
+struct FcRun {
+  StepStats st;
+  std::vector<std::vector<float>> grads;  // every trainable parameter's gradient before clipping
+};
+FcRun fc_step(const ViewBatch& vb, double weight, int shard, int shards) {
+  Generator init(1);
+  nn::Denoiser model(m23::testing::tiny_denoiser(32, 2, true), init);
+  nn::LearnedTextEncoder text(text::Vocabulary::build({"a person walks"}), m23::testing::tiny_text(32), init);
+  const diffusion::NoiseSchedule schedule = diffusion::make_schedule();
+  const ChannelStats stats = ChannelStats::estimate(vb.x0, vb.loss_mask);
+  nn::AdamW optim(trainable_parameters(model, text), nn::AdamWOptions{1e-3});
+  Generator gen(9);
+  TrainContext ctx{model, text, schedule, stats, optim, gen};
+  FcRun r;
+  ctx.reduce_gradients = [&](const std::vector<Tensor>& params) {
+    for (const Tensor& p : params)
+      r.grads.push_back(p.grad().defined() ? p.grad().to_vector() : std::vector<float>());
+  };
+  TrainStepOptions o;
+  o.foot_contact = weight;
+  o.text_dropout = 0;
+  o.camera_dropout = 0;
+  o.shard = shard;
+  o.shards = shards;
+  r.st = train_step(ctx, vb, o);
+  return r;
+}
+}  // namespace
+
+TEST_CASE(
+    "train_step: weight 0 is the published x0 loss alone; a weight adds the foot term; shards sum to "
+    "the whole batch") {
   Generator g(4);
-  const ViewBatch vb = views_from_3d(planted_left_foot(16), 4, g);
-  StepStats st[2];
-  for (int w = 0; w < 2; ++w) {
-    Generator init(1);
-    nn::Denoiser model(m23::testing::tiny_denoiser(32, 2, true), init);
-    nn::LearnedTextEncoder text(text::Vocabulary::build({"a person walks"}), m23::testing::tiny_text(32), init);
-    const diffusion::NoiseSchedule schedule = diffusion::make_schedule();
-    const ChannelStats stats = ChannelStats::estimate(vb.x0, vb.loss_mask);
-    nn::AdamW optim(trainable_parameters(model, text), nn::AdamWOptions{1e-3});
-    Generator gen(9);
-    TrainContext ctx{model, text, schedule, stats, optim, gen};
-    TrainStepOptions o;
-    o.foot_contact = w;
-    st[w] = train_step(ctx, vb, o);
-  }
-  CHECK(st[0].foot_contact == 0.0);
-  CHECK(st[1].foot_contact > 0.0);
-  CHECK(st[1].loss == st[0].loss);  // StepStats::loss is the x0 term either way
-  CHECK(st[1].grad_norm != st[0].grad_norm);
+  data::Batch3D two = planted_left_foot(16);
+  const data::Batch3D other = planted_left_foot(14);
+  // A second sample, shorter, that glides the other way round (its right foot planted).
+  two.joints = concat({two.joints, concat({other.joints, Tensor::zeros({1, 2, 22, 3})}, 1)}, 0);
+  for (int64_t t = 0; t < 14; ++t)
+    for (int j : {7, 10, 8, 11}) {
+      const int src = j == 7 ? 8 : j == 10 ? 11 : j == 8 ? 7 : 10;
+      for (int a = 0; a < 3; ++a)
+        two.joints.data()[((16 + t) * 22 + j) * 3 + a] = other.joints.data()[(t * 22 + src) * 3 + a];
+    }
+  two.lengths = {16, 14};
+  two.captions = {"a person walks", "a person walks"};
+  two.names = {"a", "b"};
+  const ViewBatch vb = views_from_3d(two, 4, g);
+  const FcRun off = fc_step(vb, 0, 0, 1), on = fc_step(vb, 1, 0, 1);
+  CHECK(off.st.foot_contact == 0.0);
+  CHECK(on.st.foot_contact > 0.0);
+  CHECK(on.st.loss == off.st.loss);  // StepStats::loss is the x0 term either way
+  CHECK(on.st.grad_norm != off.st.grad_norm);
+  const FcRun s0 = fc_step(vb, 1, 0, 2), s1 = fc_step(vb, 1, 1, 2);
+  CHECK(s0.st.foot_contact + s1.st.foot_contact == doctest::Approx(on.st.foot_contact).epsilon(1e-5));
+  CHECK(s0.st.loss + s1.st.loss == doctest::Approx(on.st.loss).epsilon(1e-5));
+  REQUIRE(s0.grads.size() == on.grads.size());
+  double worst = 0, largest = 0;
+  for (size_t p = 0; p < on.grads.size(); ++p)
+    for (size_t i = 0; i < on.grads[p].size(); ++i) {
+      const double a = s0.grads[p].empty() ? 0 : s0.grads[p][i], b = s1.grads[p].empty() ? 0 : s1.grads[p][i];
+      worst = std::max(worst, std::abs(a + b - on.grads[p][i]));
+      largest = std::max(largest, std::abs(static_cast<double>(on.grads[p][i])));
+    }
+  MESSAGE("shards' gradients: largest deviation ", worst, " of ", largest);
+  CHECK(largest > 0);
+  CHECK(worst <= 1e-4 * largest);
 }
