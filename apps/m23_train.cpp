@@ -93,7 +93,8 @@ void check_resume_flags(const CLI::App& app, const pipeline::TrainerConfig& want
       {"--init-weights", want.init_ema ? "ema" : "raw", have.init_ema ? "ema" : "raw"},
       {"--train-text", want.train_text ? "on" : "off", have.train_text ? "on" : "off"},
       {"--root-init", want.root_from_2d ? "2d" : "random", have.root_from_2d ? "2d" : "random"},
-      {"--foot-contact", fmt::format("{}", want.foot_contact), fmt::format("{}", have.foot_contact)}};
+      {"--foot-contact", fmt::format("{}", want.foot_contact), fmt::format("{}", have.foot_contact)},
+      {"--foot-velocity", fmt::format("{}", want.foot_velocity), fmt::format("{}", have.foot_velocity)}};
   if (check_stage) items.push_back({"--stage", to_string(want.stage), to_string(have.stage)});
   if (have.stage == pipeline::Stage::MultiView)
     items.push_back({"--views", fmt::format("{}", want.views), fmt::format("{}", have.views)});
@@ -409,9 +410,14 @@ int run(int argc, char** argv) {
       ->capture_default_str()
       ->check(CLI::Range(0.0, 0.99));
   app.add_option("--foot-contact", a.cfg.foot_contact,
-                 "weight of a foot-contact loss (MDM's, in the views: a foot that stands still in the "
-                 "training motion stands still in the prediction; pipeline/foot_contact.h); 0: the "
-                 "published x0 loss alone")
+                 "weight of a foot-contact loss (MDM's, in the views: where a foot stands still in the "
+                 "training motion, the prediction's foot is pulled to stand still; pipeline/foot_contact.h); "
+                 "0: the published x0 loss alone")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 100.0));
+  app.add_option("--foot-velocity", a.cfg.foot_velocity,
+                 "weight of a foot-velocity loss (the feet's motion in the world, local foot plus the "
+                 "root's step, against the training motion's; pipeline/foot_contact.h); 0: none")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 100.0));
   app.add_option(

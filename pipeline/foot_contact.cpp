@@ -2,6 +2,7 @@
 
 #include <cmath>
 
+#include "tensor/autograd.h"
 #include "tensor/error.h"
 #include "tensor/ops.h"
 #include "tensor/shape_str.h"
@@ -37,13 +38,14 @@ Tensor foot_contact_mask(const Tensor& x0, const Tensor& loss_mask, const std::v
   M23_CHECK(
       static_cast<int64_t>(lengths.size()) == B && (video.empty() || static_cast<int64_t>(video.size()) == B),
       "foot contact: {} lengths and {} video flags for a batch of {}", lengths.size(), video.size(), B);
-  M23_CHECK(std::isfinite(speed) && speed > 0, "foot contact: the contact speed must be > 0, got {}", speed);
+  M23_CHECK(speed > 0, "foot contact: the contact speed must be > 0, got {}", speed);
   const Tensor d = foot_displacement(x0).contiguous();
   const Tensor m = loss_mask.contiguous();
   Tensor out = Tensor::zeros({B, V, 8, F - 1});
   const float *dd = d.data(), *mm = m.data();
   float* o = out.data();
-  const float s2 = static_cast<float>(speed * speed);
+  const bool every = std::isinf(speed);
+  const float s2 = every ? 0.f : static_cast<float>(speed * speed);
   for (int64_t b = 0; b < B; ++b) {
     if (!video.empty() && video[static_cast<size_t>(b)]) continue;
     const int64_t T = std::min(lengths[static_cast<size_t>(b)], F) - 1;
@@ -59,7 +61,7 @@ Tensor foot_contact_mask(const Tensor& x0, const Tensor& loss_mask, const std::v
               !kept(42, t) || !kept(43, t))
             continue;
           const float dx = dbv[(2 * k) * (F - 1) + t], dy = dbv[(2 * k + 1) * (F - 1) + t];
-          if (dx * dx + dy * dy >= s2) continue;
+          if (!every && dx * dx + dy * dy >= s2) continue;
           obv[(2 * k) * (F - 1) + t] = 1.f;
           obv[(2 * k + 1) * (F - 1) + t] = 1.f;
         }
@@ -70,7 +72,7 @@ Tensor foot_contact_mask(const Tensor& x0, const Tensor& loss_mask, const std::v
 }
 
 Tensor foot_contact_loss(const Tensor& pred, const Tensor& mask, float scale,
-                         const std::vector<float>& weights) {
+                         const std::vector<float>& weights, const Tensor& target) {
   check_layout(pred, "pred");
   const int64_t B = pred.size(0);
   M23_CHECK(mask.shape() == Shape({B, pred.size(1), 8, pred.size(3) - 1}),
@@ -81,7 +83,18 @@ Tensor foot_contact_loss(const Tensor& pred, const Tensor& mask, float scale,
   Tensor m = mask;
   if (!weights.empty()) m = mask * Tensor::from_vector({B, 1, 1, 1}, weights);
   const double n = sum(mask).item();
-  const Tensor d = foot_displacement(pred) / scale;
+  M23_CHECK(!target.defined() || target.shape() == pred.shape(),
+            "foot contact: the target {} is not pred's shape {}", shape_str(target), shape_str(pred));
+  Tensor d = foot_displacement(pred);
+  if (target.defined()) {
+    Tensor dt;
+    {
+      NoGradGuard ng;  // the target is data
+      dt = foot_displacement(target).contiguous();
+    }
+    d = d - dt;
+  }
+  d = d / scale;
   if (n == 0) return sum(square(d) * 0.f);
   return sum(square(d) * m) / static_cast<float>(n);
 }

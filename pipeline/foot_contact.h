@@ -21,6 +21,12 @@
 // so that the heavily noised steps, whose best x0 is a blur of many motions, hardly count: with
 // equal weights at every step, weight 1 taught the mv stage to stand still, experiments/REPORT.md).
 // 0 with zero gradients when nothing is in contact.
+//
+// The velocity form (m23-train --foot-velocity W): sum over every valid entry (the mask with speed
+// infinite: the contact condition dropped) of w_b ((d_pred - d_target) / s)^2, divided by their
+// number. A squared error of a linear map of x0, so the best prediction is still the posterior
+// mean (the x0 loss's): it only weighs the feet's motion in the world, where the local foot and the
+// root's step must agree, more. The contact form pulls the prediction towards standing still.
 #include <cstdint>
 #include <vector>
 
@@ -37,13 +43,13 @@ inline constexpr int kFootPoints[4] = {6, 7, 9, 10};  // local points of SMPL-22
 Tensor foot_displacement(const Tensor& x);
 
 // The contact mask (B, V, 8, F - 1) of the target x0 (B, V, 44, F) (see above); `video` (B) or
-// empty (no sample is a video).
+// empty (no sample is a video). speed = infinity: every valid entry (the velocity form's mask).
 Tensor foot_contact_mask(const Tensor& x0, const Tensor& loss_mask, const std::vector<int64_t>& lengths,
                          const std::vector<uint8_t>& video, double speed = kFootContactSpeed);
 
 // The loss above; pred (B, V, 44, F) in box units (denormalised), scale > 0, weights (B) or empty
-// (all 1).
+// (all 1); target (x0 in box units, pred's shape) defined: the velocity form.
 Tensor foot_contact_loss(const Tensor& pred, const Tensor& mask, float scale,
-                         const std::vector<float>& weights = {});
+                         const std::vector<float>& weights = {}, const Tensor& target = Tensor());
 
 }  // namespace m23::pipeline

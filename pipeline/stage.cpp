@@ -78,11 +78,12 @@ void TrainerConfig::check() const {
   M23_CHECK(c.video_fraction >= 0 && c.video_fraction <= 1 && c.min_confidence >= 0 && c.min_confidence < 1,
             "trainer: video fraction {} must be in [0, 1] and the minimum confidence {} in [0, 1)",
             c.video_fraction, c.min_confidence);
-  M23_CHECK(std::isfinite(c.foot_contact) && c.foot_contact >= 0 &&
-                (c.foot_contact == 0 || c.stage != Stage::Mdm3d),
-            "trainer: the foot-contact weight {} must be >= 0, and 0 for the mdm3d stage (its features are "
-            "not views)",
-            c.foot_contact);
+  M23_CHECK(std::isfinite(c.foot_contact) && c.foot_contact >= 0 && std::isfinite(c.foot_velocity) &&
+                c.foot_velocity >= 0 &&
+                ((c.foot_contact == 0 && c.foot_velocity == 0) || c.stage != Stage::Mdm3d),
+            "trainer: the foot-contact and foot-velocity weights ({}, {}) must be >= 0, and 0 for the mdm3d "
+            "stage (its features are not views)",
+            c.foot_contact, c.foot_velocity);
   (void)nn::DenoiserConfig::preset(c.model, false);  // names the known presets
 }
 
@@ -124,6 +125,7 @@ std::string TrainerConfig::to_json() const {
               {"train_text", train_text},
               {"root_from_2d", root_from_2d},
               {"foot_contact", foot_contact},
+              {"foot_velocity", foot_velocity},
               {"seed", seed},
               {"stats_batches", stats_batches},
               {"word_vectors", word_vectors},
@@ -170,6 +172,7 @@ TrainerConfig trainer_config_from_json(const std::string& text) {
   c.train_text = json_or<bool>(j, "train_text", false, w);
   c.root_from_2d = json_or<bool>(j, "root_from_2d", false, w);
   c.foot_contact = json_or<double>(j, "foot_contact", 0.0, w);
+  c.foot_velocity = json_or<double>(j, "foot_velocity", 0.0, w);
   c.seed = json_get<uint64_t>(j, "seed", w);
   c.stats_batches = json_get<int64_t>(j, "stats_batches", w);
   c.word_vectors = json_or<std::string>(j, "word_vectors", "", w);

@@ -71,6 +71,8 @@ struct TrainerConfig {
   // 2d / mv: the weight of the foot-contact loss (pipeline/foot_contact.h), added to the x0 loss;
   // 0: the published loss alone [0]
   double foot_contact = 0;
+  // 2d / mv: the weight of the foot-velocity loss (pipeline/foot_contact.h, its velocity form) [0]
+  double foot_velocity = 0;
   uint64_t seed = 0;
   int64_t stats_batches = 8;  // batches the channel statistics are estimated from (not mdm3d: all rows)
   // Empty: the learned token encoder (the default). Otherwise fixed word vectors under a learned

@@ -35,7 +35,8 @@ struct TrainStepOptions {
   // its contact speed (box units per frame).
   double foot_contact = 0;
   double foot_contact_speed = kFootContactSpeed;
-  bool world_noise = true;  // multi-view batches (V > 1): noise drawn in 3D and projected (SPEC §4)
+  double foot_velocity = 0;  // the velocity form's weight (pipeline/foot_contact.h; 0: none)
+  bool world_noise = true;   // multi-view batches (V > 1): noise drawn in 3D and projected (SPEC §4)
   // Fixed draws instead of ctx.gen's (a test's independent check of the loss): the B diffusion
   // steps and the noise (B, V, C, F). Empty / undefined: drawn, as in training.
   std::vector<int64_t> steps;
@@ -62,9 +63,10 @@ struct TrainContext {
 };
 
 struct StepStats {
-  double loss = 0;       // the masked x0 MSE, before the update
-  double foot_contact = 0;  // the foot-contact term, unweighted (0 when its weight is 0)
-  double grad_norm = 0;  // the total gradient norm before clipping
+  double loss = 0;           // the masked x0 MSE, before the update
+  double foot_contact = 0;   // the foot-contact term, unweighted (0 when its weight is 0)
+  double foot_velocity = 0;  // the foot-velocity term, unweighted (0 when its weight is 0)
+  double grad_norm = 0;      // the total gradient norm before clipping
   // Classifier-free guidance dropout in this step: captions replaced by "", and (mv) views whose
   // camera embedding was zeroed, of B and B x V.
   int64_t captions_dropped = 0, cameras_dropped = 0;

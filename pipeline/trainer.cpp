@@ -241,6 +241,7 @@ StepStats Trainer::step() {
   TrainContext ctx{*model_, *text_, schedule_, stats_, *optim_, gen_};
   TrainStepOptions opt;
   opt.foot_contact = cfg_.foot_contact;
+  opt.foot_velocity = cfg_.foot_velocity;
   if (dp_.size > 1) {
     opt.shard = dp_.rank;
     opt.shards = dp_.size;

@@ -101,6 +101,9 @@ TEST_CASE(
   CHECK(masked.data()[3] == 0.f);  // t = 3 too
   CHECK(masked.data()[4] == 1.f);
   CHECK(sum(foot_contact_mask(vb.x0, vb.loss_mask, vb.lengths, {1})).item() == 0.0);
+  // Speed infinite: every valid entry, moving or not (the velocity form's mask).
+  const Tensor every = foot_contact_mask(vb.x0, vb.loss_mask, {5}, vb.video, HUGE_VAL);
+  CHECK(sum(every).item() == 4 * 8 * 4);
   CHECK_THROWS_WITH_AS(foot_contact_mask(vb.x0, vb.loss_mask, {5, 6}, {}),
                        doctest::Contains("2 lengths and 0 video flags for a batch of 1"), Error);
   CHECK_THROWS_WITH_AS(foot_displacement(Tensor::zeros({1, 1, 40, 4})), doctest::Contains("(B, V, 44, F)"),
@@ -129,8 +132,23 @@ TEST_CASE(
   CHECK(foot_contact_loss(pred, Tensor::zeros(mask.shape()), scale).item() == 0.0);
   CHECK_THROWS_WITH_AS(foot_contact_loss(pred, mask, scale, {1.f}),
                        doctest::Contains("1 weights for a batch of 2"), Error);
+  // The velocity form: (d_pred - d_target) over every valid entry; zero for the target itself.
+  const Tensor target = m23::testing::randn_leaf({B, V, 44, F}, 12, 0.1f).detach();
+  const Tensor dt = foot_displacement(target).contiguous();
+  double ve = 0;
+  for (int64_t i = 0; i < d.numel(); ++i) {
+    const double q = (d.data()[i] - dt.data()[i]) / scale;
+    ve += mask.data()[i] * w[static_cast<size_t>(i / (V * 8 * (F - 1)))] * q * q;
+  }
+  CHECK(foot_contact_loss(pred, mask, scale, w, target).item() == doctest::Approx(ve / n).epsilon(1e-5));
+  CHECK(foot_contact_loss(target, mask, scale, w, target).item() == 0.0);
   m23::testing::GradCheckOptions opt;
   opt.eps = 1e-3f;
+  const auto rv = m23::testing::check_gradients(
+      "foot_velocity_loss",
+      [&](const std::vector<Tensor>& v) { return foot_contact_loss(v[0], mask, scale, w, target) * 1e-3f; },
+      {pred}, opt);
+  CHECK_MESSAGE(rv.ok, rv.message);
   const auto r = m23::testing::check_gradients(
       "foot_contact_loss",
       [&](const std::vector<Tensor>& v) { return foot_contact_loss(v[0], mask, scale, w) * 1e-3f; }, {pred},
@@ -144,7 +162,7 @@ struct FcRun {
   StepStats st;
   std::vector<std::vector<float>> grads;  // every trainable parameter's gradient before clipping
 };
-FcRun fc_step(const ViewBatch& vb, double weight, int shard, int shards) {
+FcRun fc_step(const ViewBatch& vb, double weight, int shard, int shards, double velocity = 0) {
   Generator init(1);
   nn::Denoiser model(m23::testing::tiny_denoiser(32, 2, true), init);
   nn::LearnedTextEncoder text(text::Vocabulary::build({"a person walks"}), m23::testing::tiny_text(32), init);
@@ -160,6 +178,7 @@ FcRun fc_step(const ViewBatch& vb, double weight, int shard, int shards) {
   };
   TrainStepOptions o;
   o.foot_contact = weight;
+  o.foot_velocity = velocity;
   o.text_dropout = 0;
   o.camera_dropout = 0;
   o.shard = shard;
@@ -206,4 +225,11 @@ TEST_CASE(
   MESSAGE("shards' gradients: largest deviation ", worst, " of ", largest);
   CHECK(largest > 0);
   CHECK(worst <= 1e-4 * largest);
+  // The velocity form likewise.
+  const FcRun v = fc_step(vb, 0, 0, 1, 2.0), v0 = fc_step(vb, 0, 0, 2, 2.0), v1 = fc_step(vb, 0, 1, 2, 2.0);
+  CHECK(v.st.foot_contact == 0.0);
+  CHECK(v.st.foot_velocity > 0.0);
+  CHECK(v.st.loss == off.st.loss);
+  CHECK(v.st.grad_norm != off.st.grad_norm);
+  CHECK(v0.st.foot_velocity + v1.st.foot_velocity == doctest::Approx(v.st.foot_velocity).epsilon(1e-5));
 }
