@@ -72,16 +72,37 @@ if wants reps; then
   # Repetitions and feet (REPORT.md, "The shipped model's candidate: repetitions and feet"): Penn
   # Action with its one-repetition clips of repetition exercises played back to back to 6 s and
   # all its videos in train (no measure here uses Penn's test videos); the 12,000-step 2D base
-  # (2d_12k) fine-tuned on it; mv stages with the foot-contact loss on that base and on the old one.
+  # (2d_12k) fine-tuned on it (2d_reps); mv stages of 3000 steps on the two bases with and without
+  # the foot losses; then each one's export, test_shipped_model, a row of the steps curve's FID
+  # protocol (results/shipped_reps) and the jumping-jacks pose test on 30 samples.
   shared="${SHARED:-../shared}"
   [ -f "$runs/penn_reps/train.txt" ] || "$bin/m23-data" import-penn "$shared/data/penn_action" -o "$runs/penn_reps" \
     --repeat-reps 6 --all-train -q
   [ -f "$runs/2d_12k/checkpoint.safetensors" ] || { echo "shipped: $runs/2d_12k is missing" >&2; exit 1; }
   train 2d_reps --data "$d" --data2d "$runs/penn_reps" --init "$runs/2d_12k/checkpoint.safetensors" --stage 2d \
-    --steps "${STEPS_REPS:-3000}" --model small --batch 32 --lr 2e-4 --seed 2 --threads "$threads" --save-every 500 --keep
-  for base in 2d_12k 2d_reps; do
-    train "mv_${base#2d_}_fc${FOOT_CONTACT:-1}" --data "$d" --init "$runs/$base/checkpoint.safetensors" --stage mv \
-      --batch 8 --seed 1 --threads "$threads" --save-every 1000 --keep --steps "$STEPS_MV" --foot-contact "${FOOT_CONTACT:-1}"
+    --steps 3000 --model small --batch 32 --lr 2e-4 --seed 2 --threads "$threads" --save-every 500 --keep
+  mv=(--data "$d" --stage mv --batch 8 --seed 1 --threads "$threads" --save-every 1000 --keep --steps 3000)
+  # mv_12k_fc1flat was trained by the first form of the contact loss (every step weighted alike);
+  # the code now weights it by abar_t, so that row is not reproducible with this script.
+  train mv_12k_fca1 "${mv[@]}" --init "$runs/2d_12k/checkpoint.safetensors" --foot-contact 1
+  train mv_reps_fc0 "${mv[@]}" --init "$runs/2d_reps/checkpoint.safetensors"
+  train mv_reps_fv1 "${mv[@]}" --init "$runs/2d_reps/checkpoint.safetensors" --foot-velocity 1
+  [ -f "$s/runs/evaluator/evaluator.safetensors" ] || { echo "shipped: no evaluator (experiments/scarce.sh)" >&2; exit 1; }
+  ev=(--evaluator "$s/runs/evaluator/evaluator.safetensors" --data "$d" --split test --replications 1 --seed 1
+    --threads 2 --sampler ddim --steps 20 --spacing trailing)
+  for r in ${REPS_EVAL:-mv_12k_fca1 mv_reps_fc0 mv_reps_fv1}; do
+    [ -f "$runs/$r/checkpoint.safetensors" ] || continue
+    "$bin/m23-train" --export "$runs/$r/checkpoint.safetensors" -o "$runs/candidate_$r.safetensors"
+    M23_SHIPPED_TEST_CHECKPOINT="$runs/candidate_$r.safetensors" "$build/tests/test_shipped_model" \
+      > "$res/shipped_candidate_${r}_tests.txt" 2>&1 || true
+    echo "$r: $(grep -c 'ERROR' "$res/shipped_candidate_${r}_tests.txt") failed checks"
+    evaluate shipped_reps "$r" --checkpoint "$runs/$r/checkpoint.safetensors"
+    jj="$runs/jacks/$r"
+    mkdir -p "$runs/jacks"
+    [ -f "$jj.done" ] || { rm -rf "$jj"; "$bin/m23-sample" --checkpoint "$runs/candidate_$r.safetensors" \
+      --text "a person does jumping jacks" --num 30 --seed 1 --threads 2 --no-gif -o "$jj" > "$jj.log" 2>&1 && touch "$jj.done"; }
+    "$bin/m23-eval" --pose-test jumping_jacks --motions "$jj" -o "$jj.json" > "$jj.txt"
+    echo "$r: $(tail -1 "$jj.txt")"
   done
 fi
 if wants export; then
