@@ -87,10 +87,11 @@ if wants reps; then
   train mv_12k_fca1 "${mv[@]}" --init "$runs/2d_12k/checkpoint.safetensors" --foot-contact 1
   train mv_reps_fc0 "${mv[@]}" --init "$runs/2d_reps/checkpoint.safetensors"
   train mv_reps_fv1 "${mv[@]}" --init "$runs/2d_reps/checkpoint.safetensors" --foot-velocity 1
+  train mv_12k_fv01 "${mv[@]}" --init "$runs/2d_12k/checkpoint.safetensors" --foot-velocity 0.1
   [ -f "$s/runs/evaluator/evaluator.safetensors" ] || { echo "shipped: no evaluator (experiments/scarce.sh)" >&2; exit 1; }
   ev=(--evaluator "$s/runs/evaluator/evaluator.safetensors" --data "$d" --split test --replications 1 --seed 1
     --threads 2 --sampler ddim --steps 20 --spacing trailing)
-  for r in ${REPS_EVAL:-mv_12k_fca1 mv_reps_fc0 mv_reps_fv1}; do
+  for r in ${REPS_EVAL:-mv_12k_fca1 mv_reps_fc0 mv_reps_fv1 mv_12k_fv01}; do
     [ -f "$runs/$r/checkpoint.safetensors" ] || continue
     "$bin/m23-train" --export "$runs/$r/checkpoint.safetensors" -o "$runs/candidate_$r.safetensors"
     M23_SHIPPED_TEST_CHECKPOINT="$runs/candidate_$r.safetensors" "$build/tests/test_shipped_model" \
