@@ -127,6 +127,9 @@ StepStats train_step(TrainContext& ctx, const ViewBatch& batch, const TrainStepO
     (velocity ? st.foot_velocity : st.foot_contact) = term.item();
     loss = loss + term * static_cast<float>(weight);
   }
+  M23_CHECK(std::isfinite(st.loss) && std::isfinite(st.foot_contact) && std::isfinite(st.foot_velocity),
+            "train_step: the loss is not finite (x0 {}, foot contact {}, foot velocity {})", st.loss,
+            st.foot_contact, st.foot_velocity);
   {
     std::optional<GradReadyScope> scope;
     if (ctx.grad_ready) scope.emplace(ctx.grad_ready);

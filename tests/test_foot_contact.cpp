@@ -233,3 +233,26 @@ TEST_CASE(
   CHECK(v.st.grad_norm != off.st.grad_norm);
   CHECK(v0.st.foot_velocity + v1.st.foot_velocity == doctest::Approx(v.st.foot_velocity).epsilon(1e-5));
 }
+
+TEST_CASE("train_step: a loss that is not finite is an error, with or without the foot terms") {
+  Generator g(4);
+  ViewBatch vb = views_from_3d(planted_left_foot(16), 4, g);
+  vb.x0 = vb.x0.contiguous().clone();
+  vb.x0.data()[5] = std::nanf("");
+  for (const double w : {0.0, 1.0}) {
+    Generator init(1);
+    nn::Denoiser model(m23::testing::tiny_denoiser(32, 2, true), init);
+    nn::LearnedTextEncoder text(text::Vocabulary::build({"a person walks"}), m23::testing::tiny_text(32),
+                                init);
+    const diffusion::NoiseSchedule schedule = diffusion::make_schedule();
+    Generator sg(4);
+    const ChannelStats stats =
+        ChannelStats::estimate(views_from_3d(planted_left_foot(16), 4, sg).x0, vb.loss_mask);
+    nn::AdamW optim(trainable_parameters(model, text), nn::AdamWOptions{1e-3});
+    Generator gen(9);
+    TrainContext ctx{model, text, schedule, stats, optim, gen};
+    TrainStepOptions o;
+    o.foot_velocity = w;
+    CHECK_THROWS_WITH_AS(train_step(ctx, vb, o), doctest::Contains("the loss is not finite"), Error);
+  }
+}
