@@ -55,8 +55,8 @@ Tensor foot_contact_mask(const Tensor& x0, const Tensor& loss_mask, const std::v
       float* obv = o + (b * V + v) * 8 * (F - 1);
       for (int k = 0; k < 4; ++k) {
         const int p = kFootPoints[k];
+        const auto kept = [&](int ch, int64_t f) { return mbv[ch * F + f] != 0.f; };
         for (int64_t t = 0; t < T; ++t) {
-          const auto kept = [&](int ch, int64_t f) { return mbv[ch * F + f] != 0.f; };
           if (!kept(2 * p, t) || !kept(2 * p + 1, t) || !kept(2 * p, t + 1) || !kept(2 * p + 1, t + 1) ||
               !kept(42, t) || !kept(43, t))
             continue;

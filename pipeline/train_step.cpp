@@ -105,27 +105,29 @@ StepStats train_step(TrainContext& ctx, const ViewBatch& batch, const TrainStepO
   Tensor loss = diffusion::x0_loss(pred, x0_s, mask_s);
   if (options.shards > 1) loss = loss * static_cast<float>(part);
   st.loss = loss.item();
-  for (const bool velocity : {false, true}) {
-    const double weight = velocity ? options.foot_velocity : options.foot_contact;
-    if (weight == 0) continue;
+  if (options.foot_contact != 0 || options.foot_velocity != 0) {
     M23_CHECK(C == kChannels, "train_step: the foot losses need the {} 2D channels, not {}", kChannels, C);
-    M23_CHECK(std::isfinite(weight) && weight > 0, "train_step: foot loss weight {}", weight);
-    const double speed = velocity ? std::numeric_limits<double>::infinity() : options.foot_contact_speed;
-    const Tensor feet = foot_contact_mask(x0box_s, mask_s, len_s, video_s, speed);
     const Tensor sd = ctx.stats.std.contiguous();
     const float scale = std::sqrt(0.5f * (sd.data()[42] * sd.data()[42] + sd.data()[43] * sd.data()[43]));
     std::vector<float> abar;
     for (const int64_t step : t_s)
       abar.push_back(static_cast<float>(ctx.schedule.alpha_bars[static_cast<size_t>(step)]));
-    Tensor term =
-        foot_contact_loss(ctx.stats.denormalize(pred), feet, scale, abar, velocity ? x0box_s : Tensor());
-    if (options.shards > 1) {  // this shard's part of the whole batch's entries
-      const Tensor all = foot_contact_mask(x, batch.loss_mask, batch.lengths, batch.video, speed);
-      const double n_all = sum(all).item(), n_here = sum(feet).item();
-      term = term * static_cast<float>(n_all > 0 ? n_here / n_all : 0.0);
+    const Tensor pred_box = ctx.stats.denormalize(pred);
+    for (const bool velocity : {false, true}) {
+      const double weight = velocity ? options.foot_velocity : options.foot_contact;
+      if (weight == 0) continue;
+      M23_CHECK(std::isfinite(weight) && weight > 0, "train_step: foot loss weight {}", weight);
+      const double speed = velocity ? std::numeric_limits<double>::infinity() : options.foot_contact_speed;
+      const Tensor feet = foot_contact_mask(x0box_s, mask_s, len_s, video_s, speed);
+      Tensor term = foot_contact_loss(pred_box, feet, scale, abar, velocity ? x0box_s : Tensor());
+      if (options.shards > 1) {  // this shard's part of the whole batch's entries
+        const Tensor all = foot_contact_mask(x, batch.loss_mask, batch.lengths, batch.video, speed);
+        const double n_all = sum(all).item(), n_here = sum(feet).item();
+        term = term * static_cast<float>(n_all > 0 ? n_here / n_all : 0.0);
+      }
+      (velocity ? st.foot_velocity : st.foot_contact) = term.item();
+      loss = loss + term * static_cast<float>(weight);
     }
-    (velocity ? st.foot_velocity : st.foot_contact) = term.item();
-    loss = loss + term * static_cast<float>(weight);
   }
   M23_CHECK(std::isfinite(st.loss) && std::isfinite(st.foot_contact) && std::isfinite(st.foot_velocity),
             "train_step: the loss is not finite (x0 {}, foot contact {}, foot velocity {})", st.loss,
