@@ -128,7 +128,8 @@ int run(int argc, char** argv) {
   app.add_flag("--gait", a.checks.gait,
                "instead of evaluating: speed, step length and cadence of the walks in --motions (-o: JSON)");
   app.add_option("--motions", a.checks.motions,
-                 "with --pose-test/--gait: .npy joint files or directories of them")
+                 "with --pose-test/--gait: .npy joint files or directories of them (a directory's "
+                 "NAME.views.npy, m23-sample's 2D views, are left out)")
       ->expected(1, -1);
   app.add_option("--fps", a.checks.fps,
                  "with --pose-test/--gait: the motions' frame rate (default: each NAME.json's, as m23-sample "
@@ -138,6 +139,10 @@ int run(int argc, char** argv) {
   apps::require_finite_numbers(app);
   CLI11_PARSE(app, argc, argv);
   a.flags.check();
+  M23_CHECK(a.flags.views >= 2,
+            "--views {}: m23-eval measures 3D motions, which need at least 2 views (one view alone is "
+            "m23-sample --views 1)",
+            a.flags.views);
   if (a.threads > 0) set_num_threads(a.threads);
 
   if (!a.checks.pose_test.empty() || a.checks.gait) {

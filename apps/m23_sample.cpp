@@ -12,7 +12,10 @@
 // views MAS-style: the consistency block is then always on. An mdm3d checkpoint (the MDM-3D baseline,
 // SPEC §7) draws HumanML3D features directly (guidance 2.5 by default, MDM's) and turns them into
 // joints by recover_from_ric: its motions are at 20 fps (--seconds, --frames, the BVH, the GIF and
-// the JSON's fps say so), its GIF is the 3D panel only, and it has no views.
+// the JSON's fps say so), its GIF is the 3D panel only, and it has no views. --save-views also
+// writes NAME.views.npy, the V views a 2d / mv model generated ((V, F, 22, 2), render/render_views.h); with
+// --views 1 one view is drawn alone (a pretraining camera, no consistency block) and that, its GIF
+// and its JSON are all it writes: one view has no 3D motion.
 // Both kinds of joints are fitted to one skeleton with fixed bone lengths (geometry/skeleton_fit.h;
 // --fit-sigma smooths the bone directions over time), so the npy, the BVH and the GIF are the same
 // motion with constant bones; --raw-joints writes the joints as sampled. NAME.json's skeleton_fit
@@ -162,7 +165,7 @@ int run(int argc, char** argv) {
   int num = 1, threads = 0;
   uint64_t seed = 0;
   apps::SamplingFlags flags;
-  bool no_gif = false, raw_joints = false;
+  bool no_gif = false, raw_joints = false, save_views = false;
   geometry::SkeletonFitOptions fit_options;
   checkpoint = M23_SHIPPED_CHECKPOINT;
   app.add_option(
@@ -182,6 +185,9 @@ int run(int argc, char** argv) {
   app.add_option("--seed", seed, "seed of the noise and cameras")->capture_default_str();
   app.add_option("--num", num, "samples per prompt")->capture_default_str()->check(CLI::Range(1, 1000));
   app.add_flag("--no-gif", no_gif, "do not write the NAME.gif previews");
+  app.add_flag("--save-views", save_views,
+               "2d / mv: also write NAME.views.npy, the V generated 2D views (V, F, 22, 2), box-normalised "
+               "local motion in the cameras' image axes (always written with --views 1)");
   app.add_flag("--raw-joints", raw_joints,
                "write the joints as sampled (triangulated / recovered, bones of varying length) instead of "
                "fitting them to one skeleton");
@@ -233,13 +239,22 @@ int run(int argc, char** argv) {
             "m23-sample: {} is an mdm3d checkpoint (HumanML3D features, no views): --views and "
             "--consistency-block do not apply",
             checkpoint);
+  M23_CHECK(!mdm3d || !save_views, "m23-sample: {} is an mdm3d checkpoint: it draws no views to save",
+            checkpoint);
   const bool mv = tm.model->config().multiview;
-  if (!mv && !mdm3d) cb = true;  // a 2D model's views agree only through the consistency block
+  // --views 1: one view drawn by itself, without the consistency block or a 3D motion (what the
+  // denoiser draws when no other view constrains it).
+  const bool one_view = flags.views == 1;
+  M23_CHECK(!one_view || !cb,
+            "m23-sample: --views 1 draws one view alone: there is nothing for --consistency-block to "
+            "triangulate");
+  if (!mv && !mdm3d && !one_view) cb = true;  // a 2D model's views agree only through the consistency block
   pipeline::SampleOptions so;
   flags.fill(so);
   so.frames = frames;
   so.consistency_block = cb;
-  if (!raw_joints) so.skeleton_fit = fit_options;  // recovery -> placement -> fit -> floor rule
+  so.recover = !one_view;
+  if (!raw_joints && !one_view) so.skeleton_fit = fit_options;  // recovery -> placement -> fit -> floor rule
   const pipeline::UncondCamera ucam = pipeline::uncond_camera(flags.uncond_camera);
   const int views = flags.views;
   const diffusion::NoiseSchedule schedule = diffusion::make_schedule();
@@ -249,7 +264,7 @@ int run(int argc, char** argv) {
             frames, tm.model->config().max_len - 1, tm.model->config().max_len);
   if (!no_gif) {
     const render::PreviewOptions po;
-    const render::PreviewLayout L = render::preview_layout(mdm3d ? 1 : views, po);
+    const render::PreviewLayout L = render::preview_layout(mdm3d ? 1 : views, po);  // >= the one-view panel
     const uint64_t w = mdm3d ? static_cast<uint64_t>(po.scene.width) : static_cast<uint64_t>(L.width);
     const uint64_t h = mdm3d ? static_cast<uint64_t>(po.scene.height) : static_cast<uint64_t>(L.height);
     const uint64_t bytes = static_cast<uint64_t>(frames) * w * h;
@@ -360,6 +375,43 @@ int run(int argc, char** argv) {
         view_disagreement = s[0].view_disagreement;
         chirality_reflected = s[0].chirality_reflected;
         view_images = s[0].views;
+        // The generated views, (V, F, 22, 2) box-normalised local motion (SPEC §1;
+        // render/render_views.h), in the cameras' image axes (x right, y down).
+        if (save_views || one_view) save_npy(base.string() + ".views.npy", view_images);
+      }
+      if (one_view) {  // the view alone: no 3D motion, so no .npy of joints and no BVH
+        if (gif) {
+          render::ViewPanelOptions vp = po.panel;
+          vp.size = po.scene.height;
+          std::vector<render::IndexedImage> images;
+          for (int64_t f = 0; f < frames; ++f)
+            images.push_back(render::render_view_panel(view_images, 0, f, vp));
+          render::write_gif(base.string() + ".gif", images, fps);
+        }
+        nlohmann::ordered_json settings = {{"text", texts[p]},
+                                           {"checkpoint", checkpoint},
+                                           {"stage", to_string(tm.config.stage)},
+                                           {"step", tm.step},
+                                           {"model", tm.model->config().str()},
+                                           {"frames", frames},
+                                           {"fps", static_cast<int>(fps)},
+                                           {"views", 1},
+                                           {"data_licences", tm.config.licences},
+                                           {"sampler", flags.sampler},
+                                           {"steps", flags.steps},
+                                           {"eta", flags.eta},
+                                           {"spacing", flags.spacing},
+                                           {"guidance", guidance},
+                                           {"uncond_camera", flags.uncond_camera},
+                                           {"consistency_block", false},
+                                           {"ema", !flags.raw_weights},
+                                           {"seed", seed},
+                                           {"sample", k},
+                                           {"sample_seed", own_seed}};
+        write_text_atomic(base.string() + ".json", settings.dump(2) + "\n", "m23-sample");
+        std::fprintf(stderr, "m23-sample: %s.{views.npy,%sjson} (one view, no 3D)\n",
+                     (fs::path(out) / name).c_str(), gif ? "gif," : "");
+        continue;
       }
       const OutputJoints oj = output_joints(joints, fit, fit_options);
       if (gif && mdm3d) render::render_motion(oj.joints, base.string() + ".gif", po.scene);
@@ -397,8 +449,8 @@ int run(int argc, char** argv) {
       settings["sample_seed"] = own_seed;  // = pipeline::sample_seed(seed, text, sample)
       settings["skeleton_fit"] = oj.record;
       write_text_atomic(base.string() + ".json", settings.dump(2) + "\n", "m23-sample");
-      std::fprintf(stderr, "m23-sample: %s.{npy,bvh,%sjson}\n", (fs::path(out) / name).c_str(),
-                   gif ? "gif," : "");
+      std::fprintf(stderr, "m23-sample: %s.{npy,bvh,%s%sjson}\n", (fs::path(out) / name).c_str(),
+                   save_views && !mdm3d ? "views.npy," : "", gif ? "gif," : "");
     }
   if (world.size() > 1) {
     const std::vector<std::string> got =

@@ -62,9 +62,11 @@ struct SamplingFlags {
                    "guidance != 1: the unconditional rows' cameras, zero (the published) or keep")
         ->capture_default_str()
         ->check(CLI::IsMember({"zero", "keep"}));
-    app.add_option("--views", views, "2d / mv (not mdm3d): views drawn jointly")
+    app.add_option("--views", views,
+                   "2d / mv (not mdm3d): views drawn jointly; 1 (m23-sample only): one view drawn alone, "
+                   "its 2D keypoints (NAME.views.npy) without a 3D motion")
         ->capture_default_str()
-        ->check(CLI::Range(2, 16));
+        ->check(CLI::Range(1, 16));
     app.add_flag("--consistency-block", consistency_block,
                  "mv: triangulate and re-project every x0 prediction (\"w/ CB\"); always on for a 2d model "
                  "(MAS); not mdm3d");

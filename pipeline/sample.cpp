@@ -112,6 +112,8 @@ std::vector<Sample> sample_motions(const diffusion::Model& model,
   M23_CHECK(F >= 2, "sample_motions: need at least 2 frames, got {}", F);
   for (const auto& c : cameras)
     M23_CHECK(static_cast<int64_t>(c.size()) == V, "sample_motions: {} cameras for {} views", c.size(), V);
+  M23_CHECK(V >= 2 || !options.recover,
+            "sample_motions: one view has no 3D recovery (draw it with SampleOptions::recover = false)");
   M23_CHECK(options.box_size > 0 || options.projection == geometry::Projection::Orthographic,
             "sample_motions: perspective recovery needs the normalisation box size");
 
@@ -141,6 +143,10 @@ std::vector<Sample> sample_motions(const diffusion::Model& model,
     Sample s;
     s.views = views_of(x, b);
     s.cameras = cameras[static_cast<size_t>(b)];
+    if (!options.recover) {
+      out.push_back(std::move(s));
+      continue;
+    }
     geometry::RecoverOptions ro;
     ro.box_size = options.box_size;
     ro.height_norm = options.height_norm;

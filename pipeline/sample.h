@@ -43,6 +43,9 @@ struct SampleOptions {
   std::optional<geometry::SkeletonFitOptions> skeleton_fit;
   geometry::Projection projection = geometry::Projection::Orthographic;
   double box_size = 0;  // normalize_kp_2d's S for the recovery; 0 = unknown (orthographic only)
+  // False: the views alone, no 3D (Sample::joints left undefined); required for views = 1, which
+  // has nothing to triangulate (m23-sample --views 1: what one view of the denoiser draws by itself).
+  bool recover = true;
 };
 
 struct Sample {

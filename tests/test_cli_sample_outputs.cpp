@@ -7,6 +7,7 @@
 #include <doctest/doctest.h>
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <string>
@@ -17,6 +18,7 @@
 #include "tensor/io_npy.h"
 #include "tests/cli.h"
 #include "tests/test_io_util.h"
+#include "tests/test_util.h"
 
 using namespace m23;
 namespace fs = std::filesystem;
@@ -63,4 +65,54 @@ TEST_CASE("m23-sample, the quickstart's command: feet on the floor at frame 0, o
     CHECK(worst < 0.01);
   }
   CHECK(samples == 3);
+}
+
+TEST_CASE("m23-sample --views 1: one view alone (its 2D keypoints, no 3D); --save-views") {
+  m23::testing::TempDir dir;
+  const std::string common =
+      "--text 'a person walks forward' --frames 40 --sampler ddim --steps 10 --seed 2 --threads 2";
+  const fs::path one = dir / "one";
+  const m23::testing::CliRun r =
+      m23::testing::run_cli(M23_SAMPLE_EXE, fmt::format("{} --views 1 -o '{}'", common, one.string()));
+  INFO("stderr: ", r.err);
+  REQUIRE(r.code == 0);
+  const std::string name = "00_00_a_person_walks_forward";
+  // Only the view, its preview and its settings: one view has no 3D motion, so no joints or BVH.
+  CHECK(fs::exists(one / (name + ".views.npy")));
+  CHECK(fs::exists(one / (name + ".gif")));
+  CHECK(fs::exists(one / (name + ".json")));
+  CHECK_FALSE(fs::exists(one / (name + ".npy")));
+  CHECK_FALSE(fs::exists(one / (name + ".bvh")));
+  const Tensor v = load_npy(one / (name + ".views.npy"));
+  REQUIRE(v.shape() == Shape({1, 40, 22, 2}));
+  double extent = 0;
+  for (int64_t i = 0; i < v.numel(); ++i) {
+    REQUIRE(std::isfinite(v.data()[i]));
+    extent = std::max(extent, std::abs(double(v.data()[i])));
+  }
+  CHECK(extent > 0.05);  // a figure, not zeros (box units: a standing person spans about 1)
+  CHECK(extent < 5);
+  // The same seed draws the same view.
+  const fs::path again = dir / "again";
+  REQUIRE(m23::testing::run_cli(M23_SAMPLE_EXE,
+                                fmt::format("{} --views 1 --no-gif -o '{}'", common, again.string()))
+              .code == 0);
+  CHECK(m23::testing::max_abs_diff(load_npy(again / (name + ".views.npy")), v) == 0);
+  // Nothing to triangulate: the consistency block is refused, and nothing is written.
+  const fs::path cb = dir / "cb";
+  const m23::testing::CliRun e = m23::testing::run_cli(
+      M23_SAMPLE_EXE, fmt::format("{} --views 1 --consistency-block -o '{}'", common, cb.string()));
+  CHECK(e.code != 0);
+  CHECK(e.err.find("--views 1") != std::string::npos);
+  CHECK_FALSE(fs::exists(cb));
+  // --save-views with 4 views: the views beside the 3D motion, which saving them does not change.
+  const fs::path four = dir / "four", plain = dir / "plain";
+  REQUIRE(m23::testing::run_cli(M23_SAMPLE_EXE,
+                                fmt::format("{} --save-views --no-gif -o '{}'", common, four.string()))
+              .code == 0);
+  REQUIRE(m23::testing::run_cli(M23_SAMPLE_EXE, fmt::format("{} --no-gif -o '{}'", common, plain.string()))
+              .code == 0);
+  CHECK(load_npy(four / (name + ".views.npy")).shape() == Shape({4, 40, 22, 2}));
+  CHECK_FALSE(fs::exists(plain / (name + ".views.npy")));
+  CHECK(m23::testing::max_abs_diff(load_npy(four / (name + ".npy")), load_npy(plain / (name + ".npy"))) == 0);
 }

@@ -87,11 +87,51 @@ TEST_CASE("sample_motions: an oracle's views come back as the clip") {
   }
   // Errors.
   opt.views = 1;
+  opt.recover = false;
   opt.consistency_block = true;
   CHECK(m23::testing::error_of([&] {
           Generator g2(0);
           (void)sample_motions(oracle, sample_cameras(1, 1, g2), stats, schedule, opt, g2);
         }).find("at least 2 views") != std::string::npos);
+}
+
+TEST_CASE("sample_motions: one view alone, without a 3D recovery") {
+  // The oracle draws view 0 of a clip by itself (m23-sample --views 1): the sample is that view,
+  // its camera one pretraining camera, and no joints; asking one view for 3D is an error.
+  const Tensor clip = m23::testing::synthetic_joints(24);
+  Generator gen(5);
+  const auto cams = sample_cameras(1, 1, gen);
+  REQUIRE(cams[0].size() == 1);
+  const geometry::LocalMotion2D lm =
+      geometry::local_motion_2d(clip, cams[0], geometry::Projection::Orthographic, 0);
+  REQUIRE(lm.x.shape() == Shape({1, 24, 22, 2}));
+  Tensor x0 = Tensor::empty({1, 1, 44, 24});
+  {
+    const Tensor c = lm.x.permute({0, 2, 3, 1}).contiguous();
+    std::copy(c.data(), c.data() + c.numel(), x0.data());
+  }
+  const ChannelStats stats = ChannelStats::estimate(x0, Tensor::ones({1, 1, 1, 24}));
+  const Tensor target = stats.normalize(x0);
+  const diffusion::Model oracle = [&](const Tensor& x, int64_t) {
+    CHECK(x.shape() == target.shape());
+    return target;
+  };
+  SampleOptions opt;
+  opt.views = 1;
+  opt.frames = 24;
+  opt.recover = false;
+  opt.sampler = diffusion::SamplerOptions{diffusion::SamplerKind::Ddim, 10, 0};
+  Generator g(2);
+  const auto out = sample_motions(oracle, cams, stats, diffusion::make_schedule(), opt, g);
+  REQUIRE(out.size() == 1);
+  CHECK(m23::testing::max_abs_diff(out[0].views, lm.x) < 1e-5);
+  CHECK_FALSE(out[0].joints.defined());
+  CHECK(out[0].view_disagreement == 0);
+  opt.recover = true;
+  CHECK(m23::testing::error_of([&] {
+          Generator g2(2);
+          (void)sample_motions(oracle, cams, stats, diffusion::make_schedule(), opt, g2);
+        }).find("one view has no 3D recovery") != std::string::npos);
 }
 
 TEST_CASE("sample_motions: placement, then the skeleton fit, then the floor rule, once and last") {

@@ -28,7 +28,9 @@ std::vector<fs::path> motion_files(const std::vector<std::string>& inputs) {
     if (fs::is_directory(in)) {
       std::vector<fs::path> here;
       for (const auto& e : fs::directory_iterator(in))
-        if (e.is_regular_file() && e.path().extension() == ".npy") here.push_back(e.path());
+        if (e.is_regular_file() && e.path().extension() == ".npy" &&
+            !e.path().stem().string().ends_with(".views"))  // m23-sample's 2D views, not joints
+          here.push_back(e.path());
       std::sort(here.begin(), here.end());
       M23_CHECK(!here.empty(), "m23-eval: --motions {}: a directory without .npy files", in);
       files.insert(files.end(), here.begin(), here.end());
