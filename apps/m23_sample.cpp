@@ -166,6 +166,7 @@ int run(int argc, char** argv) {
   uint64_t seed = 0;
   apps::SamplingFlags flags;
   bool no_gif = false, raw_joints = false, save_views = false;
+  double view_step = 0;
   geometry::SkeletonFitOptions fit_options;
   checkpoint = M23_SHIPPED_CHECKPOINT;
   app.add_option(
@@ -185,6 +186,10 @@ int run(int argc, char** argv) {
   app.add_option("--seed", seed, "seed of the noise and cameras")->capture_default_str();
   app.add_option("--num", num, "samples per prompt")->capture_default_str()->check(CLI::Range(1, 1000));
   app.add_flag("--no-gif", no_gif, "do not write the NAME.gif previews");
+  app.add_option("--view-step", view_step,
+                 "2d / mv, --views >= 2: the cameras' azimuth from one view to the next, degrees (default "
+                 "360 / views, the published ring; an mv model was trained on that ring only)")
+      ->check(CLI::Range(0.0, 360.0));
   app.add_flag("--save-views", save_views,
                "2d / mv: also write NAME.views.npy, the V generated 2D views (V, F, 22, 2), box-normalised "
                "local motion in the cameras' image axes (always written with --views 1)");
@@ -239,6 +244,8 @@ int run(int argc, char** argv) {
             "m23-sample: {} is an mdm3d checkpoint (HumanML3D features, no views): --views and "
             "--consistency-block do not apply",
             checkpoint);
+  M23_CHECK(!app.count("--view-step") || (!mdm3d && flags.views >= 2),
+            "m23-sample: --view-step is for 2 or more views of a 2d / mv checkpoint");
   M23_CHECK(!mdm3d || !save_views, "m23-sample: {} is an mdm3d checkpoint: it draws no views to save",
             checkpoint);
   const bool mv = tm.model->config().multiview;
@@ -365,7 +372,7 @@ int run(int argc, char** argv) {
           fit = std::move(r);
         }
       } else {
-        const auto cams = pipeline::sample_cameras(1, views, gen);
+        const auto cams = pipeline::sample_cameras(1, views, gen, view_step);
         const Tensor cam = pipeline::camera_embeddings(cams);
         const diffusion::Model model =
             pipeline::denoiser_model(*tm.model, *tm.text, {texts[p]}, cam, guidance, ucam);
@@ -428,6 +435,7 @@ int run(int argc, char** argv) {
                                          {"frames", frames},
                                          {"fps", static_cast<int>(fps)}};
       if (!mdm3d) settings["views"] = views;
+      if (!mdm3d) settings["view_step_deg"] = view_step > 0 ? view_step : 360.0 / views;
       settings["data_licences"] = tm.config.licences;
       if (!mdm3d) settings["view_disagreement"] = view_disagreement;
       settings["sampler"] = flags.sampler;

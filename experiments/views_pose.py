@@ -17,10 +17,12 @@ Inputs (any mix):
   NAME.views.npy        m23-sample's views, (V, F, 22, 2) box-normalised local motion
                         (render/render_views.h: point p < 21 is SMPL joint p + 1 about the root);
                         every view is a clip
+  NAME.npy              m23-sample's 3D joints, (F, 22, 3), y up: the same arms rule in 3D
+                        (--joints3d; the full 3D test with the ankles is m23-eval --pose-test)
   DIR/                  such files in a directory, or an m23-data import-penn output (keypoints2d/
                         *.npy in penn13 order, pixels, y down, with confidence/), of whose clips
                         those whose caption (texts/NAME.txt) mentions jumping jacks are taken
-Usage: experiments/views_pose.py [--fps 30] [--json OUT.json] PATH...
+Usage: experiments/views_pose.py [--fps 30] [--json OUT.json] [--joints3d] PATH...
 """
 import argparse
 import glob
@@ -34,6 +36,7 @@ import numpy as np
 # SMPL-22 joint j (j >= 1) is local-motion point j - 1.
 SMPL = {"head": 15 - 1, "l_sh": 16 - 1, "r_sh": 17 - 1, "l_wr": 20 - 1, "r_wr": 21 - 1,
         "l_an": 7 - 1, "r_an": 8 - 1}
+SMPL3D = {k: v + 1 for k, v in SMPL.items()}
 PENN = {"head": 0, "l_sh": 1, "r_sh": 2, "l_wr": 5, "r_wr": 6, "l_an": 11, "r_an": 12}
 
 
@@ -92,7 +95,7 @@ def wilson(k, n, z=1.96):
     return (max(0.0, c - h), min(1.0, c + h))
 
 
-def clips(path):
+def clips(path, joints3d=False):
     """Yields (name, xy (F, J, 2), joint indices, valid frames or None)."""
     if os.path.isdir(path) and os.path.isdir(os.path.join(path, "keypoints2d")):
         for f in sorted(glob.glob(os.path.join(path, "keypoints2d", "*.npy"))):
@@ -104,6 +107,16 @@ def clips(path):
             conf = np.load(os.path.join(path, "confidence", name + ".npy"))
             need = [PENN[k] for k in ("head", "l_sh", "r_sh", "l_wr", "r_wr")]
             yield name, xy, PENN, (conf[:, need] > 0.65).all(axis=1)
+        return
+    if joints3d:
+        files = sorted(f for f in glob.glob(os.path.join(path, "*.npy")) if not f.endswith(".views.npy")) \
+            if os.path.isdir(path) else [path]
+        for f in files:
+            j = np.load(f).astype(np.float64)
+            if j.ndim != 3 or j.shape[1:] != (22, 3):
+                sys.exit(f"views_pose: {f}: expected (F, 22, 3), got {j.shape}")
+            xy = np.stack([j[..., 0], -j[..., 1]], axis=-1)  # y up -> y down, as the image views
+            yield os.path.basename(f)[:-4], xy, SMPL3D, None
         return
     files = sorted(glob.glob(os.path.join(path, "*.views.npy"))) if os.path.isdir(path) else [path]
     for f in files:
@@ -119,10 +132,11 @@ def main():
     ap.add_argument("paths", nargs="+")
     ap.add_argument("--fps", type=float, default=30.0)
     ap.add_argument("--json")
+    ap.add_argument("--joints3d", action="store_true", help="read 3D joints NAME.npy instead of views")
     a = ap.parse_args()
     rows = []
     for p in a.paths:
-        for name, xy, idx, valid in clips(p):
+        for name, xy, idx, valid in clips(p, a.joints3d):
             r = check(xy, idx, a.fps, valid)
             r["clip"] = name
             rows.append(r)

@@ -94,11 +94,14 @@ Camera Camera::retargeted(const Eigen::Vector3d& target) const {
 std::vector<Camera> sample_multiview_cameras(Generator& gen, const CameraSampling& opt,
                                              const Eigen::Vector3d& target) {
   M23_CHECK(opt.views >= 1, "sample_multiview_cameras: views = {} must be >= 1", opt.views);
+  M23_CHECK(std::isfinite(opt.azimuth_step_deg) && opt.azimuth_step_deg >= 0 && opt.azimuth_step_deg <= 360,
+            "sample_multiview_cameras: azimuth step {} degrees is not in [0, 360]", opt.azimuth_step_deg);
   const double phi0 = 2.0 * kPi * static_cast<double>(uniform_at(gen.seed(), gen.reserve(1)));
   std::vector<Camera> cams;
   cams.reserve(static_cast<size_t>(opt.views));
   for (int i = 0; i < opt.views; ++i) {
-    const double phi = phi0 + 2.0 * kPi * i / opt.views;
+    const double phi =
+        opt.azimuth_step_deg > 0 ? phi0 + opt.azimuth_step_deg * kDeg * i : phi0 + 2.0 * kPi * i / opt.views;
     cams.emplace_back(phi, opt.elevation_deg * kDeg, opt.distance, target, opt.intrinsics);
   }
   return cams;

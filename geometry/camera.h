@@ -105,10 +105,12 @@ struct CameraSampling {
   double distance = kCameraDistance;
   double elevation_deg = kMultiviewElevationDeg;
   Intrinsics intrinsics = {};
+  // The azimuth from one view to the next, degrees; 0: 360 / V, the published ring (SPEC §2).
+  double azimuth_step_deg = 0;
 };
 
 // The multi-view stage's cameras: phi0 ~ U(0, 2 pi) from `gen` (one draw), then
-// phi_i = phi0 + i * 2 pi / V, fixed elevation, all looking at `target`.
+// phi_i = phi0 + i * 2 pi / V (or i * azimuth_step_deg), fixed elevation, all looking at `target`.
 std::vector<Camera> sample_multiview_cameras(Generator& gen, const CameraSampling& opt = {},
                                              const Eigen::Vector3d& target = Eigen::Vector3d::Zero());
 // The 2D pretraining camera: azimuth U(0, 2 pi), elevation U(-30, 30) degrees (two draws).

@@ -29,7 +29,8 @@ void put(Tensor& x, int64_t b, const Tensor& v) {
 
 }  // namespace
 
-std::vector<std::vector<geometry::Camera>> sample_cameras(int64_t batch, int views, Generator& gen) {
+std::vector<std::vector<geometry::Camera>> sample_cameras(int64_t batch, int views, Generator& gen,
+                                                          double azimuth_step_deg) {
   M23_CHECK(batch >= 1 && views >= 1 && views <= 16, "sample_cameras: batch {} views {}", batch, views);
   std::vector<std::vector<geometry::Camera>> out;
   for (int64_t b = 0; b < batch; ++b) {
@@ -38,6 +39,7 @@ std::vector<std::vector<geometry::Camera>> sample_cameras(int64_t batch, int vie
     } else {
       geometry::CameraSampling s;
       s.views = views;
+      s.azimuth_step_deg = azimuth_step_deg;
       out.push_back(geometry::sample_multiview_cameras(gen, s));
     }
   }

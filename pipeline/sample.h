@@ -86,8 +86,10 @@ std::vector<Sample> sample_motions(const diffusion::Model& model,
                                    const SampleOptions& options, Generator& gen,
                                    const diffusion::ProgressFn& progress = {});
 
-// The cameras of B samples: V = 1 one 2D pretraining camera each, V >= 2 the multi-view cameras.
-std::vector<std::vector<geometry::Camera>> sample_cameras(int64_t batch, int views, Generator& gen);
+// The cameras of B samples: V = 1 one 2D pretraining camera each, V >= 2 the multi-view cameras
+// (azimuth_step_deg between neighbours; 0: 360 / V, the published ring).
+std::vector<std::vector<geometry::Camera>> sample_cameras(int64_t batch, int views, Generator& gen,
+                                                          double azimuth_step_deg = 0);
 // Their (B, V, 5) relative embeddings.
 Tensor camera_embeddings(const std::vector<std::vector<geometry::Camera>>& cameras);
 

@@ -105,6 +105,12 @@ TEST_CASE("m23-sample --views 1: one view alone (its 2D keypoints, no 3D); --sav
   CHECK(e.code != 0);
   CHECK(e.err.find("--views 1") != std::string::npos);
   CHECK_FALSE(fs::exists(cb));
+  // Nor is a step between views for one view.
+  const m23::testing::CliRun st = m23::testing::run_cli(
+      M23_SAMPLE_EXE, fmt::format("{} --views 1 --view-step 20 -o '{}'", common, cb.string()));
+  CHECK(st.code != 0);
+  CHECK(st.err.find("--view-step") != std::string::npos);
+  CHECK_FALSE(fs::exists(cb));
   // --save-views with 4 views: the views beside the 3D motion, which saving them does not change.
   const fs::path four = dir / "four", plain = dir / "plain";
   REQUIRE(m23::testing::run_cli(M23_SAMPLE_EXE,
@@ -115,4 +121,17 @@ TEST_CASE("m23-sample --views 1: one view alone (its 2D keypoints, no 3D); --sav
   CHECK(load_npy(four / (name + ".views.npy")).shape() == Shape({4, 40, 22, 2}));
   CHECK_FALSE(fs::exists(plain / (name + ".views.npy")));
   CHECK(m23::testing::max_abs_diff(load_npy(four / (name + ".npy")), load_npy(plain / (name + ".npy"))) == 0);
+  // --view-step 90 is the published ring of 4 views given explicitly: the same motion to rounding;
+  // a narrower fan draws another one, and the JSON records the step.
+  const fs::path ring = dir / "ring", fan = dir / "fan";
+  REQUIRE(m23::testing::run_cli(M23_SAMPLE_EXE,
+                                fmt::format("{} --view-step 90 --no-gif -o '{}'", common, ring.string()))
+              .code == 0);
+  REQUIRE(m23::testing::run_cli(M23_SAMPLE_EXE,
+                                fmt::format("{} --view-step 20 --no-gif -o '{}'", common, fan.string()))
+              .code == 0);
+  const Tensor pj = load_npy(plain / (name + ".npy"));
+  CHECK(m23::testing::max_abs_diff(load_npy(ring / (name + ".npy")), pj) < 1e-3);
+  CHECK(m23::testing::max_abs_diff(load_npy(fan / (name + ".npy")), pj) > 1e-3);
+  CHECK(m23::testing::slurp(fan / (name + ".json")).find("\"view_step_deg\": 20.0") != std::string::npos);
 }

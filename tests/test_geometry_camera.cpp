@@ -74,6 +74,22 @@ TEST_CASE("camera sampling: uniform multi-view ring and the 2D-pretraining camer
   eight.views = 8;
   const auto e8 = sample_multiview_cameras(g1, eight);
   CHECK(std::abs(e8[1].azimuth() - e8[0].azimuth() - kPi / 4) < 1e-12);
+  // A narrower fan (m23-sample --view-step): the same first azimuth from the same draw, then the step.
+  CameraSampling fan;
+  fan.azimuth_step_deg = 20;
+  Generator g4(7);
+  const auto f = sample_multiview_cameras(g4, fan);
+  REQUIRE(f.size() == 4);
+  CHECK(f[0].azimuth() == a[0].azimuth());
+  for (size_t i = 0; i < 4; ++i) CHECK(std::abs(f[i].azimuth() - f[0].azimuth() - i * 20 * kDeg) < 1e-12);
+  fan.azimuth_step_deg = 90;  // the ring's step given explicitly: the same cameras to rounding
+  Generator g5(7);
+  const auto r = sample_multiview_cameras(g5, fan);
+  for (size_t i = 0; i < 4; ++i) CHECK(std::abs(r[i].azimuth() - a[i].azimuth()) < 1e-12);
+  for (const double bad : {-1.0, 361.0, double(NAN)}) {
+    fan.azimuth_step_deg = bad;
+    CHECK_ERROR(sample_multiview_cameras(g5, fan), "azimuth step");
+  }
   double lo = 1, hi = -1, az_hi = 0;
   Generator g(3);
   for (int i = 0; i < 400; ++i) {
