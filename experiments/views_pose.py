@@ -79,7 +79,16 @@ def check(xy, idx, fps, valid=None):
     # the lower wrist above the head, in figure heights (positive: above)
     lift = (head - np.maximum(lw, rw)) / max(height, 1e-9)
     lift = lift[ok] if ok.any() else lift
-    return {"pass": bool(found and longest <= 2.0), "phases": "".join("-OC"[s] for s in seq),
+    # how much the figure moves: the joints' std over time about the root, mean over joints, in
+    # figure heights (a held pose: near 0; Penn Action's jumping jacks: about 0.1)
+    if idx is PENN:
+        rel = xy - 0.5 * (xy[:, 7:8] + xy[:, 8:9])  # about the hips' midpoint
+    elif idx is SMPL3D:
+        rel = xy - xy[:, :1]  # about the pelvis
+    else:
+        rel = xy  # the views are about the root already
+    motion = float(np.mean(np.std(rel[ok] if ok.any() else rel, axis=0)) / max(height, 1e-9))
+    return {"pass": bool(found and longest <= 2.0), "motion": motion, "phases": "".join("-OC"[s] for s in seq),
             "open_frames": int((state == 1).sum()), "closed_frames": int((state == 2).sum()),
             "lift_min": float(lift.min()), "lift_max": float(lift.max()),
             "lift_range": float(lift.max() - lift.min()), "frames": int(len(y))}
@@ -142,17 +151,18 @@ def main():
             rows.append(r)
             print(f"{name}: {'pass' if r['pass'] else 'fail'}  phases {r['phases'] or '-'}  open {r['open_frames']}"
                   f" closed {r['closed_frames']} of {r['frames']}  wrists above head {r['lift_min']:+.2f}.."
-                  f"{r['lift_max']:+.2f} H (range {r['lift_range']:.2f})")
+                  f"{r['lift_max']:+.2f} H (range {r['lift_range']:.2f}), motion {r['motion']:.3f} H")
     if not rows:
         sys.exit("views_pose: no clips")
     k, n = sum(r["pass"] for r in rows), len(rows)
     lo, hi = wilson(k, n)
     med = float(np.median([r["lift_range"] for r in rows]))
+    motion = float(np.median([r["motion"] for r in rows]))
     print(f"views_pose: {k} of {n} pass ({100 * k / n:.0f}%, 95% Wilson {100 * lo:.0f}-{100 * hi:.0f}%), "
-          f"median range of the wrists' height {med:.2f} H")
+          f"median range of the wrists' height {med:.2f} H, median motion {motion:.3f} H")
     if a.json:
         with open(a.json + ".tmp", "w") as f:
-            json.dump({"pass": k, "clips": n, "wilson95": [lo, hi], "median_lift_range": med, "rows": rows}, f,
+            json.dump({"pass": k, "clips": n, "wilson95": [lo, hi], "median_lift_range": med, "median_motion": motion, "rows": rows}, f,
                       indent=1)
         os.replace(a.json + ".tmp", a.json)
 

@@ -18,6 +18,39 @@ std::vector<std::pair<std::string, Tensor>> trainable_parameters(const nn::Denoi
   return out;
 }
 
+namespace {
+
+// A video sample's entries that do not count (joints at or below the confidence threshold, joints
+// its joint set lacks, padding) hold its pelvis (views_from_2d), which the channel statistics turn
+// into outliers: with 3D data in the statistics a point the 3D clips keep a few centimetres from
+// the pelvis (spine, collars) has a std of 0.01 box units, so the pelvis is 20 stds from its mean,
+// and such constants filled a fifth of every video sample's input to the denoiser (measured:
+// experiments/REPORT.md, "Why jumping jacks do not reach 3D"). They do not count in the loss; in
+// the input they now hold the channel mean, 0 after normalisation, as they do when no statistics
+// cover them (video data alone). 3D samples are left as they are.
+Tensor neutral_where_masked(const Tensor& x0, const ViewBatch& batch) {
+  bool any = false;
+  for (const uint8_t v : batch.video) any = any || v != 0;
+  if (!any) return x0;
+  M23_CHECK(batch.loss_mask.shape() == x0.shape(), "train_step: loss mask {} for x0 {}",
+            batch.loss_mask.shape(), x0.shape());
+  M23_CHECK(static_cast<int64_t>(batch.video.size()) == x0.size(0),
+            "train_step: {} video flags for a batch of {}", batch.video.size(), x0.size(0));
+  Tensor out = x0.contiguous().clone();
+  const Tensor m = batch.loss_mask.contiguous();
+  const int64_t per = x0.numel() / x0.size(0);
+  for (int64_t b = 0; b < x0.size(0); ++b) {
+    if (batch.video[static_cast<size_t>(b)] == 0) continue;
+    float* o = out.data() + b * per;
+    const float* k = m.data() + b * per;
+    for (int64_t i = 0; i < per; ++i)
+      if (k[i] == 0.f) o[i] = 0.f;
+  }
+  return out;
+}
+
+}  // namespace
+
 StepStats train_step(TrainContext& ctx, const ViewBatch& batch, const TrainStepOptions& options) {
   const Tensor& x = batch.x0;
   const int64_t C = ctx.model.config().channels;  // 44; 263 for the MDM-3D baseline's features
@@ -31,7 +64,7 @@ StepStats train_step(TrainContext& ctx, const ViewBatch& batch, const TrainStepO
       B);
 
   // Everything random comes from ctx.gen, in this order: steps, noise, captions, cameras.
-  const Tensor x0 = ctx.stats.normalize(x);
+  const Tensor x0 = neutral_where_masked(ctx.stats.normalize(x), batch);
   M23_CHECK(options.steps.empty() || static_cast<int64_t>(options.steps.size()) == B,
             "train_step: {} fixed steps for a batch of {}", options.steps.size(), B);
   M23_CHECK(!options.noise.defined() || options.noise.shape() == x.shape(),

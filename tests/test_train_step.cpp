@@ -215,3 +215,50 @@ TEST_CASE("train_step: errors") {
   vb.cameras.clear();  // video data have no cameras: no world noise
   CHECK(m23::testing::error_of([&] { (void)rig.step(vb); }).find("world noise") != std::string::npos);
 }
+
+TEST_CASE("train_step: a video sample's entries that do not count do not reach the denoiser either") {
+  // Sample 1 as a video sample with joints masked out in some frames (as views_from_2d masks joints
+  // below the confidence threshold, which it puts on the pelvis): whatever those entries hold, the
+  // loss and the gradients are the same, because they enter the input as the channel mean. Not so
+  // for a 3D sample, whose every entry is its motion.
+  Generator g(4);
+  ViewBatch vb = views_from_3d(batch(), 1, g);
+  const int64_t B = vb.x0.size(0), C = vb.x0.size(2), F = vb.x0.size(3);
+  vb.video.assign(static_cast<size_t>(B), 0);
+  vb.video[1] = 1;
+  Tensor mask = vb.loss_mask.contiguous().clone();
+  for (int64_t c = 4; c < 12; ++c)  // points 2..5 (spine, knees) in frames 3..14
+    for (int64_t f = 3; f < 15; ++f) mask.data()[((1 * 1 + 0) * C + c) * F + f] = 0.f;
+  vb.loss_mask = mask;
+  ViewBatch garbage = vb;
+  garbage.x0 = vb.x0.contiguous().clone();
+  for (int64_t i = 0; i < C * F; ++i)
+    if (mask.data()[1 * C * F + i] == 0.f) garbage.x0.data()[1 * C * F + i] += 3.f;  // far off the motion
+  TrainStepOptions o;
+  o.text_dropout = 0;
+  o.camera_dropout = 0;
+  o.steps = {5, 40, 60, 99};
+  Generator ng(7);
+  o.noise = randn(vb.x0.shape(), ng);
+  const auto run = [&](const ViewBatch& b, std::vector<float>* grads) {
+    Rig rig(false, vb);  // the same statistics for both
+    rig.make_optim();
+    TrainContext ctx{*rig.model, *rig.text, rig.schedule, rig.stats, *rig.optim, rig.gen};
+    ctx.reduce_gradients = [&](const std::vector<Tensor>& params) {
+      grads->clear();
+      for (const Tensor& p : params)
+        for (float v : p.grad().to_vector()) grads->push_back(v);
+    };
+    return train_step(ctx, b, o).loss;
+  };
+  std::vector<float> ga, gb;
+  const double la = run(vb, &ga), lb = run(garbage, &gb);
+  CHECK(la == lb);
+  REQUIRE(ga.size() == gb.size());
+  CHECK(ga == gb);
+  // The same entries of a 3D sample are its motion: they change the input, so the loss.
+  ViewBatch as3d = garbage;
+  as3d.video[1] = 0;
+  std::vector<float> gc;
+  CHECK(run(as3d, &gc) != doctest::Approx(la).epsilon(1e-6));
+}
