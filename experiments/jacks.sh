@@ -110,6 +110,11 @@ for m in $models; do
   measure "2d_${m}_mas" "$runs/2d_$m/checkpoint.safetensors" --save-views
   measure "2d_${m}_mas_fan20" "$runs/2d_$m/checkpoint.safetensors" --save-views --view-step 20
   measure "mv_${m}" "$runs/mv_$m/checkpoint.safetensors" --save-views
+  # Classifier-free guidance 4 (the published run samples at 1, MDM at 2.5).
+  measure "2d_${m}_one_g4" "$runs/2d_$m/checkpoint.safetensors" --views 1 --guidance 4
+  measure "2d_${m}_mas_g4" "$runs/2d_$m/checkpoint.safetensors" --save-views --guidance 4
+  measure "2d_${m}_mas_fan20_g4" "$runs/2d_$m/checkpoint.safetensors" --save-views --view-step 20 --guidance 4
+  measure "mv_${m}_g4" "$runs/mv_$m/checkpoint.safetensors" --save-views --guidance 4
 done
 # One view alone against the 2D stage's steps (every kept checkpoint; 20 samples, DDIM 20 trailing).
 for m in $models; do
@@ -123,6 +128,11 @@ for m in $models; do
     "$bin/m23-sample" --checkpoint "$f" --text "$text" --views 1 --num 20 --seed 1 --sampler ddim --steps 20 \
       --threads "$THREADS" --no-gif -o "$o" > "$o.log" 2>&1
     echo "2d_$m step $k: $("$py" "$here/views_pose.py" "$o" | tail -n 1)" >> "$res/curve.txt"
+    o="$j/samples/curve_${m}_${k}_g4"
+    rm -rf "$o"
+    "$bin/m23-sample" --checkpoint "$f" --text "$text" --views 1 --num 20 --seed 1 --sampler ddim --steps 20 \
+      --guidance 4 --threads "$THREADS" --no-gif -o "$o" > "$o.log" 2>&1
+    echo "2d_$m step $k, guidance 4: $("$py" "$here/views_pose.py" "$o" | tail -n 1)" >> "$res/curve.txt"
   done
 done
 cat "$res/curve.txt"

@@ -106,6 +106,8 @@ def wilson(k, n, z=1.96):
 
 def clips(path, joints3d=False):
     """Yields (name, xy (F, J, 2), joint indices, valid frames or None)."""
+    if not os.path.exists(path):
+        sys.exit(f"views_pose: {path}: no such file or directory")
     if os.path.isdir(path) and os.path.isdir(os.path.join(path, "keypoints2d")):
         for f in sorted(glob.glob(os.path.join(path, "keypoints2d", "*.npy"))):
             name = os.path.basename(f)[:-4]
