@@ -109,11 +109,12 @@ for m in $models; do
   measure "2d_${m}_one" "$runs/2d_$m/checkpoint.safetensors" --views 1
   measure "2d_${m}_mas" "$runs/2d_$m/checkpoint.safetensors" --save-views
   measure "2d_${m}_mas_fan20" "$runs/2d_$m/checkpoint.safetensors" --save-views --view-step 20
-  measure "mv_${m}" "$runs/mv_$m/checkpoint.safetensors" --save-views
   # Classifier-free guidance 4 (the published run samples at 1, MDM at 2.5).
   measure "2d_${m}_one_g4" "$runs/2d_$m/checkpoint.safetensors" --views 1 --guidance 4
   measure "2d_${m}_mas_g4" "$runs/2d_$m/checkpoint.safetensors" --save-views --guidance 4
   measure "2d_${m}_mas_fan20_g4" "$runs/2d_$m/checkpoint.safetensors" --save-views --view-step 20 --guidance 4
+  [ -f "$runs/mv_$m.done" ] || { echo "jacks: mv_$m is not trained yet"; continue; }
+  measure "mv_${m}" "$runs/mv_$m/checkpoint.safetensors" --save-views
   measure "mv_${m}_g4" "$runs/mv_$m/checkpoint.safetensors" --save-views --guidance 4
 done
 # One view alone against the 2D stage's steps (every kept checkpoint; 20 samples, DDIM 20 trailing).

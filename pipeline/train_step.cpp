@@ -24,7 +24,7 @@ namespace {
 // its joint set lacks, padding) hold its pelvis (views_from_2d), which the channel statistics turn
 // into outliers: with 3D data in the statistics a point the 3D clips keep a few centimetres from
 // the pelvis (spine, collars) has a std of 0.01 box units, so the pelvis is 20 stds from its mean,
-// and such constants filled a fifth of every video sample's input to the denoiser (measured:
+// and 7 of the 44 channels of every Penn sample held such constants (9-23 stds off) (measured:
 // experiments/REPORT.md, "Why jumping jacks do not reach 3D"). They do not count in the loss; in
 // the input they now hold the channel mean, 0 after normalisation, as they do when no statistics
 // cover them (video data alone). 3D samples are left as they are.
