@@ -113,6 +113,9 @@ for m in $models; do
   measure "2d_${m}_one_g4" "$runs/2d_$m/checkpoint.safetensors" --views 1 --guidance 4
   measure "2d_${m}_mas_g4" "$runs/2d_$m/checkpoint.safetensors" --save-views --guidance 4
   measure "2d_${m}_mas_fan20_g4" "$runs/2d_$m/checkpoint.safetensors" --save-views --view-step 20 --guidance 4
+  measure "2d_${m}_mas_g2.5" "$runs/2d_$m/checkpoint.safetensors" --save-views --guidance 2.5
+  measure "2d_${m}_mas_fan20_g2.5" "$runs/2d_$m/checkpoint.safetensors" --save-views --view-step 20 \
+    --guidance 2.5
   [ -f "$runs/mv_$m.done" ] || { echo "jacks: mv_$m is not trained yet"; continue; }
   measure "mv_${m}" "$runs/mv_$m/checkpoint.safetensors" --save-views
   measure "mv_${m}_g4" "$runs/mv_$m/checkpoint.safetensors" --save-views --guidance 4
