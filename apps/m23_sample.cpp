@@ -386,6 +386,7 @@ int run(int argc, char** argv) {
         // render/render_views.h), in the cameras' image axes (x right, y down).
         if (save_views || one_view) save_npy(base.string() + ".views.npy", view_images);
       }
+      nlohmann::ordered_json fit_record;
       if (one_view) {  // the view alone: no 3D motion, so no .npy of joints and no BVH
         if (gif) {
           render::ViewPanelOptions vp = po.panel;
@@ -395,38 +396,19 @@ int run(int argc, char** argv) {
             images.push_back(render::render_view_panel(view_images, 0, f, vp));
           render::write_gif(base.string() + ".gif", images, fps);
         }
-        nlohmann::ordered_json settings = {{"text", texts[p]},
-                                           {"checkpoint", checkpoint},
-                                           {"stage", to_string(tm.config.stage)},
-                                           {"step", tm.step},
-                                           {"model", tm.model->config().str()},
-                                           {"frames", frames},
-                                           {"fps", static_cast<int>(fps)},
-                                           {"views", 1},
-                                           {"data_licences", tm.config.licences},
-                                           {"sampler", flags.sampler},
-                                           {"steps", flags.steps},
-                                           {"eta", flags.eta},
-                                           {"spacing", flags.spacing},
-                                           {"guidance", guidance},
-                                           {"uncond_camera", flags.uncond_camera},
-                                           {"consistency_block", false},
-                                           {"ema", !flags.raw_weights},
-                                           {"seed", seed},
-                                           {"sample", k},
-                                           {"sample_seed", own_seed}};
-        write_text_atomic(base.string() + ".json", settings.dump(2) + "\n", "m23-sample");
-        std::fprintf(stderr, "m23-sample: %s.{views.npy,%sjson} (one view, no 3D)\n",
-                     (fs::path(out) / name).c_str(), gif ? "gif," : "");
-        continue;
+      } else {
+        const OutputJoints oj = output_joints(joints, fit, fit_options);
+        if (gif && mdm3d) render::render_motion(oj.joints, base.string() + ".gif", po.scene);
+        // the 3D motion beside the V views the model generated
+        if (gif && !mdm3d) render::render_preview(oj.joints, view_images, base.string() + ".gif", po);
+        save_npy(base.string() + ".npy", oj.joints);
+        geometry::write_bvh(
+            base.string() + ".bvh",
+            geometry::smpl22_to_bvh(oj.joints, {.fps = fps, .bone_lengths = oj.bone_lengths}));
+        fit_record = oj.record;
       }
-      const OutputJoints oj = output_joints(joints, fit, fit_options);
-      if (gif && mdm3d) render::render_motion(oj.joints, base.string() + ".gif", po.scene);
-      // the 3D motion beside the V views the model generated
-      if (gif && !mdm3d) render::render_preview(oj.joints, view_images, base.string() + ".gif", po);
-      save_npy(base.string() + ".npy", oj.joints);
-      geometry::write_bvh(base.string() + ".bvh",
-                          geometry::smpl22_to_bvh(oj.joints, {.fps = fps, .bone_lengths = oj.bone_lengths}));
+      // The settings; a 3D motion also records its cameras' step, the recovery and the skeleton fit.
+      const bool recovered = !mdm3d && !one_view;
       nlohmann::ordered_json settings = {{"text", texts[p]},
                                          {"checkpoint", checkpoint},
                                          {"stage", to_string(tm.config.stage)},
@@ -435,9 +417,9 @@ int run(int argc, char** argv) {
                                          {"frames", frames},
                                          {"fps", static_cast<int>(fps)}};
       if (!mdm3d) settings["views"] = views;
-      if (!mdm3d) settings["view_step_deg"] = view_step > 0 ? view_step : 360.0 / views;
+      if (recovered) settings["view_step_deg"] = view_step > 0 ? view_step : 360.0 / views;
       settings["data_licences"] = tm.config.licences;
-      if (!mdm3d) settings["view_disagreement"] = view_disagreement;
+      if (recovered) settings["view_disagreement"] = view_disagreement;
       settings["sampler"] = flags.sampler;
       settings["steps"] = flags.steps;
       settings["eta"] = flags.eta;
@@ -446,6 +428,8 @@ int run(int argc, char** argv) {
       if (!mdm3d) {
         settings["uncond_camera"] = flags.uncond_camera;
         settings["consistency_block"] = cb;
+      }
+      if (recovered) {
         settings["height_norm"] = flags.height_norm;
         settings["floor"] = flags.floor;
         settings["chirality"] = flags.chirality;
@@ -455,10 +439,14 @@ int run(int argc, char** argv) {
       settings["seed"] = seed;
       settings["sample"] = k;
       settings["sample_seed"] = own_seed;  // = pipeline::sample_seed(seed, text, sample)
-      settings["skeleton_fit"] = oj.record;
+      if (!one_view) settings["skeleton_fit"] = fit_record;
       write_text_atomic(base.string() + ".json", settings.dump(2) + "\n", "m23-sample");
-      std::fprintf(stderr, "m23-sample: %s.{npy,bvh,%s%sjson}\n", (fs::path(out) / name).c_str(),
-                   save_views && !mdm3d ? "views.npy," : "", gif ? "gif," : "");
+      if (one_view)
+        std::fprintf(stderr, "m23-sample: %s.{views.npy,%sjson} (one view, no 3D)\n",
+                     (fs::path(out) / name).c_str(), gif ? "gif," : "");
+      else
+        std::fprintf(stderr, "m23-sample: %s.{npy,bvh,%s%sjson}\n", (fs::path(out) / name).c_str(),
+                     save_views && !mdm3d ? "views.npy," : "", gif ? "gif," : "");
     }
   if (world.size() > 1) {
     const std::vector<std::string> got =
